@@ -1,0 +1,27 @@
+"""The ``compassnav`` command. Each group lives in its own module and imports its layer
+lazily, so ``compassnav --help`` stays fast and needs no optional dependency."""
+
+from __future__ import annotations
+
+import typer
+
+from compassnav.cli import data as data_cli
+from compassnav.cli import decide as decide_cli
+from compassnav.cli import demo as demo_cli
+from compassnav.cli import reward as reward_cli
+from compassnav.cli import sim as sim_cli
+
+app = typer.Typer(
+    name="compassnav",
+    help="CompassNav: Compass-Data generation, gap-aware RFT, ObjectNav/IIN evaluation.",
+    no_args_is_help=True,
+    add_completion=False,
+)
+app.add_typer(sim_cli.app, name="sim", help="The embedded simulator: previews and episode sets.")
+app.add_typer(reward_cli.app, name="reward", help="The gap-aware hybrid reward: scoring and analysis.")
+app.add_typer(data_cli.app, name="data", help="Compass-Data: generate, distill, export, stats.")
+app.command("decide", help="Run the oracle-greedy agent and dump each decision.")(decide_cli.decide)
+app.command("demo", help="The main job on the embedded default, end to end.")(demo_cli.demo)
+
+if __name__ == "__main__":
+    app()
