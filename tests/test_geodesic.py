@@ -1,0 +1,180 @@
+"""Geodesic distance fields against the exact visibility-graph reference."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import shapely
+from shapely.geometry import box
+
+from compassnav.sim.geodesic import (
+    DistanceField,
+    DistanceFieldCache,
+    geodesic_distance,
+    grid_fingerprint,
+)
+from compassnav.sim.geodesic_reference import (
+    VisibilityGraph,
+    exact_geodesic,
+    free_region_from_grid,
+    free_region_from_obstacles,
+)
+from compassnav.sim.navgrid import NavigableGrid
+
+CELL = 0.05
+RADIUS = 0.18
+MEAN_REL_ERROR_TARGET = 0.015  # issue 2 / FACTS.md: fmm order 2 at 5 cm measures ~0.9%
+
+
+def grid_from_region(region, size: float, cell: float = CELL) -> NavigableGrid:
+    """Free cells = cell centres inside the free region (what a rasteriser does)."""
+    n = int(round(size / cell))
+    xs = (np.arange(n) + 0.5) * cell
+    xx, yy = np.meshgrid(xs, xs)
+    return NavigableGrid(
+        free=shapely.contains_xy(region, xx, yy), origin=(0.0, 0.0), cell_size=cell
+    )
+
+
+@pytest.fixture(scope="module")
+def world():
+    """A 10 m house-like floor: random furniture boxes plus a wall with a door gap."""
+    rng = np.random.default_rng(3)
+    size = 10.0
+    obstacles = [box(4.9, 0.0, 5.05, 4.0), box(4.9, 5.0, 5.05, 10.0)]  # wall, 1 m door at y 4..5
+    for _ in range(10):
+        x, y = rng.uniform(0.5, 9.0, 2)
+        w, h = rng.uniform(0.3, 1.5, 2)
+        obstacles.append(box(x, y, x + w, y + h))
+    region = free_region_from_obstacles((0.0, 0.0, size, size), obstacles, RADIUS)
+    grid = grid_from_region(region, size)
+    return region, grid, VisibilityGraph(region)
+
+
+def sample_inside(rng, region, grid, n):
+    pts = grid.free_points()
+    pts = pts[rng.integers(len(pts), size=4 * n)] + rng.uniform(-CELL / 2, CELL / 2, (4 * n, 2))
+    keep = shapely.contains_xy(region, pts[:, 0], pts[:, 1]) & grid.is_navigable(pts)
+    return pts[keep][:n]
+
+
+def test_accuracy_against_exact_reference(world):
+    region, grid, graph = world
+    rng = np.random.default_rng(0)
+    starts = sample_inside(rng, region, grid, 60)
+    goals = sample_inside(rng, region, grid, 60)
+    errors = []
+    for s, g in zip(starts, goals, strict=True):
+        exact = graph.distance(s, g[None])
+        if not math.isfinite(exact) or exact < 1.0:
+            continue
+        approx = DistanceField(grid, g[None]).lookup(s[None])[0]
+        errors.append(abs(approx - exact) / exact)
+    errors = np.asarray(errors)
+    assert len(errors) >= 40
+    assert errors.mean() <= MEAN_REL_ERROR_TARGET, errors.mean()
+    assert errors.max() <= 4 * MEAN_REL_ERROR_TARGET, errors.max()
+
+
+def test_multi_source_is_min_over_sources(world):
+    region, grid, _ = world
+    rng = np.random.default_rng(1)
+    goals = sample_inside(rng, region, grid, 5)
+    queries = sample_inside(rng, region, grid, 300)
+    together = DistanceField(grid, goals).lookup(queries)
+    separate = np.min([DistanceField(grid, g[None]).lookup(queries) for g in goals], axis=0)
+    np.testing.assert_allclose(together, separate, rtol=0.01, atol=2 * CELL)
+
+
+def test_goal_point_has_zero_distance_and_free_space_is_euclidean():
+    grid = NavigableGrid(free=np.ones((100, 100), dtype=bool), origin=(-2.5, -2.5), cell_size=CELL)
+    goal = np.array([[0.013, -0.021]])
+    field = DistanceField(grid, goal)
+    assert field.lookup(goal)[0] == pytest.approx(0.0, abs=0.01)
+    q = np.random.default_rng(0).uniform(-2.4, 2.4, (500, 2))
+    euclid = np.hypot(*(q - goal).T)
+    far = euclid > 0.5
+    rel = np.abs(field.lookup(q)[far] - euclid[far]) / euclid[far]
+    assert rel.mean() < 0.005
+
+
+def test_unreachable_is_inf():
+    free = np.ones((60, 120), dtype=bool)
+    free[:, 58:62] = False  # a full-height wall splits the grid in two
+    grid = NavigableGrid(free=free, origin=(0.0, 0.0), cell_size=CELL)
+    field = DistanceField(grid, np.array([[0.5, 1.5]]))
+    left, right = np.array([[2.0, 1.0]]), np.array([[4.0, 1.0]])
+    assert math.isfinite(field.lookup(left)[0])
+    assert field.lookup(right)[0] == math.inf
+    assert field.lookup(np.array([[100.0, 100.0]]))[0] == math.inf  # off the grid
+    assert field.lookup(np.array([[3.0, 1.0]]))[0] == math.inf  # deep inside the wall
+    # No goal in free space: everything unreachable.
+    assert np.all(DistanceField(grid, np.zeros((0, 2))).values == math.inf)
+    assert np.all(DistanceField(grid, np.array([[3.0, 1.5]])).values == math.inf)
+    assert exact_geodesic(free_region_from_grid(grid), left[0], right) == math.inf
+
+
+def test_point_just_inside_an_obstacle_snaps_to_a_free_neighbour():
+    free = np.ones((40, 40), dtype=bool)
+    free[:, 20:] = False
+    grid = NavigableGrid(free=free, origin=(0.0, 0.0), cell_size=CELL)
+    field = DistanceField(grid, np.array([[0.1, 1.0]]))
+    edge = field.lookup(np.array([[0.99, 1.0]]))[0]
+    inside = field.lookup(np.array([[1.01, 1.0]]))[0]  # 1 cm into the blocked cell
+    assert math.isfinite(inside) and inside == pytest.approx(edge + 0.02, abs=0.03)
+
+
+def test_lookups_are_vectorised_and_shape_preserving(world):
+    region, grid, _ = world
+    field = DistanceField(grid, grid.free_points()[:1])
+    q = np.random.default_rng(2).uniform(0, 10, (10_000, 2))
+    out = field.lookup(q)
+    assert out.shape == (10_000,)
+    one_by_one = np.array([field.lookup(p)[0] for p in q[:50]])
+    np.testing.assert_array_equal(out[:50], one_by_one)
+    assert field.lookup(np.zeros((0, 2))).shape == (0,)
+    with pytest.raises(ValueError, match="expected"):
+        field.lookup(np.zeros((3, 3)))
+
+
+def test_interpolation_is_continuous_across_cells():
+    grid = NavigableGrid(free=np.ones((50, 50), dtype=bool), origin=(0.0, 0.0), cell_size=CELL)
+    field = DistanceField(grid, np.array([[0.2, 0.2]]))
+    xs = np.linspace(1.0, 2.0, 2001)
+    d = field.lookup(np.stack([xs, np.full_like(xs, 1.3)], axis=1))
+    assert np.max(np.abs(np.diff(d))) < 2 * (xs[1] - xs[0])
+
+
+def test_cache_reuses_fields_and_is_bounded(world):
+    _, grid, _ = world
+    cache = DistanceFieldCache(maxsize=2)
+    pts = grid.free_points()
+    a, b, c = pts[:3], pts[100:102], pts[200:201]
+    fa = cache.get(grid, a)
+    assert cache.get(grid, a[::-1]) is fa  # same goal set in another order
+    assert (cache.hits, cache.misses) == (1, 1)
+    cache.get(grid, b)
+    cache.get(grid, c)  # evicts a (least recently used)
+    assert len(cache) == 2
+    assert cache.get(grid, a) is not fa
+    copy = NavigableGrid(free=grid.free.copy(), origin=grid.origin, cell_size=grid.cell_size)
+    assert grid_fingerprint(copy) == grid_fingerprint(grid)
+    assert cache.get(copy, a) is cache.get(grid, a)
+    q = pts[::997]
+    np.testing.assert_array_equal(
+        geodesic_distance(grid, q, c, cache=cache), DistanceField(grid, c).lookup(q)
+    )
+    with pytest.raises(ValueError):
+        DistanceFieldCache(maxsize=0)
+
+
+def test_reference_on_known_geometry():
+    # Around one square obstacle: start and goal on opposite sides, path hugs two corners.
+    region = box(0, 0, 6, 6).difference(box(2, 2, 4, 4))
+    s, g = np.array([1.0, 3.0]), np.array([5.0, 3.0])
+    expected = 2 * math.hypot(1.0, 1.0) + 2.0
+    assert exact_geodesic(region, s, g[None]) == pytest.approx(expected, abs=1e-9)
+    assert exact_geodesic(region, s, np.array([[1.0, 5.0]])) == pytest.approx(2.0)
+    assert exact_geodesic(region, s, np.array([[3.0, 3.0]])) == math.inf  # goal in the obstacle
