@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from compassnav.reward.adapters.common import config_from_kwargs, completion_text
+from compassnav.reward.adapters.common import completion_text, config_from_kwargs
 from compassnav.reward.adapters.trl import make_trl_reward_func
 
 
