@@ -1,0 +1,198 @@
+"""Dataset statistics of a Compass-Data directory: the paper's Figure 8 (targets per
+category) plus what a user needs to judge a generated set before training on it:
+steps per trajectory, candidates per step, the certainty histogram, the share of
+ambiguous decision points (where backtracking branches), filter counts, SR / SPL of the
+generated trajectories. Reads only the light columns (never decodes images).
+"""
+
+from __future__ import annotations
+
+import json
+from collections import Counter
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pyarrow.parquet as pq
+
+from compassnav.data.writer import read_manifest, shard_paths
+
+COLUMNS = ["episode_id", "goal", "task", "num_candidates", "certainty", "candidates", "provenance"]
+
+
+@dataclass
+class DatasetStats:
+    kind: str
+    samples: int
+    episodes: int
+    trajectories: int
+    samples_per_category: dict[str, int]
+    episodes_per_category: dict[str, int]
+    steps_per_trajectory: list[int]
+    candidates_per_step: dict[int, int]
+    certainty: list[float]
+    ambiguous_share: float
+    branch_share: float
+    filters: dict[str, int]
+    counts: dict[str, Any]
+    thresholds: dict[str, float] = field(default_factory=dict)
+
+    def summary(self) -> dict[str, Any]:
+        out = asdict(self)
+        out["steps_per_trajectory"] = _describe(self.steps_per_trajectory)
+        out["certainty"] = _describe(self.certainty)
+        return out
+
+
+def _describe(values: list[float] | list[int]) -> dict[str, float]:
+    if not values:
+        return {"n": 0}
+    a = np.asarray(values, dtype=np.float64)
+    return {
+        "n": int(a.size),
+        "mean": float(a.mean()),
+        "median": float(np.median(a)),
+        "min": float(a.min()),
+        "max": float(a.max()),
+    }
+
+
+def _thresholds(manifest: dict[str, Any]) -> tuple[float, float]:
+    bt = manifest.get("config", {}).get("backtracking", {})
+    return float(bt.get("certainty_threshold", 0.1)), float(bt.get("distance_tolerance", 0.25))
+
+
+def is_ambiguous(distances: list[float | None], certainty: float, cert_thr: float, tol: float) -> bool:
+    """The paper's ambiguous point: certainty below the threshold, or several candidates
+    within ``tol`` metres of the best."""
+    feasible = sorted(d for d in distances if d is not None)
+    near = sum(1 for d in feasible if d <= feasible[0] + tol) if feasible else 0
+    return certainty < cert_thr or near >= 2
+
+
+def compute_stats(data_dir: str | Path) -> DatasetStats:
+    manifest = read_manifest(data_dir)
+    cert_thr, tol = _thresholds(manifest)
+    per_cat: Counter[str] = Counter()
+    ep_cat: dict[str, str] = {}
+    traj_len: Counter[str] = Counter()
+    n_cands: Counter[int] = Counter()
+    certs: list[float] = []
+    ambiguous = branch_samples = samples = 0
+    for p in shard_paths(data_dir):
+        for row in pq.read_table(p, columns=COLUMNS).to_pylist():
+            samples += 1
+            per_cat[row["goal"]] += 1
+            ep_cat[row["episode_id"]] = row["goal"]
+            traj_len[f"{row['episode_id']}/{row['provenance']['branch']}"] += 1
+            n_cands[int(row["num_candidates"])] += 1
+            certs.append(float(row["certainty"]))
+            dist = [c["distance"] for c in row["candidates"]]
+            ambiguous += is_ambiguous(dist, float(row["certainty"]), cert_thr, tol)
+            branch_samples += row["provenance"]["branch"] != "0"
+    return DatasetStats(
+        kind=manifest["kind"],
+        samples=samples,
+        episodes=len(ep_cat),
+        trajectories=len(traj_len),
+        samples_per_category=dict(sorted(per_cat.items(), key=lambda kv: -kv[1])),
+        episodes_per_category=dict(sorted(Counter(ep_cat.values()).items(), key=lambda kv: -kv[1])),
+        steps_per_trajectory=sorted(traj_len.values()),
+        candidates_per_step=dict(sorted(n_cands.items())),
+        certainty=certs,
+        ambiguous_share=ambiguous / samples if samples else 0.0,
+        branch_share=branch_samples / samples if samples else 0.0,
+        filters=dict(manifest.get("filters", {})),
+        counts=dict(manifest.get("counts", {})),
+        thresholds={"certainty_threshold": cert_thr, "distance_tolerance": tol},
+    )
+
+
+def _plots(st: DatasetStats, out: Path) -> list[str]:
+    import matplotlib  # noqa: PLC0415
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt  # noqa: PLC0415
+
+    files = []
+
+    def save(fig: Any, name: str) -> None:
+        fig.tight_layout()
+        fig.savefig(out / name, dpi=110)
+        plt.close(fig)
+        files.append(name)
+
+    fig, ax = plt.subplots(figsize=(6, 3.5))
+    cats = list(st.samples_per_category)
+    ax.bar(cats, [st.samples_per_category[c] for c in cats], color="#3b75af")
+    for i, c in enumerate(cats):
+        ax.text(i, st.samples_per_category[c], f"N={st.samples_per_category[c]}", ha="center", va="bottom", fontsize=8)
+    ax.set_title(f"Targets per category ({st.kind.upper()} samples)")
+    ax.set_ylabel("samples")
+    save(fig, "categories.png")
+
+    fig, ax = plt.subplots(figsize=(6, 3.5))
+    if st.steps_per_trajectory:
+        ax.hist(st.steps_per_trajectory, bins=min(30, max(1, len(set(st.steps_per_trajectory)))), color="#519e3e")
+    ax.set_title("Decision steps per trajectory")
+    ax.set_xlabel("steps")
+    ax.set_ylabel("trajectories")
+    save(fig, "steps_per_trajectory.png")
+
+    fig, ax = plt.subplots(figsize=(6, 3.5))
+    ks = list(st.candidates_per_step)
+    ax.bar([str(k) for k in ks], [st.candidates_per_step[k] for k in ks], color="#ef8636")
+    ax.set_title("Candidates per decision step (incl. turn-around)")
+    ax.set_xlabel("candidates")
+    ax.set_ylabel("samples")
+    save(fig, "candidates_per_step.png")
+
+    fig, ax = plt.subplots(figsize=(6, 3.5))
+    ax.hist(st.certainty, bins=20, range=(0.0, 1.0), color="#8d69b8")
+    ax.axvline(st.thresholds.get("certainty_threshold", 0.1), color="k", ls="--", lw=1, label="backtracking threshold")
+    ax.set_title(f"Decision certainty g_t (ambiguous share {st.ambiguous_share:.1%})")
+    ax.set_xlabel("g_t")
+    ax.set_ylabel("samples")
+    ax.legend()
+    save(fig, "certainty.png")
+    return files
+
+
+def markdown(st: DatasetStats) -> str:
+    steps = _describe(st.steps_per_trajectory)
+    cert = _describe(st.certainty)
+    lines = [
+        f"# Compass-Data statistics ({st.kind})",
+        "",
+        "| measure | value |",
+        "|---|---|",
+        f"| samples (decision points) | {st.samples} |",
+        f"| episodes | {st.episodes} |",
+        f"| trajectories (incl. backtracking branches) | {st.trajectories} |",
+        f"| samples on branches | {st.branch_share:.1%} |",
+        f"| steps per trajectory (mean / median / max) | {steps.get('mean', 0):.1f} / {steps.get('median', 0):.0f} / {steps.get('max', 0):.0f} |",
+        f"| certainty g_t (mean / median) | {cert.get('mean', 0):.3f} / {cert.get('median', 0):.3f} |",
+        f"| ambiguous points (g_t < {st.thresholds['certainty_threshold']} or ties within {st.thresholds['distance_tolerance']} m) | {st.ambiguous_share:.1%} |",
+        f"| generated SR / SPL (greedy trajectories) | {st.counts.get('success_rate', 0):.3f} / {st.counts.get('spl', 0):.3f} |",
+        "",
+        "| category | samples | episodes |",
+        "|---|---|---|",
+    ]
+    lines += [f"| {c} | {n} | {st.episodes_per_category.get(c, 0)} |" for c, n in st.samples_per_category.items()]
+    lines += ["", "| candidates per step | samples |", "|---|---|"]
+    lines += [f"| {k} | {n} |" for k, n in st.candidates_per_step.items()]
+    lines += ["", "| filter | rejected |", "|---|---|"]
+    lines += [f"| {k} | {n} |" for k, n in sorted(st.filters.items())] or ["| (none) | 0 |"]
+    return "\n".join(lines) + "\n"
+
+
+def write_stats(data_dir: str | Path, out: str | Path) -> tuple[DatasetStats, list[str]]:
+    """Compute the statistics and write ``stats.md``, ``stats.json`` and PNG plots."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    st = compute_stats(data_dir)
+    files = _plots(st, out)
+    (out / "stats.md").write_text(markdown(st))
+    (out / "stats.json").write_text(json.dumps(st.summary(), indent=1, default=str))
+    return st, files + ["stats.md", "stats.json"]

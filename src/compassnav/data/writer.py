@@ -1,0 +1,316 @@
+"""Sharded, atomic, resumable parquet writer for Compass-Data.
+
+Why this shape: a day-long generation run must survive a crash without lost or
+duplicated samples, and the result must not depend on how many workers produced it.
+So work is split into deterministic *units* (one unit = one episode with all its
+backtracking branches, keyed by episode index), and shard ``g`` always holds units
+``[g * units_per_shard, (g + 1) * units_per_shard)`` in unit order. A shard is written
+only when all its units are done: to a temp file in the same directory, fsynced, then
+``os.replace``d; the manifest (also written atomically) is updated after each shard and
+lists the completed units. A rerun with ``resume=True`` skips completed units; units of
+unfinished shards are simply regenerated (they are deterministic). The final files are
+therefore byte-identical to an uninterrupted run with the same seed and config,
+whatever the parallelism or the number of interruptions.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import io
+import json
+import os
+from collections.abc import Iterator
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from compassnav.data import GENERATOR_VERSION
+from compassnav.data.schema import SCHEMA_VERSION, RFTSample, row_to_sample, samples_to_table
+
+MANIFEST = "manifest.json"
+
+
+class OutputDirError(RuntimeError):
+    """The output directory cannot be used (non-empty without resume, unwritable, mismatched)."""
+
+
+@dataclass
+class UnitStats:
+    """What one unit (episode) produced, kept in the manifest so resume keeps the counts."""
+
+    unit: int
+    episode_id: str = ""
+    category: str = ""
+    success: bool = False  # the greedy (root) trajectory reached the goal
+    spl: float = 0.0
+    primitive_steps: int = 0
+    samples: int = 0
+    trajectories: int = 0  # kept (written) trajectories, root included
+    branches_run: int = 0
+    branches_succeeded: int = 0
+    ambiguous_points: int = 0
+    filtered: dict[str, int] = field(default_factory=dict)
+    error: str | None = None  # a unit that could not run (counted skip, never a crash)
+
+
+@dataclass
+class UnitResult:
+    unit: int
+    samples: list[RFTSample]
+    stats: UnitStats
+
+
+def _fsync_write(path: Path, data: bytes) -> None:
+    """Write ``data`` to ``path`` atomically (temp in the same dir, fsync, replace)."""
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    with open(tmp, "wb") as fh:
+        fh.write(data)
+        fh.flush()
+        os.fsync(fh.fileno())
+    os.replace(tmp, path)
+    try:
+        dfd = os.open(path.parent, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(dfd)
+    finally:
+        os.close(dfd)
+
+
+def _aggregate(stats: list[dict[str, Any]]) -> tuple[dict[str, Any], dict[str, int]]:
+    ok = [s for s in stats if s.get("error") is None]
+    filters: dict[str, int] = {}
+    for s in stats:
+        for k, v in s.get("filtered", {}).items():
+            filters[k] = filters.get(k, 0) + int(v)
+    n = len(ok)
+    counts = {
+        "units": len(stats),
+        "units_failed": len(stats) - n,
+        "samples": sum(s["samples"] for s in ok),
+        "trajectories": sum(s["trajectories"] for s in ok),
+        "branches_run": sum(s["branches_run"] for s in ok),
+        "branches_succeeded": sum(s["branches_succeeded"] for s in ok),
+        "ambiguous_points": sum(s["ambiguous_points"] for s in ok),
+        "primitive_steps": sum(s["primitive_steps"] for s in ok),
+        "success_rate": (sum(bool(s["success"]) for s in ok) / n) if n else 0.0,
+        "spl": (sum(float(s["spl"]) for s in ok) / n) if n else 0.0,
+    }
+    return counts, filters
+
+
+class DatasetWriter:
+    """Collects :class:`UnitResult`s (in any order) and writes deterministic shards."""
+
+    def __init__(
+        self,
+        out_dir: str | Path,
+        *,
+        num_units: int,
+        seed: int,
+        config: dict[str, Any],
+        kind: str = "rft",
+        units_per_shard: int = 8,
+        resume: bool = False,
+        extra: dict[str, Any] | None = None,
+    ) -> None:
+        if num_units < 1:
+            raise ValueError(f"num_units must be >= 1, got {num_units}")
+        if units_per_shard < 1:
+            raise ValueError(f"units_per_shard must be >= 1, got {units_per_shard}")
+        self.out = Path(out_dir)
+        self.kind = kind
+        self.num_units = int(num_units)
+        self.units_per_shard = int(units_per_shard)
+        self.num_shards = -(-self.num_units // self.units_per_shard)
+        self._header = {
+            "format": SCHEMA_VERSION,
+            "kind": kind,
+            "generator_version": GENERATOR_VERSION,
+            "seed": int(seed),
+            "num_units": self.num_units,
+            "units_per_shard": self.units_per_shard,
+            "config": json.loads(json.dumps(config)),
+        }
+        self.extra = dict(extra or {})
+        self._shards: dict[int, dict[str, Any]] = {}
+        self._buffer: dict[int, UnitResult] = {}
+        self._prepare(resume)
+
+    # ------------------------------------------------------------ setup / resume
+    def _prepare(self, resume: bool) -> None:
+        try:
+            self.out.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise OutputDirError(f"cannot create output directory {str(self.out)!r}: {exc}") from exc
+        if not os.access(self.out, os.W_OK):
+            raise OutputDirError(f"output directory {str(self.out)!r} is not writable")
+        entries = [p for p in self.out.iterdir()]
+        manifest_path = self.out / MANIFEST
+        if entries and not resume:
+            raise OutputDirError(
+                f"output directory {str(self.out)!r} is not empty; pass --resume to continue the run "
+                "recorded there, or choose an empty directory"
+            )
+        if resume and entries and not manifest_path.exists():
+            raise OutputDirError(f"cannot resume: {str(self.out)!r} is not empty but has no {MANIFEST}")
+        for p in entries:  # temp files of a killed run
+            if p.name.startswith(".") and p.name.endswith(".tmp"):
+                p.unlink()
+        if resume and manifest_path.exists():
+            old = json.loads(manifest_path.read_text())
+            for key, value in self._header.items():
+                if key == "generator_version":
+                    continue
+                if old.get(key) != value:
+                    raise OutputDirError(
+                        f"cannot resume {str(self.out)!r}: its {key} differs from this run's "
+                        f"({json.dumps(old.get(key))[:200]} vs {json.dumps(value)[:200]})"
+                    )
+            for shard in old.get("shards", []):
+                path = self.out / shard["file"] if shard["file"] else None
+                if path is not None and (not path.exists() or _sha256(path) != shard["sha256"]):
+                    continue  # missing or damaged: regenerate that group
+                self._shards[int(shard["group"])] = shard
+        listed = {s["file"] for s in self._shards.values() if s["file"]}
+        for p in self.out.glob(f"{self.kind}-*.parquet"):
+            if p.name not in listed:  # written but never recorded: will be rewritten identically
+                p.unlink()
+
+    @property
+    def completed_units(self) -> list[int]:
+        done: list[int] = []
+        for g in sorted(self._shards):
+            lo, hi = self._shards[g]["units"]
+            done.extend(range(lo, hi))
+        return done
+
+    def pending_units(self) -> list[int]:
+        done = set(self.completed_units)
+        return [u for u in range(self.num_units) if u not in done]
+
+    def group_of(self, unit: int) -> int:
+        return unit // self.units_per_shard
+
+    def _group_units(self, g: int) -> range:
+        return range(g * self.units_per_shard, min((g + 1) * self.units_per_shard, self.num_units))
+
+    # ------------------------------------------------------------ writing
+    def add(self, result: UnitResult) -> None:
+        """Buffer one unit's result; write its shard once every unit of the group is in."""
+        u = result.unit
+        if not 0 <= u < self.num_units:
+            raise ValueError(f"unit {u} out of range 0..{self.num_units - 1}")
+        g = self.group_of(u)
+        if g in self._shards:
+            raise ValueError(f"unit {u} was already written (shard group {g})")
+        self._buffer[u] = result
+        if all(v in self._buffer for v in self._group_units(g)):
+            self._write_group(g)
+
+    def _write_group(self, g: int) -> None:
+        units = list(self._group_units(g))
+        results = [self._buffer.pop(u) for u in units]
+        samples = [s for r in results for s in r.samples]
+        name = f"{self.kind}-{g:05d}-of-{self.num_shards:05d}.parquet"
+        entry: dict[str, Any] = {
+            "group": g,
+            "file": None,
+            "units": [units[0], units[-1] + 1],
+            "rows": len(samples),
+            "sha256": None,
+            "unit_stats": [asdict(r.stats) for r in results],
+        }
+        if samples:
+            table = samples_to_table(samples, kind=self.kind)
+            sink = io.BytesIO()
+            pq.write_table(table, sink, compression="zstd", row_group_size=256)
+            data = sink.getvalue()
+            _fsync_write(self.out / name, data)
+            entry["file"] = name
+            entry["sha256"] = hashlib.sha256(data).hexdigest()
+        self._shards[g] = entry
+        self.write_manifest()
+
+    def manifest(self) -> dict[str, Any]:
+        shards = [self._shards[g] for g in sorted(self._shards)]
+        stats = [s for sh in shards for s in sh["unit_stats"]]
+        counts, filters = _aggregate(stats)
+        return {
+            **self._header,
+            "status": "complete" if len(self._shards) == self.num_shards else "in_progress",
+            "counts": counts,
+            "filters": filters,
+            "completed_units": len(self.completed_units),
+            "shards": shards,
+            **self.extra,
+        }
+
+    def write_manifest(self) -> None:
+        data = json.dumps(self.manifest(), indent=1, sort_keys=True).encode()
+        _fsync_write(self.out / MANIFEST, data)
+
+    def close(self) -> dict[str, Any]:
+        """Write the manifest and return it. Buffered partial groups are dropped (a
+        resumed run regenerates them); call after every pending unit was added."""
+        if self._buffer:
+            missing = sorted(set(self.pending_units()) - set(self._buffer))
+            self._buffer.clear()
+            if missing:
+                self.write_manifest()
+                raise RuntimeError(f"writer closed with {len(missing)} units missing (first: {missing[:5]})")
+        self.write_manifest()
+        return self.manifest()
+
+
+def _sha256(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for chunk in iter(lambda: fh.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+# ---------------------------------------------------------------- reading
+def read_manifest(data_dir: str | Path) -> dict[str, Any]:
+    path = Path(data_dir) / MANIFEST
+    if not path.is_file():
+        raise FileNotFoundError(f"{str(data_dir)!r} is not a Compass-Data directory (no {MANIFEST})")
+    return json.loads(path.read_text())
+
+
+def shard_paths(data_dir: str | Path, verify: bool = False) -> list[Path]:
+    """The dataset's shard files in unit order (what to pass as ``data_files``)."""
+    manifest = read_manifest(data_dir)
+    paths = []
+    for shard in sorted(manifest["shards"], key=lambda s: s["group"]):
+        if not shard["file"]:
+            continue
+        p = Path(data_dir) / shard["file"]
+        if verify and _sha256(p) != shard["sha256"]:
+            raise OutputDirError(f"shard {str(p)!r} does not match its sha256 in the manifest")
+        paths.append(p)
+    return paths
+
+
+def load_table(data_dir: str | Path) -> pa.Table:
+    paths = shard_paths(data_dir)
+    if not paths:
+        kind = read_manifest(data_dir)["kind"]
+        from compassnav.data.schema import arrow_schema
+
+        return arrow_schema(kind).empty_table()
+    return pa.concat_tables([pq.read_table(p) for p in paths])
+
+
+def iter_samples(data_dir: str | Path) -> Iterator[RFTSample]:
+    """Every sample of a dataset directory, in unit order, validated."""
+    for p in shard_paths(data_dir):
+        pf = pq.ParquetFile(p)
+        for batch in pf.iter_batches(batch_size=256):
+            for row in batch.to_pylist():
+                yield row_to_sample(row)
