@@ -1,0 +1,171 @@
+"""``gl`` renderer: moderngl on a headless EGL context (Mesa llvmpipe on CPU machines).
+
+Why this design (measured in FACTS.md, 2 CPU cores): one draw call into a framebuffer
+with three colour attachments (RGBA8 colour, R32F z-depth, R32I instance id) gives
+RGB + depth + segmentation in a single rasterisation pass, ~3x faster than the
+ray-casting fallback. The mesh is uploaded once; the framebuffer is allocated once and
+reused; each frame is read back straight into fresh numpy arrays (``read_into``), so
+memory stays flat over thousands of frames and callers may keep the arrays.
+
+The projection matrix flips the image's y axis, so the framebuffer's first row in
+memory is the top image row: no flip copy after readback. Depth is written by the
+fragment shader as the exact distance along the optical axis (habitat's z-depth),
+not recovered from the non-linear depth buffer.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from compassnav.sim.mesh import SceneMesh
+from compassnav.sim.procedural.shading import (
+    BACKGROUND_RGB,
+    FAR_M,
+    FRAGMENT_SHADER,
+    NEAR_M,
+    VERTEX_SHADER,
+)
+from compassnav.sim.types import CameraIntrinsics, Pose
+
+EGL_BACKEND = "egl"  # moderngl otherwise tries X11 first and fails headless
+_RGB_CHANNELS = 3
+
+
+class GLUnavailableError(RuntimeError):
+    """No EGL/OpenGL 3.3 context could be created (missing Mesa EGL libraries)."""
+
+
+def camera_basis(
+    pose: Pose, camera_height: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Eye position and the (right, up, forward) world axes of a level camera at ``pose``."""
+    c, s = math.cos(pose.yaw), math.sin(pose.yaw)
+    eye = np.array([pose.x, pose.y, camera_height], dtype=np.float64)
+    forward = np.array([c, s, 0.0])
+    up = np.array([0.0, 0.0, 1.0])
+    right = np.array([s, -c, 0.0])  # forward x up
+    return eye, right, up, forward
+
+
+def view_projection(pose: Pose, intrinsics: CameraIntrinsics, camera_height: float) -> np.ndarray:
+    """4x4 world -> clip matrix (row-major), with clip y pointing down the image."""
+    eye, right, up, forward = camera_basis(pose, camera_height)
+    view = np.eye(4)
+    view[0, :3], view[1, :3], view[2, :3] = right, up, -forward  # OpenGL camera looks down -z
+    view[:3, 3] = -view[:3, :3] @ eye
+    n, f = NEAR_M, FAR_M
+    w, h = intrinsics.width, intrinsics.height
+    proj = np.zeros((4, 4))
+    proj[0, 0] = 2.0 * intrinsics.fx / w
+    proj[0, 2] = 1.0 - 2.0 * intrinsics.cx / w  # 0 for a centred principal point
+    proj[1, 1] = -2.0 * intrinsics.fy / h  # negative: row 0 of the framebuffer = image top
+    proj[1, 2] = -(1.0 - 2.0 * intrinsics.cy / h)
+    proj[2, 2] = -(f + n) / (f - n)
+    proj[2, 3] = -2.0 * f * n / (f - n)
+    proj[3, 2] = -1.0
+    return proj @ view
+
+
+class GLRenderer:
+    """Rasterises a :class:`SceneMesh` from agent poses: ``render(pose) -> (rgb, depth, instance)``.
+
+    ``rgb`` is (H, W, 3) uint8, ``depth`` (H, W) float32 metres along the optical axis
+    (0 = no surface), ``instance`` (H, W) int32 object ids (0 = structure or nothing).
+    """
+
+    backend = "gl"
+
+    def __init__(self, mesh: SceneMesh, intrinsics: CameraIntrinsics, camera_height: float):
+        try:
+            import moderngl
+        except ImportError as exc:  # pragma: no cover - moderngl is a core dependency
+            raise GLUnavailableError(f"moderngl is not installed: {exc}") from exc
+        try:
+            self._ctx = moderngl.create_standalone_context(backend=EGL_BACKEND, require=330)
+        except Exception as exc:  # moderngl raises plain Exception for missing EGL
+            raise GLUnavailableError(
+                f"cannot create a headless EGL OpenGL 3.3 context: {exc}"
+            ) from exc
+        self.intrinsics = intrinsics
+        self.camera_height = float(camera_height)
+        self._closed = False
+        ctx = self._ctx
+        ctx.enable(moderngl.DEPTH_TEST)
+        self._prog = ctx.program(vertex_shader=VERTEX_SHADER, fragment_shader=FRAGMENT_SHADER)
+        self._buffers = []
+        self._vao = None
+        self._num_indices = 0
+        if mesh.num_triangles:
+            ids = np.stack([mesh.instance.astype(np.int32), mesh.material.astype(np.int32)], axis=1)
+            arrays = [
+                (mesh.positions.astype(np.float32), "3f", "in_position"),
+                (mesh.normals.astype(np.float32), "3f", "in_normal"),
+                (mesh.colors.astype(np.uint8), "3f1", "in_color"),  # u8 normalised to [0, 1]
+                (ids, "2i", "in_ids"),
+            ]
+            content = []
+            for data, fmt, name in arrays:
+                buf = ctx.buffer(np.ascontiguousarray(data).tobytes())
+                self._buffers.append(buf)
+                content.append((buf, fmt, name))
+            index = ctx.buffer(np.ascontiguousarray(mesh.faces, dtype=np.uint32).tobytes())
+            self._buffers.append(index)
+            self._vao = ctx.vertex_array(
+                self._prog, content, index_buffer=index, index_element_size=4
+            )
+            self._num_indices = int(mesh.faces.size)
+        size = (intrinsics.width, intrinsics.height)
+        self._color = ctx.texture(size, 4, dtype="f1")
+        self._depth = ctx.texture(size, 1, dtype="f4")
+        self._instance = ctx.texture(size, 1, dtype="i4")
+        self._zbuffer = ctx.depth_renderbuffer(size)
+        self._fbo = ctx.framebuffer([self._color, self._depth, self._instance], self._zbuffer)
+        self._clear = tuple(c / 255.0 for c in BACKGROUND_RGB)
+
+    def render(self, pose: Pose) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        if self._closed:
+            raise RuntimeError("GLRenderer.render called after close()")
+        h, w = self.intrinsics.height, self.intrinsics.width
+        eye, _, _, forward = camera_basis(pose, self.camera_height)
+        fbo = self._fbo
+        fbo.use()
+        # one clear for all attachments: 0.0 is also integer 0 and "no hit" depth
+        fbo.clear(*self._clear, 0.0, depth=1.0)
+        if self._vao is not None:
+            mvp = view_projection(pose, self.intrinsics, self.camera_height)
+            self._prog["u_mvp"].write(mvp.T.astype(np.float32).tobytes())  # GLSL is column-major
+            self._prog["u_eye"].value = tuple(eye)
+            self._prog["u_forward"].value = tuple(forward)
+            self._vao.render(vertices=self._num_indices)
+        rgb = np.empty((h, w, _RGB_CHANNELS), np.uint8)
+        depth = np.empty((h, w), np.float32)
+        instance = np.empty((h, w), np.int32)
+        fbo.read_into(rgb, components=_RGB_CHANNELS, attachment=0, dtype="f1")
+        fbo.read_into(depth, components=1, attachment=1, dtype="f4")
+        fbo.read_into(instance, components=1, attachment=2, dtype="i4")
+        return rgb, depth, instance
+
+    def close(self) -> None:
+        """Free GPU objects and the context; safe to call twice."""
+        if self._closed:
+            return
+        self._closed = True
+        objs = [self._fbo, self._zbuffer, self._color, self._depth, self._instance]
+        objs += ([self._vao] if self._vao is not None else []) + self._buffers + [self._prog]
+        for obj in objs:
+            obj.release()
+        self._ctx.release()
+
+    def __enter__(self) -> GLRenderer:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def __del__(self) -> None:  # contexts are process resources: free them with the object
+        try:
+            self.close()
+        except Exception:
+            pass

@@ -1,0 +1,239 @@
+"""Shading model shared by the ``gl`` and ``ray`` renderers.
+
+Both renderers must produce the same picture of the same mesh (the ``ray`` backend is
+the fallback when EGL is missing and the cross-check in tests), so the lighting
+constants and the procedural surface patterns live here, once. The GLSL fragment code
+is generated from these constants; :mod:`render_ray` ports the same formulas to numba
+with the same integer hash, so both backends draw the same planks, tiles and noise.
+
+Patterns are computed from the world position of the surface point, on the two axes
+orthogonal to the dominant normal axis (floors use (x, y); walls (x or y, z)), which
+keeps textures fixed to the world as the camera moves, with no UVs in the mesh.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+
+import numpy as np
+
+from compassnav.sim.mesh import Material
+
+# --- camera clipping ---------------------------------------------------------------
+NEAR_M = 0.05  # closest visible surface; the agent radius (0.18 m) keeps walls farther
+FAR_M = 50.0  # farther than any house diagonal the generator builds
+
+# --- lighting: Lambert with one directional light plus ambient ------------------------
+_LIGHT = (0.35, 0.55, 1.0)  # mostly from above, tilted so walls facing x and y differ
+_LIGHT_NORM = math.sqrt(sum(c * c for c in _LIGHT))
+LIGHT_DIR = tuple(c / _LIGHT_NORM for c in _LIGHT)  # unit vector towards the light
+AMBIENT = 0.45  # fraction of albedo seen in full shadow (indoor rooms are never black)
+DIFFUSE = 0.55  # AMBIENT + DIFFUSE = 1: a surface facing the light shows its albedo
+BACKGROUND_RGB = (0, 0, 0)  # pixels with no hit (never inside a closed house)
+
+GOLDEN = 0.6180339887  # row stagger fraction: fract(row * GOLDEN) never repeats
+
+# --- procedural patterns ----------------------------------------------------------
+# Every material is one parameter set of the same pattern (cells with seams and a
+# per-cell tint, one octave of value noise, sine stripes or a weave): one formula, so the
+# GLSL and numba versions stay short and identical, and a new material is a table row.
+NO_CELLS_M = 1.0e3  # a cell larger than any house: no seams, one tint
+
+
+@dataclass(frozen=True)
+class Pattern:
+    """Parameters of the procedural pattern (metres, or factors on the vertex colour)."""
+
+    cell_x: float = NO_CELLS_M  # cell size along the surface's first axis
+    cell_y: float = NO_CELLS_M  # cell size along the second axis
+    stagger: float = 0.0  # 1: each row of cells is shifted (boards), 0: a grid (tiles)
+    cell_tint: float = 0.0  # +- half of this: per-cell brightness variation
+    seam_m: float = 0.0  # seam width between cells
+    seam_factor: float = 1.0  # seam brightness relative to the cell ...
+    seam_absolute: float = 0.0  # ... or, with 1, seams take SEAM_RGB (tile grout)
+    noise_freq: float = 0.0  # cells per metre of the value noise
+    noise_ampl: float = 0.0  # noise contrast
+    stripe_freq: float = 0.0  # rad/m of the stripes along the second axis
+    stripe_wobble: float = 0.0  # m: stripes wander along the first axis (wood grain)
+    stripe_ampl: float = 0.0  # stripe contrast
+    weave: float = 0.0  # 1: multiply the stripes by crossing ones (a fabric weave)
+    albedo_scale: float = 1.0  # < 1 for dark materials (screens)
+    specular: float = 0.0  # Blinn-Phong highlight strength (glossy screens)
+    sheen: float = 0.0  # grazing-angle reflection (glossy screens look lit, not black)
+
+
+SEAM_RGB = (0.78, 0.77, 0.74)  # light grey tile grout, an absolute colour
+SPECULAR_SHININESS = 48.0
+WOBBLE_FREQ = 3.0  # rad/m: how fast wood grain lines wander along a board
+
+PATTERNS: dict[int, Pattern] = {
+    Material.PLAIN: Pattern(),
+    # oak-like boards 0.14 x 1.2 m with dark 4 mm seams and grain
+    Material.WOOD_FLOOR: Pattern(
+        cell_x=1.2,
+        cell_y=0.14,
+        stagger=1.0,
+        cell_tint=0.22,
+        seam_m=0.004,
+        seam_factor=0.55,
+        stripe_freq=90.0,
+        stripe_wobble=0.02,
+        stripe_ampl=0.06,
+    ),
+    # 30 cm tiles with 8 mm light grout
+    Material.TILE: Pattern(
+        cell_x=0.30, cell_y=0.30, cell_tint=0.10, seam_m=0.008, seam_absolute=1.0
+    ),
+    # fine pile noise at 1.2 cm
+    Material.CARPET: Pattern(noise_freq=1.0 / 0.012, noise_ampl=0.30),
+    # subtle 5 cm mottling: walls stay flat-looking
+    Material.PLASTER: Pattern(noise_freq=1.0 / 0.05, noise_ampl=0.05),
+    # 6 mm weave plus 5 cm mottling
+    Material.FABRIC: Pattern(
+        noise_freq=1.0 / 0.05,
+        noise_ampl=0.10,
+        stripe_freq=2.0 * math.pi / 0.006,
+        stripe_ampl=0.12,
+        weave=1.0,
+    ),
+    # dark glass: little albedo, a highlight and a grazing sheen
+    Material.SCREEN: Pattern(albedo_scale=0.15, specular=0.55, sheen=0.10),
+}
+PATTERN_FIELDS = tuple(f.name for f in fields(Pattern))
+NUM_MATERIALS = max(PATTERNS) + 1  # ids outside [0, NUM_MATERIALS) shade as PLAIN
+
+
+def pattern_table() -> np.ndarray:
+    """(NUM_MATERIALS, len(PATTERN_FIELDS)) float64 table, the numba side of PATTERNS."""
+    table = np.zeros((NUM_MATERIALS, len(PATTERN_FIELDS)))
+    for mid in range(NUM_MATERIALS):
+        p = PATTERNS.get(mid, Pattern())
+        table[mid] = [getattr(p, name) for name in PATTERN_FIELDS]
+    return table
+
+
+# integer hash constants (lowbias32 by C. Wellons), shared bit for bit by both backends
+HASH_MUL_X = 0x8DA6B343
+HASH_MUL_Y = 0xD8163841
+HASH_MUL_1 = 0x7FEB352D
+HASH_MUL_2 = 0x846CA68B
+HASH_TO_UNIT = 1.0 / 4294967296.0  # uint32 -> [0, 1)
+
+
+def _f(v: float) -> str:
+    """A float literal GLSL accepts (always with a decimal point)."""
+    return repr(float(v))
+
+
+def _vec3(v: tuple[float, float, float]) -> str:
+    return f"vec3({_f(v[0])}, {_f(v[1])}, {_f(v[2])})"
+
+
+def _pattern_arrays() -> str:
+    """GLSL const arrays, one per Pattern field, indexed by material id."""
+    table = pattern_table()
+    lines = []
+    for k, name in enumerate(PATTERN_FIELDS):
+        values = ", ".join(_f(v) for v in table[:, k])
+        lines.append(f"const float P_{name}[{NUM_MATERIALS}] = float[{NUM_MATERIALS}]({values});")
+    return "\n".join(lines)
+
+
+VERTEX_SHADER = f"""
+#version 330
+uniform mat4 u_mvp;
+in vec3 in_position;
+in vec3 in_normal;
+in vec3 in_color;
+in ivec2 in_ids;  // (instance id, material id)
+out vec3 v_world;
+out vec3 v_normal;
+out vec3 v_color;
+flat out int v_instance;
+// the material's Pattern, looked up once per vertex and passed on flat
+flat out vec4 v_cells;  // cell_x, cell_y, stagger, cell_tint
+flat out vec4 v_seam;  // seam_m, seam_factor, seam_absolute, albedo_scale
+flat out vec4 v_texture;  // noise_freq, noise_ampl, stripe_freq, stripe_ampl
+flat out vec4 v_gloss;  // stripe_wobble, weave, specular, sheen
+{_pattern_arrays()}
+void main() {{
+    int m = (in_ids.y >= 0 && in_ids.y < {NUM_MATERIALS}) ? in_ids.y : {Material.PLAIN};
+    v_cells = vec4(P_cell_x[m], P_cell_y[m], P_stagger[m], P_cell_tint[m]);
+    v_seam = vec4(P_seam_m[m], P_seam_factor[m], P_seam_absolute[m], P_albedo_scale[m]);
+    v_texture = vec4(P_noise_freq[m], P_noise_ampl[m], P_stripe_freq[m], P_stripe_ampl[m]);
+    v_gloss = vec4(P_stripe_wobble[m], P_weave[m], P_specular[m], P_sheen[m]);
+    v_world = in_position;
+    v_normal = in_normal;
+    v_color = in_color;
+    v_instance = in_ids.x;
+    // the projection flips y, so framebuffer row 0 is the top image row on readback
+    gl_Position = u_mvp * vec4(in_position, 1.0);
+}}
+"""
+
+FRAGMENT_SHADER = f"""
+#version 330
+uniform vec3 u_eye;
+uniform vec3 u_forward;
+in vec3 v_world;
+in vec3 v_normal;
+in vec3 v_color;
+flat in int v_instance;
+flat in vec4 v_cells;
+flat in vec4 v_seam;
+flat in vec4 v_texture;
+flat in vec4 v_gloss;
+layout(location = 0) out vec4 f_color;
+layout(location = 1) out float f_depth;
+layout(location = 2) out int f_instance;
+
+float hash2(int ix, int iy) {{
+    uint h = uint(ix) * {HASH_MUL_X}u ^ uint(iy) * {HASH_MUL_Y}u;
+    h ^= h >> 16; h *= {HASH_MUL_1}u; h ^= h >> 15; h *= {HASH_MUL_2}u; h ^= h >> 16;
+    return float(h) * {_f(HASH_TO_UNIT)};
+}}
+
+float vnoise(vec2 p) {{
+    vec2 c = floor(p);
+    vec2 f = p - c;
+    vec2 w = f * f * (3.0 - 2.0 * f);
+    int ix = int(c.x); int iy = int(c.y);
+    float a = hash2(ix, iy), b = hash2(ix + 1, iy);
+    float d = hash2(ix, iy + 1), e = hash2(ix + 1, iy + 1);
+    return mix(mix(a, b, w.x), mix(d, e, w.x), w.y);
+}}
+
+void main() {{
+    vec3 n = normalize(v_normal);
+    vec3 to_eye = normalize(u_eye - v_world);
+    if (dot(n, to_eye) < 0.0) n = -n;  // two-sided: light the face the camera sees
+    vec3 an = abs(n);
+    vec2 st = an.z >= max(an.x, an.y) ? v_world.xy : (an.x >= an.y ? v_world.yz : v_world.xz);
+
+    // cells (boards, tiles) with seams and a per-cell tint
+    float sx = v_cells.x, sy = v_cells.y;
+    float row = floor(st.y / sy);
+    float along = st.x + v_cells.z * fract(row * {_f(GOLDEN)}) * sx;
+    float col = floor(along / sx);
+    float lx = along - col * sx, ly = st.y - row * sy;
+    float edge = min(min(lx, sx - lx), min(ly, sy - ly));
+    float tint = 1.0 + v_cells.w * (hash2(int(col), int(row)) - 0.5);
+    // value noise and stripes (wood grain, or a weave)
+    float noise = v_texture.y * (vnoise(st * v_texture.x) - 0.5);
+    float sf = v_texture.z;
+    float stripe = sin((st.y + v_gloss.x * sin(st.x * {_f(WOBBLE_FREQ)})) * sf)
+                 * mix(1.0, sin(st.x * sf), v_gloss.y);
+    vec3 a = v_color * v_seam.w * (tint + noise + v_texture.w * stripe);
+    if (edge < 0.5 * v_seam.x) a = mix(a * v_seam.y, {_vec3(SEAM_RGB)}, v_seam.z);
+
+    vec3 light = {_vec3(LIGHT_DIR)};
+    vec3 c = a * ({_f(AMBIENT)} + {_f(DIFFUSE)} * max(dot(n, light), 0.0));
+    vec3 h = normalize(light + to_eye);
+    c += vec3(v_gloss.z * pow(max(dot(n, h), 0.0), {_f(SPECULAR_SHININESS)})
+              + v_gloss.w * (1.0 - dot(n, to_eye)));
+    f_color = vec4(clamp(c, 0.0, 1.0), 1.0);
+    f_depth = dot(v_world - u_eye, u_forward);
+    f_instance = v_instance;
+}}
+"""
