@@ -1,0 +1,160 @@
+"""Action Proposal Module (paper Appendix C.1, following VLMNav).
+
+From one depth image the APM proposes a few polar actions that are safe (they end on
+floor the camera sees as free), visually distinct (angular spacing) and biased towards
+new territory (explored-map check):
+
+1. navigability: a pixel is floor when its unprojected height is within
+   ``height_tolerance`` of the floor;
+2. ``num_rays`` floor rays over ``ray_fov_factor`` x HFOV; each ray's length is the
+   furthest navigable distance along it (:mod:`compassnav.decision.geometry`);
+3. radius clip ``r <- min(clip_factor * r, r_max)``, drop ``r < r_min``;
+4. greedy selection, longest first: unexplored actions (e_i = 1) at least
+   ``theta_delta`` apart, then explored ones (e_i = 0) at least ``theta_Delta`` from
+   everything already chosen (the paper's two set-builder equations);
+5. ids 1..n from left to right (VLMNav numbers arrows in angle order), id 0 = turn
+   around always present; with no navigable action only id 0 is offered.
+
+Rays are traced only on the image columns they project to, so the whole module reads a
+few dozen depth columns: well under a millisecond per 640x480 frame.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from pydantic import Field
+
+from compassnav.config import StrictModel
+from compassnav.decision.actions import Candidate, PolarAction, turn_around_candidate
+from compassnav.decision.explore_map import ExploredMap
+from compassnav.decision.geometry import free_range_along_columns, sanitize_depth, theta_to_column
+from compassnav.sim.types import CameraIntrinsics, Pose
+
+# VLMNav's angular spacing is ``fov / spacing_ratio`` with fov in degrees and the result
+# used in radians (spacing_ratio = 360, explore_bias = 4); for habitat ObjectNav's 79 deg
+# HFOV that is 79/360 = 0.2194 rad (12.6 deg) and 4x that = 0.8778 rad (50.3 deg).
+_VLMNAV_THETA_DELTA = 79.0 / 360.0
+_VLMNAV_EXPLORE_BIAS = 4.0
+
+
+class ActionProposalConfig(StrictModel):
+    """APM parameters, named after the paper's symbols, defaulting to VLMNav's config."""
+
+    num_rays: int = Field(60, ge=2, le=2000, description="rays cast (VLMNav num_theta: 60)")
+    ray_fov_factor: float = Field(
+        1.5, gt=0.0, le=4.0,
+        description="rays span this x HFOV (VLMNav: 1.5); rays that fall outside the image are dropped",
+    )
+    height_tolerance: float = Field(
+        0.2, gt=0.0, le=2.0, description="navigable if |height - floor| < this (VLMNav navigability_height_threshold: 0.2 m)"
+    )
+    clip_factor: float = Field(2.0 / 3.0, gt=0.0, le=1.0, description="r <- min(clip_factor r, r_max) (paper App. C.1: 2/3; VLMNav clip_frac 0.66)")
+    r_max: float = Field(1.7, gt=0.0, le=10.0, description="r_max, metres (VLMNav max_action_dist: 1.7)")
+    r_min: float = Field(0.75, ge=0.0, le=10.0, description="drop actions with r < r_min, metres (VLMNav filter_thresh: 0.75)")
+    theta_delta: float = Field(
+        _VLMNAV_THETA_DELTA, gt=0.0, lt=math.pi,
+        description="theta_delta: min spacing between unexplored actions, rad (VLMNav fov/spacing_ratio = 79/360 = 0.219 rad)",
+    )
+    theta_Delta: float = Field(
+        _VLMNAV_THETA_DELTA * _VLMNAV_EXPLORE_BIAS, gt=0.0, lt=math.pi,
+        description="theta_Delta > theta_delta: min spacing of explored actions, rad (VLMNav explore_bias 4 x theta_delta = 0.878 rad)",
+    )
+    explore_probe_factor: float = Field(
+        0.8, gt=0.0, le=1.0,
+        description="e_i is read at this fraction of the unclipped ray length, the action's destination region (VLMNav e_i_scaling: 0.8)",
+    )
+    edge_margin: float = Field(
+        0.04, ge=0.0, lt=0.5,
+        description="rays within this fraction of the image width from the left/right edge are dropped so every arrow can be drawn (VLMNav image_edge_threshold: 0.04)",
+    )
+    window: int = Field(4, ge=1, le=64, description="ray trace stops at the first window of this many pixels ... (VLMNav: 4)")
+    min_navigable: int = Field(3, ge=1, le=64, description="... with fewer than this many navigable pixels (VLMNav: <= 2 stops)")
+
+
+@dataclass(frozen=True)
+class RayCast:
+    """The dense initial set A_initial: one entry per ray that lands in the image."""
+
+    thetas: np.ndarray  # (K,) radians, left positive
+    ranges: np.ndarray  # (K,) furthest navigable distance, metres (0 = blocked)
+    columns: np.ndarray  # (K,) image column each ray was traced on
+
+
+def cast_rays(depth: np.ndarray, intrinsics: CameraIntrinsics, camera_height: float, config: ActionProposalConfig) -> RayCast:
+    """Trace ``num_rays`` floor rays and return the ones visible in the image."""
+    d = sanitize_depth(depth)
+    if d.shape != (intrinsics.height, intrinsics.width):
+        raise ValueError(f"depth shape {d.shape} does not match the intrinsics {intrinsics.height}x{intrinsics.width}")
+    half = config.ray_fov_factor * intrinsics.hfov / 2.0
+    thetas = np.linspace(-half, half, config.num_rays)
+    thetas = thetas[np.abs(thetas) < math.pi / 2 - 1e-6]  # behind the camera plane: never visible
+    u = theta_to_column(thetas, intrinsics)
+    margin = config.edge_margin * intrinsics.width
+    visible = (u >= max(margin, 0.0)) & (u < intrinsics.width - margin)
+    thetas, u = thetas[visible], u[visible]
+    cols = np.clip(np.floor(u).astype(np.int64), 0, intrinsics.width - 1)
+    ranges = free_range_along_columns(
+        d, intrinsics, camera_height, cols, config.height_tolerance, config.window, config.min_navigable
+    )
+    return RayCast(thetas, ranges, cols)
+
+
+def _greedy(order: np.ndarray, thetas: np.ndarray, chosen: list[int], spacing: float) -> None:
+    """Append indices from ``order`` whose angle is >= ``spacing`` from every chosen one."""
+    for i in order:
+        if all(abs(thetas[i] - thetas[j]) >= spacing - 1e-9 for j in chosen):
+            chosen.append(int(i))
+
+
+def select_actions(
+    thetas: np.ndarray, radii: np.ndarray, unexplored: np.ndarray, config: ActionProposalConfig
+) -> np.ndarray:
+    """Indices of the final set A_final (paper's two greedy steps), left to right.
+
+    ``radii`` are already clipped. Greedy order is longest first (VLMNav seeds its sweep
+    with the longest unexplored action), ties broken by the smaller |theta|.
+    """
+    chosen: list[int] = []
+    keys = np.lexsort((np.abs(thetas), -radii))  # primary: -r, secondary: |theta|
+    _greedy(keys[unexplored[keys]], thetas, chosen, config.theta_delta)
+    _greedy(keys[~unexplored[keys]], thetas, chosen, config.theta_Delta)
+    idx = np.asarray(chosen, dtype=np.int64)
+    return idx[np.argsort(-thetas[idx], kind="stable")]
+
+
+def propose(
+    depth: np.ndarray,
+    intrinsics: CameraIntrinsics,
+    camera_height: float,
+    pose: Pose,
+    explored_map: ExploredMap | None = None,
+    config: ActionProposalConfig | None = None,
+) -> list[Candidate]:
+    """Candidate actions for one frame: ``[turn-around (id 0), 1, ..., n]``.
+
+    ``explored_map`` is read, not written; update it with this frame first (VLMNav marks
+    the frame before classifying) so that "explored" means "seen within 2 m, now or
+    before". Without a map every action counts as unexplored. Bad depth values (NaN,
+    inf, 0) are no-return pixels; a depth array of the wrong shape raises ValueError.
+    """
+    cfg = config or ActionProposalConfig()
+    rays = cast_rays(depth, intrinsics, camera_height, cfg)
+    radii = cfg.clip_factor * rays.ranges
+    keep = (radii >= cfg.r_min) & (radii > 0.0)
+    thetas, raw, radii = rays.thetas[keep], rays.ranges[keep], np.minimum(radii[keep], cfg.r_max)
+    if explored_map is not None and len(thetas):
+        probe = cfg.explore_probe_factor * raw
+        yaw = pose.yaw + thetas
+        pts = np.stack([pose.x + probe * np.cos(yaw), pose.y + probe * np.sin(yaw)], axis=1)
+        unexplored = ~explored_map.is_explored(pts)
+    else:
+        unexplored = np.ones(len(thetas), dtype=bool)
+    here_explored = True if explored_map is None else bool(explored_map.is_explored([[pose.x, pose.y]])[0])
+    out = [turn_around_candidate(pose, explored=here_explored)]
+    for k, i in enumerate(select_actions(thetas, radii, unexplored, cfg), start=1):
+        action = PolarAction(float(radii[i]), float(thetas[i]))
+        out.append(Candidate(k, action, action.landing(pose), not bool(unexplored[i])))
+    return out

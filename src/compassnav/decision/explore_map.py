@@ -1,0 +1,136 @@
+"""The 2-D explored map (paper Appendix C.1): observed floor within 2 m is explored.
+
+The APM uses it to tell actions into new territory (e_i = 1) from actions into areas
+the agent has already seen up close (e_i = 0), which biases the candidate set towards
+exploration. Like VLMNav, the map is a top-down raster at 100 px/m in world
+coordinates, and each frame marks, for every traced floor ray, the fan from the agent
+out to the ray's free length capped at 2 m (VLMNav draws the same fan as thick lines
+per ray). Filling the fan rather than splatting floor pixels leaves no holes at low
+resolution and also covers the floor just in front of the agent that a level camera
+cannot see (nothing there can be unexplored: the agent sees past it).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+from pydantic import Field
+
+from compassnav.config import StrictModel
+from compassnav.decision.geometry import column_to_theta, free_range_along_columns, sanitize_depth
+from compassnav.sim.navgrid import NavigableGrid
+from compassnav.sim.types import CameraIntrinsics, Pose
+
+
+class ExploredMapConfig(StrictModel):
+    px_per_m: float = Field(100.0, gt=1.0, le=1000.0, description="map resolution (VLMNav map_scale: 100 px/m)")
+    max_range: float = Field(2.0, gt=0.0, le=20.0, description="observed floor within this range is explored (paper App. C.1: 2 m)")
+    num_columns: int = Field(64, ge=4, le=4096, description="image columns traced per frame to build the explored fan")
+    height_tolerance: float = Field(0.2, gt=0.0, le=2.0, description="floor if |height| below this (VLMNav: 0.2 m)")
+
+
+@dataclass
+class ExploredMap:
+    """Boolean top-down raster: ``explored[row, col]``, row along +y, col along +x.
+
+    Cell (i, j) covers ``origin + (j, i) / px_per_m`` to one cell further, the same
+    convention as :class:`~compassnav.sim.navgrid.NavigableGrid`.
+    """
+
+    explored: np.ndarray  # (H, W) bool
+    origin: tuple[float, float]
+    px_per_m: float = 100.0
+    max_range: float = 2.0
+    num_columns: int = 64
+    height_tolerance: float = 0.2
+
+    @classmethod
+    def empty(cls, bounds: tuple[float, float, float, float], config: ExploredMapConfig | None = None) -> ExploredMap:
+        """An all-unexplored map covering ``(xmin, ymin, xmax, ymax)`` metres."""
+        cfg = config or ExploredMapConfig()
+        xmin, ymin, xmax, ymax = (float(b) for b in bounds)
+        if not (xmax > xmin and ymax > ymin):
+            raise ValueError(f"explored-map bounds must have positive extent, got {bounds}")
+        w = int(math.ceil((xmax - xmin) * cfg.px_per_m))
+        h = int(math.ceil((ymax - ymin) * cfg.px_per_m))
+        return cls(np.zeros((h, w), dtype=bool), (xmin, ymin), cfg.px_per_m, cfg.max_range, cfg.num_columns, cfg.height_tolerance)
+
+    @classmethod
+    def for_navgrid(cls, grid: NavigableGrid, config: ExploredMapConfig | None = None, margin: float = 1.0) -> ExploredMap:
+        """A map covering a scene's navigable grid plus ``margin`` metres each side."""
+        h, w = grid.shape
+        x0, y0 = grid.origin
+        bounds = (x0 - margin, y0 - margin, x0 + w * grid.cell_size + margin, y0 + h * grid.cell_size + margin)
+        return cls.empty(bounds, config)
+
+    @classmethod
+    def around(cls, pose: Pose, size_m: float = 50.0, config: ExploredMapConfig | None = None) -> ExploredMap:
+        """A square map centred on ``pose`` (VLMNav: 5000 px = 50 m around the start)."""
+        half = size_m / 2.0
+        return cls.empty((pose.x - half, pose.y - half, pose.x + half, pose.y + half), config)
+
+    # -- geometry ------------------------------------------------------------------------
+    def world_to_px(self, points: np.ndarray) -> np.ndarray:
+        """(N, 2) world (x, y) -> (N, 2) float (col, row) raster coordinates."""
+        p = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+        return np.stack([(p[:, 0] - self.origin[0]) * self.px_per_m, (p[:, 1] - self.origin[1]) * self.px_per_m], axis=1)
+
+    def is_explored(self, points: np.ndarray) -> np.ndarray:
+        """(N,) bool for (N, 2) world points; points off the map are unexplored."""
+        px = np.floor(self.world_to_px(points)).astype(np.int64)
+        h, w = self.explored.shape
+        inside = (px[:, 0] >= 0) & (px[:, 0] < w) & (px[:, 1] >= 0) & (px[:, 1] < h)
+        out = np.zeros(len(px), dtype=bool)
+        out[inside] = self.explored[px[inside, 1], px[inside, 0]]
+        return out
+
+    @property
+    def explored_area(self) -> float:
+        """Explored area in square metres."""
+        return float(self.explored.sum()) / (self.px_per_m * self.px_per_m)
+
+    # -- updates -------------------------------------------------------------------------
+    def mark_fan(self, pose: Pose, thetas: np.ndarray, ranges: np.ndarray) -> None:
+        """Mark the polygon from the agent through the points at (range_k, theta_k)."""
+        thetas = np.asarray(thetas, dtype=np.float64)
+        ranges = np.minimum(np.asarray(ranges, dtype=np.float64), self.max_range)
+        if len(thetas) == 0:
+            return
+        order = np.argsort(thetas)
+        yaw = pose.yaw + thetas[order]
+        pts = np.stack([pose.x + ranges[order] * np.cos(yaw), pose.y + ranges[order] * np.sin(yaw)], axis=1)
+        poly = np.vstack([[pose.x, pose.y], pts])
+        shift = 4  # sub-pixel vertex precision for fillPoly
+        px = np.round(self.world_to_px(poly) * (1 << shift)).astype(np.int32)
+        buf = self.explored.view(np.uint8)
+        cv2.fillPoly(buf, [px.reshape(-1, 1, 2)], 1, lineType=cv2.LINE_8, shift=shift)
+
+    def update(self, depth: np.ndarray, intrinsics: CameraIntrinsics, camera_height: float, pose: Pose) -> None:
+        """Mark the floor observed in this frame within ``max_range`` as explored.
+
+        NaN / inf / zero depth is treated as no return (never floor). Never raises for bad
+        pixel values; raises ValueError only for a depth array of the wrong shape.
+        """
+        d = sanitize_depth(depth)
+        if d.shape != (intrinsics.height, intrinsics.width):
+            raise ValueError(f"depth shape {d.shape} does not match the intrinsics {intrinsics.height}x{intrinsics.width}")
+        cols = np.unique(np.linspace(0, intrinsics.width - 1, self.num_columns).round().astype(np.int64))
+        ranges = free_range_along_columns(d, intrinsics, camera_height, cols, self.height_tolerance)
+        self.mark_fan(pose, column_to_theta(cols, intrinsics), ranges)
+
+    # -- drawing -------------------------------------------------------------------------
+    def to_image(self, pose: Pose | None = None, explored_rgb=(160, 160, 160), background_rgb=(20, 20, 20)) -> np.ndarray:
+        """(H, W, 3) uint8 top-down image, +y up; the agent drawn as a red dot and heading."""
+        img = np.empty(self.explored.shape + (3,), dtype=np.uint8)
+        img[...] = np.asarray(background_rgb, dtype=np.uint8)
+        img[self.explored] = np.asarray(explored_rgb, dtype=np.uint8)
+        if pose is not None:
+            c = self.world_to_px([[pose.x, pose.y]])[0]
+            tip = self.world_to_px([[pose.x + 0.4 * math.cos(pose.yaw), pose.y + 0.4 * math.sin(pose.yaw)]])[0]
+            r = max(2, int(round(0.12 * self.px_per_m)))
+            cv2.circle(img, (int(c[0]), int(c[1])), r, (255, 0, 0), -1)
+            cv2.line(img, (int(c[0]), int(c[1])), (int(tip[0]), int(tip[1])), (255, 0, 0), max(1, r // 2))
+        return np.ascontiguousarray(img[::-1])

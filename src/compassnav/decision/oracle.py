@@ -1,0 +1,130 @@
+"""Oracle annotator: the geodesic distance to the goal of every candidate's landing point.
+
+Compass-Data labels *every* candidate, not only the best one (paper §3.1, App. C.2):
+each landing point (computed from the current pose, as the paper does) gets its
+shortest-path distance to the nearest goal view point. The paper runs an A* planner per
+candidate; here one multi-source distance field per goal set answers all candidates of
+the whole episode with vectorised lookups (FACTS.md: ~33 ms per episode against 7-23 s
+of per-candidate A*, and closer to the exact geodesic). Unreachable points -> ``None``.
+
+The turn-around action (id 0) does not move the agent, so its landing point is the
+current position and its distance is the agent's own distance to the goal.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+
+from compassnav.decision.actions import Candidate, landing_points
+from compassnav.decision.controller import execute
+from compassnav.sim.geodesic import DistanceField, DistanceFieldCache
+from compassnav.sim.navgrid import NavigableGrid
+from compassnav.sim.protocol import Simulator
+from compassnav.sim.types import Pose
+
+
+@runtime_checkable
+class DistanceLookup(Protocol):
+    """Anything with vectorised ``lookup(points) -> (N,) metres`` (inf = unreachable)."""
+
+    def lookup(self, points: np.ndarray) -> np.ndarray: ...
+
+
+def _to_optional(values: np.ndarray) -> list[float | None]:
+    return [float(v) if math.isfinite(float(v)) else None for v in np.asarray(values, dtype=np.float64)]
+
+
+def distances_at(points: np.ndarray, goal_points: np.ndarray, field_or_sim: DistanceLookup | Simulator) -> np.ndarray:
+    """(N,) geodesic metres from ``points`` to the nearest of ``goal_points`` (inf if none)."""
+    pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+    if len(pts) == 0:
+        return np.zeros(0, dtype=np.float64)
+    if isinstance(field_or_sim, DistanceLookup):
+        d = field_or_sim.lookup(pts)
+    elif hasattr(field_or_sim, "geodesic_distance"):
+        d = field_or_sim.geodesic_distance(pts, np.asarray(goal_points, dtype=np.float64).reshape(-1, 2))
+    else:
+        raise TypeError(f"need a distance field (lookup) or a Simulator (geodesic_distance), got {type(field_or_sim).__name__}")
+    d = np.asarray(d, dtype=np.float64).reshape(-1)
+    if d.shape != (len(pts),):
+        raise ValueError(f"distance source returned {d.shape} values for {len(pts)} points")
+    return d
+
+
+def reached_points(sim: Simulator, candidates: list[Candidate], pose: Pose) -> np.ndarray:
+    """(N, 2) positions actually reached by executing each candidate from ``pose``.
+
+    Each candidate is run with the controller from a fresh ``reset_to(pose)``; the agent
+    is put back at ``pose`` afterwards. Costs one rendered step per primitive.
+    """
+    scene = sim.scene_id
+    out = np.zeros((len(candidates), 2), dtype=np.float64)
+    try:
+        for k, cand in enumerate(candidates):
+            sim.reset_to(scene, pose)
+            final = execute(sim, cand.action).final_pose
+            out[k] = (final.x, final.y)
+    finally:
+        sim.reset_to(scene, pose)
+    return out
+
+
+def annotate(
+    candidates: list[Candidate],
+    pose: Pose,
+    goal_points: np.ndarray,
+    field_or_sim: DistanceLookup | Simulator,
+    reached_by: Simulator | None = None,
+) -> list[float | None]:
+    """Geodesic metres from each candidate's landing point to the nearest goal point.
+
+    ``field_or_sim`` is a :class:`~compassnav.sim.geodesic.DistanceField` built for
+    ``goal_points`` (preferred: one per episode) or a simulator, whose
+    ``geodesic_distance`` is used. By default landing points are the candidates'
+    ``landing`` (from the current pose, as in the paper); with ``reached_by`` they are
+    the points the controller actually reaches in that simulator (collisions included).
+    Unreachable -> ``None``. The result is aligned with ``candidates``.
+    """
+    if not candidates:
+        return []
+    pts = reached_points(reached_by, candidates, pose) if reached_by is not None else landing_points(candidates)
+    return _to_optional(distances_at(pts, goal_points, field_or_sim))
+
+
+def optimal_id(candidates: list[Candidate], distances: list[float | None]) -> int | None:
+    """Id of the candidate nearest to the goal (ties: lower id); None if all unreachable."""
+    if len(candidates) != len(distances):
+        raise ValueError(f"{len(candidates)} candidates but {len(distances)} distances")
+    best: tuple[float, int] | None = None
+    for cand, dist in zip(candidates, distances, strict=True):
+        if dist is None:
+            continue
+        key = (float(dist), int(cand.id))
+        if best is None or key < best:
+            best = key
+    return None if best is None else best[1]
+
+
+class EpisodeOracle:
+    """One distance field for an episode's goal set, reused for every step.
+
+    Pass a shared :class:`~compassnav.sim.geodesic.DistanceFieldCache` to reuse fields
+    across episodes of the same scene and goal category.
+    """
+
+    def __init__(self, grid: NavigableGrid, goal_points: np.ndarray, cache: DistanceFieldCache | None = None) -> None:
+        g = np.asarray(goal_points, dtype=np.float64).reshape(-1, 2)
+        if len(g) == 0:
+            raise ValueError("EpisodeOracle needs at least one goal point")
+        self.goal_points = g
+        self.field: DistanceField = cache.get(grid, g) if cache is not None else DistanceField(grid, g)
+
+    def distance(self, points: np.ndarray) -> np.ndarray:
+        """(N,) geodesic metres (inf = unreachable)."""
+        return distances_at(points, self.goal_points, self.field)
+
+    def annotate(self, candidates: list[Candidate], pose: Pose, reached_by: Simulator | None = None) -> list[float | None]:
+        return annotate(candidates, pose, self.goal_points, self.field, reached_by=reached_by)

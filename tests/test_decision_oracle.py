@@ -1,0 +1,83 @@
+"""Oracle annotation against the distance field it reads, on a real navigable grid."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from compassnav.decision import Candidate, PolarAction, turn_around_candidate
+from compassnav.decision.oracle import EpisodeOracle, annotate, optimal_id
+from compassnav.sim.geodesic import DistanceField
+from compassnav.sim.navgrid import NavigableGrid
+from compassnav.sim.types import Pose
+
+
+def two_rooms() -> NavigableGrid:
+    """10 m x 6 m at 5 cm: a wall at x = 5 m with a door at y in [2.5, 3.5], and a sealed
+    closet (x > 8.5, y > 4.5) nobody can reach."""
+    cell = 0.05
+    h, w = 120, 200
+    free = np.ones((h, w), dtype=bool)
+    free[[0, -1], :] = False
+    free[:, [0, -1]] = False
+    free[:, 99:101] = False
+    free[50:70, 99:101] = True  # the door
+    free[88:92, 170:] = False
+    free[90:, 168:172] = False  # closet walls
+    return NavigableGrid(free, (0.0, 0.0), cell)
+
+
+def cands(pose: Pose) -> list[Candidate]:
+    out = [turn_around_candidate(pose)]
+    for k, (r, th) in enumerate([(1.5, 0.6), (1.7, 0.0), (1.2, -0.5)], start=1):
+        a = PolarAction(r, th)
+        out.append(Candidate(k, a, a.landing(pose), False))
+    return out
+
+
+def test_matches_field_lookup_and_turn_around_is_current_position():
+    grid = two_rooms()
+    goals = np.array([[8.0, 1.0], [8.2, 1.1]])
+    field = DistanceField(grid, goals)
+    pose = Pose(2.0, 3.0, 0.0)
+    c = cands(pose)
+    d = annotate(c, pose, goals, field)
+    pts = np.array([x.landing for x in c])
+    np.testing.assert_allclose(d, field.lookup(pts))
+    assert d[0] == pytest.approx(float(field.lookup([[2.0, 3.0]])[0]))
+    # through the door: longer than the straight line
+    assert d[0] > math.dist((2.0, 3.0), (8.0, 1.0))
+    assert optimal_id(c, d) == 2  # straight towards the door
+    oracle = EpisodeOracle(grid, goals)
+    np.testing.assert_allclose(oracle.annotate(c, pose), d)
+
+
+def test_unreachable_is_none():
+    grid = two_rooms()
+    field = DistanceField(grid, np.array([[9.5, 5.5]]))  # inside the sealed closet
+    pose = Pose(2.0, 3.0, 0.0)
+    d = annotate(cands(pose), pose, np.array([[9.5, 5.5]]), field)
+    assert d == [None] * 4
+    assert optimal_id(cands(pose), d) is None
+
+
+def test_partially_unreachable_and_off_grid():
+    grid = two_rooms()
+    goals = np.array([[3.0, 3.0]])
+    field = DistanceField(grid, goals)
+    pose = Pose(2.0, 3.0, 0.0)
+    c = cands(pose) + [Candidate(4, PolarAction(50.0, 0.0), (52.0, 3.0), False)]
+    d = annotate(c, pose, goals, field)
+    assert d[4] is None and all(x is not None for x in d[:4])
+    assert optimal_id(c, d) == int(np.argmin(d[:4]))
+
+
+def test_optimal_id_ties_and_validation():
+    pose = Pose(0, 0, 0)
+    c = cands(pose)
+    assert optimal_id(c, [1.0, 0.5, 0.5, None]) == 1
+    with pytest.raises(ValueError):
+        optimal_id(c, [1.0])
+    assert annotate([], pose, np.zeros((1, 2)), DistanceField(two_rooms(), np.array([[1.0, 1.0]]))) == []
