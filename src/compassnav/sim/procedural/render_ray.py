@@ -1,0 +1,223 @@
+"""``ray`` renderer: embree ray casting (embreex wheels) plus numba shading.
+
+Why it exists: it needs no system libraries, so it is the fallback where EGL/Mesa is
+missing, and an independent implementation of the same camera that tests compare
+the ``gl`` backend against (FACTS.md: 100% instance agreement, 0 mm median depth
+difference). It is ~3x slower than ``gl``; embree holds the GIL, so scale it with
+processes, not threads.
+
+One ray per pixel centre. Ray directions are built with a unit component along the
+optical axis, so embree's hit parameter is the z-depth itself; rays start on the near
+plane, so surfaces closer than ``NEAR_M`` are skipped exactly as ``gl`` clips them.
+Shading ports :mod:`shading`'s GLSL to numba line for line (same hash, same pattern
+table), interpolating normals and colours with embree's barycentrics as the
+rasteriser does.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+
+import numpy as np
+
+from compassnav.sim.mesh import Material, SceneMesh
+from compassnav.sim.procedural import shading as sh
+from compassnav.sim.types import CameraIntrinsics, Pose
+
+# OpenMP costs 2-5 ms per parallel call on 2 cores; workqueue halved frame times (FACTS.md)
+_USER_THREADING = "NUMBA_THREADING_LAYER" in os.environ
+os.environ.setdefault("NUMBA_THREADING_LAYER", "workqueue")
+import numba  # noqa: E402  (must follow the threading-layer default)
+
+if not _USER_THREADING:
+    numba.config.THREADING_LAYER = "workqueue"
+
+_U32 = 0xFFFFFFFF  # int64 products wrap mod 2**64, so masking keeps exact uint32 arithmetic
+_LIGHT = np.array(sh.LIGHT_DIR)
+_SEAM_RGB = np.array(sh.SEAM_RGB)
+_BACKGROUND = np.array(sh.BACKGROUND_RGB, np.uint8)
+_PLAIN = Material.PLAIN  # unknown material ids shade as plain, as in the GLSL
+_F = {name: k for k, name in enumerate(sh.PATTERN_FIELDS)}  # pattern table columns
+(_CELL_X, _CELL_Y, _STAGGER, _TINT, _SEAM, _SEAM_FACTOR, _SEAM_ABS) = (
+    _F[n]
+    for n in ("cell_x", "cell_y", "stagger", "cell_tint", "seam_m", "seam_factor", "seam_absolute")
+)
+(_NOISE_FREQ, _NOISE_AMPL, _STRIPE_FREQ, _WOBBLE, _STRIPE_AMPL, _WEAVE) = (
+    _F[n]
+    for n in ("noise_freq", "noise_ampl", "stripe_freq", "stripe_wobble", "stripe_ampl", "weave")
+)
+(_ALBEDO, _SPECULAR, _SHEEN) = (_F[n] for n in ("albedo_scale", "specular", "sheen"))
+
+
+@numba.njit(cache=True, inline="always")
+def _hash2(ix, iy):
+    """lowbias32 of (ix, iy) in [0, 1): the GLSL ``hash2`` bit for bit."""
+    h = (((ix & _U32) * sh.HASH_MUL_X) & _U32) ^ (((iy & _U32) * sh.HASH_MUL_Y) & _U32)
+    h ^= h >> 16
+    h = (h * sh.HASH_MUL_1) & _U32
+    h ^= h >> 15
+    h = (h * sh.HASH_MUL_2) & _U32
+    h ^= h >> 16
+    return h * sh.HASH_TO_UNIT
+
+
+@numba.njit(cache=True, inline="always")
+def _vnoise(px, py):
+    cx, cy = math.floor(px), math.floor(py)
+    fx, fy = px - cx, py - cy
+    wx, wy = fx * fx * (3.0 - 2.0 * fx), fy * fy * (3.0 - 2.0 * fy)
+    ix, iy = np.int64(cx), np.int64(cy)
+    a, b = _hash2(ix, iy), _hash2(ix + 1, iy)
+    d, e = _hash2(ix, iy + 1), _hash2(ix + 1, iy + 1)
+    lo = a + (b - a) * wx
+    hi = d + (e - d) * wx
+    return lo + (hi - lo) * wy
+
+
+@numba.njit(cache=True)
+def _make_rays(xc, yc, eye, yaw, near, origins, dirs):
+    """World rays through pixel centres; direction = right*xc + up*yc + forward (unit z)."""
+    c, s = math.cos(yaw), math.sin(yaw)
+    for i in range(xc.shape[0]):
+        dx = xc[i] * s + c
+        dy = -xc[i] * c + s
+        dz = yc[i]
+        dirs[i, 0], dirs[i, 1], dirs[i, 2] = dx, dy, dz
+        origins[i, 0] = eye[0] + near * dx
+        origins[i, 1] = eye[1] + near * dy
+        origins[i, 2] = eye[2] + near * dz
+
+
+@numba.njit(cache=True, parallel=True)
+def _shade(prim, tfar, bu, bv, dirs, eye, near, far, positions, normals, colors, inst_v, mat_v, faces,
+           table, light, seam_rgb, background, rgb, depth, instance):  # fmt: skip
+    """Per-pixel port of shading.FRAGMENT_SHADER; writes the three output images (flat)."""
+    n_mat = table.shape[0]
+    for i in numba.prange(prim.shape[0]):
+        p = prim[i]
+        z = near + tfar[i]
+        if p < 0 or z > far:
+            rgb[i, 0], rgb[i, 1], rgb[i, 2] = background[0], background[1], background[2]
+            depth[i] = 0.0
+            instance[i] = 0
+            continue
+        f0, f1, f2 = faces[p, 0], faces[p, 1], faces[p, 2]
+        u, v = bu[i], bv[i]
+        w = 1.0 - u - v
+        wx = eye[0] + z * dirs[i, 0]
+        wy = eye[1] + z * dirs[i, 1]
+        wz = eye[2] + z * dirs[i, 2]
+        nx = w * normals[f0, 0] + u * normals[f1, 0] + v * normals[f2, 0]
+        ny = w * normals[f0, 1] + u * normals[f1, 1] + v * normals[f2, 1]
+        nz = w * normals[f0, 2] + u * normals[f1, 2] + v * normals[f2, 2]
+        nn = math.sqrt(nx * nx + ny * ny + nz * nz) + 1e-30
+        nx, ny, nz = nx / nn, ny / nn, nz / nn
+        ex, ey, ez = eye[0] - wx, eye[1] - wy, eye[2] - wz
+        en = math.sqrt(ex * ex + ey * ey + ez * ez) + 1e-30
+        ex, ey, ez = ex / en, ey / en, ez / en
+        if nx * ex + ny * ey + nz * ez < 0.0:  # two-sided
+            nx, ny, nz = -nx, -ny, -nz
+        ax, ay, az = abs(nx), abs(ny), abs(nz)
+        if az >= max(ax, ay):
+            s, t = wx, wy
+        elif ax >= ay:
+            s, t = wy, wz
+        else:
+            s, t = wx, wz
+        m = mat_v[f0]
+        if m >= n_mat:
+            m = _PLAIN
+        pr = table[m]
+        sx, sy = pr[_CELL_X], pr[_CELL_Y]
+        row = math.floor(t / sy)
+        rf = row * sh.GOLDEN
+        along = s + pr[_STAGGER] * (rf - math.floor(rf)) * sx
+        col = math.floor(along / sx)
+        lx, ly = along - col * sx, t - row * sy
+        edge = min(min(lx, sx - lx), min(ly, sy - ly))
+        tint = 1.0 + pr[_TINT] * (_hash2(np.int64(col), np.int64(row)) - 0.5)
+        noise = pr[_NOISE_AMPL] * (_vnoise(s * pr[_NOISE_FREQ], t * pr[_NOISE_FREQ]) - 0.5)
+        sf = pr[_STRIPE_FREQ]
+        stripe = math.sin((t + pr[_WOBBLE] * math.sin(s * sh.WOBBLE_FREQ)) * sf)
+        stripe *= 1.0 + (math.sin(s * sf) - 1.0) * pr[_WEAVE]
+        k = pr[_ALBEDO] * (tint + noise + pr[_STRIPE_AMPL] * stripe)
+        seam = edge < 0.5 * pr[_SEAM]
+        lam = sh.AMBIENT + sh.DIFFUSE * max(nx * light[0] + ny * light[1] + nz * light[2], 0.0)
+        hx, hy, hz = light[0] + ex, light[1] + ey, light[2] + ez
+        hn = math.sqrt(hx * hx + hy * hy + hz * hz) + 1e-30
+        nh = max((nx * hx + ny * hy + nz * hz) / hn, 0.0)
+        gloss = pr[_SPECULAR] * nh**sh.SPECULAR_SHININESS + pr[_SHEEN] * (
+            1.0 - (nx * ex + ny * ey + nz * ez)
+        )
+        for ch in range(3):
+            a = (w * colors[f0, ch] + u * colors[f1, ch] + v * colors[f2, ch]) / 255.0 * k
+            if seam:
+                a = a * pr[_SEAM_FACTOR] + (seam_rgb[ch] - a * pr[_SEAM_FACTOR]) * pr[_SEAM_ABS]
+            c = min(max(a * lam + gloss, 0.0), 1.0)
+            rgb[i, ch] = np.uint8(c * 255.0 + 0.5)
+        depth[i] = z
+        instance[i] = inst_v[f0]
+
+
+class RayRenderer:
+    """Ray-casts a :class:`SceneMesh` from agent poses: ``render(pose) -> (rgb, depth, instance)``,
+    the same contract and picture as :class:`GLRenderer`."""
+
+    backend = "ray"
+
+    def __init__(self, mesh: SceneMesh, intrinsics: CameraIntrinsics, camera_height: float):
+        from embreex import rtcore_scene
+        from embreex.mesh_construction import TriangleMesh
+
+        self.intrinsics = intrinsics
+        self.camera_height = float(camera_height)
+        self._closed = False
+        self._positions = np.ascontiguousarray(mesh.positions, np.float32)
+        self._normals = np.ascontiguousarray(mesh.normals, np.float32)
+        self._colors = np.ascontiguousarray(mesh.colors, np.float32)
+        self._instance = np.ascontiguousarray(mesh.instance, np.int32)
+        self._material = np.ascontiguousarray(mesh.material, np.int64)
+        self._faces = np.ascontiguousarray(mesh.faces, np.int64)
+        self._scene = None
+        if mesh.num_triangles:
+            self._scene = rtcore_scene.EmbreeScene()
+            TriangleMesh(self._scene, self._positions, self._faces.astype(np.int32))
+        self._table = sh.pattern_table()
+        w, h = intrinsics.width, intrinsics.height
+        cols, rows = np.meshgrid(np.arange(w) + 0.5, np.arange(h) + 0.5)
+        self._xc = ((cols - intrinsics.cx) / intrinsics.fx).ravel()  # right
+        self._yc = (-(rows - intrinsics.cy) / intrinsics.fy).ravel()  # up: row 0 is the top
+        self._origins = np.empty((w * h, 3), np.float32)
+        self._dirs = np.empty((w * h, 3), np.float32)
+
+    def render(self, pose: Pose) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        if self._closed:
+            raise RuntimeError("RayRenderer.render called after close()")
+        h, w = self.intrinsics.height, self.intrinsics.width
+        eye = np.array([pose.x, pose.y, self.camera_height])
+        _make_rays(self._xc, self._yc, eye, float(pose.yaw), sh.NEAR_M, self._origins, self._dirs)
+        n = w * h
+        if self._scene is None:
+            hit = {"primID": np.full(n, -1, np.int32), "tfar": np.zeros(n, np.float32)}
+            hit["u"] = hit["v"] = hit["tfar"]
+        else:
+            hit = self._scene.run(self._origins, self._dirs, output=1)
+        rgb = np.empty((n, 3), np.uint8)
+        depth = np.empty(n, np.float32)
+        instance = np.empty(n, np.int32)
+        _shade(hit["primID"], hit["tfar"], hit["u"], hit["v"], self._dirs, eye, sh.NEAR_M, sh.FAR_M,
+               self._positions, self._normals, self._colors, self._instance, self._material, self._faces,
+               self._table, _LIGHT, _SEAM_RGB, _BACKGROUND, rgb, depth, instance)  # fmt: skip
+        return rgb.reshape(h, w, 3), depth.reshape(h, w), instance.reshape(h, w)
+
+    def close(self) -> None:
+        """Drop the embree scene; safe to call twice."""
+        self._closed = True
+        self._scene = None
+
+    def __enter__(self) -> RayRenderer:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
