@@ -100,3 +100,11 @@ def test_adapters_never_crash_on_policy_text() -> None:
     assert all(0.0 <= o["overall"] <= 1.0 for o in out)
     # well formed, but no such candidate: format credit only
     assert out[2] == pytest.approx({"overall": 0.1, "accuracy": 0.0, "format": 1.0})
+
+
+def test_easyr1_sequential_single_input() -> None:
+    module = load_by_path("easyr1")
+    gt = encode_ground_truth([2.0, 1.0])
+    one = module.compute_score({"response": RESPONSES[1], "response_length": 5, "ground_truth": gt})
+    assert one == module.compute_score([{"response": RESPONSES[1], "ground_truth": gt}])[0]
+    assert one["accuracy"] == 1.0

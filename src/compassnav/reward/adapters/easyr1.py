@@ -19,10 +19,17 @@ from compassnav.reward.adapters.common import config_from_kwargs
 from compassnav.reward.scoring import score_batch
 
 
-def compute_score(reward_inputs: list[dict[str, Any]], **kwargs: Any) -> list[dict[str, float]]:
-    """One ``{"overall", "accuracy", "format"}`` dict per input, in input order."""
+def compute_score(
+    reward_inputs: list[dict[str, Any]] | dict[str, Any], **kwargs: Any
+) -> list[dict[str, float]] | dict[str, float]:
+    """One ``{"overall", "accuracy", "format"}`` dict per input, in input order.
+
+    A single dict (EasyR1's ``reward_type=sequential``) gets a single dict back.
+    """
+    if isinstance(reward_inputs, dict):
+        return compute_score([reward_inputs], **kwargs)[0]
     if not isinstance(reward_inputs, list):
-        raise TypeError("EasyR1 batch reward expects a list of reward inputs")
+        raise TypeError("EasyR1 reward expects a list of reward inputs (or one dict)")
     cfg = config_from_kwargs(kwargs)
     responses = [item.get("response", "") for item in reward_inputs]
     truths = [item["ground_truth"] for item in reward_inputs]
