@@ -1,0 +1,8 @@
+"""The embedded procedural simulator's worlds: seeded houses with typed rooms, furniture
+placed by room-type priors, primitive meshes, a navigable grid and goal view points."""
+
+from compassnav.sim.procedural.furniture import DISTRACTOR_CATEGORIES, GOAL_CATEGORIES
+from compassnav.sim.procedural.house import House, generate_house
+from compassnav.sim.procedural.layout import ROOM_KINDS, Door, Room
+
+__all__ = ["DISTRACTOR_CATEGORIES", "GOAL_CATEGORIES", "ROOM_KINDS", "Door", "House", "Room", "generate_house"]

@@ -1,0 +1,229 @@
+"""One seeded procedural house: floor plan, furniture, grids, goal view points and mesh.
+
+``generate_house(seed)`` is a pure function of its arguments: the seed feeds three
+independent numpy streams (layout, furniture, appearance), so e.g. changing a colour
+palette never moves a wall, and the same seed gives a bit-identical mesh
+(``house.mesh.digest()``). The navigable grid is the free space (walls, furniture and
+the outside rasterised at ``grid_cell``) eroded by the agent radius, reduced to its
+largest 4-connected component: the agent can never stand anywhere else. Goal objects
+that no navigable cell can see from within ``view_point_radius`` are removed, so every
+goal instance is reachable as an ObjectNav target.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy import ndimage
+
+from compassnav.sim.config import HouseConfig
+from compassnav.sim.mesh import Material, SceneMesh
+from compassnav.sim.navgrid import NavigableGrid
+from compassnav.sim.procedural.furniture import GOAL_CATEGORIES, Placed, place_furniture
+from compassnav.sim.procedural.layout import (
+    DOOR_HEIGHT,
+    Door,
+    Layout,
+    Room,
+    WallSegment,
+    generate_layout,
+)
+from compassnav.sim.procedural.models import build_model
+from compassnav.sim.procedural.primitives import PartList, box, rect_xy, tri_normals
+from compassnav.sim.procedural.viewpoints import view_points
+from compassnav.sim.types import SceneObject
+
+MAX_SEED = 2**63 - 1
+GRID_MARGIN = 0.5  # metres of (blocked) outside around the footprint
+CAMERA_HEIGHT = 0.88  # habitat ObjectNav camera height; view points are seen from here
+MAX_VIEW_POINTS = 200  # per object (EpisodeConfig.max_view_points_per_object)
+
+FLOORS: dict[str, tuple[int, tuple[tuple[int, int, int], ...]]] = {
+    "living_room": (Material.WOOD_FLOOR, ((150, 110, 70), (175, 135, 90), (120, 85, 55))),
+    "dining_room": (Material.WOOD_FLOOR, ((160, 120, 80), (135, 95, 60))),
+    "hallway": (Material.WOOD_FLOOR, ((170, 130, 85), (140, 100, 65))),
+    "office": (Material.CARPET, ((110, 110, 115), (95, 105, 120), (130, 120, 105))),
+    "bedroom": (Material.CARPET, ((190, 175, 150), (150, 150, 160), (170, 140, 130))),
+    "kitchen": (Material.TILE, ((210, 210, 205), (180, 175, 165), (200, 205, 210))),
+    "bathroom": (Material.TILE, ((220, 225, 230), (190, 210, 215), (230, 225, 215))),
+}
+WALL_TINTS: tuple[tuple[int, int, int], ...] = (
+    (235, 232, 225), (225, 215, 195), (205, 220, 225), (220, 205, 200), (210, 225, 205), (240, 235, 210),
+)
+EXTERIOR_WALL = (190, 185, 175)
+CEILING = (245, 245, 242)
+TINT_JITTER = 8
+
+
+@dataclass
+class House:
+    """Everything a simulator needs about one house."""
+
+    seed: int
+    config: HouseConfig
+    rooms: list[Room]
+    doors: list[Door]
+    walls: list[WallSegment]
+    objects: list[SceneObject]
+    mesh: SceneMesh
+    navgrid: NavigableGrid
+    obstacles: np.ndarray  # (H, W) bool, same frame as navgrid: walls, furniture, outside
+    sight: np.ndarray  # (H, W) int32: 0 see-through, -1 wall/outside, id of an opaque object
+    bounds: tuple[float, float, float, float]  # (x0, y0, x1, y1) of the footprint
+    placed: list[Placed] = field(default_factory=list, repr=False)
+
+    def room_at(self, x: float, y: float) -> Room | None:
+        return next((r for r in self.rooms if r.contains(x, y)), None)
+
+    def objects_of(self, category: str) -> list[SceneObject]:
+        return [o for o in self.objects if o.category == category]
+
+
+def _check_inputs(seed: object, config: object, grid_cell: float, agent_radius: float, view_point_radius: float, max_view_points: int) -> int:
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
+        raise ValueError(f"house seed must be an integer, got {seed!r}")
+    if not 0 <= int(seed) <= MAX_SEED:
+        raise ValueError(f"house seed {seed} out of range (0..2**63-1)")
+    if not isinstance(config, HouseConfig):
+        raise ValueError(f"config must be a HouseConfig, got {type(config).__name__}")
+    if config.min_rooms > config.max_rooms:
+        raise ValueError(f"house.min_rooms={config.min_rooms} exceeds house.max_rooms={config.max_rooms}")
+    if not 0.005 < grid_cell <= 0.5:
+        raise ValueError(f"grid_cell={grid_cell} out of range (0.005, 0.5]")
+    if not 0.0 < agent_radius < (config.door_width / 2 - grid_cell):
+        raise ValueError(f"agent_radius={agent_radius} must be positive and fit through a {config.door_width} m door")
+    if not view_point_radius > 0.0:
+        raise ValueError(f"view_point_radius={view_point_radius} must be positive")
+    if max_view_points < 1:
+        raise ValueError(f"max_view_points={max_view_points} must be at least 1")
+    return int(seed)
+
+
+def _paint(grid: np.ndarray, box_xy: tuple[float, float, float, float], origin: tuple[float, float], cell: float, value: object) -> None:
+    """Set the cells whose centres lie inside the box."""
+    j0 = max(int(math.ceil((box_xy[0] - origin[0]) / cell - 0.5)), 0)
+    j1 = int(math.floor((box_xy[2] - origin[0]) / cell - 0.5)) + 1
+    i0 = max(int(math.ceil((box_xy[1] - origin[1]) / cell - 0.5)), 0)
+    i1 = int(math.floor((box_xy[3] - origin[1]) / cell - 0.5)) + 1
+    if j1 > j0 and i1 > i0:
+        grid[i0:i1, j0:j1] = value
+
+
+def build_grids(layout: Layout, placed: list[Placed], cell: float, agent_radius: float, camera_height: float = CAMERA_HEIGHT) -> tuple[NavigableGrid, np.ndarray, np.ndarray]:
+    """(navigable grid, obstacle grid, sight grid) for a layout and its furniture."""
+    fx0, fy0, fx1, fy1 = layout.footprint
+    origin = (fx0 - GRID_MARGIN, fy0 - GRID_MARGIN)
+    shape = (int(math.ceil((fy1 - fy0 + 2 * GRID_MARGIN) / cell)), int(math.ceil((fx1 - fx0 + 2 * GRID_MARGIN) / cell)))
+    sight = np.full(shape, -1, dtype=np.int32)
+    _paint(sight, layout.footprint, origin, cell, 0)
+    for w in layout.walls:
+        _paint(sight, w.box, origin, cell, -1)
+    obstacles = sight != 0
+    for k, p in enumerate(placed):
+        _paint(obstacles, p.box, origin, cell, True)
+        if p.spec.blocks_sight and p.size[2] > camera_height:
+            _paint(sight, p.box, origin, cell, k + 1)
+    clearance = ndimage.distance_transform_edt(~obstacles) * cell - cell / 2
+    free = clearance >= agent_radius
+    labels, n = ndimage.label(free)
+    if n > 1:
+        counts = np.bincount(labels.ravel())
+        counts[0] = 0
+        free = labels == int(np.argmax(counts))
+    return NavigableGrid(free=free, origin=origin, cell_size=cell), obstacles, sight
+
+
+def _scene_object(p: Placed, obj_id: int, room_kind: str, vps: np.ndarray) -> SceneObject:
+    hx, hy = p.half_extents
+    return SceneObject(
+        id=obj_id,
+        category=p.category,
+        center=np.array([p.x, p.y, p.size[2] / 2]),
+        size=np.array(p.size, dtype=np.float64),
+        yaw=p.yaw,
+        room=room_kind,
+        footprint=p.corners(),
+        view_points=vps,
+    )
+
+
+def _wall_parts(parts: PartList, w: WallSegment, z0: float, z1: float, tints: list[np.ndarray]) -> None:
+    """A wall box whose two long faces take the tint of the room they face."""
+    x0, y0, x1, y1 = w.box
+    tris = box(((x0 + x1) / 2, (y0 + y1) / 2, (z0 + z1) / 2), (x1 - x0, y1 - y0, z1 - z0))
+    n = tri_normals(tris)
+    k = 1 if w.axis == "x" else 0  # the long faces point along y for an x-axis wall
+    neg, pos = n[:, k] < -1e-9, n[:, k] > 1e-9
+    ends = (np.abs(n[:, 2]) < 1e-9) & ~neg & ~pos
+    for mask, room in ((neg, w.room_neg), (pos, w.room_pos)):
+        parts.add(tris[mask], tints[room] if room >= 0 else EXTERIOR_WALL, Material.PLASTER)
+    parts.add(tris[ends], EXTERIOR_WALL, Material.PLASTER)
+    if z0 > 0:  # lintel: its underside is visible through the door
+        parts.add(tris[n[:, 2] < -1e-9], CEILING, Material.PLASTER)
+
+
+def structure_mesh(layout: Layout, config: HouseConfig, rng: np.random.Generator) -> SceneMesh:
+    """Floors (material by room kind), per-room tinted plaster walls, lintels, ceilings."""
+    parts = PartList()
+    tints = []
+    for room in layout.rooms:
+        material, colors = FLOORS[room.kind]
+        base = np.array(colors[int(rng.integers(len(colors)))], dtype=np.float64)
+        parts.add(rect_xy(room.x0, room.y0, room.x1, room.y1, 0.0, up=True), base + rng.integers(-TINT_JITTER, TINT_JITTER + 1, 3), material)
+        parts.add(rect_xy(room.x0, room.y0, room.x1, room.y1, config.wall_height, up=False), CEILING, Material.PLASTER)
+        tint = np.array(WALL_TINTS[int(rng.integers(len(WALL_TINTS)))], dtype=np.float64)
+        tints.append(tint + rng.integers(-TINT_JITTER, TINT_JITTER + 1, 3))
+    for w in layout.walls:
+        _wall_parts(parts, w, 0.0, config.wall_height, tints)
+    for w in layout.lintels:
+        _wall_parts(parts, w, min(DOOR_HEIGHT, config.wall_height - 0.05), config.wall_height, tints)
+    return parts.to_mesh(0)
+
+
+def generate_house(
+    seed: int,
+    config: HouseConfig | None = None,
+    grid_cell: float = 0.05,
+    agent_radius: float = 0.18,
+    view_point_radius: float = 1.0,
+    max_view_points: int = MAX_VIEW_POINTS,
+    camera_height: float = CAMERA_HEIGHT,
+    build_mesh: bool = True,
+) -> House:
+    """Generate house ``seed`` (0 <= seed < 2**63). Raises ValueError naming a bad input.
+
+    ``build_mesh=False`` skips the triangle mesh (grids and objects only; ``mesh`` is
+    empty), for tools that only need the floor plan.
+    """
+    config = HouseConfig() if config is None else config
+    seed = _check_inputs(seed, config, grid_cell, agent_radius, view_point_radius, max_view_points)
+    layout_ss, furniture_ss, look_ss = np.random.SeedSequence(seed).spawn(3)
+    layout = generate_layout(np.random.default_rng(layout_ss), config)
+    placed = place_furniture(np.random.default_rng(furniture_ss), layout, config.wall_thickness, agent_radius, grid_cell)
+    while True:
+        navgrid, obstacles, sight = build_grids(layout, placed, grid_cell, agent_radius, camera_height)
+        vps = []
+        for k, p in enumerate(placed):
+            if p.category in GOAL_CATEGORIES:
+                vps.append(view_points(p.box, k + 1, navgrid.free, sight, navgrid.origin, grid_cell, view_point_radius, max_view_points))
+            else:
+                vps.append(np.zeros((0, 2)))
+        unseen = [k for k, p in enumerate(placed) if p.category in GOAL_CATEGORIES and len(vps[k]) == 0]
+        if not unseen:
+            break
+        placed = [p for k, p in enumerate(placed) if k not in set(unseen)]
+    objects = [_scene_object(p, k + 1, layout.rooms[p.room].kind, vps[k]) for k, p in enumerate(placed)]
+    mesh = SceneMesh.empty()
+    if build_mesh:
+        look = np.random.default_rng(look_ss)
+        meshes = [structure_mesh(layout, config, look)]
+        for obj, p in zip(objects, placed, strict=True):
+            meshes.append(build_model(p.spec.model, look, p.size).to_mesh(obj.id, p.yaw, (p.x, p.y, 0.0)))
+        mesh = SceneMesh.concatenate(meshes)
+    return House(
+        seed=seed, config=config, rooms=layout.rooms, doors=layout.doors, walls=layout.walls,
+        objects=objects, mesh=mesh, navgrid=navgrid, obstacles=obstacles, sight=sight,
+        bounds=layout.footprint, placed=placed,
+    )
