@@ -137,10 +137,6 @@ class DistanceField:
         free = np.asarray(grid.free, dtype=bool)
         values = np.full(free.shape, np.inf, dtype=np.float64)
         phi = self._seed_phi()
-        # Cells whose centre lies near enough a goal that a point in them may be within
-        # NEAR_GOAL_CELLS of it (the centre is at most half a diagonal from the point).
-        near = (NEAR_GOAL_CELLS + 0.75 - SEED_RADIUS_CELLS) * grid.cell_size
-        self._near_goal = phi < near
         seeded = free & (phi < 0.0)
         if not seeded.any():
             return values  # no goal reaches free space: everything is unreachable
@@ -210,14 +206,7 @@ class DistanceField:
             # The own cell is finite, so wsum > 0 unless the point sits exactly on a corner
             # whose weight is 0 for the own cell; fall back to the own cell value then.
             res = np.where(wsum > 0, acc / np.where(wsum > 0, wsum, 1.0), own_val[good])
-            out[good] = res
-            if self._goal_tree is not None:
-                near_r = NEAR_GOAL_CELLS * cell
-                gi = np.nonzero(good)[0]
-                gi = gi[self._near_goal[own_r[gi], own_c[gi]]]
-                d_goal, _ = self._goal_tree.query(p[gi], distance_upper_bound=near_r)
-                close = np.isfinite(d_goal)
-                out[gi[close]] = np.minimum(out[gi[close]], d_goal[close])
+            out[good] = self._euclidean_bounds(p[good], res, cell)
 
         # Snap: blocked (or unreachable) own cell, look at the neighbourhood.
         snap = inside & ~good
@@ -237,8 +226,23 @@ class DistanceField:
                     cy = grid.origin[1] + (rr + 0.5) * cell
                     cand = val + np.hypot(p[idx, 0] - cx, p[idx, 1] - cy)
                     np.minimum(best, cand, out=best)
+            fin = np.isfinite(best)
+            best[fin] = self._euclidean_bounds(p[idx[fin]], best[fin], cell)
             out[idx] = best
         return out
+
+    def _euclidean_bounds(self, p: np.ndarray, d: np.ndarray, cell: float) -> np.ndarray:
+        """Apply what the straight line to the nearest goal proves about the geodesic.
+
+        The geodesic is never shorter than the straight line, so the interpolated value is
+        raised to it (bilinear reads of a min-of-cones field dip below it on the ridges
+        between goals). Within NEAR_GOAL_CELLS of a goal the straight line is taken as the
+        answer: bilinear interpolation cannot reproduce the cone tip.
+        """
+        if self._goal_tree is None:
+            return d
+        d_goal, _ = self._goal_tree.query(p)
+        return np.where(d_goal <= NEAR_GOAL_CELLS * cell, d_goal, np.maximum(d, d_goal))
 
     def __call__(self, points: np.ndarray) -> np.ndarray:
         return self.lookup(points)

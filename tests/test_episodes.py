@@ -1,0 +1,288 @@
+"""Episode sampling (ObjectNav, IIN), frames, and habitat json.gz round trips."""
+
+from __future__ import annotations
+
+import gzip
+import json
+import math
+
+import numpy as np
+import pytest
+
+from compassnav.sim.config import EpisodeConfig
+from compassnav.sim.episodes import (
+    CATEGORY_TO_TASK_ID,
+    GOAL_CATEGORIES,
+    EpisodeFileError,
+    goals_key,
+    load_episodes,
+    sample_iin_episodes,
+    sample_objectnav_episodes,
+    save_episodes,
+)
+from compassnav.sim.frames import (
+    habitat_rotation_to_yaw,
+    pose_from_habitat,
+    pose_to_habitat,
+    yaw_to_habitat_rotation,
+)
+from compassnav.sim.geodesic import DistanceField, DistanceFieldCache
+from compassnav.sim.navgrid import NavigableGrid
+from compassnav.sim.types import Pose, SceneObject
+
+CELL = 0.05
+SCENE = "procedural/val/00000"
+VIEW_RADIUS = 1.0
+
+
+def make_scene():
+    """Two rooms joined by a 1 m door, a walled-off closet, and goal objects.
+
+    The toilet stands in the closet (reachable only from starts in there); the tv monitor's
+    view points all lie inside a wall (unreachable from anywhere).
+    """
+    free = np.zeros((100, 160), dtype=bool)  # 8 m x 5 m
+    free[2:98, 2:78] = True  # room A, x 0.1..3.9
+    free[2:98, 82:128] = True  # room B, x 4.1..6.4
+    free[40:60, 78:82] = True  # door
+    free[2:98, 132:158] = True  # closet, x 6.6..7.9: walled off
+    grid = NavigableGrid(free=free, origin=(0.0, 0.0), cell_size=CELL)
+    specs = [
+        (1, "chair", (1.0, 1.0)),
+        (2, "chair", (3.0, 4.0)),
+        (3, "bed", (5.5, 4.0)),
+        (4, "toilet", (7.6, 2.5)),
+        (5, "table", (2.0, 2.5)),
+        (6, "sofa", (5.0, 1.0)),
+    ]
+    objects = []
+    fp = grid.free_points()
+    for oid, cat, (x, y) in specs:
+        near = fp[np.hypot(fp[:, 0] - x, fp[:, 1] - y) <= VIEW_RADIUS]
+        objects.append(
+            SceneObject(
+                id=oid,
+                category=cat,
+                center=np.array([x, y, 0.4]),
+                size=np.array([0.5, 0.5, 0.8]),
+                yaw=0.0,
+                room="room",
+                view_points=near[::7],
+            )
+        )
+    in_wall = np.array([[4.0, 1.0], [4.0, 1.2], [6.5, 3.0]])
+    objects.append(
+        SceneObject(
+            id=7,
+            category="tv_monitor",
+            center=np.array([4.0, 1.1, 1.0]),
+            size=np.array([0.1, 0.8, 0.5]),
+            yaw=0.0,
+            room="room",
+            view_points=in_wall,
+        )
+    )
+    return grid, objects
+
+
+@pytest.fixture(scope="module")
+def scene():
+    return make_scene()
+
+
+def test_objectnav_sampling_constraints(scene):
+    grid, objects = scene
+    cfg = EpisodeConfig(min_geodesic_m=1.5, max_geodesic_m=6.0)
+    eps = sample_objectnav_episodes(SCENE, grid, objects, 40, seed=0, config=cfg)
+    assert len(eps) == 40
+    assert len({e.episode_id for e in eps}) == 40
+    by_cat = {o.category: [] for o in objects}
+    for o in objects:
+        by_cat[o.category].append(o)
+    seen = set()
+    for e in eps:
+        assert e.task == "objectnav" and e.scene_id == SCENE
+        assert grid.is_navigable(e.start.position[None])[0]
+        assert -math.pi < e.start.yaw <= math.pi
+        assert cfg.min_geodesic_m <= e.geodesic_distance <= cfg.max_geodesic_m
+        assert e.goal_category in GOAL_CATEGORIES and e.goal_category != "tv_monitor"
+        if e.goal_category == "toilet":
+            assert e.start.x > 6.6  # only closet starts reach the closet's toilet
+        insts = by_cat[e.goal_category]
+        assert e.goal_object_ids == tuple(o.id for o in insts)
+        np.testing.assert_array_equal(
+            e.goal_view_points, np.concatenate([o.view_points for o in insts])
+        )
+        field = DistanceField(grid, e.goal_view_points)
+        assert e.geodesic_distance == pytest.approx(field.lookup(e.start.position[None])[0])
+        assert e.euclidean_distance == pytest.approx(
+            np.min(np.hypot(*(e.goal_view_points - e.start.position).T))
+        )
+        assert e.euclidean_distance <= e.geodesic_distance + 1e-6
+        seen.add(e.goal_category)
+    assert seen >= {"chair", "bed", "sofa"}
+
+
+def test_sampling_is_deterministic_per_seed(scene):
+    grid, objects = scene
+    a = sample_objectnav_episodes(SCENE, grid, objects, 10, seed=5)
+    b = sample_objectnav_episodes(SCENE, grid, objects, 10, seed=5, cache=DistanceFieldCache())
+    c = sample_objectnav_episodes(SCENE, grid, objects, 10, seed=6)
+    assert [(e.start, e.goal_category, e.geodesic_distance) for e in a] == [
+        (e.start, e.goal_category, e.geodesic_distance) for e in b
+    ]
+    assert [e.start for e in a] != [e.start for e in c]
+
+
+def test_category_restriction_and_bad_categories(scene):
+    grid, objects = scene
+    eps = sample_objectnav_episodes(SCENE, grid, objects, 5, seed=1, categories=["bed"])
+    assert {e.goal_category for e in eps} == {"bed"}
+    with pytest.raises(ValueError, match="'lamp'"):
+        sample_objectnav_episodes(SCENE, grid, objects, 5, seed=1, categories=["chair", "lamp"])
+    with pytest.raises(ValueError, match="'table'"):
+        sample_iin_episodes(SCENE, grid, objects, 5, seed=1, categories=["table"])
+    with pytest.raises(ValueError, match="none of the goal categories"):
+        sample_objectnav_episodes(SCENE, grid, objects, 5, seed=1, categories=["potted_plant"])
+    with pytest.raises(ValueError, match="no goal reachable"):
+        sample_objectnav_episodes(SCENE, grid, objects, 5, seed=1, categories=["tv_monitor"])
+    with pytest.raises(ValueError, match="found only"):
+        sample_objectnav_episodes(
+            SCENE,
+            grid,
+            objects,
+            5,
+            seed=1,
+            config=EpisodeConfig(min_geodesic_m=25.0, max_geodesic_m=30.0),
+        )
+
+
+def test_iin_goal_pose_faces_the_instance(scene):
+    grid, objects = scene
+    by_id = {o.id: o for o in objects}
+    eps = sample_iin_episodes(SCENE, grid, objects, 30, seed=2)
+    assert len({e.goal_object_ids for e in eps}) >= 3
+    for e in eps:
+        assert e.task == "iin" and len(e.goal_object_ids) == 1
+        obj = by_id[e.goal_object_ids[0]]
+        np.testing.assert_array_equal(e.goal_view_points, obj.view_points)
+        gp = e.goal_image_pose
+        assert gp is not None
+        assert any(np.allclose([gp.x, gp.y], vp) for vp in obj.view_points)
+        to_obj = obj.position - gp.position
+        assert np.dot(gp.heading, to_obj / np.linalg.norm(to_obj)) == pytest.approx(1.0, abs=1e-9)
+        assert 1.5 <= e.geodesic_distance <= 30.0
+
+
+def test_frames_conversions():
+    # Our +x (yaw 0) is habitat's +x; our +y is habitat's -z (habitat's default forward).
+    assert pose_to_habitat(Pose(1.0, 2.0, 0.0))[0] == [1.0, 0.0, -2.0]
+    np.testing.assert_allclose(yaw_to_habitat_rotation(math.pi / 2), [0, 0, 0, 1], atol=1e-15)
+    for yaw in np.linspace(-math.pi + 1e-9, math.pi, 25):
+        q = yaw_to_habitat_rotation(yaw)
+        assert np.linalg.norm(q) == pytest.approx(1.0)
+        assert math.cos(habitat_rotation_to_yaw(q) - yaw) == pytest.approx(1.0, abs=1e-14)
+        p = pose_from_habitat(*pose_to_habitat(Pose(0.3, -1.7, yaw)))
+        assert (p.x, p.y) == (0.3, -1.7)
+    # A slightly tilted third-party quaternion still gives its ground heading.
+    tilt = np.array([0.01, math.sin(0.4), 0.0, math.cos(0.4)])
+    assert habitat_rotation_to_yaw(tilt) == pytest.approx(0.8 + math.pi / 2, abs=1e-3)
+    with pytest.raises(ValueError):
+        habitat_rotation_to_yaw([0, 0, 0, 0])
+
+
+def test_json_gz_round_trip_and_habitat_layout(tmp_path, scene):
+    grid, objects = scene
+    eps = sample_objectnav_episodes(SCENE, grid, objects, 6, seed=3) + sample_iin_episodes(
+        SCENE, grid, objects, 6, seed=3
+    )
+    path = save_episodes(tmp_path / "sub" / "eps.json.gz", eps, {SCENE: objects})
+    doc = json.loads(gzip.open(path, "rt").read())
+    assert set(doc) >= {"episodes", "goals_by_category", "category_to_task_category_id"}
+    assert doc["category_to_task_category_id"] == CATEGORY_TO_TASK_ID
+    raw = doc["episodes"][0]
+    assert set(raw) >= {
+        "episode_id",
+        "scene_id",
+        "start_position",
+        "start_rotation",
+        "object_category",
+        "info",
+        "goals",
+    }
+    assert len(raw["start_position"]) == 3 and len(raw["start_rotation"]) == 4
+    assert set(raw["info"]) >= {"geodesic_distance", "euclidean_distance"}
+    goal = doc["goals_by_category"][goals_key(SCENE, raw["object_category"])][0]
+    assert set(goal) >= {"object_id", "object_category", "position", "view_points"}
+    assert set(goal["view_points"][0]["agent_state"]) == {"position", "rotation"}
+    back = load_episodes(path)
+    assert len(back) == len(eps)
+    for a, b in zip(eps, back, strict=True):
+        assert (a.episode_id, a.scene_id, a.task, a.goal_category, a.goal_object_ids, a.seed) == (
+            b.episode_id,
+            b.scene_id,
+            b.task,
+            b.goal_category,
+            b.goal_object_ids,
+            b.seed,
+        )
+        assert (a.start.x, a.start.y) == (b.start.x, b.start.y)
+        assert b.start.yaw == pytest.approx(a.start.yaw, abs=1e-12)
+        np.testing.assert_array_equal(a.goal_view_points, b.goal_view_points)
+        assert (a.geodesic_distance, a.euclidean_distance) == (
+            b.geodesic_distance,
+            b.euclidean_distance,
+        )
+        if a.goal_image_pose is None:
+            assert b.goal_image_pose is None
+        else:
+            assert (a.goal_image_pose.x, a.goal_image_pose.y) == (
+                b.goal_image_pose.x,
+                b.goal_image_pose.y,
+            )
+            assert b.goal_image_pose.yaw == pytest.approx(a.goal_image_pose.yaw, abs=1e-12)
+
+
+def test_plain_habitat_file_without_extension_loads(tmp_path, scene):
+    _, objects = scene
+    grid, _ = scene
+    ep = sample_objectnav_episodes(SCENE, grid, objects, 1, seed=0, categories=["chair"])[0]
+    path = save_episodes(tmp_path / "e.json.gz", [ep], {SCENE: objects})
+    doc = json.loads(gzip.open(path, "rt").read())
+    del doc["episodes"][0]["compassnav"]
+    with gzip.open(path, "wt") as f:
+        json.dump(doc, f)
+    (back,) = load_episodes(path)
+    assert back.task == "objectnav" and back.goal_object_ids == ep.goal_object_ids
+    np.testing.assert_array_equal(back.goal_view_points, ep.goal_view_points)
+
+
+def test_bad_files_name_file_and_problem(tmp_path, scene):
+    grid, objects = scene
+    missing = tmp_path / "nope.json.gz"
+    with pytest.raises(EpisodeFileError, match="nope.json.gz.*does not exist"):
+        load_episodes(missing)
+    plain = tmp_path / "plain.json.gz"
+    plain.write_text("{}")
+    with pytest.raises(EpisodeFileError, match="plain.json.gz.*not gzip"):
+        load_episodes(plain)
+    broken = tmp_path / "broken.json.gz"
+    with gzip.open(broken, "wt") as f:
+        f.write("{not json")
+    with pytest.raises(EpisodeFileError, match="broken.json.gz.*not valid JSON"):
+        load_episodes(broken)
+    empty = tmp_path / "empty.json.gz"
+    with gzip.open(empty, "wt") as f:
+        json.dump({"foo": 1}, f)
+    with pytest.raises(EpisodeFileError, match="no 'episodes' list"):
+        load_episodes(empty)
+    ep = sample_objectnav_episodes(SCENE, grid, objects, 1, seed=0)[0]
+    path = save_episodes(tmp_path / "e.json.gz", [ep], {SCENE: objects})
+    doc = json.loads(gzip.open(path, "rt").read())
+    del doc["episodes"][0]["start_rotation"]
+    with gzip.open(path, "wt") as f:
+        json.dump(doc, f)
+    with pytest.raises(EpisodeFileError, match="e.json.gz.*missing key 'start_rotation'"):
+        load_episodes(path)
+    with pytest.raises(ValueError, match="no objects given"):
+        save_episodes(tmp_path / "x.json.gz", [ep], {})
