@@ -1,7 +1,52 @@
-"""`compassnav sim ...` commands."""
+"""`compassnav sim ...`: look at the embedded simulator and write episode sets."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import typer
 
+from compassnav.cli.common import ConfigOption, OverrideOption, fail, load_sim_config
+
 app = typer.Typer(no_args_is_help=True, add_completion=False)
+
+
+@app.command("preview")
+def preview(
+    split: str = typer.Option("val", help="scene split: train, val or test"),
+    seed: int = typer.Option(0, help="scene index within the split"),
+    out: Path = typer.Option(Path("preview.png"), help="PNG panel to write"),
+    config: Path | None = ConfigOption,
+    override: list[str] = OverrideOption,
+) -> None:
+    """One panel: RGB, depth, instance colours and a top-down map of the house."""
+    from compassnav.sim.preview import render_preview
+
+    sim_config = load_sim_config(config, override)
+    try:
+        path = render_preview(split, seed, out, sim_config)
+    except ValueError as exc:
+        fail(str(exc))
+    typer.echo(f"wrote {path}")
+
+
+@app.command("episodes")
+def episodes(
+    task: str = typer.Option("objectnav", help="objectnav or iin"),
+    split: str = typer.Option("val", help="scene split: train, val or test"),
+    count: int = typer.Option(50, min=1, help="number of episodes"),
+    seed: int = typer.Option(0, help="sampling seed"),
+    out: Path = typer.Option(Path("episodes.json.gz"), help="habitat-style json.gz to write"),
+    scenes: int = typer.Option(10, min=1, help="number of scenes of the split to draw episodes from"),
+    config: Path | None = ConfigOption,
+    override: list[str] = OverrideOption,
+) -> None:
+    """Sample an episode set and write it in habitat's ObjectNav json.gz layout."""
+    from compassnav.sim.episode_sets import build_episode_set
+
+    sim_config = load_sim_config(config, override)
+    try:
+        path, n = build_episode_set(task, split, count, seed, out, sim_config, num_scenes=scenes)
+    except ValueError as exc:
+        fail(str(exc))
+    typer.echo(f"wrote {n} {task} episodes to {path}")

@@ -1,0 +1,154 @@
+"""``ProceduralSimulator``: the embedded default backend of the ``Simulator`` protocol.
+
+It glues the seeded house generator, a renderer (moderngl EGL, or embree ray casting),
+the agent kinematics and geodesic distance fields. Houses are generated on demand from
+the scene id and cached, so an evaluation that revisits a scene pays for it once.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import OrderedDict
+
+import numpy as np
+
+from compassnav.sim.config import SimConfig
+from compassnav.sim.geodesic import DistanceFieldCache
+from compassnav.sim.navgrid import NavigableGrid
+from compassnav.sim.procedural.house import House, generate_house
+from compassnav.sim.procedural.kinematics import Kinematics
+from compassnav.sim.procedural.renderer import make_renderer
+from compassnav.sim.scenes import house_seed, parse_scene_id
+from compassnav.sim.types import (
+    CameraIntrinsics,
+    Episode,
+    Observation,
+    Pose,
+    PrimitiveAction,
+    SceneObject,
+    StepResult,
+)
+
+HOUSE_CACHE_SIZE = 4  # houses kept in memory per simulator (each ~1-5 MB of mesh + grids)
+
+
+class ProceduralSimulator:
+    """A :class:`~compassnav.sim.protocol.Simulator` over seeded procedural houses."""
+
+    def __init__(self, config: SimConfig | None = None) -> None:
+        self.config = config or SimConfig()
+        self._intrinsics = self.config.camera.intrinsics()
+        self._houses: OrderedDict[str, House] = OrderedDict()
+        self._house: House | None = None
+        self._scene_id = ""
+        self._renderer = None
+        self._kinematics: Kinematics | None = None
+        self._fields = DistanceFieldCache()
+        self._pose = Pose(0.0, 0.0, 0.0)
+
+    # ----------------------------------------------------------------- scene state
+    @property
+    def intrinsics(self) -> CameraIntrinsics:
+        return self._intrinsics
+
+    @property
+    def camera_height(self) -> float:
+        return self.config.camera.height_m
+
+    @property
+    def scene_id(self) -> str:
+        return self._scene_id
+
+    @property
+    def house(self) -> House:
+        if self._house is None:
+            raise RuntimeError("no scene loaded: call reset() or reset_to() first")
+        return self._house
+
+    @property
+    def objects(self) -> list[SceneObject]:
+        return self.house.objects
+
+    @property
+    def navgrid(self) -> NavigableGrid:
+        return self.house.navgrid
+
+    @property
+    def pose(self) -> Pose:
+        return self._pose
+
+    def load_house(self, scene_id: str) -> House:
+        """Generate (or fetch from the cache) the house behind ``scene_id``."""
+        if scene_id in self._houses:
+            self._houses.move_to_end(scene_id)
+            return self._houses[scene_id]
+        split, index = parse_scene_id(scene_id)
+        cfg = self.config
+        house = generate_house(
+            house_seed(split, index),
+            cfg.house,
+            grid_cell=cfg.grid_cell,
+            agent_radius=cfg.agent.radius,
+            view_point_radius=cfg.episodes.view_point_radius,
+            max_view_points=cfg.episodes.max_view_points_per_object,
+            camera_height=cfg.camera.height_m,
+        )
+        self._houses[scene_id] = house
+        while len(self._houses) > HOUSE_CACHE_SIZE:
+            self._houses.popitem(last=False)
+        return house
+
+    def _load_scene(self, scene_id: str) -> None:
+        if scene_id == self._scene_id and self._house is not None:
+            return
+        house = self.load_house(scene_id)
+        if self._renderer is not None:
+            self._renderer.close()
+        self._renderer = make_renderer(house.mesh, self._intrinsics, self.camera_height, self.config.renderer)
+        self._kinematics = Kinematics(house.navgrid, self.config.agent)
+        self._house = house
+        self._scene_id = scene_id
+
+    # ----------------------------------------------------------------- gym-like API
+    def reset(self, episode: Episode) -> Observation:
+        return self.reset_to(episode.scene_id, episode.start)
+
+    def reset_to(self, scene_id: str, pose: Pose) -> Observation:
+        self._load_scene(scene_id)
+        if not all(math.isfinite(v) for v in (pose.x, pose.y, pose.yaw)):
+            raise ValueError(f"pose {pose} has non-finite values")
+        if not bool(self.navgrid.is_navigable(np.array([[pose.x, pose.y]]))[0]):
+            raise ValueError(f"pose ({pose.x:.3f}, {pose.y:.3f}) is not navigable in {scene_id}")
+        self._pose = pose
+        return self.observe()
+
+    def step(self, action: PrimitiveAction) -> StepResult:
+        if self._kinematics is None:
+            raise RuntimeError("no scene loaded: call reset() or reset_to() first")
+        action = PrimitiveAction(action)
+        self._pose, collided, moved = self._kinematics.step(self._pose, action)
+        return StepResult(self.observe(), collided=collided, moved=moved)
+
+    def observe(self) -> Observation:
+        return self.render_at(self._pose)
+
+    def render_at(self, pose: Pose) -> Observation:
+        if self._renderer is None:
+            raise RuntimeError("no scene loaded: call reset() or reset_to() first")
+        rgb, depth, instance = self._renderer.render(pose)
+        return Observation(rgb=rgb, depth=depth, instance=instance, pose=pose)
+
+    def geodesic_distance(self, points: np.ndarray, goal_points: np.ndarray) -> np.ndarray:
+        field = self._fields.get(self.navgrid, np.asarray(goal_points, dtype=np.float64))
+        return field.lookup(np.asarray(points, dtype=np.float64))
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+    def __enter__(self) -> ProceduralSimulator:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
