@@ -92,43 +92,52 @@ class GLRenderer:
         self.camera_height = float(camera_height)
         self._closed = False
         ctx = self._ctx
-        ctx.enable(moderngl.DEPTH_TEST)
-        self._prog = ctx.program(vertex_shader=VERTEX_SHADER, fragment_shader=FRAGMENT_SHADER)
-        self._buffers = []
-        self._vao = None
-        self._num_indices = 0
-        if mesh.num_triangles:
-            ids = np.stack([mesh.instance.astype(np.int32), mesh.material.astype(np.int32)], axis=1)
-            arrays = [
-                (mesh.positions.astype(np.float32), "3f", "in_position"),
-                (mesh.normals.astype(np.float32), "3f", "in_normal"),
-                (mesh.colors.astype(np.uint8), "3f1", "in_color"),  # u8 normalised to [0, 1]
-                (ids, "2i", "in_ids"),
-            ]
-            content = []
-            for data, fmt, name in arrays:
-                buf = ctx.buffer(np.ascontiguousarray(data).tobytes())
-                self._buffers.append(buf)
-                content.append((buf, fmt, name))
-            index = ctx.buffer(np.ascontiguousarray(mesh.faces, dtype=np.uint32).tobytes())
-            self._buffers.append(index)
-            self._vao = ctx.vertex_array(
-                self._prog, content, index_buffer=index, index_element_size=4
-            )
-            self._num_indices = int(mesh.faces.size)
-        size = (intrinsics.width, intrinsics.height)
-        self._color = ctx.texture(size, 4, dtype="f1")
-        self._depth = ctx.texture(size, 1, dtype="f4")
-        self._instance = ctx.texture(size, 1, dtype="i4")
-        self._zbuffer = ctx.depth_renderbuffer(size)
-        self._fbo = ctx.framebuffer([self._color, self._depth, self._instance], self._zbuffer)
-        self._clear = tuple(c / 255.0 for c in BACKGROUND_RGB)
+        with ctx:  # several renderers may live in one process: make ours current
+            ctx.enable(moderngl.DEPTH_TEST)
+            self._prog = ctx.program(vertex_shader=VERTEX_SHADER, fragment_shader=FRAGMENT_SHADER)
+            self._buffers = []
+            self._vao = None
+            self._num_indices = 0
+            if mesh.num_triangles:
+                ids = np.stack(
+                    [mesh.instance.astype(np.int32), mesh.material.astype(np.int32)], axis=1
+                )
+                arrays = [
+                    (mesh.positions.astype(np.float32), "3f", "in_position"),
+                    (mesh.normals.astype(np.float32), "3f", "in_normal"),
+                    (mesh.colors.astype(np.uint8), "3f1", "in_color"),  # u8 normalised to [0, 1]
+                    (ids, "2i", "in_ids"),
+                ]
+                content = []
+                for data, fmt, name in arrays:
+                    buf = ctx.buffer(np.ascontiguousarray(data).tobytes())
+                    self._buffers.append(buf)
+                    content.append((buf, fmt, name))
+                index = ctx.buffer(np.ascontiguousarray(mesh.faces, dtype=np.uint32).tobytes())
+                self._buffers.append(index)
+                self._vao = ctx.vertex_array(
+                    self._prog, content, index_buffer=index, index_element_size=4
+                )
+                self._num_indices = int(mesh.faces.size)
+            size = (intrinsics.width, intrinsics.height)
+            self._color = ctx.texture(size, 4, dtype="f1")
+            self._depth = ctx.texture(size, 1, dtype="f4")
+            self._instance = ctx.texture(size, 1, dtype="i4")
+            self._zbuffer = ctx.depth_renderbuffer(size)
+            self._fbo = ctx.framebuffer([self._color, self._depth, self._instance], self._zbuffer)
+            self._clear = tuple(c / 255.0 for c in BACKGROUND_RGB)
 
     def render(self, pose: Pose) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         if self._closed:
             raise RuntimeError("GLRenderer.render called after close()")
-        h, w = self.intrinsics.height, self.intrinsics.width
         eye, _, _, forward = camera_basis(pose, self.camera_height)
+        with self._ctx:  # make this renderer's context current (restored on exit)
+            return self._draw(pose, eye, forward)
+
+    def _draw(
+        self, pose: Pose, eye: np.ndarray, forward: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        h, w = self.intrinsics.height, self.intrinsics.width
         fbo = self._fbo
         fbo.use()
         # one clear for all attachments: 0.0 is also integer 0 and "no hit" depth
@@ -154,8 +163,9 @@ class GLRenderer:
         self._closed = True
         objs = [self._fbo, self._zbuffer, self._color, self._depth, self._instance]
         objs += ([self._vao] if self._vao is not None else []) + self._buffers + [self._prog]
-        for obj in objs:
-            obj.release()
+        with self._ctx:
+            for obj in objs:
+                obj.release()
         self._ctx.release()
 
     def __enter__(self) -> GLRenderer:

@@ -1,0 +1,243 @@
+"""Renderers: camera model against analytic geometry, gl/ray agreement, determinism, errors.
+
+The analytic room is built here from boxes so every expected depth follows from the
+pinhole model alone: a wall at known distance, floor rows at ``h * fy / (row - cy)``,
+the ceiling in the top rows, a box to the agent's left in the image's left half.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+
+import numpy as np
+import pytest
+
+from compassnav.sim.mesh import Material, SceneMesh
+from compassnav.sim.procedural import render_gl
+from compassnav.sim.procedural.render_gl import GLRenderer, GLUnavailableError
+from compassnav.sim.procedural.render_ray import RayRenderer
+from compassnav.sim.procedural.renderer import Renderer, make_renderer
+from compassnav.sim.types import CameraIntrinsics, Pose
+
+CAM_H = 0.88
+HFOV = math.radians(79.0)
+ROOM_W, ROOM_D, ROOM_H, WALL_T = 6.0, 4.0, 2.6, 0.1  # room [0, W] x [0, D], walls outside
+BOX_FRONT = 3  # id of the low box straight ahead of the analytic pose, below the horizon
+BOX_LEFT = 2  # id of the box to the left (+y) of the analytic pose
+BOX_ODD_MATERIAL = 4  # id of a box whose material id is unknown to the shaders
+UNKNOWN_MATERIAL = 200
+ANALYTIC_POSE = Pose(1.0, 2.0, 0.0)  # facing +x, the far wall 5 m ahead
+BACKENDS = ("gl", "ray")
+
+
+def box(lo, hi, color, instance: int, material: int) -> SceneMesh:
+    """Axis-aligned box, 4 vertices per face with outward normals."""
+    lo, hi = np.asarray(lo, np.float32), np.asarray(hi, np.float32)
+    pos, nrm, faces = [], [], []
+    for axis in range(3):
+        u, v = [a for a in range(3) if a != axis]
+        for sign in (-1.0, 1.0):
+            base = len(pos)
+            for a, b in ((0, 0), (1, 0), (1, 1), (0, 1)):
+                p = np.empty(3, np.float32)
+                p[axis] = hi[axis] if sign > 0 else lo[axis]
+                p[u], p[v] = (hi[u] if a else lo[u]), (hi[v] if b else lo[v])
+                pos.append(p)
+                n = np.zeros(3, np.float32)
+                n[axis] = sign
+                nrm.append(n)
+            faces += [[base, base + 1, base + 2], [base, base + 2, base + 3]]
+    n_v = len(pos)
+    return SceneMesh(
+        np.array(pos, np.float32), np.array(nrm, np.float32), np.tile(np.asarray(color, np.uint8), (n_v, 1)),
+        np.full(n_v, instance, np.int32), np.full(n_v, material, np.uint8), np.array(faces, np.uint32),
+    )  # fmt: skip
+
+
+def analytic_room() -> SceneMesh:
+    w, d, h, t = ROOM_W, ROOM_D, ROOM_H, WALL_T
+    return SceneMesh.concatenate([
+        box((0, 0, -0.05), (w / 2, d, 0), (150, 105, 60), 0, Material.WOOD_FLOOR),
+        box((w / 2, 0, -0.05), (w, d, 0), (200, 200, 195), 0, Material.TILE),
+        box((0, 0, h), (w, d, h + 0.05), (240, 240, 240), 0, Material.PLASTER),
+        box((-t, -t, 0), (0, d + t, h), (210, 200, 180), 0, Material.PLASTER),
+        box((w, -t, 0), (w + t, d + t, h), (180, 190, 210), 0, Material.PLASTER),
+        box((0, -t, 0), (w, 0, h), (200, 210, 190), 0, Material.PLASTER),
+        box((0, d, 0), (w, d + t, h), (220, 190, 170), 0, Material.PLASTER),
+        box((2.0, 3.0, 0), (3.0, 3.8, 0.5), (60, 90, 140), BOX_LEFT, Material.CARPET),
+        box((3.5, 1.8, 0), (3.9, 2.2, 0.3), (120, 40, 40), BOX_FRONT, Material.FABRIC),
+        box((5.7, 0.3, 1.0), (5.8, 1.0, 1.6), (90, 90, 90), BOX_ODD_MATERIAL, UNKNOWN_MATERIAL),
+    ])  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def intr() -> CameraIntrinsics:
+    return CameraIntrinsics(320, 240, HFOV)
+
+
+@pytest.fixture(scope="module")
+def room() -> SceneMesh:
+    return analytic_room()
+
+
+@pytest.fixture(scope="module")
+def renderers(room, intr):
+    made = {"gl": GLRenderer(room, intr, CAM_H), "ray": RayRenderer(room, intr, CAM_H)}
+    yield made
+    for r in made.values():
+        r.close()
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_shapes_dtypes_and_protocol(renderers, intr, backend):
+    r = renderers[backend]
+    assert isinstance(r, Renderer)
+    rgb, depth, inst = r.render(ANALYTIC_POSE)
+    assert rgb.shape == (intr.height, intr.width, 3) and rgb.dtype == np.uint8
+    assert depth.shape == (intr.height, intr.width) and depth.dtype == np.float32
+    assert inst.shape == (intr.height, intr.width) and inst.dtype == np.int32
+    assert rgb.flags.writeable and depth.flags.c_contiguous
+    rgb2, _, _ = r.render(Pose(3.0, 2.0, 1.0))
+    assert not np.shares_memory(rgb, rgb2), "frames must not alias: callers keep observations"
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_depth_matches_pinhole_geometry(renderers, intr, backend):
+    _, depth, inst = renderers[backend].render(ANALYTIC_POSE)
+    h, w = intr.height, intr.width
+    mid = h // 2 - 1  # the row just above the horizon sees the far wall over every box
+    # z-depth, not ray length: the far-wall row reads the same 5 m across (side walls
+    # are 2 m to either side, so columns within +-1.8 m at 5 m see the far wall)
+    half = int(1.8 / (ROOM_W - ANALYTIC_POSE.x) * intr.fx)
+    far_wall = depth[mid, w // 2 - half : w // 2 + half]
+    np.testing.assert_allclose(far_wall, ROOM_W - ANALYTIC_POSE.x, rtol=1e-4)
+    # floor rows below the box: depth = camera height * fy / (pixel centre - cy)
+    for row in (h - 1, h - 10, h - 30):
+        expected = CAM_H * intr.fy / (row + 0.5 - intr.cy)
+        np.testing.assert_allclose(depth[row, w // 2], expected, rtol=1e-4)
+        assert inst[row, w // 2] == 0
+    # row 0 is the image top: the ceiling, (ROOM_H - CAM_H) above the camera
+    expected_top = (ROOM_H - CAM_H) * intr.fy / (intr.cy - 0.5)
+    np.testing.assert_allclose(depth[0, w // 2], expected_top, rtol=1e-4)
+    # facing +y the wall at y = ROOM_D is 2 m away
+    _, depth_y, _ = renderers[backend].render(Pose(1.0, 2.0, math.pi / 2))
+    np.testing.assert_allclose(depth_y[mid, w // 2], ROOM_D - 2.0, rtol=1e-4)
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_instance_ids_match_objects(renderers, intr, backend):
+    _, depth, inst = renderers[backend].render(ANALYTIC_POSE)
+    h = intr.height
+    assert set(np.unique(inst)) <= {0, BOX_LEFT, BOX_FRONT, BOX_ODD_MATERIAL}
+    # the low box straight ahead: its front face at x = 3.5, under the image centre
+    front = inst == BOX_FRONT
+    assert front.any()
+    rows, cols = np.nonzero(front)
+    assert rows.min() > h // 2 and abs(cols.mean() - intr.cx) < 2.0
+    np.testing.assert_allclose(depth[front].min(), 3.5 - ANALYTIC_POSE.x, rtol=1e-4)  # front face
+    # the box at +y (the agent's left) is drawn in the image's left half
+    left_cols = np.nonzero(inst == BOX_LEFT)[1]
+    assert len(left_cols) and left_cols.max() < intr.cx
+    # the unknown-material box (to the right, -y) renders, shaded as PLAIN
+    odd_cols = np.nonzero(inst == BOX_ODD_MATERIAL)[1]
+    assert len(odd_cols) and odd_cols.min() > intr.cx
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_deterministic_frames(renderers, room, intr, backend):
+    pose = Pose(2.2, 1.3, -2.1)
+    a = renderers[backend].render(pose)
+    renderers[backend].render(ANALYTIC_POSE)
+    b = renderers[backend].render(pose)
+    cls = GLRenderer if backend == "gl" else RayRenderer
+    with cls(room, intr, CAM_H) as fresh:
+        c = fresh.render(pose)
+    for x, y, z in zip(a, b, c, strict=True):
+        assert np.array_equal(x, y) and np.array_equal(x, z)
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_materials_draw_patterns(renderers, intr, backend):
+    """Floors are textured (planks, tiles), not flat colour; screens and seams differ."""
+    rgb, depth, inst = renderers[backend].render(ANALYTIC_POSE)
+    h = intr.height
+    wood = rgb[h - 20 :, :, 0].astype(float)  # near floor: x < 3, wood
+    assert wood.std() > 5.0
+    # a flat PLAIN colour under one light is uniform: the odd-material box's face at x = 5.7
+    face = (inst == BOX_ODD_MATERIAL) & (np.abs(depth - (5.7 - ANALYTIC_POSE.x)) < 1e-3)
+    assert face.sum() > 20
+    odd = rgb[face].astype(float)
+    assert odd.std(axis=0).max() < 1.0
+
+
+def test_gl_and_ray_agree_on_analytic_room(renderers):
+    for pose in (ANALYTIC_POSE, Pose(4.0, 3.0, -2.5), Pose(2.5, 1.0, 2.0)):
+        g, r = renderers["gl"].render(pose), renderers["ray"].render(pose)
+        assert (g[2] == r[2]).mean() >= 0.999
+        assert np.median(np.abs(g[1] - r[1])) < 1e-3
+        assert np.abs(g[0].astype(int) - r[0]).mean() < 1.0
+
+
+def test_gl_and_ray_agree_on_real_houses():
+    """The issue's cross-check: >= 99% instance ids, median depth difference < 1 cm."""
+    from compassnav.sim.procedural.house import generate_house
+
+    intr = CameraIntrinsics(160, 120, HFOV)
+    rng = np.random.default_rng(0)
+    for seed in (3, 11):
+        house = generate_house(seed)
+        free = house.navgrid.free_points()
+        ids = {0} | {o.id for o in house.objects}
+        with GLRenderer(house.mesh, intr, CAM_H) as gl, RayRenderer(house.mesh, intr, CAM_H) as ray:
+            agree, ddiff, seen = [], [], set()
+            for x, y in free[rng.choice(len(free), 12, replace=False)]:
+                pose = Pose(float(x), float(y), float(rng.uniform(-math.pi, math.pi)))
+                g, r = gl.render(pose), ray.render(pose)
+                agree.append((g[2] == r[2]).mean())
+                ddiff.append(np.median(np.abs(g[1] - r[1])))
+                seen |= set(np.unique(g[2]).tolist())
+                assert (g[1] > 0).all(), "a closed house has a surface behind every pixel"
+        assert min(agree) >= 0.99, (seed, agree)
+        assert max(ddiff) < 0.01, (seed, ddiff)
+        assert seen <= ids and len(seen) > 1
+
+
+def test_empty_mesh_renders_nothing(intr):
+    for cls in (GLRenderer, RayRenderer):
+        with cls(SceneMesh.empty(), intr, CAM_H) as r:
+            rgb, depth, inst = r.render(ANALYTIC_POSE)
+        assert not rgb.any() and not depth.any() and not inst.any()
+
+
+def test_close_twice_and_render_after_close(room, intr):
+    for cls in (GLRenderer, RayRenderer):
+        r = cls(room, intr, CAM_H)
+        r.close()
+        r.close()
+        with pytest.raises(RuntimeError, match="after close"):
+            r.render(ANALYTIC_POSE)
+
+
+def test_make_renderer_backends(room, intr):
+    with pytest.raises(ValueError, match="'vulkan'"):
+        make_renderer(room, intr, CAM_H, backend="vulkan")
+    for name, cls in (("gl", GLRenderer), ("ray", RayRenderer), ("auto", GLRenderer)):
+        r = make_renderer(room, intr, CAM_H, backend=name)
+        assert isinstance(r, cls)
+        r.close()
+
+
+def test_auto_falls_back_to_ray_with_a_warning(room, intr, monkeypatch):
+    def no_egl(*args, **kwargs):
+        raise GLUnavailableError("cannot create a headless EGL OpenGL 3.3 context: libEGL missing")
+
+    monkeypatch.setattr(render_gl.GLRenderer, "__init__", no_egl)
+    with pytest.warns(RuntimeWarning, match="libEGL missing"):
+        r = make_renderer(room, intr, CAM_H, backend="auto")
+    assert isinstance(r, RayRenderer)
+    r.close()
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with pytest.raises(GLUnavailableError):
+            make_renderer(room, intr, CAM_H, backend="gl")
