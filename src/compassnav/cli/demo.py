@@ -1,7 +1,75 @@
-"""`compassnav demo`: the main job on the embedded default."""
+"""`compassnav demo`: the main job on the embedded default, end to end, in a few minutes.
+
+It previews a house, generates a small Compass-Data-RFT set for ObjectNav and for
+Instance-Image-Goal navigation (dense candidate distances, backtracking branches),
+exports it to the authors' public schema and to EasyR1, writes its statistics and the
+reward analysis, and prints where everything is. Rerunning resumes finished work.
+"""
 
 from __future__ import annotations
 
+from pathlib import Path
 
-def demo() -> None:
-    raise NotImplementedError("filled in by the integrator")
+import typer
+
+from compassnav.cli.common import fail
+
+DEMO_OBJECTNAV_EPISODES = 8
+DEMO_IIN_EPISODES = 4
+DEMO_WORKERS = 2
+DEMO_EXPORTS = ("compassnav-public", "easyr1")
+
+
+def _generate(task: str, episodes: int, out: Path, workers: int) -> dict:
+    from compassnav.data.config import GenDataConfig
+    from compassnav.data.generate import generate_dataset
+
+    cfg = GenDataConfig(task=task, split="train")
+    resume = (out / "manifest.json").exists()
+    return generate_dataset(cfg, episodes=episodes, seed=0, out=out, workers=workers, resume=resume)
+
+
+def demo(
+    out: Path = typer.Option(Path("out/demo"), "--out", help="directory for everything the demo writes"),
+    episodes: int = typer.Option(DEMO_OBJECTNAV_EPISODES, "--episodes", min=1, help="ObjectNav episodes to generate"),
+    workers: int = typer.Option(DEMO_WORKERS, "--workers", min=1, help="worker processes"),
+) -> None:
+    """Preview a house, generate Compass-Data (ObjectNav + IIN), export it, and analyse it."""
+    from rich.console import Console
+    from rich.table import Table
+
+    from compassnav.cli.reward import analyze
+    from compassnav.data.exports import export
+    from compassnav.data.stats import write_stats
+    from compassnav.sim.preview import render_preview
+
+    console = Console()
+    out.mkdir(parents=True, exist_ok=True)
+    try:
+        console.print("[bold]1/5[/] simulator preview of a val house")
+        preview = render_preview("val", 3, out / "preview.png")
+        console.print("[bold]2/5[/] Compass-Data-RFT, ObjectNav (train houses)")
+        objnav = _generate("objectnav", episodes, out / "rft-objectnav", workers)
+        console.print("[bold]3/5[/] Compass-Data-RFT, Instance-Image-Goal (train houses)")
+        iin = _generate("iin", max(1, episodes // 2), out / "rft-iin", workers)
+        console.print("[bold]4/5[/] exports and dataset statistics")
+        for fmt in DEMO_EXPORTS:
+            export(out / "rft-objectnav", fmt, out / "export" / fmt, overwrite=True)
+        write_stats(out / "rft-objectnav", out / "stats")
+        console.print("[bold]5/5[/] gap-aware reward analysis (paper Figures 4 and 6)")
+        analyze(out=out / "reward", config=None, override=[])
+    except (ValueError, OSError) as exc:
+        fail(str(exc))
+
+    table = Table(title="compassnav demo")
+    table.add_column("what")
+    table.add_column("result")
+    table.add_row("house preview", str(preview))
+    for name, manifest in (("ObjectNav RFT", objnav), ("IIN RFT", iin)):
+        counts = manifest["counts"]
+        table.add_row(name, f"{counts.get('samples', 0)} samples from {counts.get('trajectories', '?')} trajectories "
+                      f"-> {manifest.get('path', '')}")
+    table.add_row("exports", ", ".join(str(out / "export" / f) for f in DEMO_EXPORTS))
+    table.add_row("statistics", str(out / "stats"))
+    table.add_row("reward analysis", str(out / "reward"))
+    console.print(table)
