@@ -46,6 +46,8 @@ def analytic_depth(k: CameraIntrinsics, walls: list[tuple[float, float, float]] 
 
 
 CFG = ActionProposalConfig()
+LINE = ActionProposalConfig(agent_radius=0.0)  # VLMNav's line rays, for exact ray geometry
+R = CFG.agent_radius
 
 
 def test_open_floor_gives_r_max_everywhere():
@@ -58,20 +60,32 @@ def test_open_floor_gives_r_max_everywhere():
 
 @pytest.mark.parametrize("dist", [1.6, 2.0, 2.3])
 def test_wall_ahead_clips_radius(dist):
-    """Wall perpendicular at `dist`: ray theta reaches the wall at dist / cos(theta)."""
+    """Wall perpendicular at `dist`: line ray theta reaches it at dist / cos(theta)."""
     k = intr()
-    c = propose(analytic_depth(k, [(1.0, 0.0, dist)]), k, H_CAM, Pose(0, 0, 0))
+    c = propose(analytic_depth(k, [(1.0, 0.0, dist)]), k, H_CAM, Pose(0, 0, 0), config=LINE)
     assert len(c) > 1
     for x in c[1:]:
-        expected = min(CFG.clip_factor * dist / math.cos(x.theta), CFG.r_max)
+        expected = min(LINE.clip_factor * dist / math.cos(x.theta), LINE.r_max)
         # The last floor pixel before the wall is within one pixel row of the wall's base.
         assert x.r == pytest.approx(expected, rel=0.02)
         assert x.r <= dist - 0.2
 
 
+@pytest.mark.parametrize("dist", [1.8, 2.3, 2.8])
+def test_wall_ahead_with_agent_width(dist):
+    """The agent's disc touches a perpendicular wall when its centre is R from it:
+    along ray theta that is (dist - R) / cos(theta)."""
+    k = intr()
+    c = propose(analytic_depth(k, [(1.0, 0.0, dist)]), k, H_CAM, Pose(0, 0, 0))
+    assert len(c) > 1
+    for x in c[1:]:
+        expected = min(CFG.clip_factor * (dist - R) / math.cos(x.theta), CFG.r_max)
+        assert x.r == pytest.approx(expected, rel=0.03)
+
+
 def test_ray_ranges_match_geometry():
     k = intr()
-    rays = cast_rays(analytic_depth(k, [(1.0, 0.0, 3.0)]), k, H_CAM, CFG)
+    rays = cast_rays(analytic_depth(k, [(1.0, 0.0, 3.0)]), k, H_CAM, LINE)
     assert np.all(np.abs(rays.thetas) < k.hfov / 2)
     np.testing.assert_allclose(rays.ranges, 3.0 / np.cos(rays.thetas), rtol=0.02)
 
@@ -95,12 +109,16 @@ def test_side_wall_only_on_one_side():
     """A wall 1.2 m to the left running forward: left rays hit it, right rays are open."""
     k = intr()
     depth = analytic_depth(k, [(0.0, 1.0, 1.2)])
-    c = propose(depth, k, H_CAM, Pose(0, 0, 0))
+    c = propose(depth, k, H_CAM, Pose(0, 0, 0), config=LINE)
     for x in c[1:]:
         if x.theta > 0:
-            assert x.r == pytest.approx(min(CFG.clip_factor * 1.2 / math.sin(x.theta), CFG.r_max), rel=0.03)
+            assert x.r == pytest.approx(min(LINE.clip_factor * 1.2 / math.sin(x.theta), LINE.r_max), rel=0.03)
         else:
-            assert x.r == pytest.approx(CFG.r_max)
+            assert x.r == pytest.approx(LINE.r_max)
+    # with the agent's width, a left ray stops when the disc's edge reaches the wall
+    for x in propose(depth, k, H_CAM, Pose(0, 0, 0))[1:]:
+        if x.theta > 0.3:
+            assert x.r == pytest.approx(min(CFG.clip_factor * (1.2 - R) / math.sin(x.theta), CFG.r_max), rel=0.05)
 
 
 @pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf, 0.0, -1.0])
@@ -191,4 +209,4 @@ def test_low_resolution_works():
     c = propose(analytic_depth(k, [(1.0, 0.0, 2.0)]), k, H_CAM, Pose(0, 0, 0))
     assert len(c) > 1
     for x in c[1:]:
-        assert x.r == pytest.approx(min(CFG.clip_factor * 2.0 / math.cos(x.theta), CFG.r_max), rel=0.05)
+        assert x.r == pytest.approx(min(CFG.clip_factor * (2.0 - R) / math.cos(x.theta), CFG.r_max), rel=0.05)

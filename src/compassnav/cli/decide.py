@@ -2,6 +2,101 @@
 
 from __future__ import annotations
 
+import json
+from pathlib import Path
 
-def decide() -> None:
-    raise NotImplementedError("compassnav decide lands with the decision layer (issue 3)")
+import typer
+
+from compassnav.cli.common import ConfigOption, OverrideOption, fail, load_sim_config
+
+
+def _round(v: float | None, nd: int = 4) -> float | None:
+    return None if v is None else round(float(v), nd)
+
+
+def decide(
+    split: str = typer.Option("val", help="scene split: train, val or test"),
+    episode: int = typer.Option(0, min=0, help="episode index: one episode sampled in scene <index> of the split"),
+    steps: int = typer.Option(20, min=1, help="decisions to run (stops earlier on success or at 500 primitive steps)"),
+    out: Path = typer.Option(Path("out/decide"), help="folder for the per-step overlay images"),
+    json_out: bool = typer.Option(False, "--json", help="print one JSON object per step"),
+    seed: int = typer.Option(0, help="episode sampling seed"),
+    task: str = typer.Option("objectnav", help="objectnav or iin (iin writes the view | goal-image composite)"),
+    config: Path | None = ConfigOption,
+    override: list[str] = OverrideOption,
+) -> None:
+    """Run the oracle-greedy agent (always the candidate nearest to the goal) and dump
+    each decision: overlay image with the chosen arrow highlighted, and JSON."""
+    import numpy as np
+    from PIL import Image
+
+    from compassnav.decision.greedy import GreedyConfig, run_oracle_greedy
+    from compassnav.decision.overlay import compose_iin, draw_candidates
+    from compassnav.sim.episodes import sample_iin_episodes, sample_objectnav_episodes
+    from compassnav.sim.factory import make_simulator
+    from compassnav.sim.geodesic import DistanceFieldCache
+    from compassnav.sim.scenes import scene_id
+
+    if task not in ("objectnav", "iin"):
+        fail(f"unknown task {task!r}; expected objectnav or iin")
+    sim_config = load_sim_config(config, override)
+    try:
+        sid = scene_id(split, episode)
+    except ValueError as exc:
+        fail(str(exc))
+    sim = make_simulator(sim_config)
+    cache = DistanceFieldCache()
+    try:
+        house_loader = getattr(sim, "load_house", None)
+        if house_loader is None:
+            fail("compassnav decide samples episodes on the procedural backend only")
+        house = house_loader(sid)
+        sampler = sample_objectnav_episodes if task == "objectnav" else sample_iin_episodes
+        try:
+            ep = sampler(sid, house.navgrid, house.objects, 1, seed, sim_config.episodes, cache=cache)[0]
+        except ValueError as exc:
+            fail(str(exc))
+        goal_img = None
+        if task == "iin" and ep.goal_image_pose is not None:
+            sim.reset(ep)
+            goal_img = sim.render_at(ep.goal_image_pose).rgb
+        out.mkdir(parents=True, exist_ok=True)
+        cfg = GreedyConfig(success_distance=sim_config.success_distance)
+        n = 0
+        for rec in run_oracle_greedy(sim, ep, steps, cfg, cache):
+            img = draw_candidates(rec.observation.rgb, rec.candidates, sim.intrinsics, sim.camera_height, rec.chosen_id)
+            if goal_img is not None:
+                img = compose_iin(img, goal_img)
+            path = out / f"step_{rec.step:03d}.png"
+            Image.fromarray(np.ascontiguousarray(img)).save(path)
+            n += 1
+            if json_out:
+                obj = {
+                    "step": rec.step,
+                    "episode_id": ep.episode_id,
+                    "scene_id": ep.scene_id,
+                    "goal": ep.goal_category,
+                    "pose": [round(v, 4) for v in rec.pose.to_list()],
+                    "candidates": [
+                        {
+                            "id": c.id,
+                            "r": round(c.r, 4),
+                            "theta": round(c.theta, 4),
+                            "landing": [round(c.landing[0], 4), round(c.landing[1], 4)],
+                            "explored": c.explored,
+                            "distance": _round(d),
+                            "reached_distance": _round(e),
+                        }
+                        for c, d, e in zip(rec.candidates, rec.distances, rec.reached_distances, strict=True)
+                    ],
+                    "optimal_id": rec.optimal_id,
+                    "chosen_id": rec.chosen_id,
+                    "primitives": [p.name for p in rec.execution.primitives],
+                    "collisions": rec.execution.collisions,
+                    "image": str(path),
+                }
+                typer.echo(json.dumps(obj))
+        if not json_out:
+            typer.echo(f"wrote {n} decision images to {out}")
+    finally:
+        sim.close()

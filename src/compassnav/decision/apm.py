@@ -7,7 +7,9 @@ new territory (explored-map check):
 1. navigability: a pixel is floor when its unprojected height is within
    ``height_tolerance`` of the floor;
 2. ``num_rays`` floor rays over ``ray_fov_factor`` x HFOV; each ray's length is the
-   furthest navigable distance along it (:mod:`compassnav.decision.geometry`);
+   furthest navigable distance along it (:mod:`compassnav.decision.geometry`),
+   shortened so the agent's disc (``agent_radius``) clears every obstacle seen next to
+   the ray (an addition to VLMNav: its line rays graze door frames; 0 turns it off);
 3. radius clip ``r <- min(clip_factor * r, r_max)``, drop ``r < r_min``;
 4. greedy selection, longest first: unexplored actions (e_i = 1) at least
    ``theta_delta`` apart, then explored ones (e_i = 0) at least ``theta_Delta`` from
@@ -30,7 +32,14 @@ from pydantic import Field
 from compassnav.config import StrictModel
 from compassnav.decision.actions import Candidate, PolarAction, turn_around_candidate
 from compassnav.decision.explore_map import ExploredMap
-from compassnav.decision.geometry import free_range_along_columns, sanitize_depth, theta_to_column
+from compassnav.decision.geometry import (
+    column_to_theta,
+    corridor_limit,
+    free_range_along_columns,
+    obstacle_ranges,
+    sanitize_depth,
+    theta_to_column,
+)
 from compassnav.sim.types import CameraIntrinsics, Pose
 
 # VLMNav's angular spacing is ``fov / spacing_ratio`` with fov in degrees and the result
@@ -70,6 +79,12 @@ class ActionProposalConfig(StrictModel):
         0.04, ge=0.0, lt=0.5,
         description="rays within this fraction of the image width from the left/right edge are dropped so every arrow can be drawn (VLMNav image_edge_threshold: 0.04)",
     )
+    agent_radius: float = Field(
+        0.18, ge=0.0, le=1.0,
+        description="rays are shortened so a disc of this radius fits along them (habitat ObjectNav agent: 0.18 m); "
+        "0 = VLMNav's line rays, which graze door frames",
+    )
+    corridor_columns: int = Field(160, ge=2, le=4096, description="image columns sampled for the agent-width check")
     window: int = Field(4, ge=1, le=64, description="ray trace stops at the first window of this many pixels ... (VLMNav: 4)")
     min_navigable: int = Field(3, ge=1, le=64, description="... with fewer than this many navigable pixels (VLMNav: <= 2 stops)")
 
@@ -99,6 +114,15 @@ def cast_rays(depth: np.ndarray, intrinsics: CameraIntrinsics, camera_height: fl
     ranges = free_range_along_columns(
         d, intrinsics, camera_height, cols, config.height_tolerance, config.window, config.min_navigable
     )
+    if config.agent_radius > 0.0 and len(cols):
+        scan = np.unique(np.linspace(0, intrinsics.width - 1, config.corridor_columns).round().astype(np.int64))
+        scan_free = free_range_along_columns(
+            d, intrinsics, camera_height, scan, config.height_tolerance, config.window, config.min_navigable
+        )
+        ranges = corridor_limit(
+            thetas, ranges, column_to_theta(scan, intrinsics), obstacle_ranges(d, intrinsics, scan, scan_free),
+            config.agent_radius,
+        )
     return RayCast(thetas, ranges, cols)
 
 
@@ -152,8 +176,7 @@ def propose(
         unexplored = ~explored_map.is_explored(pts)
     else:
         unexplored = np.ones(len(thetas), dtype=bool)
-    here_explored = True if explored_map is None else bool(explored_map.is_explored([[pose.x, pose.y]])[0])
-    out = [turn_around_candidate(pose, explored=here_explored)]
+    out = [turn_around_candidate(pose)]  # the agent's own cell: explored by definition
     for k, i in enumerate(select_actions(thetas, radii, unexplored, cfg), start=1):
         action = PolarAction(float(radii[i]), float(thetas[i]))
         out.append(Candidate(k, action, action.landing(pose), not bool(unexplored[i])))

@@ -12,7 +12,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+import numpy as np
+
 from compassnav.decision.actions import PolarAction
+from compassnav.sim.navgrid import NavigableGrid
 from compassnav.sim.protocol import Simulator
 from compassnav.sim.types import Observation, Pose, PrimitiveAction, wrap_angle
 
@@ -100,3 +103,34 @@ def execute(
                 break
     truncated = stopped_early or len(plan_cut) < len(plan)
     return Execution(taken, len(collided), len(taken), sim.pose, moved, collided, obs, truncated)
+
+
+def dry_run(
+    grid: NavigableGrid, pose: Pose, action: PolarAction, turn_deg: float = 30.0, forward_step: float = 0.25
+) -> Pose:
+    """Where ``translate(action)`` leaves the agent, traced on the navigable grid alone.
+
+    The primitives turn by whole ``turn_deg`` steps and move whole ``forward_step`` steps,
+    so the agent really ends ``ceil(r / 0.25) * 0.25`` metres along
+    ``yaw + sign(theta) * ceil(|theta| / 30deg) * 30deg``, not at the nominal landing
+    point. With sliding off (habitat ObjectNav) a blocked forward step stops at the wall
+    and every later one collides in place, so the end point is the last free point of
+    that straight segment (sampled every 1/8 cell). Renders nothing: this is how the
+    oracle can score the point an action *reaches* at the cost of a grid lookup.
+    """
+    prims = translate(action, turn_deg, forward_step)
+    turns = sum(1 for p in prims if p == PrimitiveAction.TURN_LEFT) - sum(1 for p in prims if p == PrimitiveAction.TURN_RIGHT)
+    yaw = wrap_angle(pose.yaw + math.radians(turn_deg) * turns)
+    dist = forward_step * sum(1 for p in prims if p == PrimitiveAction.MOVE_FORWARD)
+    if dist <= 0.0:
+        return Pose(pose.x, pose.y, yaw)
+    step = grid.cell_size / 8.0
+    n = int(math.ceil(dist / step))
+    t = np.linspace(0.0, dist, n + 1)
+    pts = np.stack([pose.x + t * math.cos(yaw), pose.y + t * math.sin(yaw)], axis=1)
+    free = grid.is_navigable(pts)
+    if free.all():
+        return Pose(float(pts[-1, 0]), float(pts[-1, 1]), yaw)
+    first = int(np.argmin(free))
+    k = max(first - 1, 0)
+    return Pose(float(pts[k, 0]), float(pts[k, 1]), yaw)

@@ -97,3 +97,42 @@ def free_range_along_columns(
     lateral = (columns + 0.5 - intrinsics.cx) / intrinsics.fx
     rng = d * np.sqrt(1.0 + lateral * lateral)
     return np.where(ok, rng, 0.0)
+
+
+def obstacle_ranges(
+    depth: np.ndarray, intrinsics: CameraIntrinsics, columns: np.ndarray, free_ranges: np.ndarray
+) -> np.ndarray:
+    """(K,) horizontal distance to where each column's free floor ends (inf: no end seen).
+
+    A column with free floor ends at its free range; a column blocked at the bottom row ends
+    at the surface that bottom pixel sees (an obstacle nearer than the nearest visible
+    floor); a column without any depth return gives no evidence (inf).
+    """
+    columns = np.asarray(columns, dtype=np.int64)
+    lateral = (columns + 0.5 - intrinsics.cx) / intrinsics.fx
+    bottom = depth[-1, columns].astype(np.float64) * np.sqrt(1.0 + lateral * lateral)
+    return np.where(free_ranges > 0, free_ranges, np.where(bottom > 0, bottom, np.inf))
+
+
+def corridor_limit(
+    thetas: np.ndarray, ranges: np.ndarray, obs_thetas: np.ndarray, obs_ranges: np.ndarray, radius: float
+) -> np.ndarray:
+    """Ray lengths shortened so a disc of ``radius`` can travel them without touching an
+    obstacle point seen in the image.
+
+    Each column's obstacle point (range rho, angle phi) blocks ray theta if it lies within
+    ``radius`` of the ray: lateral offset ``l = rho sin(phi - theta)``; the disc centre must
+    stop ``sqrt(radius^2 - l^2)`` before the point's along-ray distance. A line-ray APM
+    (VLMNav) ignores the agent's width and proposes moves that graze door frames.
+    """
+    if radius <= 0.0 or len(thetas) == 0:
+        return np.asarray(ranges, dtype=np.float64)
+    fin = np.isfinite(obs_ranges)
+    rho, phi = obs_ranges[fin][None, :], obs_thetas[fin][None, :]
+    delta = phi - np.asarray(thetas, dtype=np.float64)[:, None]
+    lat = rho * np.sin(delta)
+    along = rho * np.cos(delta)
+    hit = (np.abs(lat) < radius) & (along > 0.0)
+    stop = np.where(hit, along - np.sqrt(np.maximum(radius * radius - lat * lat, 0.0)), np.inf)
+    limit = stop.min(axis=1) if stop.shape[1] else np.full(len(thetas), np.inf)
+    return np.clip(np.minimum(ranges, limit), 0.0, None)

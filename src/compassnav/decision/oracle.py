@@ -19,7 +19,7 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 
 from compassnav.decision.actions import Candidate, landing_points
-from compassnav.decision.controller import execute
+from compassnav.decision.controller import dry_run, execute
 from compassnav.sim.geodesic import DistanceField, DistanceFieldCache
 from compassnav.sim.navgrid import NavigableGrid
 from compassnav.sim.protocol import Simulator
@@ -54,12 +54,17 @@ def distances_at(points: np.ndarray, goal_points: np.ndarray, field_or_sim: Dist
     return d
 
 
-def reached_points(sim: Simulator, candidates: list[Candidate], pose: Pose) -> np.ndarray:
+def reached_points(sim: Simulator | NavigableGrid, candidates: list[Candidate], pose: Pose) -> np.ndarray:
     """(N, 2) positions actually reached by executing each candidate from ``pose``.
 
-    Each candidate is run with the controller from a fresh ``reset_to(pose)``; the agent
-    is put back at ``pose`` afterwards. Costs one rendered step per primitive.
+    With a :class:`NavigableGrid` the controller is dry-run on the grid
+    (:func:`~compassnav.decision.controller.dry_run`, sliding off, no rendering). With a
+    simulator each candidate is run from a fresh ``reset_to(pose)`` and the agent is put
+    back at ``pose`` afterwards (one rendered step per primitive, but exact for any
+    backend, sliding included).
     """
+    if isinstance(sim, NavigableGrid):
+        return np.array([[p.x, p.y] for p in (dry_run(sim, pose, c.action) for c in candidates)], dtype=np.float64).reshape(-1, 2)
     scene = sim.scene_id
     out = np.zeros((len(candidates), 2), dtype=np.float64)
     try:
@@ -77,7 +82,7 @@ def annotate(
     pose: Pose,
     goal_points: np.ndarray,
     field_or_sim: DistanceLookup | Simulator,
-    reached_by: Simulator | None = None,
+    reached_by: Simulator | NavigableGrid | None = None,
 ) -> list[float | None]:
     """Geodesic metres from each candidate's landing point to the nearest goal point.
 
@@ -85,7 +90,8 @@ def annotate(
     ``goal_points`` (preferred: one per episode) or a simulator, whose
     ``geodesic_distance`` is used. By default landing points are the candidates'
     ``landing`` (from the current pose, as in the paper); with ``reached_by`` they are
-    the points the controller actually reaches in that simulator (collisions included).
+    the points the controller actually reaches, in that simulator or dry-run on that
+    navigable grid (whole 30-degree turns, whole 0.25 m steps, stops at walls).
     Unreachable -> ``None``. The result is aligned with ``candidates``.
     """
     if not candidates:
@@ -126,5 +132,7 @@ class EpisodeOracle:
         """(N,) geodesic metres (inf = unreachable)."""
         return distances_at(points, self.goal_points, self.field)
 
-    def annotate(self, candidates: list[Candidate], pose: Pose, reached_by: Simulator | None = None) -> list[float | None]:
+    def annotate(
+        self, candidates: list[Candidate], pose: Pose, reached_by: Simulator | NavigableGrid | None = None
+    ) -> list[float | None]:
         return annotate(candidates, pose, self.goal_points, self.field, reached_by=reached_by)
