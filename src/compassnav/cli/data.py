@@ -1,7 +1,177 @@
-"""`compassnav data ...` commands."""
+"""`compassnav data ...` commands: generate, export, stats, distill.
+
+Heavy modules (simulator, pyarrow writers, matplotlib, httpx) are imported inside the
+commands so ``compassnav --help`` stays fast. Bad input exits with status 2 and a
+one-line message; a run that wrote nothing usable exits with status 1.
+"""
 
 from __future__ import annotations
+
+from pathlib import Path
+from typing import NoReturn
 
 import typer
 
 app = typer.Typer(no_args_is_help=True, add_completion=False)
+
+ConfigOpt = typer.Option(None, "--config", help="YAML GenDataConfig file")
+SetOpt = typer.Option([], "--set", "-s", help="dotted override, e.g. sim.camera.width=320 (repeatable)")
+
+
+def _fail(message: str, code: int = 2) -> NoReturn:
+    typer.secho(f"error: {message}", fg=typer.colors.RED, err=True)
+    raise typer.Exit(code=code)
+
+
+def _gen_config(config: Path | None, overrides: list[str], **fields):
+    from compassnav.config import ConfigError, load_config  # noqa: PLC0415
+    from compassnav.data.config import GenDataConfig  # noqa: PLC0415
+
+    extra = [f"{k}={v}" for k, v in fields.items() if v is not None]
+    try:
+        return load_config(GenDataConfig, config, list(overrides) + extra)
+    except ConfigError as exc:
+        _fail(str(exc))
+
+
+def _progress():
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn  # noqa: PLC0415
+
+    return Progress(
+        TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
+        TextColumn("{task.fields[info]}"), TimeElapsedColumn(), TimeRemainingColumn(),
+    )
+
+
+@app.command()
+def generate(
+    out: Path = typer.Option(Path("data/rft"), "--out", help="output directory (must be empty unless --resume)"),
+    task: str = typer.Option("objectnav", "--task", help="objectnav | iin"),
+    split: str = typer.Option("train", "--split", help="train | val | test scenes"),
+    episodes: int = typer.Option(200, "--episodes", min=1, help="episodes (work units) to generate"),
+    seed: int = typer.Option(0, "--seed", help="seed of episodes and houses: same seed, same dataset"),
+    workers: int = typer.Option(1, "--workers", min=1, help="worker processes"),
+    ray_address: str = typer.Option(None, "--ray-address", help="Ray cluster address ('local' = start one)"),
+    resume: bool = typer.Option(False, "--resume", help="continue the run recorded in --out"),
+    quiet: bool = typer.Option(False, "--quiet", help="no progress bar"),
+    config: Path = ConfigOpt,
+    overrides: list[str] = SetOpt,
+) -> None:
+    """Generate Compass-Data-RFT: dense candidate distances with backtracking branches."""
+    cfg = _gen_config(config, overrides, task=task, split=split)
+    from compassnav.data.generate import generate_dataset  # noqa: PLC0415
+    from compassnav.data.parallel import WorkerDied  # noqa: PLC0415
+    from compassnav.data.writer import OutputDirError  # noqa: PLC0415
+
+    samples = 0
+    progress = None if quiet else _progress()
+    bar = None
+    if progress is not None:
+        progress.start()
+        bar = progress.add_task("generate", total=episodes, info="")
+
+    def on_unit(result, done: int, total: int) -> None:
+        nonlocal samples
+        samples += len(result.samples)
+        if progress is not None and bar is not None:
+            progress.update(bar, completed=done, info=f"{samples} samples")
+
+    try:
+        manifest = generate_dataset(cfg, episodes=episodes, seed=seed, out=out, workers=workers,
+                                    ray_address=ray_address, resume=resume, on_unit=on_unit)
+    except OutputDirError as exc:
+        _fail(str(exc))
+    except WorkerDied as exc:
+        _fail(str(exc), code=1)
+    finally:
+        if progress is not None:
+            progress.stop()
+    c = manifest["counts"]
+    typer.echo(
+        f"{out}: {c['samples']} samples, {c['trajectories']} trajectories from {c['units']} episodes "
+        f"(SR {c['success_rate']:.3f}, SPL {c['spl']:.3f}, {c['units_failed']} failed units); filters {manifest['filters']}"
+    )
+    if c["units_failed"]:
+        first = next(s for sh in manifest["shards"] for s in sh["unit_stats"] if s["error"])
+        typer.secho(f"first failed unit {first['unit']}: {first['error'].splitlines()[0]}", fg=typer.colors.YELLOW, err=True)
+    if c["samples"] == 0:
+        _fail("no samples were generated", code=1)
+
+
+@app.command()
+def export(
+    data_dir: Path = typer.Argument(..., help="a Compass-Data directory (manifest.json + shards)"),
+    fmt: str = typer.Option(..., "--format", help="hf | llamafactory | easyr1 | verl | compassnav-public"),
+    out: Path = typer.Option(..., "--out", help="export directory"),
+    overwrite: bool = typer.Option(False, "--overwrite", help="replace a non-empty export directory"),
+) -> None:
+    """Export to a training framework's format and check it loads as that framework loads it."""
+    from compassnav.data.exports import ExportError  # noqa: PLC0415
+    from compassnav.data.exports import export as do_export  # noqa: PLC0415
+
+    try:
+        report = do_export(data_dir, fmt, out, overwrite=overwrite)
+    except (ExportError, FileNotFoundError) as exc:
+        _fail(str(exc))
+    typer.echo(f"{report.out}: {report.rows} rows as {report.format} ({', '.join(report.files[:4])}{'...' if len(report.files) > 4 else ''})")
+
+
+@app.command()
+def stats(
+    data_dir: Path = typer.Argument(..., help="a Compass-Data directory"),
+    out: Path = typer.Option(..., "--out", help="directory for stats.md, stats.json and PNG plots"),
+) -> None:
+    """Dataset statistics: categories (Figure 8), steps, candidates, certainty, filters."""
+    from compassnav.data.stats import write_stats  # noqa: PLC0415
+
+    try:
+        st, files = write_stats(data_dir, out)
+    except FileNotFoundError as exc:
+        _fail(str(exc))
+    typer.echo(f"{out}: {st.samples} samples, {st.trajectories} trajectories; wrote {', '.join(files)}")
+
+
+@app.command()
+def distill(
+    teacher_url: str = typer.Option(..., "--teacher-url", help="OpenAI-compatible base URL, e.g. http://host:8000/v1"),
+    model: str = typer.Option(..., "--model", help="served model name, e.g. Qwen/QVQ-72B-Preview"),
+    out: Path = typer.Option(Path("data/sft"), "--out", help="output directory"),
+    split: str = typer.Option("train", "--split"),
+    episodes: int = typer.Option(50, "--episodes", min=1),
+    seed: int = typer.Option(0, "--seed"),
+    cache: Path = typer.Option(None, "--cache", help="response cache (JSONL); default OUT/../<out>.teacher-cache.jsonl"),
+    resume: bool = typer.Option(False, "--resume", help="continue the run recorded in --out"),
+    timeout: float = typer.Option(120.0, "--timeout", help="seconds per request"),
+    retries: int = typer.Option(3, "--retries", help="retries on timeouts / 5xx"),
+    quiet: bool = typer.Option(False, "--quiet"),
+    config: Path = ConfigOpt,
+    overrides: list[str] = SetOpt,
+) -> None:
+    """Compass-Data-SFT: the teacher acts as the ObjectNav policy; steps of its successful
+    episodes become `<think>...</think><answer>k</answer>` samples."""
+    cfg = _gen_config(config, overrides, task="objectnav", split=split)
+    from compassnav.data.config import TeacherConfig  # noqa: PLC0415
+    from compassnav.data.teacher import distill_dataset  # noqa: PLC0415
+    from compassnav.data.writer import OutputDirError  # noqa: PLC0415
+
+    tcfg = TeacherConfig(url=teacher_url, model=model, timeout_s=timeout, retries=retries)
+    cache_path = cache or out.parent / f"{out.name}.teacher-cache.jsonl"
+    progress = None if quiet else _progress()
+    bar = progress.add_task("distill", total=episodes, info="") if progress else None
+    if progress:
+        progress.start()
+
+    def on_unit(result, done: int, total: int) -> None:
+        if progress is not None and bar is not None:
+            progress.update(bar, completed=done, info=f"{result.stats.samples} samples")
+
+    try:
+        manifest = distill_dataset(cfg, tcfg, episodes=episodes, seed=seed, out=out, cache_path=cache_path,
+                                   resume=resume, on_unit=on_unit)
+    except OutputDirError as exc:
+        _fail(str(exc))
+    finally:
+        if progress:
+            progress.stop()
+    c = manifest["counts"]
+    typer.echo(f"{out}: {c['samples']} SFT samples from {c['success_rate']:.1%} successful teacher episodes; teacher {manifest['teacher_counts']}")

@@ -1,0 +1,70 @@
+"""Configuration of Compass-Data generation and distillation, with the paper's values.
+
+One :class:`GenDataConfig` describes a whole run (simulator, APM, explored map,
+backtracking, filters, encoding, sharding); it is stored in the manifest, and a resumed
+run must present the same one. Parallelism (workers, Ray) is *not* part of it: it never
+changes the data.
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+from pydantic import Field
+
+from compassnav.config import StrictModel
+from compassnav.data.filters import FilterConfig
+from compassnav.decision.apm import ActionProposalConfig
+from compassnav.decision.explore_map import ExploredMapConfig
+from compassnav.sim.config import SimConfig
+
+
+class BacktrackConfig(StrictModel):
+    """Paper App. C.2: where "multiple actions have nearly equal A* distances, or ...
+    the decision certainty is below a threshold of 0.1", record the state and later
+    return to it to take the alternative."""
+
+    enabled: bool = True
+    certainty_threshold: float = Field(0.1, ge=0.0, le=1.0, description="g_t below this is ambiguous (paper: 0.1)")
+    distance_tolerance: float = Field(
+        0.25, ge=0.0, description="candidates within this many metres of the best tie with it (one forward step)"
+    )
+    max_branches_per_episode: int = Field(3, ge=0, le=64, description="alternative trajectories per episode")
+    max_depth: int = Field(1, ge=1, le=4, description="1 = branch only off the greedy trajectory")
+
+
+class GenDataConfig(StrictModel):
+    task: Literal["objectnav", "iin"] = "objectnav"
+    split: Literal["train", "val", "test"] = "train"
+    episodes_per_scene: int = Field(
+        4, ge=1, le=1000, description="unit u runs episode u % k of scene u // k (houses are cached per worker)"
+    )
+    scene_offset: int = Field(0, ge=0, description="first scene index of the split to use")
+    episodes_file: str | None = Field(None, description="habitat-style json.gz episodes; unit u = its u-th episode")
+    max_primitive_steps: int = Field(500, ge=1, le=100_000, description="episode cap (paper: 500)")
+    success_distance: float = Field(1.0, gt=0.0, description="episode ends within this of a goal view point (paper: 1 m)")
+    keep_failed: bool = Field(False, description="also write trajectories that never reached the goal")
+    image_format: Literal["png", "jpeg"] = "png"
+    png_compress_level: int = Field(1, ge=0, le=9, description="zlib level: 1 is ~5x faster than 6 for ~15% more bytes")
+    jpeg_quality: int = Field(95, ge=1, le=100)
+    units_per_shard: int = Field(8, ge=1, le=10_000, description="episodes per parquet shard (also the resume granularity)")
+    sim: SimConfig = SimConfig()
+    apm: ActionProposalConfig = ActionProposalConfig()
+    explored_map: ExploredMapConfig = ExploredMapConfig()
+    backtracking: BacktrackConfig = BacktrackConfig()
+    filters: FilterConfig = FilterConfig()
+
+
+class TeacherConfig(StrictModel):
+    """The teacher VLM endpoint for SFT distillation (paper §3.2: QVQ-72B acting as the
+    policy). Any OpenAI-compatible ``/chat/completions`` server works (vLLM, SGLang...)."""
+
+    url: str = Field("http://127.0.0.1:8000/v1", description="base URL; /chat/completions is appended")
+    model: str = "Qwen/QVQ-72B-Preview"
+    api_key_env: str = Field("OPENAI_API_KEY", description="environment variable holding the key, if any")
+    timeout_s: float = Field(120.0, gt=0.0)
+    retries: int = Field(3, ge=0, le=20, description="retries on timeouts, connection errors, 429 and 5xx")
+    backoff_s: float = Field(1.0, ge=0.0, description="first retry delay, doubled each time")
+    malformed_retries: int = Field(1, ge=0, le=10, description="re-asks when the answer is not <answer>k</answer>")
+    temperature: float = Field(0.0, ge=0.0, le=2.0)
+    max_tokens: int = Field(2048, ge=16)

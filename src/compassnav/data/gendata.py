@@ -1,0 +1,374 @@
+"""The GenData agent (paper §3.1, App. C.2): oracle-greedy navigation with dense
+annotation and backtracking.
+
+Each step: observe, update the explored map, propose candidates (APM), annotate every
+candidate's geodesic distance (oracle), record a sample, execute the nearest-to-goal
+candidate with the turn-then-move controller. A trajectory ends within the success
+distance of a goal view point (min of geodesic and Euclidean, as the authors' code) or
+after the primitive-step cap. Where the decision is ambiguous (certainty g_t below the
+threshold, or several candidates within a tolerance of the best) the state (pose,
+explored-map copy, candidates) is recorded; after the trajectory the agent returns to
+the most ambiguous recorded states (``sim.reset_to``), takes the best *alternative*, and
+continues greedily to the goal: a new trajectory sharing the prefix, recorded from the
+branch point on. Everything is a pure function of (config, seed, unit), which is what
+makes resume and parallel generation reproduce the same dataset.
+"""
+
+from __future__ import annotations
+
+import io
+import math
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+from PIL import Image
+
+from compassnav.data import GENERATOR_VERSION
+from compassnav.data.config import GenDataConfig
+from compassnav.data.filters import GoalImageFilter, loop_check
+from compassnav.data.prompts import render_prompt
+from compassnav.data.schema import CandidateRecord, Provenance, RFTSample
+from compassnav.data.writer import UnitResult, UnitStats
+from compassnav.decision.actions import Candidate
+from compassnav.decision.apm import propose
+from compassnav.decision.controller import execute, translate
+from compassnav.decision.explore_map import ExploredMap
+from compassnav.decision.oracle import EpisodeOracle, optimal_id
+from compassnav.decision.overlay import compose_iin, draw_candidates
+from compassnav.reward.functions import certainty
+from compassnav.sim.geodesic import DistanceFieldCache
+from compassnav.sim.procedural.kinematics import Kinematics
+from compassnav.sim.protocol import Simulator
+from compassnav.sim.types import Episode, Observation, Pose, PrimitiveAction
+
+
+def encode_image(rgb: np.ndarray, cfg: GenDataConfig) -> bytes:
+    buf = io.BytesIO()
+    img = Image.fromarray(np.ascontiguousarray(rgb, dtype=np.uint8))
+    if cfg.image_format == "png":
+        img.save(buf, format="PNG", compress_level=cfg.png_compress_level)
+    else:
+        img.save(buf, format="JPEG", quality=cfg.jpeg_quality)
+    return buf.getvalue()
+
+
+def is_ambiguous(distances: list[float | None], g: float, cfg: GenDataConfig) -> bool:
+    feasible = sorted(d for d in distances if d is not None)
+    if len(feasible) < 2:
+        return False
+    near = sum(1 for d in feasible if d <= feasible[0] + cfg.backtracking.distance_tolerance)
+    return g < cfg.backtracking.certainty_threshold or near >= 2
+
+
+def best_alternative(distances: list[float | None], best: int) -> int | None:
+    """The nearest reachable candidate other than ``best`` (ties: lower id)."""
+    options = [(d, i) for i, d in enumerate(distances) if d is not None and i != best]
+    return min(options)[1] if options else None
+
+
+STUCK = -1
+"""choose_action's answer when only "turn around" is offered right after turning around."""
+
+
+def choose_action(
+    ends: np.ndarray, dists: list[float | None], last_id: int | None,
+    recent: list[tuple[float, float]], tabu_radius: float = 0.5,
+) -> int | None:
+    """The action to execute, from the distances of the points each candidate really
+    reaches (``ends``, ``dists``): the nearest, except in a local minimum.
+
+    Algorithm 1 turns in whole 30-degree steps and stops at walls, so the point reached
+    can be far from the annotated landing point; choosing on reached points keeps the
+    greedy agent from walking into walls. The distance of "turn around" is that of the
+    current position, so it wins whenever no arrow gets closer (the goal behind a wall to
+    the side, outside both the front and back fans). Having just turned around, the
+    agent would then turn forever; instead it takes the nearest-to-goal arrow whose end
+    is not where it recently stood (so it cannot ping-pong); with no arrow at all it
+    answers :data:`STUCK`. The samples' labels (``optimal_id``, distances) stay the
+    paper's landing-point annotation either way.
+    """
+    options = [(d, i) for i, d in enumerate(dists) if d is not None]
+    if not options:
+        return None
+    best = min(options)[1]
+    if best != 0 or last_id != 0:
+        return best
+    arrows = [(d, i) for d, i in options if i != 0]
+    fresh = [
+        (d, i) for d, i in arrows
+        if all(math.hypot(ends[i][0] - x, ends[i][1] - y) > tabu_radius for x, y in recent)
+    ]
+    pick = fresh or arrows
+    return min(pick)[1] if pick else STUCK
+
+
+@dataclass
+class BranchPoint:
+    """A recorded ambiguous state to come back to."""
+
+    branch: str  # the trajectory it was recorded on
+    step: int
+    pose: Pose
+    explored: ExploredMap
+    candidates: list[Candidate]
+    distances: list[float | None]
+    certainty: float
+    reached: list[float | None]
+    executed: int
+    steps_used: int
+    path_length: float
+    depth: int
+
+
+@dataclass
+class Trajectory:
+    branch: str
+    parent: str | None
+    branch_step: int | None
+    samples: list[RFTSample] = field(default_factory=list)
+    positions: list[tuple[float, float]] = field(default_factory=list)
+    moved: list[float] = field(default_factory=list)
+    success: bool = False
+    steps_used: int = 0
+    path_length: float = 0.0
+    last_id: int | None = None
+
+
+class GenDataAgent:
+    """Runs one episode (one unit) on a simulator and returns its samples and counts."""
+
+    def __init__(self, sim: Simulator, cfg: GenDataConfig, seed: int, fields: DistanceFieldCache | None = None) -> None:
+        self.sim = sim
+        self.cfg = cfg
+        self.seed = int(seed)
+        self.fields = fields or DistanceFieldCache()
+        self.goal_filter = GoalImageFilter(cfg.filters)
+        self._last_obs: Observation | None = None
+        self._kin: Kinematics | None = None
+        self.recoveries = 0
+
+    # ------------------------------------------------------------------ helpers
+    def _done(self, oracle: EpisodeOracle, pose: Pose) -> bool:
+        p = np.array([[pose.x, pose.y]])
+        geo = float(oracle.distance(p)[0])
+        euc = float(np.min(np.linalg.norm(oracle.goal_points - p, axis=1)))
+        return min(geo, euc) < self.cfg.success_distance
+
+    def _image(self, obs: Observation, cands: list[Candidate], goal_rgb: np.ndarray | None) -> bytes:
+        img = draw_candidates(obs.rgb, cands, self.sim.intrinsics, self.sim.camera_height)
+        if goal_rgb is not None:
+            img = compose_iin(img, goal_rgb)
+        return encode_image(img, self.cfg)
+
+    def _sample(
+        self, ep: Episode, traj: Trajectory, step: int, obs: Observation, cands: list[Candidate],
+        dists: list[float | None], best: int, g: float, goal_rgb: np.ndarray | None, goal_png: bytes | None, unit: int,
+    ) -> RFTSample:
+        prompt = render_prompt(ep.task, ep.goal_category, len(cands))
+        return RFTSample(
+            sample_id=f"{ep.episode_id}/{traj.branch}/{step:03d}",
+            episode_id=ep.episode_id,
+            scene_id=ep.scene_id,
+            step=step,
+            task=ep.task,
+            goal=ep.goal_category,
+            image=self._image(obs, cands, goal_rgb),
+            goal_image=goal_png,
+            candidates=[
+                CandidateRecord(c.id, c.r, c.theta, (float(c.landing[0]), float(c.landing[1])), c.explored, d)
+                for c, d in zip(cands, dists, strict=True)
+            ],
+            optimal_id=best,
+            certainty=float(g),
+            system_prompt=prompt.system,
+            user_prompt=prompt.user,
+            prompt_version=prompt.version,
+            provenance=Provenance(traj.branch, traj.parent, traj.branch_step, GENERATOR_VERSION, self.seed, unit),
+            pose=(obs.pose.x, obs.pose.y, obs.pose.yaw),
+        )
+
+    # ------------------------------------------------------------------ one trajectory
+    def _run(
+        self, ep: Episode, oracle: EpisodeOracle, traj: Trajectory, pose: Pose, explored: ExploredMap,
+        first_step: int, points: list[BranchPoint], depth: int, goal: tuple[np.ndarray | None, bytes | None], unit: int,
+    ) -> None:
+        """Greedy from ``pose`` until success or the step cap, recording samples and
+        ambiguous points (only while ``depth`` allows further branching)."""
+        cfg = self.cfg
+        sim = self.sim
+        obs = sim.reset_to(ep.scene_id, pose)
+        step = first_step
+        while True:
+            pose = sim.pose
+            if self._done(oracle, pose):
+                traj.success = True
+                return
+            if traj.steps_used >= cfg.max_primitive_steps:
+                return
+            explored.update(obs.depth, sim.intrinsics, sim.camera_height, pose)
+            cands = propose(obs.depth, sim.intrinsics, sim.camera_height, pose, explored, cfg.apm)
+            dists = oracle.annotate(cands, pose)
+            best = optimal_id(cands, dists)
+            if best is None:  # nothing reachable: the episode cannot continue
+                return
+            g = certainty(dists)
+            traj.samples.append(self._sample(ep, traj, step, obs, cands, dists, best, g, goal[0], goal[1], unit))
+            traj.positions.append((pose.x, pose.y))
+            ends, rdists = self._reached(oracle, cands, pose)
+            choice = choose_action(ends, rdists, traj.last_id, traj.positions[-8:])
+            if choice is None:
+                return
+            if choice == STUCK:  # wedged (no floor visible either way): oracle recovery
+                traj.moved.append(self._recover(oracle, traj))
+                traj.last_id = None
+                obs = self._last_obs if self._last_obs is not None else sim.observe()
+                step += 1
+                continue
+            if is_ambiguous(dists, g, cfg) and best_alternative(rdists, choice) is not None:
+                points.append(
+                    BranchPoint(traj.branch, step, pose, replace(explored, explored=explored.explored.copy()),
+                                cands, dists, g, rdists, choice, traj.steps_used, traj.path_length, depth)
+                )
+            moved = self._act(cands[choice], traj)
+            traj.last_id = choice
+            traj.moved.append(moved)
+            obs = sim.observe() if self._last_obs is None else self._last_obs
+            step += 1
+
+    def _reached(self, oracle: EpisodeOracle, cands: list[Candidate], pose: Pose) -> tuple[np.ndarray, list[float | None]]:
+        """Where each candidate's primitive sequence really ends (pure kinematics on the
+        navigable grid, no rendering) and that point's distance to the goal."""
+        kin = self._kinematics()
+        ends = np.zeros((len(cands), 2))
+        for k, c in enumerate(cands):
+            p = pose
+            for prim in translate(c.action, self.sim_turn_deg, self.sim_forward):
+                p = kin.step(p, prim)[0]
+            ends[k] = (p.x, p.y)
+        d = oracle.distance(ends)
+        return ends, [float(v) if math.isfinite(v) else None for v in d]
+
+    def _recover(self, oracle: EpisodeOracle, traj: Trajectory) -> float:
+        """Leave a spot where the APM sees no floor in front or behind (e.g. wedged
+        between a bed and a wall): try every 30-degree heading and up to 1 m forward with
+        the kinematics, execute the primitives whose end is nearest to the goal. No sample
+        is recorded for these primitives; they count against the step budget."""
+        kin = self._kinematics()
+        start = self.sim.pose
+        n_turn = max(1, round(360.0 / self.sim_turn_deg))
+        best: tuple[float, int, list[PrimitiveAction]] | None = None
+        for k in range(1, n_turn):
+            turn = [PrimitiveAction.TURN_LEFT] * k if k <= n_turn // 2 else [PrimitiveAction.TURN_RIGHT] * (n_turn - k)
+            p = start
+            for prim in turn:
+                p = kin.step(p, prim)[0]
+            for m in range(1, 5):
+                p = kin.step(p, PrimitiveAction.MOVE_FORWARD)[0]
+                d = float(oracle.distance(np.array([[p.x, p.y]]))[0])
+                plan = turn + [PrimitiveAction.MOVE_FORWARD] * m
+                if math.isfinite(d) and (best is None or (d, len(plan)) < (best[0], best[1])):
+                    best = (d, len(plan), plan)
+        self.recoveries += 1
+        if best is None:
+            return 0.0
+        moved = 0.0
+        for prim in best[2][: max(0, self.cfg.max_primitive_steps - traj.steps_used)]:
+            res = self.sim.step(prim)
+            moved += res.moved
+            traj.steps_used += 1
+            self._last_obs = res.observation
+        traj.path_length += moved
+        return moved
+
+    def _kinematics(self) -> Kinematics:
+        grid = self.sim.navgrid
+        if self._kin is None or self._kin.grid is not grid:
+            self._kin = Kinematics(grid, self.cfg.sim.agent)
+        return self._kin
+
+    def _act(self, cand: Candidate, traj: Trajectory) -> float:
+        ex = execute(
+            self.sim, cand.action, self.sim_turn_deg, self.sim_forward,
+            max_steps=self.cfg.max_primitive_steps - traj.steps_used,
+        )
+        traj.steps_used += ex.num_steps
+        traj.path_length += ex.moved
+        self._last_obs = ex.observation
+        return ex.moved
+
+    @property
+    def sim_turn_deg(self) -> float:
+        return self.cfg.sim.agent.turn_deg
+
+    @property
+    def sim_forward(self) -> float:
+        return self.cfg.sim.agent.forward_step
+
+    # ------------------------------------------------------------------ one episode
+    def run_episode(self, ep: Episode, unit: int) -> UnitResult:
+        cfg = self.cfg
+        stats = UnitStats(unit=unit, episode_id=ep.episode_id, category=ep.goal_category)
+        self._last_obs = None
+        goal_rgb = goal_png = None
+        if ep.task == "iin":
+            if ep.goal_image_pose is None:
+                raise ValueError(f"IIN episode {ep.episode_id} has no goal_image_pose")
+            self.sim.reset_to(ep.scene_id, ep.start)
+            gobs = self.sim.render_at(ep.goal_image_pose)
+            verdict = self.goal_filter.check(gobs.rgb, gobs.instance, ep.goal_object_ids, ep.goal_category)
+            if not verdict.keep:
+                stats.filtered[verdict.reason or "goal_image"] = 1
+                return UnitResult(unit, [], stats)
+            goal_rgb, goal_png = gobs.rgb, encode_image(gobs.rgb, cfg)
+        self.sim.reset_to(ep.scene_id, ep.start)
+        oracle = EpisodeOracle(self.sim.navgrid, ep.goal_view_points, self.fields)
+        explored = ExploredMap.for_navgrid(self.sim.navgrid, cfg.explored_map)
+        points: list[BranchPoint] = []
+        root = Trajectory("0", None, None)
+        self._run(ep, oracle, root, ep.start, explored, 0, points, 1, (goal_rgb, goal_png), unit)
+        stats.success = root.success
+        stats.spl = success_spl(root.success, float(ep.geodesic_distance), root.path_length)
+        stats.primitive_steps = root.steps_used
+        trajectories = [root]
+        taken: set[tuple[str, int]] = set()
+        while cfg.backtracking.enabled and stats.branches_run < cfg.backtracking.max_branches_per_episode:
+            open_points = [p for p in points if (p.branch, p.step) not in taken]
+            if not open_points:
+                break
+            bp = min(open_points, key=lambda p: (p.depth, p.certainty, p.branch, p.step))
+            taken.add((bp.branch, bp.step))
+            alt = best_alternative(bp.reached, bp.executed)
+            if alt is None:
+                continue
+            traj = Trajectory(f"{bp.branch}.{bp.step}", bp.branch, bp.step, steps_used=bp.steps_used, path_length=bp.path_length)
+            self.sim.reset_to(ep.scene_id, bp.pose)
+            self._last_obs = None
+            traj.moved.append(self._act(bp.candidates[alt], traj))
+            traj.last_id = alt
+            traj.positions.append((bp.pose.x, bp.pose.y))
+            sub = points if bp.depth + 1 <= cfg.backtracking.max_depth else []
+            self._run(ep, oracle, traj, self.sim.pose, bp.explored, bp.step + 1, sub, bp.depth + 1,
+                      (goal_rgb, goal_png), unit)
+            stats.branches_run += 1
+            stats.branches_succeeded += traj.success
+            trajectories.append(traj)
+        stats.ambiguous_points = sum(1 for p in points if p.branch == "0")
+        samples: list[RFTSample] = []
+        for traj in trajectories:
+            if not traj.success and not cfg.keep_failed:
+                key = "failed_root" if traj.branch == "0" else "failed_branch"
+                stats.filtered[key] = stats.filtered.get(key, 0) + 1
+                continue
+            verdict = loop_check(np.array(traj.positions), np.array(traj.moved), cfg.filters)
+            if not verdict.keep:
+                stats.filtered[verdict.reason or "loop"] = stats.filtered.get(verdict.reason or "loop", 0) + 1
+                continue
+            samples.extend(traj.samples)
+            stats.trajectories += 1
+        stats.samples = len(samples)
+        return UnitResult(unit, samples, stats)
+
+
+def success_spl(success: bool, shortest: float, path: float) -> float:
+    """SPL of one trajectory: S * l / max(l, p) (habitat's definition)."""
+    return float(success) * shortest / max(shortest, path, 1e-9) if math.isfinite(shortest) else 0.0
