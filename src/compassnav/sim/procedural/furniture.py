@@ -61,7 +61,7 @@ SPECS: dict[str, Spec] = {
     "tv_monitor": Spec("tv_monitor", "tv_monitor", (0.35, 0.8, 1.15), (0.45, 1.5, 1.5), "wall", True),
     "toilet": Spec("toilet", "toilet", (0.62, 0.38, 0.75), (0.72, 0.45, 0.85), "wall"),
     "chair": Spec("chair", "chair", (0.45, 0.42, 0.82), (0.55, 0.5, 1.0), "wall"),
-    "potted_plant": Spec("potted_plant", "potted_plant", (0.3, 0.3, 0.5), (0.6, 0.6, 1.5), "corner"),
+    "potted_plant": Spec("potted_plant", "potted_plant", (0.4, 0.4, 0.6), (0.7, 0.7, 1.5), "corner"),
     "dining_table": Spec("table", "table", (0.8, 1.2, 0.72), (1.0, 2.0, 0.78), "table_set"),
     "coffee_table": Spec("table", "table", (0.5, 0.9, 0.38), (0.7, 1.3, 0.48), "center"),
     "desk": Spec("desk", "desk", (0.55, 1.0, 0.72), (0.75, 1.6, 0.78), "desk_set"),
@@ -173,15 +173,18 @@ class RoomPlanner:
         self.room = room
         self.inner = (room.x0 + inset, room.y0 + inset, room.x1 - inset, room.y1 - inset)
         self.door_boxes = [door_clearance(d, wall_thickness) for d in doors]
-        self.radius = agent_radius
+        # One cell more than the agent radius: then the room's free space here is a subset
+        # of the final navigable grid (which corrects the rasterisation by half a cell),
+        # so connectivity proven here holds there too.
+        self.radius = agent_radius + cell
         self.cell = cell
         # room-local connectivity grid over the room interior
         x0, y0, x1, y1 = self.inner
         self.shape = (max(int((y1 - y0) / cell), 1), max(int((x1 - x0) / cell), 1))
         self.blocked = np.zeros(self.shape, dtype=bool)
-        self._paint(self.blocked, (x0, y0, x1, y1), agent_radius, border=True)
+        self._paint(self.blocked, (x0, y0, x1, y1), self.radius, border=True)
         self.seeds = []
-        edge = int(math.ceil(agent_radius / cell))  # first cell row clear of the wall
+        edge = int(math.ceil(self.radius / cell))  # first cell row clear of the wall
         for d in doors:  # a cell just inside the room in front of each door
             i, j = self._cell(*d.center)
             self.seeds.append((min(max(i, edge), self.shape[0] - 1 - edge), min(max(j, edge), self.shape[1] - 1 - edge)))
@@ -270,10 +273,11 @@ class RoomPlanner:
         p = Placed(name, self.room.index, 0.0, 0.0, k, size)
         hx, hy = p.half_extents
         m = CENTER_WALL_CLEARANCE
-        if x1 - x0 - 2 * (hx + m) < 0 or y1 - y0 - 2 * (hy + m) < 0:
+        lo_x, hi_x, lo_y, hi_y = x0 + m + hx, x1 - m - hx, y0 + m + hy, y1 - m - hy
+        if hi_x < lo_x or hi_y < lo_y:
             return None
-        p.x = rng.uniform(x0 + m + hx, x1 - m - hx)
-        p.y = rng.uniform(y0 + m + hy, y1 - m - hy)
+        p.x = rng.uniform(lo_x, hi_x)
+        p.y = rng.uniform(lo_y, hi_y)
         return p
 
 

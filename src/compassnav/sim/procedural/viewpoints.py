@@ -12,12 +12,16 @@ navigable and within the radius of the footprint, are the view points.
 from __future__ import annotations
 
 import math
+from functools import lru_cache
 
 import numpy as np
+from scipy import ndimage
 
 RAY_COUNT = 144  # directions per footprint sample point (2.5 degrees apart)
 RAY_STEP_CELLS = 0.7  # march step, in cells: below one cell so no cell is skipped
-SAMPLE_INSET = 0.25  # footprint sample points sit this fraction inside the edges
+SMALL_OBJECT = 0.6  # metres: objects no larger than this cast rays from their centre only
+SAMPLE_INSET = 0.25
+_SQUARE = np.ones((3, 3), dtype=bool)  # footprint sample points sit this fraction inside the edges
 
 
 def _footprint_samples(box: tuple[float, float, float, float]) -> np.ndarray:
@@ -36,6 +40,15 @@ def box_distance(points: np.ndarray, box: tuple[float, float, float, float]) -> 
     return np.hypot(dx, dy)
 
 
+@lru_cache(maxsize=16)
+def _ray_offsets(reach_cells: float) -> np.ndarray:
+    """(R, T, 2) ray sample offsets in cell units (x, y), shared by all objects."""
+    ts = np.arange(0.0, reach_cells, RAY_STEP_CELLS)
+    ang = np.linspace(0.0, 2 * math.pi, RAY_COUNT, endpoint=False)
+    dirs = np.stack([np.cos(ang), np.sin(ang)], axis=1)
+    return (ts[None, :, None] * dirs[:, None, :]).astype(np.float32)
+
+
 def view_points(
     box: tuple[float, float, float, float],
     object_id: int,
@@ -50,29 +63,37 @@ def view_points(
 
     ``sight`` is an int grid: 0 = see-through, -1 = wall, k > 0 = opaque object k (the
     object's own cells never block its rays). ``navigable`` is the agent's free grid.
+    Work happens on a patch around the object, so the cost does not grow with the house.
     """
     h, w = navigable.shape
     ox, oy = origin
     samples = _footprint_samples(box)
+    if max(box[2] - box[0], box[3] - box[1]) <= SMALL_OBJECT:
+        samples = samples[:1]
     half_diag = math.hypot(box[2] - box[0], box[3] - box[1]) / 2
     reach = radius + half_diag + cell
-    step = RAY_STEP_CELLS * cell
-    ts = np.arange(0.0, reach, step)
-    ang = np.linspace(0.0, 2 * math.pi, RAY_COUNT, endpoint=False)
-    dirs = np.stack([np.cos(ang), np.sin(ang)], axis=1)
-    pts = samples[:, None, None, :] + ts[None, None, :, None] * dirs[None, :, None, :]  # (S, R, T, 2)
-    cols = np.floor((pts[..., 0] - ox) / cell).astype(np.int64)
-    rows = np.floor((pts[..., 1] - oy) / cell).astype(np.int64)
-    inside = (rows >= 0) & (rows < h) & (cols >= 0) & (cols < w)
-    rows_c, cols_c = np.clip(rows, 0, h - 1), np.clip(cols, 0, w - 1)
-    s = sight[rows_c, cols_c]
-    blocked = ((s != 0) & (s != object_id)) | ~inside
+    # patch of the grid that any ray can reach (one cell of margin counts as blocked)
+    c0 = max(int((box[0] - reach - ox) / cell) - 1, 0)
+    r0 = max(int((box[1] - reach - oy) / cell) - 1, 0)
+    c1 = min(int((box[2] + reach - ox) / cell) + 2, w)
+    r1 = min(int((box[3] + reach - oy) / cell) + 2, h)
+    ph, pw = r1 - r0, c1 - c0
+    patch_sight = sight[r0:r1, c0:c1]
+    # walls grow by one cell so rays cannot slip diagonally through a wall's corner cells
+    walls = ndimage.binary_dilation(patch_sight == -1, structure=_SQUARE)
+    opaque = (walls | ((patch_sight > 0) & (patch_sight != object_id))).ravel()
+    start = ((samples - (ox, oy)) / cell - (c0, r0)).astype(np.float32)  # (S, 2) in patch cells
+    pts = start[:, None, None, :] + _ray_offsets(reach / cell)[None]  # (S, R, T, 2)
+    cols = np.floor(pts[..., 0]).astype(np.int32)
+    rows = np.floor(pts[..., 1]).astype(np.int32)
+    inside = (rows >= 0) & (rows < ph) & (cols >= 0) & (cols < pw)
+    flat = np.where(inside, rows * pw + cols, 0)
+    blocked = opaque[flat] | ~inside
     reached = ~np.logical_or.accumulate(blocked, axis=2)
-    # reachable cells that are navigable and close enough to the footprint
-    hit = np.zeros((h, w), dtype=bool)
-    hit[rows_c[reached], cols_c[reached]] = True
-    r_u, c_u = np.nonzero(hit & navigable)
-    centres = np.stack([ox + (c_u + 0.5) * cell, oy + (r_u + 0.5) * cell], axis=1)
+    hit = np.zeros(ph * pw, dtype=bool)
+    hit[flat[reached]] = True
+    r_u, c_u = np.nonzero(hit.reshape(ph, pw) & navigable[r0:r1, c0:c1])
+    centres = np.stack([ox + (c_u + c0 + 0.5) * cell, oy + (r_u + r0 + 0.5) * cell], axis=1)
     centres = centres[box_distance(centres, box) <= radius]
     if len(centres) > max_points:  # even subsample in a fixed (row-major) order
         centres = centres[np.linspace(0, len(centres) - 1, max_points).round().astype(np.int64)]
