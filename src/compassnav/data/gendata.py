@@ -70,36 +70,34 @@ STUCK = -1
 """choose_action's answer when only "turn around" is offered right after turning around."""
 
 
-def choose_action(
-    ends: np.ndarray, dists: list[float | None], last_id: int | None,
-    recent: list[tuple[float, float]], tabu_radius: float = 0.5,
-) -> int | None:
+def choose_action(dists: list[float | None], last_id: int | None) -> int | None:
     """The action to execute, from the distances of the points each candidate really
-    reaches (``ends``, ``dists``): the nearest, except in a local minimum.
+    reaches: the nearest, or :data:`STUCK` in a local minimum.
 
     Algorithm 1 turns in whole 30-degree steps and stops at walls, so the point reached
     can be far from the annotated landing point; choosing on reached points keeps the
     greedy agent from walking into walls. The distance of "turn around" is that of the
-    current position, so it wins whenever no arrow gets closer (the goal behind a wall to
-    the side, outside both the front and back fans). Having just turned around, the
-    agent would then turn forever; instead it takes the nearest-to-goal arrow whose end
-    is not where it recently stood (so it cannot ping-pong); with no arrow at all it
-    answers :data:`STUCK`. The samples' labels (``optimal_id``, distances) stay the
-    paper's landing-point annotation either way.
+    current position, so it wins whenever no arrow gets closer (the goal behind a wall
+    to the side, outside both fans, or nearer than the shortest arrow, 0.75 m). Having
+    just turned around, the agent would then turn forever: that is a local minimum.
+    The samples' labels (``optimal_id``, distances) stay the paper's landing-point
+    annotation either way.
     """
     options = [(d, i) for i, d in enumerate(dists) if d is not None]
     if not options:
         return None
     best = min(options)[1]
-    if best != 0 or last_id != 0:
-        return best
-    arrows = [(d, i) for d, i in options if i != 0]
-    fresh = [
-        (d, i) for d, i in arrows
-        if all(math.hypot(ends[i][0] - x, ends[i][1] - y) > tabu_radius for x, y in recent)
-    ]
+    return STUCK if best == 0 and last_id == 0 else best
+
+
+def escape_action(ends: np.ndarray, dists: list[float | None], recent: list[tuple[float, float]],
+                  tabu_radius: float = 0.5) -> int | None:
+    """The nearest-to-goal arrow whose end is not where the agent recently stood."""
+    arrows = [(d, i) for i, d in enumerate(dists) if i != 0 and d is not None]
+    fresh = [(d, i) for d, i in arrows
+             if all(math.hypot(ends[i][0] - x, ends[i][1] - y) > tabu_radius for x, y in recent)]
     pick = fresh or arrows
-    return min(pick)[1] if pick else STUCK
+    return min(pick)[1] if pick else None
 
 
 @dataclass
@@ -215,15 +213,19 @@ class GenDataAgent:
             traj.samples.append(self._sample(ep, traj, step, obs, cands, dists, best, g, goal[0], goal[1], unit))
             traj.positions.append((pose.x, pose.y))
             ends, rdists = self._reached(oracle, cands, pose)
-            choice = choose_action(ends, rdists, traj.last_id, traj.positions[-8:])
+            choice = choose_action(rdists, traj.last_id)
             if choice is None:
                 return
-            if choice == STUCK:  # wedged (no floor visible either way): oracle recovery
-                traj.moved.append(self._recover(oracle, traj))
-                traj.last_id = None
-                obs = self._last_obs if self._last_obs is not None else sim.observe()
-                step += 1
-                continue
+            if choice == STUCK:  # local minimum: oracle primitive moves, else an escape arrow
+                moved = self._recover(oracle, traj, float(rdists[0] or math.inf))
+                if moved is not None:
+                    traj.moved.append(moved)
+                    traj.last_id = None
+                    obs = self._last_obs if self._last_obs is not None else sim.observe()
+                    step += 1
+                    continue
+                choice = escape_action(ends, rdists, traj.positions[-8:])
+                choice = 0 if choice is None else choice
             if is_ambiguous(dists, g, cfg) and best_alternative(rdists, choice) is not None:
                 points.append(
                     BranchPoint(traj.branch, step, pose, replace(explored, explored=explored.explored.copy()),
@@ -248,11 +250,12 @@ class GenDataAgent:
         d = oracle.distance(ends)
         return ends, [float(v) if math.isfinite(v) else None for v in d]
 
-    def _recover(self, oracle: EpisodeOracle, traj: Trajectory) -> float:
-        """Leave a spot where the APM sees no floor in front or behind (e.g. wedged
-        between a bed and a wall): try every 30-degree heading and up to 1 m forward with
-        the kinematics, execute the primitives whose end is nearest to the goal. No sample
-        is recorded for these primitives; they count against the step budget."""
+    def _recover(self, oracle: EpisodeOracle, traj: Trajectory, current: float) -> float | None:
+        """Leave a local minimum (no arrow gets closer, or the APM sees no floor in front
+        or behind, e.g. wedged between a bed and a wall): try every 30-degree heading and
+        up to 1 m forward with the kinematics, execute the primitives whose end is nearest
+        to the goal if it is closer than ``current``; None (nothing done) otherwise. No
+        sample is recorded for these primitives; they count against the step budget."""
         kin = self._kinematics()
         start = self.sim.pose
         n_turn = max(1, round(360.0 / self.sim_turn_deg))
@@ -268,9 +271,9 @@ class GenDataAgent:
                 plan = turn + [PrimitiveAction.MOVE_FORWARD] * m
                 if math.isfinite(d) and (best is None or (d, len(plan)) < (best[0], best[1])):
                     best = (d, len(plan), plan)
+        if best is None or best[0] >= current - 1e-6:
+            return None
         self.recoveries += 1
-        if best is None:
-            return 0.0
         moved = 0.0
         for prim in best[2][: max(0, self.cfg.max_primitive_steps - traj.steps_used)]:
             res = self.sim.step(prim)
