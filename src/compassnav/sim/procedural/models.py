@@ -228,7 +228,7 @@ def counter(rng: np.random.Generator, size: tuple[float, float, float]) -> PartL
         p.add(box_from_bottom(d / 2 - 0.005, y, 0.1, 0.01, w / n - 0.03, h - 0.2), body * 0.9)
         p.add(box_from_bottom(d / 2 + 0.005, y, h - 0.2, 0.015, 0.12, 0.015), METAL)
     p.add(box_from_bottom(0.02, -w / 4, h - 0.005, d * 0.55, 0.45, 0.01), METAL)  # sink basin
-    p.add(cylinder(-d / 2 + 0.08, -w / 4, h, 0.015, 0.25, 8), METAL)  # tap
+    p.add(cylinder(-d / 2 + 0.08, -w / 4, h, 0.015, 0.2, 8), METAL)  # tap
     p.add(box_from_bottom(0.0, w / 4, h, d * 0.6, 0.55, 0.008), DARK)  # hob
     return p
 
@@ -255,8 +255,6 @@ def sink(rng: np.random.Generator, size: tuple[float, float, float]) -> PartList
     p.add(box_from_bottom(0.02, 0.0, h - 0.002, d - 0.14, w - 0.12, 0.004), (185, 205, 215))  # basin hollow
     p.add(cylinder(-d / 2 + 0.06, 0.0, h, 0.018, 0.18, 8), METAL)
     p.add(box_from_bottom(-d / 2 + 0.06 + 0.05, 0.0, h + 0.16, 0.1, 0.025, 0.02), METAL)
-    if rng.random() < 0.6:  # mirror above the basin
-        p.add(box_from_bottom(-d / 2 + 0.01, 0.0, h + 0.35, 0.015, w * 0.8, 0.55), (200, 215, 225))
     return p
 
 
