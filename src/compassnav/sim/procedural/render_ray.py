@@ -75,6 +75,12 @@ def _vnoise(px, py):
     return lo + (hi - lo) * wy
 
 
+@numba.njit(cache=True, inline="always")
+def _tri(x):
+    """Triangle wave in [-1, 1] with period 1, the GLSL ``tri``."""
+    return 1.0 - 4.0 * abs(x - math.floor(x) - 0.5)
+
+
 @numba.njit(cache=True)
 def _make_rays(xc, yc, eye, yaw, near, origins, dirs):
     """World rays through pixel centres; direction = right*xc + up*yc + forward (unit z)."""
@@ -137,19 +143,19 @@ def _shade(prim, tfar, bu, bv, dirs, eye, near, far, positions, normals, colors,
         lx, ly = along - col * sx, t - row * sy
         edge = min(min(lx, sx - lx), min(ly, sy - ly))
         tint = 1.0 + pr[_TINT] * (_hash2(np.int64(col), np.int64(row)) - 0.5)
-        noise = pr[_NOISE_AMPL] * (_vnoise(s * pr[_NOISE_FREQ], t * pr[_NOISE_FREQ]) - 0.5)
+        n01 = _vnoise(s * pr[_NOISE_FREQ], t * pr[_NOISE_FREQ])
+        noise = pr[_NOISE_AMPL] * (n01 - 0.5)
         sf = pr[_STRIPE_FREQ]
-        stripe = math.sin((t + pr[_WOBBLE] * math.sin(s * sh.WOBBLE_FREQ)) * sf)
-        stripe *= 1.0 + (math.sin(s * sf) - 1.0) * pr[_WEAVE]
+        stripe = _tri((t + pr[_WOBBLE] * n01) * sf) * (1.0 + (_tri(s * sf) - 1.0) * pr[_WEAVE])
         k = pr[_ALBEDO] * (tint + noise + pr[_STRIPE_AMPL] * stripe)
         seam = edge < 0.5 * pr[_SEAM]
         lam = sh.AMBIENT + sh.DIFFUSE * max(nx * light[0] + ny * light[1] + nz * light[2], 0.0)
         hx, hy, hz = light[0] + ex, light[1] + ey, light[2] + ez
         hn = math.sqrt(hx * hx + hy * hy + hz * hz) + 1e-30
-        nh = max((nx * hx + ny * hy + nz * hz) / hn, 0.0)
-        gloss = pr[_SPECULAR] * nh**sh.SPECULAR_SHININESS + pr[_SHEEN] * (
-            1.0 - (nx * ex + ny * ey + nz * ez)
-        )
+        spec = max((nx * hx + ny * hy + nz * hz) / hn, 0.0)
+        for _ in range(sh.SPECULAR_SQUARINGS):
+            spec *= spec
+        gloss = pr[_SPECULAR] * spec + pr[_SHEEN] * (1.0 - (nx * ex + ny * ey + nz * ez))
         for ch in range(3):
             a = (w * colors[f0, ch] + u * colors[f1, ch] + v * colors[f2, ch]) / 255.0 * k
             if seam:

@@ -36,7 +36,7 @@ GOLDEN = 0.6180339887  # row stagger fraction: fract(row * GOLDEN) never repeats
 
 # --- procedural patterns ----------------------------------------------------------
 # Every material is one parameter set of the same pattern (cells with seams and a
-# per-cell tint, one octave of value noise, sine stripes or a weave): one formula, so the
+# per-cell tint, one octave of value noise, triangle-wave stripes or a weave): one formula, so the
 # GLSL and numba versions stay short and identical, and a new material is a table row.
 NO_CELLS_M = 1.0e3  # a cell larger than any house: no seams, one tint
 
@@ -54,8 +54,8 @@ class Pattern:
     seam_absolute: float = 0.0  # ... or, with 1, seams take SEAM_RGB (tile grout)
     noise_freq: float = 0.0  # cells per metre of the value noise
     noise_ampl: float = 0.0  # noise contrast
-    stripe_freq: float = 0.0  # rad/m of the stripes along the second axis
-    stripe_wobble: float = 0.0  # m: stripes wander along the first axis (wood grain)
+    stripe_freq: float = 0.0  # stripes per metre along the second axis
+    stripe_wobble: float = 0.0  # m: stripes wander with the noise (wood grain)
     stripe_ampl: float = 0.0  # stripe contrast
     weave: float = 0.0  # 1: multiply the stripes by crossing ones (a fabric weave)
     albedo_scale: float = 1.0  # < 1 for dark materials (screens)
@@ -64,8 +64,10 @@ class Pattern:
 
 
 SEAM_RGB = (0.78, 0.77, 0.74)  # light grey tile grout, an absolute colour
-SPECULAR_SHININESS = 48.0
-WOBBLE_FREQ = 3.0  # rad/m: how fast wood grain lines wander along a board
+# highlight exponent 2**SPECULAR_SQUARINGS = 32, by repeated squaring: pow() is an
+# exp2/log2 pair on llvmpipe, and shading cost is paid per fragment (sin() was replaced
+# by triangle waves for the same reason: together they halved the shader's share)
+SPECULAR_SQUARINGS = 5
 
 PATTERNS: dict[int, Pattern] = {
     Material.PLAIN: Pattern(),
@@ -77,8 +79,10 @@ PATTERNS: dict[int, Pattern] = {
         cell_tint=0.22,
         seam_m=0.004,
         seam_factor=0.55,
-        stripe_freq=90.0,
-        stripe_wobble=0.02,
+        noise_freq=1.0 / 0.35,
+        noise_ampl=0.04,
+        stripe_freq=1.0 / 0.07,
+        stripe_wobble=0.03,
         stripe_ampl=0.06,
     ),
     # 30 cm tiles with 8 mm light grout
@@ -93,7 +97,7 @@ PATTERNS: dict[int, Pattern] = {
     Material.FABRIC: Pattern(
         noise_freq=1.0 / 0.05,
         noise_ampl=0.10,
-        stripe_freq=2.0 * math.pi / 0.006,
+        stripe_freq=1.0 / 0.006,
         stripe_ampl=0.12,
         weave=1.0,
     ),
@@ -204,6 +208,10 @@ float vnoise(vec2 p) {{
     return mix(mix(a, b, w.x), mix(d, e, w.x), w.y);
 }}
 
+float tri(float x) {{  // triangle wave in [-1, 1], period 1: a cheap sine
+    return 1.0 - 4.0 * abs(fract(x) - 0.5);
+}}
+
 void main() {{
     vec3 n = normalize(v_normal);
     vec3 to_eye = normalize(u_eye - v_world);
@@ -220,18 +228,19 @@ void main() {{
     float edge = min(min(lx, sx - lx), min(ly, sy - ly));
     float tint = 1.0 + v_cells.w * (hash2(int(col), int(row)) - 0.5);
     // value noise and stripes (wood grain, or a weave)
-    float noise = v_texture.y * (vnoise(st * v_texture.x) - 0.5);
+    float n01 = vnoise(st * v_texture.x);
+    float noise = v_texture.y * (n01 - 0.5);
     float sf = v_texture.z;
-    float stripe = sin((st.y + v_gloss.x * sin(st.x * {_f(WOBBLE_FREQ)})) * sf)
-                 * mix(1.0, sin(st.x * sf), v_gloss.y);
+    float stripe = tri((st.y + v_gloss.x * n01) * sf) * mix(1.0, tri(st.x * sf), v_gloss.y);
     vec3 a = v_color * v_seam.w * (tint + noise + v_texture.w * stripe);
     if (edge < 0.5 * v_seam.x) a = mix(a * v_seam.y, {_vec3(SEAM_RGB)}, v_seam.z);
 
     vec3 light = {_vec3(LIGHT_DIR)};
     vec3 c = a * ({_f(AMBIENT)} + {_f(DIFFUSE)} * max(dot(n, light), 0.0));
     vec3 h = normalize(light + to_eye);
-    c += vec3(v_gloss.z * pow(max(dot(n, h), 0.0), {_f(SPECULAR_SHININESS)})
-              + v_gloss.w * (1.0 - dot(n, to_eye)));
+    float spec = max(dot(n, h), 0.0);
+    for (int k = 0; k < {SPECULAR_SQUARINGS}; ++k) spec *= spec;
+    c += vec3(v_gloss.z * spec + v_gloss.w * (1.0 - dot(n, to_eye)));
     f_color = vec4(clamp(c, 0.0, 1.0), 1.0);
     f_depth = dot(v_world - u_eye, u_forward);
     f_instance = v_instance;
