@@ -1,0 +1,121 @@
+"""Exports load the way their frameworks load them; stats and filters."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from test_data_fixtures import make_unit
+
+from compassnav.data.exports import FORMATS, ExportError, check_export, export
+from compassnav.data.filters import FilterConfig, GoalImageFilter, laplacian_variance, loop_check, mask_coverage
+from compassnav.data.stats import write_stats
+from compassnav.data.writer import DatasetWriter
+from compassnav.reward.distances import parse_distances
+from compassnav.reward.functions import gap_aware_reward
+
+datasets = pytest.importorskip("datasets")
+
+
+@pytest.fixture(scope="module")
+def rft_dir(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("data") / "rft"
+    w = DatasetWriter(out, num_units=3, seed=0, config={"backtracking": {"certainty_threshold": 0.1, "distance_tolerance": 0.25}},
+                      units_per_shard=2)
+    for u in range(3):
+        w.add(make_unit(u))
+    w.close()
+    return out
+
+
+@pytest.mark.parametrize("fmt", FORMATS)
+def test_export_loads_back(rft_dir: Path, tmp_path: Path, fmt: str) -> None:
+    out = tmp_path / fmt
+    report = export(rft_dir, fmt, out)
+    assert report.rows == 9 == check_export(out, fmt)
+    with pytest.raises(ExportError, match="not empty"):
+        export(rft_dir, fmt, out)
+    if fmt == "llamafactory":
+        info = json.loads((out / "dataset_info.json").read_text())["compassnav"]
+        rows = datasets.load_dataset("json", data_files=str(out / info["file_name"]), split="train")
+        msgs = rows[0]["messages"]
+        assert [m["role"] for m in msgs] == ["system", "user", "assistant"]
+        assert msgs[1]["content"].count("<image>") == len(rows[0]["images"]) == 1
+        assert msgs[2]["content"].startswith("<answer>")  # RFT data: the oracle's answer
+    elif fmt == "easyr1":
+        ds = datasets.load_dataset("parquet", data_files=str(out / "*.parquet"), split="train")
+        row = ds[0]
+        assert row["problem"].startswith("<image>") and len(row["images"]) == 1
+        vec = parse_distances(row["answer"])
+        answer = json.loads(row["answer"])["answer"]
+        assert gap_aware_reward(vec, answer) == pytest.approx(max(gap_aware_reward(vec, i) for i in vec.ids))
+    elif fmt == "verl":
+        row = datasets.load_dataset("parquet", data_files=str(out / "*.parquet"), split="train")[0]
+        assert row["prompt"][0]["role"] == "system" and row["reward_model"]["style"] == "rule"
+        assert parse_distances(row["reward_model"]["ground_truth"]).ids[0] == 0
+    elif fmt == "compassnav-public":
+        ds = datasets.load_dataset("parquet", data_files=str(out / "*.parquet"), split="train")
+        row = ds[0]
+        assert row["image"].size == (32, 24) and row["history"] == ""
+        keys = [k for k, v in row["action_to_goal_dis"].items() if v is not None]
+        assert keys[0] == "1" and row["solution"].startswith("<answer>")
+    else:
+        ds = datasets.load_dataset(str(out), split="train")
+        assert ds[0]["image"].size == (32, 24) and len(ds[0]["distances"]) == ds[0]["num_candidates"]
+
+
+def test_sft_export_carries_teacher_text(tmp_path: Path) -> None:
+    w = DatasetWriter(tmp_path / "sft", num_units=2, seed=0, config={}, kind="sft", units_per_shard=2)
+    for u in range(2):
+        w.add(make_unit(u, sft=True))
+    w.close()
+    export(tmp_path / "sft", "llamafactory", tmp_path / "lf")
+    rows = json.loads((tmp_path / "lf" / "compassnav.json").read_text())
+    assert len(rows) == 6 and rows[0]["messages"][2]["content"].startswith("<think>go</think><answer>")
+
+
+def test_export_rejects_unknown_and_unfinished(rft_dir: Path, tmp_path: Path) -> None:
+    with pytest.raises(ExportError, match="unknown export format"):
+        export(rft_dir, "tfrecord", tmp_path / "x")
+    w = DatasetWriter(tmp_path / "half", num_units=3, seed=0, config={}, units_per_shard=1)
+    w.add(make_unit(0))
+    with pytest.raises(ExportError, match="unfinished"):
+        export(tmp_path / "half", "hf", tmp_path / "y")
+
+
+def test_stats_writes_plots_and_table(rft_dir: Path, tmp_path: Path) -> None:
+    st, files = write_stats(rft_dir, tmp_path / "stats")
+    assert st.samples == 9 and st.episodes == 3 and st.samples_per_category == {"chair": 9}
+    assert st.candidates_per_step == {4: 9}
+    for name in ("categories.png", "certainty.png", "steps_per_trajectory.png", "candidates_per_step.png"):
+        assert (tmp_path / "stats" / name).read_bytes()[:4] == b"\x89PNG"
+    md = (tmp_path / "stats" / "stats.md").read_text()
+    assert "| chair | 9 | 3 |" in md and "ambiguous points" in md
+
+
+def test_goal_image_filter() -> None:
+    cfg = FilterConfig()
+    rng = np.random.default_rng(0)
+    sharp = rng.integers(0, 255, (60, 80, 3)).astype(np.uint8)
+    flat = np.full((60, 80, 3), 128, np.uint8)
+    inst = np.zeros((60, 80), np.int32)
+    inst[10:40, 10:50] = 7
+    f = GoalImageFilter(cfg)
+    assert mask_coverage(inst, (7,)) == pytest.approx(1200 / 4800)
+    assert laplacian_variance(flat) == 0.0 and laplacian_variance(sharp) > 1000
+    assert f.check(sharp, inst, (7,), "chair").keep
+    assert f.check(flat, inst, (7,), "chair").reason == "goal_image_blur"
+    assert f.check(sharp, inst, (8,), "chair").reason == "goal_image_coverage"
+    with pytest.raises(FileNotFoundError, match="never downloaded"):
+        GoalImageFilter(FilterConfig(clip_weights="/nonexistent/clip.pt"))
+
+
+def test_loop_filter() -> None:
+    cfg = FilterConfig(loop_cell_m=0.5, loop_max_visits=4, loop_max_stationary=3)
+    line = np.stack([np.arange(10) * 1.0, np.zeros(10)], axis=1)
+    assert loop_check(line, np.ones(10), cfg).keep
+    circling = np.array([[0.1, 0.1], [0.2, 0.1], [3.0, 0.0], [0.1, 0.2], [0.2, 0.2]])
+    assert loop_check(circling, np.ones(5), cfg).reason == "loop_repeated_cells"
+    assert loop_check(line, np.array([1, 0, 0, 0, 1, 1, 1, 1, 1, 1.0]), cfg).reason == "loop_turning_in_place"
