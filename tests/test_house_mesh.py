@@ -176,3 +176,53 @@ def test_view_point_cap_and_radius_are_honoured():
     h = generate_house(5, build_mesh=False, max_view_points=7, view_point_radius=0.6)
     goal = [o for o in h.objects if o.category in GOAL_CATEGORIES]
     assert goal and all(1 <= len(o.view_points) <= 7 for o in goal)
+
+
+def test_same_seed_same_rendered_frame():
+    """The issue's determinism contract end to end: same seed -> same pixels."""
+    pytest.importorskip("embreex")
+    import math
+
+    from compassnav.sim.procedural.renderer import make_renderer
+    from compassnav.sim.types import CameraIntrinsics, Pose
+
+    intr = CameraIntrinsics(96, 72, math.radians(79.0))
+    frames = []
+    for _ in range(2):
+        h = generate_house(11)
+        obj = next(o for o in h.objects if o.category in GOAL_CATEGORIES)
+        vp = obj.view_points[0]
+        pose = Pose(float(vp[0]), float(vp[1]), math.atan2(obj.position[1] - vp[1], obj.position[0] - vp[0]))
+        renderer = make_renderer(h.mesh, intr, 0.88, "ray")
+        try:
+            frames.append(renderer.render(pose))
+        finally:
+            renderer.close()
+    for a, b in zip(frames[0], frames[1], strict=True):
+        assert np.array_equal(a, b)
+    assert (frames[0][2] == obj.id).any(), "the goal object is visible from its view point"
+
+
+def test_goal_objects_show_up_in_frames_rendered_from_their_view_points():
+    """3-D cross-check of the 2-D line-of-sight view points: facing the object from a view
+    point, the rendered instance mask contains it."""
+    pytest.importorskip("embreex")
+    import math
+
+    from compassnav.sim.procedural.renderer import make_renderer
+    from compassnav.sim.types import CameraIntrinsics, Pose
+
+    intr = CameraIntrinsics(96, 72, math.radians(79.0))
+    for seed in (0, 1, 2):
+        h = generate_house(seed)
+        renderer = make_renderer(h.mesh, intr, 0.88, "ray")
+        try:
+            for o in h.objects:
+                if o.category not in GOAL_CATEGORIES:
+                    continue
+                for vp in o.view_points[:: max(1, len(o.view_points) // 3)]:
+                    yaw = math.atan2(o.position[1] - vp[1], o.position[0] - vp[0])
+                    _, _, inst = renderer.render(Pose(float(vp[0]), float(vp[1]), yaw))
+                    assert (inst == o.id).sum() >= 3, f"seed {seed}: {o.category} {o.id} unseen from {vp}"
+        finally:
+            renderer.close()

@@ -36,6 +36,9 @@ REQUIRED_TRIES = 40  # for pieces a room kind always has (bed, toilet, counter, 
 CHAIR_SPACING = 0.62  # metres of table edge per chair
 CHAIR_END_PROB = 0.5  # chance of chairs at the table ends too
 CORNER_PROB = 0.6  # "corner" pieces sit at a wall end with this probability
+TABLE_CENTER_PROB = 0.85  # dining tables stand free (chairs all round), else against a wall
+TV_ALONG_JITTER = 0.2  # metres: a TV sits roughly opposite the sofa, not exactly
+CHAIR_SETBACK = 0.01  # metres beyond the furniture gap between a chair and its table
 
 
 @dataclass(frozen=True)
@@ -182,7 +185,9 @@ class RoomPlanner:
         x0, y0, x1, y1 = self.inner
         self.shape = (max(int((y1 - y0) / cell), 1), max(int((x1 - x0) / cell), 1))
         self.blocked = np.zeros(self.shape, dtype=bool)
-        self._paint(self.blocked, (x0, y0, x1, y1), self.radius, border=True)
+        k = int(math.ceil(self.radius / cell))  # the band along the walls the agent cannot enter
+        self.blocked[:k, :] = self.blocked[-k:, :] = True
+        self.blocked[:, :k] = self.blocked[:, -k:] = True
         self.seeds = []
         edge = int(math.ceil(self.radius / cell))  # first cell row clear of the wall
         for d in doors:  # a cell just inside the room in front of each door
@@ -195,18 +200,13 @@ class RoomPlanner:
         j = int((x - self.inner[0]) / self.cell)
         return (min(max(i, 0), self.shape[0] - 1), min(max(j, 0), self.shape[1] - 1))
 
-    def _paint(self, grid: np.ndarray, box: tuple[float, float, float, float], grow: float, border: bool = False) -> None:
-        """Mark cells within ``grow`` of ``box`` (or, with ``border``, outside the box shrunk by grow)."""
+    def _paint(self, grid: np.ndarray, box: tuple[float, float, float, float], grow: float) -> None:
+        """Mark every cell that comes within ``grow`` of ``box`` (conservatively, whole cells)."""
         ox, oy = self.inner[0], self.inner[1]
         j0 = int(math.floor((box[0] - grow - ox) / self.cell))
         j1 = int(math.ceil((box[2] + grow - ox) / self.cell))
         i0 = int(math.floor((box[1] - grow - oy) / self.cell))
         i1 = int(math.ceil((box[3] + grow - oy) / self.cell))
-        if border:
-            k = int(math.ceil(grow / self.cell))
-            grid[:k, :] = grid[-k:, :] = True
-            grid[:, :k] = grid[:, -k:] = True
-            return
         grid[max(i0, 0):max(i1, 0), max(j0, 0):max(j1, 0)] = True
 
     def _fits(self, p: Placed) -> bool:
@@ -294,13 +294,13 @@ def _chairs_around(planner: RoomPlanner, rng: np.random.Generator, table: Placed
     tfx, tfy = _FACING[table.k]
     lx, ly = -tfy, tfx  # the table's local y axis in world
     spots = []
-    off = d / 2 + FURNITURE_GAP + 0.01 + chair[0] / 2
+    off = d / 2 + FURNITURE_GAP + CHAIR_SETBACK + chair[0] / 2
     for side in (1, -1):
         for s in range(per_side):
             t = (s + 0.5) / per_side * w - w / 2
             spots.append((side * off * tfx + t * lx, side * off * tfy + t * ly, (table.k + (2 if side > 0 else 0)) % 4))
     if rng.random() < CHAIR_END_PROB:
-        off_end = w / 2 + FURNITURE_GAP + 0.01 + chair[0] / 2
+        off_end = w / 2 + FURNITURE_GAP + CHAIR_SETBACK + chair[0] / 2
         for side in (1, -1):
             spots.append((side * off_end * lx, side * off_end * ly, (table.k + (3 if side > 0 else 1)) % 4))
     for dx, dy, k in spots:
@@ -312,13 +312,13 @@ def _place_one(planner: RoomPlanner, rng: np.random.Generator, name: str, tries:
     for _ in range(tries):
         size = draw_size(rng, spec)
         cand = None
-        if spec.placement == "center" or (spec.placement == "table_set" and rng.random() < 0.85):
+        if spec.placement == "center" or (spec.placement == "table_set" and rng.random() < TABLE_CENTER_PROB):
             cand = planner.in_center(rng, name, size)
         if cand is None and name == "tv_monitor":
             sofa = next((p for p in planner.placed if p.category == "sofa"), None)
             if sofa is not None:  # face the sofa from the opposite wall
                 along = sofa.y if sofa.k % 2 == 0 else sofa.x
-                cand = planner.against_wall(rng, name, size, side=(sofa.k + 2) % 4, along=along + rng.normal(0, 0.2))
+                cand = planner.against_wall(rng, name, size, side=(sofa.k + 2) % 4, along=along + rng.normal(0, TV_ALONG_JITTER))
         if cand is None:
             cand = planner.against_wall(rng, name, size, corner=spec.placement == "corner")
         if cand is not None and planner.try_add(cand):
@@ -327,7 +327,7 @@ def _place_one(planner: RoomPlanner, rng: np.random.Generator, name: str, tries:
             elif spec.placement == "desk_set":
                 chair = draw_size(rng, SPECS["chair"])
                 fx, fy = _FACING[cand.k]
-                off = cand.size[0] / 2 + FURNITURE_GAP + 0.01 + chair[0] / 2
+                off = cand.size[0] / 2 + FURNITURE_GAP + CHAIR_SETBACK + chair[0] / 2
                 planner.try_add(Placed("chair", cand.room, cand.x + fx * off, cand.y + fy * off, (cand.k + 2) % 4, chair))
             return cand
     return None
