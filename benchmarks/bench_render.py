@@ -55,16 +55,21 @@ def navigable_poses(house, count: int, seed: int) -> list[Pose]:
 
 def time_backend(
     mesh, intr: CameraIntrinsics, height: float, backend: str, poses: list[Pose]
-) -> float:
-    """Frames per second over ``poses`` (after warm-up), one renderer, fresh outputs each frame."""
+) -> tuple[float, float]:
+    """(frames per second, CPU milliseconds per frame over all threads) over ``poses``.
+
+    One renderer, fresh output arrays each frame, after a warm-up. The CPU figure does
+    not depend on what else runs on the machine; FPS does (on a shared 2-core machine
+    both cores are rarely ours)."""
     renderer = make_renderer(mesh, intr, height, backend=backend)
     try:
         for pose in poses[:WARMUP_FRAMES]:
             renderer.render(pose)
-        start = time.perf_counter()
+        start, cpu = time.perf_counter(), time.process_time()
         for pose in poses:
             renderer.render(pose)
-        return len(poses) / (time.perf_counter() - start)
+        wall, cpu = time.perf_counter() - start, time.process_time() - cpu
+        return len(poses) / wall, 1e3 * cpu / len(poses)
     finally:
         renderer.close()
 
@@ -114,10 +119,12 @@ def main(argv: list[str] | None = None) -> int:
           f"{os.cpu_count()} CPUs; load average {os.getloadavg()[0]:.2f}")  # fmt: skip
 
     fps: dict[tuple[str, int, int], float] = {}
+    cpu_ms: dict[tuple[str, int, int], float] = {}
     for w, h in SIZES:
         intr = CameraIntrinsics(w, h, hfov)
         for backend in BACKENDS:
-            fps[(backend, w, h)] = time_backend(house.mesh, intr, camera.height_m, backend, poses)
+            key = (backend, w, h)
+            fps[key], cpu_ms[key] = time_backend(house.mesh, intr, camera.height_m, backend, poses)
 
     print("\n| backend | 320x240 FPS | 640x480 FPS |\n|---|---|---|")
     for backend in BACKENDS:
@@ -129,6 +136,13 @@ def main(argv: list[str] | None = None) -> int:
         + " | ".join(f"{fps[('gl', w, h)] / fps[('ray', w, h)]:.2f}x" for w, h in SIZES)
         + " |"
     )
+    print("\nCPU time per frame (all threads):")
+    for backend in BACKENDS:
+        print(
+            f"  {backend}: "
+            + ", ".join(f"{w}x{h} {cpu_ms[(backend, w, h)]:.2f} ms" for w, h in SIZES)
+        )
+    print(f"load average after timing: {os.getloadavg()[0]:.2f}")
     ok = True
     for (backend, w, h), target in TARGET_FPS.items():
         got = fps[(backend, w, h)]
@@ -161,6 +175,7 @@ def main(argv: list[str] | None = None) -> int:
         with open(args.json, "w") as f:
             json.dump({"seed": args.seed, "poses": len(poses), "triangles": house.mesh.num_triangles,
                        "fps": {f"{b} {w}x{h}": v for (b, w, h), v in fps.items()},
+                       "cpu_ms_per_frame": {f"{b} {w}x{h}": v for (b, w, h), v in cpu_ms.items()},
                        "memory": memory, "load_average": os.getloadavg()[0]}, f, indent=2)  # fmt: skip
     return 0 if ok else 1
 
