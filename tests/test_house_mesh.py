@@ -226,3 +226,11 @@ def test_goal_objects_show_up_in_frames_rendered_from_their_view_points():
                     assert (inst == o.id).sum() >= 3, f"seed {seed}: {o.category} {o.id} unseen from {vp}"
         finally:
             renderer.close()
+
+
+def test_goal_view_points_of_a_category():
+    h = generate_house(0, build_mesh=False)
+    toilets = h.objects_of("toilet")
+    assert len(h.goal_view_points("toilet")) == sum(len(o.view_points) for o in toilets)
+    with pytest.raises(ValueError, match="'table'"):
+        h.goal_view_points("table")

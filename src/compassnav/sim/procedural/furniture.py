@@ -82,7 +82,7 @@ SPECS: dict[str, Spec] = {
 # room kind -> [(spec name, probability, (min count, max count))], placed in this order
 ROOM_PRIORS: dict[str, list[tuple[str, float, tuple[int, int]]]] = {
     "living_room": [
-        ("sofa", 0.95, (1, 2)), ("tv_monitor", 0.9, (1, 1)), ("coffee_table", 0.6, (1, 1)),
+        ("sofa", 1.0, (1, 2)), ("tv_monitor", 0.9, (1, 1)), ("coffee_table", 0.6, (1, 1)),
         ("dining_table", 0.25, (1, 1)), ("shelf", 0.5, (1, 2)), ("cabinet", 0.4, (1, 1)),
         ("potted_plant", 0.7, (1, 2)), ("lamp", 0.4, (1, 1)),
     ],

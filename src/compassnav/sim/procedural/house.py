@@ -80,6 +80,13 @@ class House:
     def objects_of(self, category: str) -> list[SceneObject]:
         return [o for o in self.objects if o.category == category]
 
+    def goal_view_points(self, category: str) -> np.ndarray:
+        """(N, 2) view points of every instance of ``category`` (an ObjectNav goal set)."""
+        if category not in GOAL_CATEGORIES:
+            raise ValueError(f"unknown goal category {category!r}; expected one of {list(GOAL_CATEGORIES)}")
+        pts = [o.view_points for o in self.objects_of(category)]
+        return np.concatenate(pts) if pts else np.zeros((0, 2))
+
 
 def _check_inputs(seed: object, config: object, grid_cell: float, agent_radius: float, view_point_radius: float, max_view_points: int) -> int:
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
