@@ -1,0 +1,103 @@
+"""GenData on the procedural simulator: samples, backtracking lineage, IIN composites,
+same dataset whatever the parallelism (processes, Ray), CLI."""
+
+from __future__ import annotations
+
+import io
+from pathlib import Path
+
+import pytest
+from PIL import Image
+from typer.testing import CliRunner
+
+from compassnav.cli.main import app
+from compassnav.config import ConfigError, load_config
+from compassnav.data.config import GenDataConfig
+from compassnav.data.generate import generate_dataset
+from compassnav.data.parallel import UnitRunner
+from compassnav.data.writer import iter_samples, shard_paths
+
+SMALL = ["sim.camera.width=160", "sim.camera.height=120", "split=val", "units_per_shard=2"]
+
+
+@pytest.fixture(scope="module")
+def runner() -> UnitRunner:
+    r = UnitRunner(load_config(GenDataConfig, None, SMALL), seed=0)
+    yield r
+    r.close()
+
+
+def test_objectnav_units(runner: UnitRunner) -> None:
+    results = [runner.run(u) for u in range(8)]
+    assert all(r.stats.error is None for r in results)
+    assert sum(r.stats.success for r in results) >= 7  # the oracle-greedy agent reaches the goal
+    samples = [s for r in results for s in r.samples]
+    assert len({s.sample_id for s in samples}) == len(samples)
+    branches = [s for s in samples if s.provenance.branch != "0"]
+    assert branches, "no backtracking branch in 8 episodes"
+    for s in samples:
+        assert s.candidates[0].id == 0 and s.candidates[s.optimal_id].distance == min(d for d in s.distances if d is not None)
+        assert s.prompt_version and f"has {len(s.candidates) - 1} potential actions" in s.user_prompt
+        assert Image.open(io.BytesIO(s.image)).size == (160, 120)
+    for b in branches:  # lineage: the branch starts right after its parent's branch step
+        assert b.provenance.parent_branch is not None and b.step > b.provenance.branch_step
+        assert b.provenance.branch == f"{b.provenance.parent_branch}.{b.provenance.branch_step}"
+    st = results[0].stats
+    assert st.trajectories >= 1 and 0.0 < st.spl <= 1.0
+
+
+def test_iin_composite_and_goal_image() -> None:
+    r = UnitRunner(load_config(GenDataConfig, None, SMALL + ["task=iin"]), seed=0)
+    try:
+        results = [r.run(u) for u in range(3)]
+    finally:
+        r.close()
+    samples = [s for res in results for s in res.samples]
+    assert samples and all(s.task == "iin" and s.goal_image is not None for s in samples)
+    w, h = Image.open(io.BytesIO(samples[0].image)).size
+    assert w > 2 * 160 and h > 120  # view + goal image on a white border
+    assert "GOAL IMAGE" in samples[0].user_prompt and f"(the {samples[0].goal})" in samples[0].user_prompt
+
+
+def test_bad_config_is_a_clear_error() -> None:
+    with pytest.raises(ConfigError, match="backtracking.certainty_threshold"):
+        load_config(GenDataConfig, None, ["backtracking.certainty_threshold=2"])
+    with pytest.raises(ConfigError, match="nonsense"):
+        load_config(GenDataConfig, None, ["nonsense=1"])
+
+
+def test_workers_do_not_change_the_dataset(tmp_path: Path) -> None:
+    cfg = load_config(GenDataConfig, None, SMALL)
+    m1 = generate_dataset(cfg, episodes=4, seed=5, out=tmp_path / "w1", workers=1)
+    m2 = generate_dataset(cfg, episodes=4, seed=5, out=tmp_path / "w2", workers=2)
+    assert m1["counts"] == m2["counts"] and m1["counts"]["samples"] > 0
+    assert [p.read_bytes() for p in shard_paths(tmp_path / "w1")] == [p.read_bytes() for p in shard_paths(tmp_path / "w2")]
+
+
+@pytest.mark.slow
+def test_ray_local_two_cpus_same_dataset(tmp_path: Path) -> None:
+    pytest.importorskip("ray")
+    cfg = load_config(GenDataConfig, None, SMALL)
+    m1 = generate_dataset(cfg, episodes=3, seed=2, out=tmp_path / "local", workers=1)
+    m2 = generate_dataset(cfg, episodes=3, seed=2, out=tmp_path / "ray", workers=2, ray_address="local")
+    assert m2["last_run"]["ray"] and m1["counts"] == m2["counts"]
+    assert [p.read_bytes() for p in shard_paths(tmp_path / "local")] == [p.read_bytes() for p in shard_paths(tmp_path / "ray")]
+
+
+def test_cli_generate_export_stats(tmp_path: Path) -> None:
+    cli = CliRunner()
+    args = ["data", "generate", "--episodes", "2", "--seed", "0", "--out", str(tmp_path / "rft"), "--quiet"]
+    for kv in SMALL:
+        args += ["-s", kv]
+    res = cli.invoke(app, args)
+    assert res.exit_code == 0, res.output
+    assert "samples" in res.output and "SR" in res.output
+    res = cli.invoke(app, args)
+    assert res.exit_code == 2 and "--resume" in res.output
+    res = cli.invoke(app, [*args, "-s", "bogus.key=1"])
+    assert res.exit_code == 2 and "bogus" in res.output
+    res = cli.invoke(app, ["data", "export", str(tmp_path / "rft"), "--format", "easyr1", "--out", str(tmp_path / "e")])
+    assert res.exit_code == 0, res.output
+    res = cli.invoke(app, ["data", "stats", str(tmp_path / "rft"), "--out", str(tmp_path / "st")])
+    assert res.exit_code == 0 and (tmp_path / "st" / "stats.md").exists()
+    assert len(list(iter_samples(tmp_path / "rft"))) > 0

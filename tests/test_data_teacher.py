@@ -1,0 +1,118 @@
+"""Teacher distillation against a real chat-completions server on 127.0.0.1."""
+
+from __future__ import annotations
+
+import base64
+import json
+import re
+import threading
+import time
+from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
+from pathlib import Path
+
+import pytest
+
+from compassnav.config import load_config
+from compassnav.data.config import GenDataConfig, TeacherConfig
+from compassnav.data.teacher import ResponseCache, TeacherClient, distill_dataset
+from compassnav.data.writer import iter_samples, read_manifest
+
+SMALL = ["sim.camera.width=160", "sim.camera.height=120", "split=val", "units_per_shard=2",
+         "sim.episodes.min_geodesic_m=1.0", "sim.episodes.max_geodesic_m=5.0"]
+
+
+class FakeTeacher(BaseHTTPRequestHandler):
+    """Speaks POST /v1/chat/completions. Answers the first arrow (or 0) in the required
+    format; on request the first call per prompt gets garbage, a 503, or a stall."""
+
+    calls: list[dict] = []
+    faults: dict[str, int] = {}
+    lock = threading.Lock()
+
+    def log_message(self, *args) -> None:  # quiet
+        pass
+
+    def do_POST(self) -> None:  # noqa: N802
+        body = json.loads(self.rfile.read(int(self.headers["Content-Length"])))
+        assert self.path == "/v1/chat/completions"
+        user = body["messages"][1]["content"]
+        image = [c for c in user if c["type"] == "image_url"][0]["image_url"]["url"]
+        assert image.startswith("data:image/png;base64,") and base64.b64decode(image.split(",", 1)[1])[:4] == b"\x89PNG"
+        text = [c for c in user if c["type"] == "text"][0]["text"]
+        arrows = int(re.search(r"has (\d+) potential actions", text).group(1))
+        with self.lock:
+            self.calls.append(body)
+            n = len(self.calls)
+            fault = self.faults.get(n, self.faults.get(0))  # key 0: every call
+        if fault == "stall":
+            time.sleep(1.5)
+        if fault == "503":
+            self.send_response(503)
+            self.end_headers()
+            return
+        content = "I am not sure." if fault == "garbage" else f"<think>arrow 1 looks open</think><answer>{1 if arrows else 0}</answer>"
+        out = json.dumps({"id": f"c{n}", "object": "chat.completion", "model": body["model"],
+                          "choices": [{"index": 0, "message": {"role": "assistant", "content": content}, "finish_reason": "stop"}]}).encode()
+        self.send_response(200)
+        self.send_header("Content-Type", "application/json")
+        self.send_header("Content-Length", str(len(out)))
+        self.end_headers()
+        self.wfile.write(out)
+
+
+@pytest.fixture()
+def server():
+    FakeTeacher.calls = []
+    FakeTeacher.faults = {}
+    httpd = ThreadingHTTPServer(("127.0.0.1", 0), FakeTeacher)
+    t = threading.Thread(target=httpd.serve_forever, daemon=True)
+    t.start()
+    yield f"http://127.0.0.1:{httpd.server_address[1]}/v1"
+    httpd.shutdown()
+
+
+def test_client_retries_and_counts(server: str, tmp_path: Path) -> None:
+    from test_data_fixtures import png
+
+    FakeTeacher.faults = {2: "503", 4: "garbage", 6: "stall"}
+    cfg = TeacherConfig(url=server, model="m", timeout_s=0.5, retries=2, backoff_s=0.0, malformed_retries=2)
+    client = TeacherClient(cfg, ResponseCache(tmp_path / "cache.jsonl"), sleep=lambda s: None)
+    replies = [client.ask("sys", "Current observation has 3 potential actions", png(i), 4) for i in range(6)]
+    assert all(r is not None and r.choice == 1 for r in replies)
+    c = client.counters
+    assert c.http_errors >= 1 and c.malformed >= 1 and c.timeouts >= 1 and c.retries >= 2 and c.gave_up == 0
+    n_calls = len(FakeTeacher.calls)
+    again = TeacherClient(cfg, ResponseCache(tmp_path / "cache.jsonl"))  # rerun: all from the cache
+    assert [again.ask("sys", "Current observation has 3 potential actions", png(i), 4).text for i in range(6)] == [r.text for r in replies]
+    assert len(FakeTeacher.calls) == n_calls and again.counters.requests == 0
+    bad = TeacherClient(cfg.model_copy(update={"malformed_retries": 0}), ResponseCache(tmp_path / "c2.jsonl"))
+    FakeTeacher.faults = {0: "garbage"}
+    assert bad.ask("s", "has 2 potential actions", png(99), 3) is None and bad.counters.malformed == 1
+
+
+def test_unreachable_teacher_is_counted(tmp_path: Path) -> None:
+    from test_data_fixtures import png
+
+    cfg = TeacherConfig(url="http://127.0.0.1:9/v1", model="m", timeout_s=0.2, retries=1, backoff_s=0.0)
+    client = TeacherClient(cfg, ResponseCache(tmp_path / "c.jsonl"), sleep=lambda s: None)
+    assert client.ask("s", "u", png(1), 3) is None
+    assert client.counters.gave_up == 1 and client.counters.http_errors == 2
+
+
+@pytest.mark.slow
+def test_distill_keeps_only_successful_episodes_and_resumes(server: str, tmp_path: Path) -> None:
+    cfg = load_config(GenDataConfig, None, SMALL)
+    tcfg = TeacherConfig(url=server, model="fake-qvq", timeout_s=5, retries=1, backoff_s=0.0)
+    m = distill_dataset(cfg, tcfg, episodes=4, seed=1, out=tmp_path / "sft", cache_path=tmp_path / "cache.jsonl")
+    stats = [s for sh in m["shards"] for s in sh["unit_stats"]]
+    ok = {s["episode_id"] for s in stats if s["success"]}
+    assert m["kind"] == "sft" and m["status"] == "complete" and ok and len(ok) < 4
+    samples = list(iter_samples(tmp_path / "sft"))
+    assert samples and {s.episode_id for s in samples} == ok
+    assert all(s.response.startswith("<think>") and s.teacher_model == "fake-qvq" for s in samples)
+    assert m["counts"]["samples"] == len(samples) == sum(s["samples"] for s in stats)
+    n_calls = len(FakeTeacher.calls)
+    # a rerun into a fresh directory answers every request from the cache
+    m2 = distill_dataset(cfg, tcfg, episodes=4, seed=1, out=tmp_path / "sft2", cache_path=tmp_path / "cache.jsonl")
+    assert len(FakeTeacher.calls) == n_calls and m2["teacher_counts"]["cache_hits"] >= len(samples)
+    assert read_manifest(tmp_path / "sft2")["counts"] == m["counts"]
