@@ -6,7 +6,7 @@ from __future__ import annotations
 import math
 from typing import Literal
 
-from pydantic import Field
+from pydantic import Field, model_validator
 
 from compassnav.config import StrictModel
 from compassnav.sim.types import CameraIntrinsics
@@ -39,6 +39,12 @@ class HouseConfig(StrictModel):
     wall_height: float = Field(2.6, gt=1.5, le=5.0, description="ceiling height, metres")
     wall_thickness: float = Field(0.12, gt=0.02, le=0.5, description="interior wall thickness, metres")
     door_width: float = Field(1.0, ge=0.6, le=2.5, description="door gap width, metres")
+
+    @model_validator(mode="after")
+    def _rooms_ordered(self) -> HouseConfig:
+        if self.min_rooms > self.max_rooms:
+            raise ValueError(f"min_rooms ({self.min_rooms}) must not exceed max_rooms ({self.max_rooms})")
+        return self
 
 
 class EpisodeConfig(StrictModel):
