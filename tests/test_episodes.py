@@ -286,3 +286,18 @@ def test_bad_files_name_file_and_problem(tmp_path, scene):
         load_episodes(path)
     with pytest.raises(ValueError, match="no objects given"):
         save_episodes(tmp_path / "x.json.gz", [ep], {})
+
+
+def test_episodes_on_a_real_house(tmp_path):
+    house_mod = pytest.importorskip("compassnav.sim.procedural.house")
+    house = house_mod.generate_house(2, build_mesh=False)
+    present = sorted({o.category for o in house.objects} & set(GOAL_CATEGORIES))
+    eps = sample_objectnav_episodes(
+        SCENE, house.navgrid, house.objects, 8, seed=0, categories=present
+    )
+    iin = sample_iin_episodes(SCENE, house.navgrid, house.objects, 4, seed=0, categories=present)
+    for e in eps + iin:
+        assert house.navgrid.is_navigable(e.start.position[None])[0]
+        assert 1.5 <= e.geodesic_distance <= 30.0
+    back = load_episodes(save_episodes(tmp_path / "h.json.gz", eps + iin, {SCENE: house.objects}))
+    assert [e.episode_id for e in back] == [e.episode_id for e in eps + iin]

@@ -178,3 +178,23 @@ def test_reference_on_known_geometry():
     assert exact_geodesic(region, s, g[None]) == pytest.approx(expected, abs=1e-9)
     assert exact_geodesic(region, s, np.array([[1.0, 5.0]])) == pytest.approx(2.0)
     assert exact_geodesic(region, s, np.array([[3.0, 3.0]])) == math.inf  # goal in the obstacle
+
+
+def test_real_house_accuracy_and_connectivity():
+    """On a generated house: the field reaches the whole (connected) floor and stays within
+    the error target against the exact geodesic through the grid's free cell centres."""
+    house_mod = pytest.importorskip("compassnav.sim.procedural.house")
+    house = house_mod.generate_house(1, build_mesh=False)
+    grid = house.navgrid
+    graph = VisibilityGraph(free_region_from_grid(grid))
+    rng = np.random.default_rng(4)
+    fp = grid.free_points()
+    goals = np.concatenate([o.view_points for o in house.objects if len(o.view_points)])
+    assert np.isfinite(DistanceField(grid, goals).values[grid.free]).all()
+    errors = []
+    for s, g in fp[rng.integers(len(fp), size=(25, 2))]:
+        exact = graph.distance(s, g[None])
+        if math.isfinite(exact) and exact >= 1.0:
+            errors.append(abs(DistanceField(grid, g[None]).lookup(s[None])[0] - exact) / exact)
+    assert len(errors) >= 15
+    assert np.mean(errors) <= MEAN_REL_ERROR_TARGET

@@ -36,34 +36,66 @@ def free_region_from_grid(grid: NavigableGrid) -> Polygon | MultiPolygon:
     boundary passes through the outermost free cell centres. Corridors one cell wide
     collapse to lines and are dropped: build test grids wider than that.
     """
-    free = np.asarray(grid.free, dtype=bool)
     cell = grid.cell_size
-    ox, oy = grid.origin
+    squares = _raster_union(np.asarray(grid.free, dtype=bool), grid.origin, cell)
+    if squares.is_empty:
+        return Polygon()
+    return squares.buffer(-cell / 2.0, join_style="mitre")
+
+
+def _raster_union(mask: np.ndarray, origin: tuple[float, float], cell: float):
+    """Union of the squares of the True cells of ``mask`` (row runs merged first)."""
+    ox, oy = origin
     boxes = []
-    for i in range(free.shape[0]):
-        row = np.concatenate([[False], free[i], [False]]).astype(np.int8)
+    for i in range(mask.shape[0]):
+        row = np.concatenate([[False], mask[i], [False]]).astype(np.int8)
         d = np.diff(row)
         starts, ends = np.nonzero(d == 1)[0], np.nonzero(d == -1)[0]
         for s, e in zip(starts, ends, strict=True):
             boxes.append(box(ox + s * cell, oy + i * cell, ox + e * cell, oy + (i + 1) * cell))
-    if not boxes:
-        return Polygon()
-    squares = unary_union(boxes)
-    return squares.buffer(-cell / 2.0, join_style="mitre")
+    return unary_union(boxes) if boxes else Polygon()
+
+
+def free_region_from_obstacle_grid(
+    obstacles: np.ndarray,
+    origin: tuple[float, float],
+    cell: float,
+    radius: float,
+    quad_segs: int = 4,
+) -> Polygon | MultiPolygon:
+    """C-space of a disc agent among rasterised obstacles (e.g. ``House.obstacles``).
+
+    The obstacle cells' squares, grown by ``radius`` with round joins (``quad_segs`` segments
+    per quarter circle), are removed from the grid's extent. This is the geometry a
+    navigable grid eroded by ``radius`` approximates, so it measures the grid's fmm error.
+    """
+    h, w = obstacles.shape
+    extent = box(origin[0], origin[1], origin[0] + w * cell, origin[1] + h * cell)
+    grown = _raster_union(np.asarray(obstacles, dtype=bool), origin, cell).buffer(
+        radius, quad_segs=quad_segs
+    )
+    return extent.difference(grown)
 
 
 def free_region_from_obstacles(
-    bounds: tuple[float, float, float, float], obstacles: list, radius: float
+    bounds: tuple[float, float, float, float],
+    obstacles: list,
+    radius: float,
+    quad_segs: int = 4,
+    join_style: str = "round",
 ) -> Polygon | MultiPolygon:
     """Configuration space of a disc agent: ``bounds`` shrunk, minus obstacles grown, by ``radius``.
 
-    ``obstacles`` are shapely geometries (walls, furniture footprints). Growth uses shapely's
-    default round joins, so the region is the exact C-space up to the arc polygonisation.
+    ``obstacles`` are shapely geometries (walls, furniture footprints). Round joins give the
+    exact C-space up to the arc polygonisation (``quad_segs`` per quarter circle); ``"mitre"``
+    grows boxes into boxes, which keeps the reference graph small for large benchmarks.
     """
     outer = box(*bounds).buffer(-radius, join_style="mitre")
     if not obstacles:
         return outer
-    return outer.difference(unary_union(obstacles).buffer(radius))
+    return outer.difference(
+        unary_union(obstacles).buffer(radius, quad_segs=quad_segs, join_style=join_style)
+    )
 
 
 def _reflex_vertices(region: Polygon | MultiPolygon) -> np.ndarray:
