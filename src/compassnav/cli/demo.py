@@ -65,10 +65,13 @@ def demo(
     table.add_column("what")
     table.add_column("result")
     table.add_row("house preview", str(preview))
-    for name, manifest in (("ObjectNav RFT", objnav), ("IIN RFT", iin)):
+    for name, manifest, path in (("ObjectNav RFT", objnav, "rft-objectnav"), ("IIN RFT", iin, "rft-iin")):
         counts = manifest["counts"]
-        table.add_row(name, f"{counts.get('samples', 0)} samples from {counts.get('trajectories', '?')} trajectories "
-                      f"-> {manifest.get('path', '')}")
+        table.add_row(
+            name,
+            f"{counts['samples']} samples, {counts['trajectories']} trajectories "
+            f"({counts['branches_run']} backtracking branches), oracle SR {counts['success_rate']:.0%} -> {out / path}",
+        )
     table.add_row("exports", ", ".join(str(out / "export" / f) for f in DEMO_EXPORTS))
     table.add_row("statistics", str(out / "stats"))
     table.add_row("reward analysis", str(out / "reward"))
