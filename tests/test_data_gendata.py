@@ -101,3 +101,16 @@ def test_cli_generate_export_stats(tmp_path: Path) -> None:
     res = cli.invoke(app, ["data", "stats", str(tmp_path / "rft"), "--out", str(tmp_path / "st")])
     assert res.exit_code == 0 and (tmp_path / "st" / "stats.md").exists()
     assert len(list(iter_samples(tmp_path / "rft"))) > 0
+
+
+def test_fast_execute_matches_stepping_the_simulator() -> None:
+    out = []
+    for fast in ("true", "false"):
+        r = UnitRunner(load_config(GenDataConfig, None, SMALL + [f"fast_execute={fast}"]), seed=0)
+        try:
+            out.append([r.run(u) for u in (0, 1)])
+        finally:
+            r.close()
+    for a, b in zip(*out, strict=True):
+        assert a.stats == b.stats
+        assert [(s.sample_id, s.pose, s.candidates, s.image) for s in a.samples] == [(s.sample_id, s.pose, s.candidates, s.image) for s in b.samples]

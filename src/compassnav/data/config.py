@@ -43,6 +43,11 @@ class GenDataConfig(StrictModel):
     episodes_file: str | None = Field(None, description="habitat-style json.gz episodes; unit u = its u-th episode")
     max_primitive_steps: int = Field(500, ge=1, le=100_000, description="episode cap (paper: 500)")
     success_distance: float = Field(1.0, gt=0.0, description="episode ends within this of a goal view point (paper: 1 m)")
+    fast_execute: bool = Field(
+        True,
+        description="procedural backend: run the primitives of an action on its kinematics and render only "
+        "the decision frames (identical poses and step counts, ~7x fewer renders)",
+    )
     keep_failed: bool = Field(False, description="also write trajectories that never reached the goal")
     image_format: Literal["png", "jpeg"] = "png"
     png_compress_level: int = Field(1, ge=0, le=9, description="zlib level: 1 is ~5x faster than 6 for ~15% more bytes")

@@ -144,6 +144,7 @@ class GenDataAgent:
         self._last_obs: Observation | None = None
         self._kin: Kinematics | None = None
         self.recoveries = 0
+        self._fast = cfg.fast_execute and type(sim).__name__ == "ProceduralSimulator"
 
     # ------------------------------------------------------------------ helpers
     def _done(self, oracle: EpisodeOracle, pose: Pose) -> bool:
@@ -194,7 +195,9 @@ class GenDataAgent:
         ambiguous points (only while ``depth`` allows further branching)."""
         cfg = self.cfg
         sim = self.sim
-        obs = sim.reset_to(ep.scene_id, pose)
+        last = self._last_obs
+        same = last is not None and last.pose == pose and sim.pose == pose and sim.scene_id == ep.scene_id
+        obs = last if same else sim.reset_to(ep.scene_id, pose)
         step = first_step
         while True:
             pose = sim.pose
@@ -274,14 +277,7 @@ class GenDataAgent:
         if best is None or best[0] >= current - 1e-6:
             return None
         self.recoveries += 1
-        moved = 0.0
-        for prim in best[2][: max(0, self.cfg.max_primitive_steps - traj.steps_used)]:
-            res = self.sim.step(prim)
-            moved += res.moved
-            traj.steps_used += 1
-            self._last_obs = res.observation
-        traj.path_length += moved
-        return moved
+        return self._run_primitives(best[2], traj)
 
     def _kinematics(self) -> Kinematics:
         grid = self.sim.navgrid
@@ -289,7 +285,12 @@ class GenDataAgent:
             self._kin = Kinematics(grid, self.cfg.sim.agent)
         return self._kin
 
-    def _act(self, cand: Candidate, traj: Trajectory) -> float:
+    def _act(self, cand: Candidate, traj: Trajectory, start: Pose | None = None) -> float:
+        plan = translate(cand.action, self.sim_turn_deg, self.sim_forward)
+        if self._fast:
+            return self._run_primitives(plan, traj, start)
+        if start is not None:
+            self.sim.reset_to(self.sim.scene_id, start)
         ex = execute(
             self.sim, cand.action, self.sim_turn_deg, self.sim_forward,
             max_steps=self.cfg.max_primitive_steps - traj.steps_used,
@@ -298,6 +299,28 @@ class GenDataAgent:
         traj.path_length += ex.moved
         self._last_obs = ex.observation
         return ex.moved
+
+    def _run_primitives(self, plan: list[PrimitiveAction], traj: Trajectory, start: Pose | None = None) -> float:
+        """Execute primitives; with ``fast_execute`` on the procedural backend they run
+        on its own kinematics and only the final pose is rendered (the intermediate
+        frames are never looked at; poses, collisions and step counts are identical)."""
+        plan = plan[: max(0, self.cfg.max_primitive_steps - traj.steps_used)]
+        moved = 0.0
+        if self._fast:
+            kin = self._kinematics()
+            pose = self.sim.pose if start is None else start
+            for prim in plan:
+                pose, _, m = kin.step(pose, prim)
+                moved += m
+            self._last_obs = self.sim.reset_to(self.sim.scene_id, pose)
+        else:
+            for prim in plan:
+                res = self.sim.step(prim)
+                moved += res.moved
+                self._last_obs = res.observation
+        traj.steps_used += len(plan)
+        traj.path_length += moved
+        return moved
 
     @property
     def sim_turn_deg(self) -> float:
@@ -323,7 +346,7 @@ class GenDataAgent:
                 stats.filtered[verdict.reason or "goal_image"] = 1
                 return UnitResult(unit, [], stats)
             goal_rgb, goal_png = gobs.rgb, encode_image(gobs.rgb, cfg)
-        self.sim.reset_to(ep.scene_id, ep.start)
+        self._last_obs = self.sim.reset_to(ep.scene_id, ep.start)
         oracle = EpisodeOracle(self.sim.navgrid, ep.goal_view_points, self.fields)
         explored = ExploredMap.for_navgrid(self.sim.navgrid, cfg.explored_map)
         points: list[BranchPoint] = []
@@ -344,9 +367,8 @@ class GenDataAgent:
             if alt is None:
                 continue
             traj = Trajectory(f"{bp.branch}.{bp.step}", bp.branch, bp.step, steps_used=bp.steps_used, path_length=bp.path_length)
-            self.sim.reset_to(ep.scene_id, bp.pose)
             self._last_obs = None
-            traj.moved.append(self._act(bp.candidates[alt], traj))
+            traj.moved.append(self._act(bp.candidates[alt], traj, start=bp.pose))
             traj.last_id = alt
             traj.positions.append((bp.pose.x, bp.pose.y))
             sub = points if bp.depth + 1 <= cfg.backtracking.max_depth else []

@@ -1,0 +1,50 @@
+"""Compass-Data generation throughput: annotated samples per second, end to end
+(render, APM, oracle annotation, overlay, PNG encode, parquet write), 1 and 2 workers.
+
+    python benchmarks/bench_gendata.py [--episodes 16] [--width 640 --height 480]
+
+Issue 5 targets: >= 25 samples/s per core at 640x480, >= 1.7x with 2 workers. Worker
+start-up (spawn, imports, first house) is included, as a user would see it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import tempfile
+import time
+
+os.environ.setdefault("NUMBA_THREADING_LAYER", "workqueue")
+
+from compassnav.config import load_config  # noqa: E402
+from compassnav.data.config import GenDataConfig  # noqa: E402
+from compassnav.data.generate import generate_dataset  # noqa: E402
+
+
+def run(cfg: GenDataConfig, episodes: int, workers: int, seed: int) -> tuple[int, float]:
+    with tempfile.TemporaryDirectory() as d:
+        t0 = time.perf_counter()
+        m = generate_dataset(cfg, episodes=episodes, seed=seed, out=f"{d}/rft", workers=workers)
+        return m["counts"]["samples"], time.perf_counter() - t0
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--episodes", type=int, default=16)
+    ap.add_argument("--width", type=int, default=640)
+    ap.add_argument("--height", type=int, default=480)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--workers", type=int, nargs="+", default=[1, 2])
+    args = ap.parse_args()
+    cfg = load_config(GenDataConfig, None, [f"sim.camera.width={args.width}", f"sim.camera.height={args.height}", "split=val"])
+    print(f"GenData {args.width}x{args.height}, {args.episodes} val episodes, backtracking on, cores={os.cpu_count()}")
+    base = None
+    for w in args.workers:
+        n, dt = run(cfg, args.episodes, w, args.seed)
+        rate = n / dt
+        base = base or rate
+        print(f"workers={w}: {n} samples in {dt:.1f} s = {rate:.1f} samples/s ({rate / w:.1f} per worker), speed-up x{rate / base:.2f}")
+
+
+if __name__ == "__main__":
+    main()
