@@ -3,8 +3,9 @@
 Why it exists: it needs no system libraries, so it is the fallback where EGL/Mesa is
 missing, and an independent implementation of the same camera that tests compare
 the ``gl`` backend against (FACTS.md: 100% instance agreement, 0 mm median depth
-difference). It is ~3x slower than ``gl``; embree holds the GIL, so scale it with
-processes, not threads.
+difference). It is 3-6x slower than ``gl`` (benchmarks/bench_render.py); embree holds
+the GIL, so scale it with processes, not threads. Importing this module makes numba's
+workqueue threading layer the process default unless NUMBA_THREADING_LAYER is set.
 
 One ray per pixel centre. Ray directions are built with a unit component along the
 optical axis, so embree's hit parameter is the z-depth itself; rays start on the near
