@@ -7,14 +7,20 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from test_data_fixtures import make_unit
 
 from compassnav.data.exports import FORMATS, ExportError, check_export, export
-from compassnav.data.filters import FilterConfig, GoalImageFilter, laplacian_variance, loop_check, mask_coverage
+from compassnav.data.filters import (
+    FilterConfig,
+    GoalImageFilter,
+    laplacian_variance,
+    loop_check,
+    mask_coverage,
+)
 from compassnav.data.stats import write_stats
 from compassnav.data.writer import DatasetWriter
 from compassnav.reward.distances import parse_distances
 from compassnav.reward.functions import gap_aware_reward
+from test_data_fixtures import make_unit
 
 datasets = pytest.importorskip("datasets")
 

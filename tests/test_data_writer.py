@@ -12,10 +12,16 @@ import time
 from pathlib import Path
 
 import pytest
-from test_data_fixtures import make_sample, make_unit
 
 from compassnav.data.schema import SampleError, row_to_sample, sample_to_row
-from compassnav.data.writer import DatasetWriter, OutputDirError, iter_samples, read_manifest, shard_paths
+from compassnav.data.writer import (
+    DatasetWriter,
+    OutputDirError,
+    iter_samples,
+    read_manifest,
+    shard_paths,
+)
+from test_data_fixtures import make_sample, make_unit
 
 CLI = [sys.executable, "-m", "compassnav.cli.main"]
 SMALL = ["-s", "sim.camera.width=160", "-s", "sim.camera.height=120", "-s", "units_per_shard=1", "--split", "val"]
