@@ -1,0 +1,130 @@
+"""The procedural simulator through its public protocol, and the `compassnav sim` CLI."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from compassnav.cli.main import app
+from compassnav.config import load_config
+from compassnav.sim.config import SimConfig
+from compassnav.sim.episode_sets import sample_episode_set
+from compassnav.sim.episodes import load_episodes
+from compassnav.sim.factory import make_simulator
+from compassnav.sim.protocol import Simulator
+from compassnav.sim.scenes import scene_id
+from compassnav.sim.types import Pose, PrimitiveAction
+
+SMALL = ["camera.width=160", "camera.height=120"]
+
+
+@pytest.fixture(scope="module")
+def sim():
+    s = make_simulator(load_config(SimConfig, None, SMALL))
+    yield s
+    s.close()
+
+
+def _start(sim) -> Pose:
+    episodes, _ = sample_episode_set("objectnav", "val", 1, seed=0, config=sim.config, num_scenes=1)
+    return episodes[0].start
+
+
+def test_simulator_satisfies_protocol_and_observes(sim) -> None:
+    pose = _start(sim)
+    obs = sim.reset_to(scene_id("val", 0), pose)
+    assert isinstance(sim, Simulator)
+    assert obs.rgb.shape == (120, 160, 3) and obs.rgb.dtype == np.uint8
+    assert obs.depth.shape == (120, 160) and obs.depth.dtype == np.float32
+    assert obs.instance.dtype == np.int32
+    assert np.all(obs.depth > 0), "a closed house returns depth everywhere"
+    ids = set(np.unique(obs.instance)) - {0}
+    assert ids <= {o.id for o in sim.objects}
+    assert obs.pose == pose
+
+
+def test_turns_are_exact_and_forward_moves_a_quarter_metre_or_collides(sim) -> None:
+    pose = _start(sim)
+    sim.reset_to(scene_id("val", 0), pose)
+    r = sim.step(PrimitiveAction.TURN_LEFT)
+    assert math.isclose(r.observation.pose.yaw, Pose(0, 0, pose.yaw + math.radians(30)).moved(0).yaw, abs_tol=1e-9)
+    assert not r.collided
+    for _ in range(40):
+        before = sim.pose
+        r = sim.step(PrimitiveAction.MOVE_FORWARD)
+        travelled = math.hypot(sim.pose.x - before.x, sim.pose.y - before.y)
+        assert travelled <= 0.25 + 1e-9
+        assert r.collided == (travelled < 0.25 - 1e-5)
+        assert bool(sim.navgrid.is_navigable(np.array([[sim.pose.x, sim.pose.y]]))[0])
+    stay = sim.pose
+    assert sim.step(PrimitiveAction.STOP).observation.pose == stay
+
+
+def test_same_pose_renders_the_same_frame(sim) -> None:
+    pose = _start(sim)
+    a = sim.reset_to(scene_id("val", 0), pose)
+    b = sim.render_at(pose)
+    assert np.array_equal(a.rgb, b.rgb) and np.array_equal(a.depth, b.depth)
+
+
+def test_geodesic_distance_is_zero_at_goal_and_at_least_euclidean(sim) -> None:
+    episodes, _ = sample_episode_set("objectnav", "val", 3, seed=1, config=sim.config, num_scenes=1)
+    ep = episodes[0]
+    sim.reset(ep)
+    d = sim.geodesic_distance(np.array([ep.start.position]), ep.goal_view_points)[0]
+    assert math.isclose(d, ep.geodesic_distance, rel_tol=1e-6)
+    assert d >= ep.euclidean_distance - 1e-6
+    assert sim.geodesic_distance(ep.goal_view_points[:1], ep.goal_view_points)[0] < 0.05
+
+
+def test_bad_inputs_are_clear_errors(sim) -> None:
+    with pytest.raises(ValueError, match="not navigable"):
+        sim.reset_to(scene_id("val", 0), Pose(-50.0, -50.0, 0.0))
+    with pytest.raises(ValueError, match="unknown split"):
+        sim.reset_to("procedural/holdout/00001", Pose(0, 0, 0))
+    with pytest.raises(ValueError, match="out of range"):
+        sim.reset_to("procedural/val/99999", Pose(0, 0, 0))
+    with pytest.raises(ValueError, match="task"):
+        sample_episode_set("pointnav", "val", 1, 0)
+
+
+runner = CliRunner()
+
+
+def test_cli_preview_writes_a_panel(tmp_path: Path) -> None:
+    out = tmp_path / "p.png"
+    res = runner.invoke(app, ["sim", "preview", "--split", "val", "--seed", "3", "--out", str(out), *sum((["--set", s] for s in SMALL), [])])
+    assert res.exit_code == 0, res.output
+    from PIL import Image
+
+    with Image.open(out) as im:
+        assert im.size[0] > 800 and im.size[1] > 600
+
+
+def test_cli_episodes_round_trip(tmp_path: Path) -> None:
+    out = tmp_path / "eps.json.gz"
+    res = runner.invoke(app, ["sim", "episodes", "--task", "iin", "--split", "val", "--count", "6", "--seed", "0", "--out", str(out), "--scenes", "2"])
+    assert res.exit_code == 0, res.output
+    eps = load_episodes(out)
+    assert len(eps) == 6 and {e.task for e in eps} == {"iin"}
+    assert all(e.goal_image_pose is not None for e in eps)
+    assert len({e.scene_id for e in eps}) == 2
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["sim", "preview", "--split", "holdout"], "unknown split"),
+        (["sim", "preview", "--seed", "5000"], "out of range"),
+        (["sim", "preview", "--set", "camera.widht=3"], "camera.widht"),
+        (["sim", "episodes", "--task", "pointnav"], "unknown task"),
+    ],
+)
+def test_cli_bad_input_exits_2_naming_the_value(args: list[str], message: str, tmp_path: Path) -> None:
+    res = runner.invoke(app, [*args, "--out", str(tmp_path / "x")])
+    assert res.exit_code == 2
+    assert message in res.output
