@@ -13,10 +13,10 @@ ConfigOption = typer.Option(None, "--config", help="YAML config file")
 OverrideOption = typer.Option([], "--set", "-s", help="dotted override, e.g. camera.width=320 (repeatable)")
 
 
-def fail(message: str) -> NoReturn:
-    """Print a one-line error and exit with status 2 (bad input), no traceback."""
+def fail(message: str, code: int = 2) -> NoReturn:
+    """Print a one-line error and exit with ``code`` (2 = bad input), no traceback."""
     typer.secho(f"error: {message}", fg=typer.colors.RED, err=True)
-    raise typer.Exit(code=2)
+    raise typer.Exit(code=code)
 
 
 def load_sim_config(path: Path | None, overrides: list[str]):

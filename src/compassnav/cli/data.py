@@ -8,19 +8,15 @@ one-line message; a run that wrote nothing usable exits with status 1.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import NoReturn
 
 import typer
+
+from compassnav.cli.common import fail
 
 app = typer.Typer(no_args_is_help=True, add_completion=False)
 
 ConfigOpt = typer.Option(None, "--config", help="YAML GenDataConfig file")
 SetOpt = typer.Option([], "--set", "-s", help="dotted override, e.g. sim.camera.width=320 (repeatable)")
-
-
-def _fail(message: str, code: int = 2) -> NoReturn:
-    typer.secho(f"error: {message}", fg=typer.colors.RED, err=True)
-    raise typer.Exit(code=code)
 
 
 def _gen_config(config: Path | None, overrides: list[str], **fields):
@@ -31,7 +27,7 @@ def _gen_config(config: Path | None, overrides: list[str], **fields):
     try:
         return load_config(GenDataConfig, config, list(overrides) + extra)
     except ConfigError as exc:
-        _fail(str(exc))
+        fail(str(exc))
 
 
 def _progress():
@@ -87,9 +83,9 @@ def generate(
         manifest = generate_dataset(cfg, episodes=episodes, seed=seed, out=out, workers=workers,
                                     ray_address=ray_address, resume=resume, on_unit=on_unit)
     except OutputDirError as exc:
-        _fail(str(exc))
+        fail(str(exc))
     except WorkerDied as exc:
-        _fail(str(exc), code=1)
+        fail(str(exc), code=1)
     finally:
         if progress is not None:
             progress.stop()
@@ -102,7 +98,7 @@ def generate(
         first = next(s for sh in manifest["shards"] for s in sh["unit_stats"] if s["error"])
         typer.secho(f"first failed unit {first['unit']}: {first['error'].splitlines()[0]}", fg=typer.colors.YELLOW, err=True)
     if c["samples"] == 0:
-        _fail("no samples were generated", code=1)
+        fail("no samples were generated", code=1)
 
 
 @app.command()
@@ -119,7 +115,7 @@ def export(
     try:
         report = do_export(data_dir, fmt, out, overwrite=overwrite)
     except (ExportError, FileNotFoundError) as exc:
-        _fail(str(exc))
+        fail(str(exc))
     typer.echo(f"{report.out}: {report.rows} rows as {report.format} ({', '.join(report.files[:4])}{'...' if len(report.files) > 4 else ''})")
 
 
@@ -134,7 +130,7 @@ def stats(
     try:
         st, files = write_stats(data_dir, out)
     except FileNotFoundError as exc:
-        _fail(str(exc))
+        fail(str(exc))
     typer.echo(f"{out}: {st.samples} samples, {st.trajectories} trajectories; wrote {', '.join(files)}")
 
 
@@ -176,7 +172,7 @@ def distill(
         manifest = distill_dataset(cfg, tcfg, episodes=episodes, seed=seed, out=out, cache_path=cache_path,
                                    resume=resume, on_unit=on_unit)
     except OutputDirError as exc:
-        _fail(str(exc))
+        fail(str(exc))
     finally:
         if progress:
             progress.stop()

@@ -12,8 +12,8 @@ from pathlib import Path
 
 from compassnav.sim.config import SimConfig
 from compassnav.sim.episodes import sample_iin_episodes, sample_objectnav_episodes, save_episodes
-from compassnav.sim.procedural.house import generate_house
-from compassnav.sim.scenes import house_seed, scene_id, split_size
+from compassnav.sim.procedural.simulator import build_house
+from compassnav.sim.scenes import scene_id, split_size
 from compassnav.sim.types import Episode, SceneObject
 
 TASKS = ("objectnav", "iin")
@@ -45,16 +45,7 @@ def sample_episode_set(
         if n == 0:
             continue
         sid = scene_id(split, index)
-        house = generate_house(
-            house_seed(split, index),
-            config.house,
-            grid_cell=config.grid_cell,
-            agent_radius=config.agent.radius,
-            view_point_radius=config.episodes.view_point_radius,
-            max_view_points=config.episodes.max_view_points_per_object,
-            camera_height=config.camera.height_m,
-            build_mesh=False,
-        )
+        house = build_house(sid, config, build_mesh=False)
         episodes.extend(sampler(sid, house.navgrid, house.objects, n, seed * SCENE_SEED_STRIDE + index, config.episodes))
         objects[sid] = house.objects
     return episodes, objects

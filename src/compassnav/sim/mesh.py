@@ -63,7 +63,7 @@ class SceneMesh:
             np.concatenate([m.colors for m in meshes]).astype(np.uint8),
             np.concatenate([m.instance for m in meshes]).astype(np.int32),
             np.concatenate([m.material for m in meshes]).astype(np.uint8),
-            np.concatenate([m.faces + o for m, o in zip(meshes, offsets)]).astype(np.uint32),
+            np.concatenate([m.faces + o for m, o in zip(meshes, offsets, strict=True)]).astype(np.uint32),
         )
 
     def digest(self) -> str:

@@ -12,7 +12,15 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 
 from compassnav.sim.navgrid import NavigableGrid
-from compassnav.sim.types import CameraIntrinsics, Episode, Observation, Pose, PrimitiveAction, SceneObject, StepResult
+from compassnav.sim.types import (
+    CameraIntrinsics,
+    Episode,
+    Observation,
+    Pose,
+    PrimitiveAction,
+    SceneObject,
+    StepResult,
+)
 
 
 @runtime_checkable

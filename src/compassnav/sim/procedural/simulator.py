@@ -32,6 +32,22 @@ from compassnav.sim.types import (
 HOUSE_CACHE_SIZE = 4  # houses kept in memory per simulator (each ~1-5 MB of mesh + grids)
 
 
+def build_house(scene_id: str, config: SimConfig, build_mesh: bool = True) -> House:
+    """The house behind a ``procedural/<split>/<index>`` scene id, built with ``config``'s
+    grid, agent, view-point and camera settings (``build_mesh=False``: floor plan only)."""
+    split, index = parse_scene_id(scene_id)
+    return generate_house(
+        house_seed(split, index),
+        config.house,
+        grid_cell=config.grid_cell,
+        agent_radius=config.agent.radius,
+        view_point_radius=config.episodes.view_point_radius,
+        max_view_points=config.episodes.max_view_points_per_object,
+        camera_height=config.camera.height_m,
+        build_mesh=build_mesh,
+    )
+
+
 class ProceduralSimulator:
     """A :class:`~compassnav.sim.protocol.Simulator` over seeded procedural houses."""
 
@@ -82,17 +98,7 @@ class ProceduralSimulator:
         if scene_id in self._houses:
             self._houses.move_to_end(scene_id)
             return self._houses[scene_id]
-        split, index = parse_scene_id(scene_id)
-        cfg = self.config
-        house = generate_house(
-            house_seed(split, index),
-            cfg.house,
-            grid_cell=cfg.grid_cell,
-            agent_radius=cfg.agent.radius,
-            view_point_radius=cfg.episodes.view_point_radius,
-            max_view_points=cfg.episodes.max_view_points_per_object,
-            camera_height=cfg.camera.height_m,
-        )
+        house = build_house(scene_id, self.config)
         self._houses[scene_id] = house
         while len(self._houses) > HOUSE_CACHE_SIZE:
             self._houses.popitem(last=False)
