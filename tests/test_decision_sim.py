@@ -10,13 +10,13 @@ import pytest
 
 from compassnav.decision import ExploredMap, execute, propose
 from compassnav.decision.controller import dry_run
-from compassnav.decision.greedy import evaluate_oracle_greedy
+from compassnav.decision.greedy import GreedyConfig, evaluate_oracle_greedy, reached_ends
 from compassnav.sim.config import SimConfig
 from compassnav.sim.episodes import sample_objectnav_episodes
 from compassnav.sim.geodesic import DistanceFieldCache
 from compassnav.sim.procedural.simulator import ProceduralSimulator
 from compassnav.sim.scenes import scene_id
-from compassnav.sim.types import Pose
+from compassnav.sim.types import Pose, PrimitiveAction
 
 
 @pytest.fixture(scope="module")
@@ -61,20 +61,58 @@ def test_candidates_navigable_and_reachable_or_collision_reported(sim):
     assert n_clean / n_cands > 0.7
 
 
+def test_greedy_reached_points_match_the_simulator_even_when_parked_at_a_wall(sim):
+    """The greedy agent scores each candidate by the point it really reaches; that
+    prediction must equal where the simulator puts the agent, including from a pose
+    parked against a wall (1e-6 m from a blocked cell, where a diagonal move clips the
+    cell's corner: the case the sampled dry run gets wrong)."""
+    rng = np.random.default_rng(1)
+    cfg = GreedyConfig()
+    n_checked = n_parked = 0
+    for house_idx in range(4):
+        sid = scene_id("val", house_idx)
+        house = sim.load_house(sid)
+        free = house.navgrid.free_points()
+        for _ in range(4):
+            p = free[rng.integers(len(free))]
+            pose = Pose(float(p[0]), float(p[1]), float(rng.uniform(-math.pi, math.pi)))
+            sim.reset_to(sid, pose)
+            # walk straight until blocked: the agent then rests against the wall
+            for _ in range(40):
+                if sim.step(PrimitiveAction.MOVE_FORWARD).collided:
+                    n_parked += 1
+                    break
+            for yaw in np.linspace(-math.pi, math.pi, 5)[:-1]:
+                here = Pose(sim.pose.x, sim.pose.y, float(yaw))
+                obs = sim.reset_to(sid, here)
+                emap = ExploredMap.for_navgrid(house.navgrid)
+                emap.update(obs.depth, sim.intrinsics, sim.camera_height, here)
+                cands = propose(obs.depth, sim.intrinsics, sim.camera_height, here, emap)
+                ends = reached_ends(sim, cands, here, cfg)
+                for c, end in zip(cands, ends, strict=True):
+                    sim.reset_to(sid, here)
+                    got = execute(sim, c.action).final_pose
+                    assert math.hypot(got.x - end.x, got.y - end.y) < 1e-9
+                    n_checked += 1
+    assert n_parked >= 8 and n_checked > 50
+
+
 @pytest.mark.slow
-@pytest.mark.xfail(
-    reason="issue 3 target is >= 95%; measured 29/40 (72.5%) at 160x120: failures are agents parked "
-    "against door jambs where every offered heading (whole 30-degree turns) is blocked, and "
-    "turn-around loops when the goal lies beside the agent",
-    strict=False,
-)
 def test_oracle_greedy_success_rate(sim):
+    """Issue 3: the oracle-greedy agent reaches the goal in at least 95% of val episodes
+    (one ObjectNav episode in each of the first 40 val houses, 160x120 frames)."""
     cache = DistanceFieldCache()
-    n, ok = 40, 0
+    n, ok, escapes, decisions = 40, 0, 0, 0
     for i in range(n):
         sid = scene_id("val", i)
         house = sim.load_house(sid)
         ep = sample_objectnav_episodes(sid, house.navgrid, house.objects, 1, seed=0, config=sim.config.episodes, cache=cache)[0]
-        ok += int(evaluate_oracle_greedy(sim, ep, cache=cache).success)
-    print(f"oracle-greedy success: {ok}/{n}")
+        out = evaluate_oracle_greedy(sim, ep, cache=cache)
+        ok += int(out.success)
+        escapes += out.escapes
+        decisions += out.decisions
+    print(f"oracle-greedy success: {ok}/{n}; escape actions {escapes}/{decisions} decisions")
     assert ok / n >= 0.95
+    # the escape rule is a recovery, not the policy: most decisions take a candidate
+    # (measured: 121 escapes in 465 decisions)
+    assert escapes < 0.5 * decisions
