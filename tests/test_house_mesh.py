@@ -146,8 +146,10 @@ def test_largest_seed_works():
 
 
 def test_bad_config_values_are_named():
-    with pytest.raises(ValueError, match="min_rooms=8"):
-        generate_house(0, HouseConfig(min_rooms=8, max_rooms=5))
+    with pytest.raises(ValidationError, match=r"min_rooms \(8\) must not exceed max_rooms \(5\)"):
+        HouseConfig(min_rooms=8, max_rooms=5)  # caught when the config is built
+    with pytest.raises(ValueError, match="min_rooms=8"):  # and by the generator for unvalidated configs
+        generate_house(0, HouseConfig.model_construct(min_rooms=8, max_rooms=5))
     with pytest.raises(ValidationError, match="min_rooms"):
         HouseConfig(min_rooms=2)
     with pytest.raises(ValidationError, match="rooms_count"):
