@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from compassnav.sim.config import AgentConfig
+from compassnav.sim.kinematics import COLLISION_EPS_M, Kinematics
 from compassnav.sim.navgrid import NavigableGrid
-from compassnav.sim.procedural.kinematics import COLLISION_EPS_M, Kinematics
 from compassnav.sim.types import Pose, PrimitiveAction
 
 CELL = 0.05

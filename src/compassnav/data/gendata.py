@@ -37,7 +37,7 @@ from compassnav.decision.oracle import EpisodeOracle, optimal_id
 from compassnav.decision.overlay import compose_iin, draw_candidates
 from compassnav.reward.functions import certainty
 from compassnav.sim.geodesic import DistanceFieldCache
-from compassnav.sim.procedural.kinematics import Kinematics
+from compassnav.sim.kinematics import Kinematics
 from compassnav.sim.protocol import Simulator
 from compassnav.sim.types import Episode, Observation, Pose, PrimitiveAction
 

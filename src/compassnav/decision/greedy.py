@@ -30,7 +30,7 @@ from compassnav.decision.explore_map import ExploredMap, ExploredMapConfig
 from compassnav.decision.oracle import EpisodeOracle, optimal_id
 from compassnav.sim.config import AgentConfig
 from compassnav.sim.geodesic import DistanceFieldCache
-from compassnav.sim.procedural.kinematics import Kinematics
+from compassnav.sim.kinematics import Kinematics
 from compassnav.sim.protocol import Simulator
 from compassnav.sim.types import Episode, Observation, Pose
 

@@ -14,9 +14,9 @@ import numpy as np
 
 from compassnav.sim.config import SimConfig
 from compassnav.sim.geodesic import DistanceFieldCache
+from compassnav.sim.kinematics import Kinematics
 from compassnav.sim.navgrid import NavigableGrid
 from compassnav.sim.procedural.house import House, generate_house
-from compassnav.sim.procedural.kinematics import Kinematics
 from compassnav.sim.procedural.renderer import make_renderer
 from compassnav.sim.scenes import house_seed, parse_scene_id
 from compassnav.sim.types import (
