@@ -1,0 +1,46 @@
+"""Worlds the agent sees and moves in.
+
+The door: the :class:`Simulator` protocol and its value types, the typed config, scene
+ids and splits, and :func:`make_simulator`, which builds the backend a config asks for
+(the embedded procedural houses by default). Geodesic distance lives in
+:mod:`compassnav.sim.geodesic`, episodes in :mod:`compassnav.sim.episodes` and
+:mod:`compassnav.sim.episode_sets`, grid kinematics in :mod:`compassnav.sim.kinematics`.
+"""
+
+from compassnav.sim.config import AgentConfig, CameraConfig, EpisodeConfig, HouseConfig, SimConfig
+from compassnav.sim.factory import make_simulator
+from compassnav.sim.navgrid import NavigableGrid
+from compassnav.sim.protocol import Simulator
+from compassnav.sim.scenes import SPLIT_RANGES, parse_scene_id, scene_id
+from compassnav.sim.types import (
+    CameraIntrinsics,
+    Episode,
+    Observation,
+    Pose,
+    PrimitiveAction,
+    SceneObject,
+    StepResult,
+    wrap_angle,
+)
+
+__all__ = [
+    "SPLIT_RANGES",
+    "AgentConfig",
+    "CameraConfig",
+    "CameraIntrinsics",
+    "Episode",
+    "EpisodeConfig",
+    "HouseConfig",
+    "NavigableGrid",
+    "Observation",
+    "Pose",
+    "PrimitiveAction",
+    "SceneObject",
+    "SimConfig",
+    "Simulator",
+    "StepResult",
+    "make_simulator",
+    "parse_scene_id",
+    "scene_id",
+    "wrap_angle",
+]
