@@ -12,19 +12,21 @@ from pathlib import Path
 
 import typer
 
-from compassnav.cli.common import fail
+from compassnav.cli.common import ConfigOption, OverrideOption, fail
 
 DEMO_OBJECTNAV_EPISODES = 8
 DEMO_IIN_EPISODES = 4
 DEMO_WORKERS = 2
+DEMO_PREVIEW_SCENE = 3  # val scene shown in the preview panel
 DEMO_EXPORTS = ("compassnav-public", "easyr1")
 
 
-def _generate(task: str, episodes: int, out: Path, workers: int) -> dict:
+def _generate(task: str, episodes: int, out: Path, workers: int, config: Path | None, overrides: list[str]) -> dict:
+    from compassnav.config import load_config
     from compassnav.data.config import GenDataConfig
     from compassnav.data.generate import generate_dataset
 
-    cfg = GenDataConfig(task=task, split="train")
+    cfg = load_config(GenDataConfig, config, [*overrides, f"task={task}", "split=train"])
     resume = (out / "manifest.json").exists()
     return generate_dataset(cfg, episodes=episodes, seed=0, out=out, workers=workers, resume=resume)
 
@@ -33,6 +35,8 @@ def demo(
     out: Path = typer.Option(Path("out/demo"), "--out", help="directory for everything the demo writes"),
     episodes: int = typer.Option(DEMO_OBJECTNAV_EPISODES, "--episodes", min=1, help="ObjectNav episodes to generate"),
     workers: int = typer.Option(DEMO_WORKERS, "--workers", min=1, help="worker processes"),
+    config: Path | None = ConfigOption,
+    override: list[str] = OverrideOption,
 ) -> None:
     """Preview a house, generate Compass-Data (ObjectNav + IIN), export it, and analyse it."""
     from rich.console import Console
@@ -47,18 +51,18 @@ def demo(
     out.mkdir(parents=True, exist_ok=True)
     try:
         console.print("[bold]1/5[/] simulator preview of a val house")
-        preview = render_preview("val", 3, out / "preview.png")
+        preview = render_preview("val", DEMO_PREVIEW_SCENE, out / "preview.png")
         console.print("[bold]2/5[/] Compass-Data-RFT, ObjectNav (train houses)")
-        objnav = _generate("objectnav", episodes, out / "rft-objectnav", workers)
+        objnav = _generate("objectnav", episodes, out / "rft-objectnav", workers, config, override)
         console.print("[bold]3/5[/] Compass-Data-RFT, Instance-Image-Goal (train houses)")
-        iin = _generate("iin", max(1, episodes // 2), out / "rft-iin", workers)
+        iin = _generate("iin", max(1, episodes // 2), out / "rft-iin", workers, config, override)
         console.print("[bold]4/5[/] exports and dataset statistics")
         for fmt in DEMO_EXPORTS:
             export(out / "rft-objectnav", fmt, out / "export" / fmt, overwrite=True)
         write_stats(out / "rft-objectnav", out / "stats")
         console.print("[bold]5/5[/] gap-aware reward analysis (paper Figures 4 and 6)")
         analyze(out=out / "reward", config=None, override=[])
-    except (ValueError, OSError) as exc:
+    except (ValueError, OSError) as exc:  # ConfigError is a ValueError
         fail(str(exc))
 
     table = Table(title="compassnav demo")

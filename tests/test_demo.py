@@ -1,0 +1,38 @@
+"""`compassnav demo` end to end on a small setting: every artefact it promises exists and
+is what it says (the main job: Compass-Data with stats, exports and the reward analysis)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+from typer.testing import CliRunner
+
+from compassnav.cli.main import app
+
+SMALL = ["--set", "sim.camera.width=160", "--set", "sim.camera.height=120"]
+
+
+@pytest.mark.slow
+def test_demo_writes_dataset_stats_exports_and_reward_analysis(tmp_path: Path) -> None:
+    out = tmp_path / "demo"
+    args = ["demo", "--out", str(out), "--episodes", "2", "--workers", "1", *SMALL]
+    res = CliRunner().invoke(app, args)
+    assert res.exit_code == 0, res.output
+    for task in ("objectnav", "iin"):
+        manifest = json.loads((out / f"rft-{task}" / "manifest.json").read_text())
+        assert manifest["status"] == "complete"
+        assert manifest["counts"]["samples"] > 0
+        assert manifest["counts"]["success_rate"] >= 0.5
+    assert (out / "preview.png").stat().st_size > 10_000
+    assert (out / "stats" / "stats.md").read_text().count("|") > 10
+    assert list((out / "export" / "compassnav-public").glob("*.parquet"))
+    assert (out / "reward" / "figure4_reward_comparison.png").exists()
+    assert "0.25" in (out / "reward" / "summary.md").read_text()
+    # a rerun resumes: nothing is regenerated and the dataset is unchanged
+    before = (out / "rft-objectnav" / "manifest.json").read_text()
+    res = CliRunner().invoke(app, args)
+    assert res.exit_code == 0, res.output
+    after = json.loads((out / "rft-objectnav" / "manifest.json").read_text())
+    assert after["shards"] == json.loads(before)["shards"]
