@@ -10,15 +10,12 @@ import numpy as np
 import pytest
 
 from compassnav.sim.config import EpisodeConfig
+from compassnav.sim.episode_files import EpisodeFileError, goals_key, load_episodes, save_episodes
 from compassnav.sim.episodes import (
     CATEGORY_TO_TASK_ID,
     GOAL_CATEGORIES,
-    EpisodeFileError,
-    goals_key,
-    load_episodes,
     sample_iin_episodes,
     sample_objectnav_episodes,
-    save_episodes,
 )
 from compassnav.sim.frames import (
     habitat_rotation_to_yaw,

@@ -12,8 +12,8 @@ from typer.testing import CliRunner
 from compassnav.cli.main import app
 from compassnav.config import load_config
 from compassnav.sim.config import SimConfig
+from compassnav.sim.episode_files import load_episodes
 from compassnav.sim.episode_sets import sample_episode_set
-from compassnav.sim.episodes import load_episodes
 from compassnav.sim.factory import make_simulator
 from compassnav.sim.protocol import Simulator
 from compassnav.sim.scenes import scene_id

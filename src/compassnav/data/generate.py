@@ -33,7 +33,7 @@ def generate_dataset(
     episodes file, ``episodes`` is capped at the file's length.
     """
     if cfg.episodes_file:
-        from compassnav.sim.episodes import load_episodes  # noqa: PLC0415
+        from compassnav.sim.episode_files import load_episodes  # noqa: PLC0415
 
         episodes = min(episodes, len(load_episodes(cfg.episodes_file)))
     if episodes < 1:

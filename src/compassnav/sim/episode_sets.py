@@ -11,7 +11,8 @@ from __future__ import annotations
 from pathlib import Path
 
 from compassnav.sim.config import SimConfig
-from compassnav.sim.episodes import sample_iin_episodes, sample_objectnav_episodes, save_episodes
+from compassnav.sim.episode_files import save_episodes
+from compassnav.sim.episodes import sample_iin_episodes, sample_objectnav_episodes
 from compassnav.sim.procedural.simulator import build_house
 from compassnav.sim.scenes import scene_id, split_size
 from compassnav.sim.types import Episode, SceneObject

@@ -7,31 +7,18 @@ generator uses 1-30 m). Geodesic distance comes from :mod:`compassnav.sim.geodes
 per goal set. Instance-Image-Goal (Krantz et al., habitat's InstanceImageNav) fixes one
 instance and adds the pose its goal image is rendered from: a view point facing the object.
 
-Files use habitat's ObjectNav layout (``objectnav_hm3d_v2`` ``*.json.gz``): episodes whose
-``goals`` are resolved through ``goals_by_category["<scene>_<category>"]``, positions y-up
-(:mod:`compassnav.sim.frames`). What habitat lacks (task, goal instance ids, goal image pose,
-seed) goes under a ``"compassnav"`` key per episode, which habitat-lab ignores.
+Saving and loading in habitat's ObjectNav json.gz layout is :mod:`compassnav.sim.episode_files`.
 """
 
 from __future__ import annotations
 
-import gzip
-import json
 import math
 import zlib
 from collections.abc import Sequence
-from pathlib import Path
 
 import numpy as np
 
 from compassnav.sim.config import EpisodeConfig
-from compassnav.sim.frames import (
-    from_habitat_position,
-    pose_from_habitat,
-    pose_to_habitat,
-    to_habitat_position,
-    yaw_to_habitat_rotation,
-)
 from compassnav.sim.geodesic import DistanceFieldCache
 from compassnav.sim.navgrid import NavigableGrid
 from compassnav.sim.types import Episode, Pose, SceneObject, wrap_angle
@@ -61,11 +48,6 @@ GOAL_IMAGE_MIN_DISTANCE_QUANTILE = 0.5
 """IIN goal images are taken from the farther half of the instance's view points, so the
 object fits the frame (view points lie within 1 m; a bed seen from 0.3 m fills the image)."""
 
-FORMAT_VERSION = 1
-
-
-class EpisodeFileError(ValueError):
-    """An episode file is missing, unreadable or not in the expected layout."""
 
 
 # -- sampling ------------------------------------------------------------------------------
@@ -271,185 +253,11 @@ def sample_iin_episodes(
     )
 
 
-# -- habitat json.gz -----------------------------------------------------------------------
-
-
-def goals_key(scene_id: str, category: str) -> str:
-    """habitat's ``goals_by_category`` key: ``<scene>_<category>``."""
-    return f"{scene_id}_{category}"
-
-
-def _goal_entry(scene_id: str, obj: SceneObject) -> dict:
-    vps = np.asarray(obj.view_points, dtype=np.float64).reshape(-1, 2)
-    return {
-        "object_id": int(obj.id),
-        "object_name": f"{obj.category}_{int(obj.id)}",
-        "object_category": obj.category,
-        "room_name": obj.room,
-        "position": to_habitat_position(obj.position, float(obj.center[2])),
-        "view_points": [
-            {
-                "agent_state": {
-                    "position": to_habitat_position(vp),
-                    "rotation": yaw_to_habitat_rotation(facing_yaw(vp, obj.position)),
-                }
-            }
-            for vp in vps
-        ],
-    }
-
-
-def save_episodes(
-    path: str | Path, episodes: list[Episode], objects_by_scene: dict[str, list[SceneObject]]
-) -> Path:
-    """Write ``episodes`` as habitat ObjectNav json.gz; goals come from ``objects_by_scene``."""
-    path = Path(path)
-    goals_by_category: dict[str, list[dict]] = {}
-    out = []
-    for ep in episodes:
-        if ep.scene_id not in objects_by_scene:
-            raise ValueError(
-                f"episode {ep.episode_id!r}: no objects given for scene {ep.scene_id!r}"
-            )
-        key = goals_key(ep.scene_id, ep.goal_category)
-        if key not in goals_by_category:
-            goals_by_category[key] = [
-                _goal_entry(ep.scene_id, o)
-                for o in objects_by_scene[ep.scene_id]
-                if o.category == ep.goal_category
-            ]
-        known = {g["object_id"] for g in goals_by_category[key]}
-        missing = [i for i in ep.goal_object_ids if i not in known]
-        if missing:
-            raise ValueError(
-                f"episode {ep.episode_id!r}: goal objects {missing} not among the "
-                f"{ep.goal_category!r} objects of scene {ep.scene_id!r}"
-            )
-        position, rotation = pose_to_habitat(ep.start)
-        out.append(
-            {
-                "episode_id": ep.episode_id,
-                "scene_id": ep.scene_id,
-                "start_position": position,
-                "start_rotation": rotation,
-                "object_category": ep.goal_category,
-                "info": {
-                    "geodesic_distance": ep.geodesic_distance,
-                    "euclidean_distance": ep.euclidean_distance,
-                },
-                "goals": [],
-                "start_room": None,
-                "shortest_paths": None,
-                "compassnav": {
-                    "version": FORMAT_VERSION,
-                    "task": ep.task,
-                    "goal_object_ids": [int(i) for i in ep.goal_object_ids],
-                    "goal_image_pose": None
-                    if ep.goal_image_pose is None
-                    else dict(
-                        zip(
-                            ("position", "rotation"),
-                            pose_to_habitat(ep.goal_image_pose),
-                            strict=True,
-                        )
-                    ),
-                    "seed": int(ep.seed),
-                },
-            }
-        )
-    doc = {
-        "episodes": out,
-        "goals_by_category": goals_by_category,
-        "category_to_task_category_id": dict(CATEGORY_TO_TASK_ID),
-        "category_to_scene_annotation_category_id": dict(CATEGORY_TO_TASK_ID),
-    }
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with gzip.open(path, "wt", encoding="utf-8") as f:
-        json.dump(doc, f)
-    return path
-
-
-def load_episodes(path: str | Path) -> list[Episode]:
-    """Read a habitat ObjectNav json.gz (ours, or habitat's own without the compassnav key)."""
-    path = Path(path)
-    if not path.is_file():
-        raise EpisodeFileError(f"episode file {str(path)!r} does not exist")
-    try:
-        with gzip.open(path, "rt", encoding="utf-8") as f:
-            doc = json.load(f)
-    except (OSError, EOFError, UnicodeDecodeError) as exc:
-        raise EpisodeFileError(
-            f"episode file {str(path)!r} is not gzip-compressed JSON: {exc}"
-        ) from exc
-    except json.JSONDecodeError as exc:
-        raise EpisodeFileError(f"episode file {str(path)!r} is not valid JSON: {exc}") from exc
-    if not isinstance(doc, dict) or not isinstance(doc.get("episodes"), list):
-        raise EpisodeFileError(f"episode file {str(path)!r} has no 'episodes' list")
-    goals = doc.get("goals_by_category", {})
-    if not isinstance(goals, dict):
-        raise EpisodeFileError(f"episode file {str(path)!r}: 'goals_by_category' is not a mapping")
-    episodes = []
-    for n, raw in enumerate(doc["episodes"]):
-        try:
-            episodes.append(_parse_episode(raw, goals))
-        except (KeyError, TypeError, ValueError, IndexError) as exc:
-            what = exc.args[0] if isinstance(exc, KeyError) else exc
-            label = raw.get("episode_id", n) if isinstance(raw, dict) else n
-            raise EpisodeFileError(
-                f"episode file {str(path)!r}, episode {label!r}: "
-                f"{'missing key ' + repr(what) if isinstance(exc, KeyError) else what}"
-            ) from exc
-    return episodes
-
-
-def _parse_episode(raw: dict, goals_by_category: dict) -> Episode:
-    scene_id, category = str(raw["scene_id"]), str(raw["object_category"])
-    key = goals_key(scene_id, category)
-    if key not in goals_by_category:
-        raise ValueError(f"no goals_by_category entry {key!r}")
-    goal_list = goals_by_category[key]
-    ext = raw.get("compassnav") or {}
-    task = ext.get("task", "objectnav")
-    if task not in TASKS:
-        raise ValueError(f"unknown task {task!r}; expected one of {list(TASKS)}")
-    by_id = {int(g["object_id"]): g for g in goal_list}
-    ids = [int(i) for i in ext.get("goal_object_ids", list(by_id))]
-    for i in ids:
-        if i not in by_id:
-            raise ValueError(f"goal object {i} not in goals_by_category[{key!r}]")
-    vps = [
-        from_habitat_position(vp["agent_state"]["position"])[0]
-        for i in ids
-        for vp in by_id[i]["view_points"]
-    ]
-    image = ext.get("goal_image_pose")
-    info = raw.get("info") or {}
-    start = pose_from_habitat(raw["start_position"], raw["start_rotation"])
-    return Episode(
-        episode_id=str(raw["episode_id"]),
-        scene_id=scene_id,
-        task=task,
-        start=start,
-        goal_category=category,
-        goal_object_ids=tuple(ids),
-        goal_view_points=np.array(vps, dtype=np.float64).reshape(-1, 2),
-        geodesic_distance=float(info.get("geodesic_distance", math.nan)),
-        euclidean_distance=float(info.get("euclidean_distance", math.nan)),
-        goal_image_pose=None
-        if image is None
-        else pose_from_habitat(image["position"], image["rotation"]),
-        seed=int(ext.get("seed", 0)),
-    )
-
-
 __all__ = [
     "CATEGORY_TO_TASK_ID",
     "GOAL_CATEGORIES",
-    "EpisodeFileError",
+    "TASKS",
     "facing_yaw",
-    "goals_key",
-    "load_episodes",
     "sample_iin_episodes",
     "sample_objectnav_episodes",
-    "save_episodes",
 ]
