@@ -66,6 +66,18 @@ def test_bad_config_is_a_clear_error() -> None:
         load_config(GenDataConfig, None, ["nonsense=1"])
 
 
+def test_greedy_policy_settings_from_the_cli_overrides() -> None:
+    """The step choice is decision.greedy's policy; its settings are the ``greedy:`` section."""
+    cfg = load_config(GenDataConfig, None, ["greedy.visit_penalty=0.25", "greedy.escape=primitive",
+                                            "greedy.escape_trigger=turn_twice"])
+    assert (cfg.greedy.visit_penalty, cfg.greedy.escape, cfg.greedy.escape_trigger) == (0.25, "primitive", "turn_twice")
+    assert load_config(GenDataConfig, None, ["greedy.escape=none"]).greedy.escape == "none"
+    with pytest.raises(ConfigError, match="greedy.bogus"):
+        load_config(GenDataConfig, None, ["greedy.bogus=1"])
+    with pytest.raises(ConfigError, match="greedy.escape"):
+        load_config(GenDataConfig, None, ["greedy.escape=sideways"])
+
+
 def test_workers_do_not_change_the_dataset(tmp_path: Path) -> None:
     cfg = load_config(GenDataConfig, None, SMALL)
     m1 = generate_dataset(cfg, episodes=4, seed=5, out=tmp_path / "w1", workers=1)

@@ -10,10 +10,17 @@ import pytest
 
 from compassnav.decision import ExploredMap, execute, propose
 from compassnav.decision.controller import dry_run
-from compassnav.decision.greedy import GreedyConfig, evaluate_oracle_greedy, reached_ends
+from compassnav.decision.greedy import (
+    ESCAPE_ID,
+    GreedyConfig,
+    evaluate_oracle_greedy,
+    reached_ends,
+    run_oracle_greedy,
+)
+from compassnav.decision.oracle import annotate
 from compassnav.sim.config import SimConfig
 from compassnav.sim.episodes import sample_objectnav_episodes
-from compassnav.sim.geodesic import DistanceFieldCache
+from compassnav.sim.geodesic import DistanceField, DistanceFieldCache
 from compassnav.sim.procedural.simulator import ProceduralSimulator
 from compassnav.sim.scenes import scene_id
 from compassnav.sim.types import Pose, PrimitiveAction
@@ -47,9 +54,9 @@ def test_candidates_navigable_and_reachable_or_collision_reported(sim):
                 n_cands += 1
                 sim.reset_to(sid, pose)
                 ex = execute(sim, c.action)
-                # the simulator agrees with the grid dry run of Algorithm 1
+                # the grid dry run of Algorithm 1 replays the simulator's own kinematics: exact
                 expect = dry_run(house.navgrid, pose, c.action)
-                assert math.hypot(ex.final_pose.x - expect.x, ex.final_pose.y - expect.y) < 0.06
+                assert (ex.final_pose.x, ex.final_pose.y) == (expect.x, expect.y)
                 asked = 0.25 * math.ceil(c.r / 0.25 - 1e-9)
                 reached_all = abs(ex.moved - asked) < 1e-3
                 # either it got all the way (no collision) or the collision was reported
@@ -89,6 +96,12 @@ def test_greedy_reached_points_match_the_simulator_even_when_parked_at_a_wall(si
                 emap.update(obs.depth, sim.intrinsics, sim.camera_height, here)
                 cands = propose(obs.depth, sim.intrinsics, sim.camera_height, here, emap)
                 ends = reached_ends(sim, cands, here, cfg)
+                # the oracle's reached-point annotation uses the same dry run
+                goal = free[:1]
+                field = DistanceField(house.navgrid, goal)
+                via_grid = annotate(cands, here, goal, field, reached_by=house.navgrid)
+                via_sim = annotate(cands, here, goal, field, reached_by=sim)
+                assert via_grid == via_sim
                 for c, end in zip(cands, ends, strict=True):
                     sim.reset_to(sid, here)
                     got = execute(sim, c.action).final_pose
@@ -111,8 +124,64 @@ def test_oracle_greedy_success_rate(sim):
         ok += int(out.success)
         escapes += out.escapes
         decisions += out.decisions
-    print(f"oracle-greedy success: {ok}/{n}; escape actions {escapes}/{decisions} decisions")
+    print(f"oracle-greedy success: {ok}/{n}; escape moves {escapes}/{decisions} decisions")
     assert ok / n >= 0.95
     # the escape rule is a recovery, not the policy: most decisions take a candidate
     # (measured: 121 escapes in 465 decisions)
     assert escapes < 0.5 * decisions
+
+
+def test_gendata_follows_the_same_greedy_policy(sim):
+    """One oracle-greedy policy: GenData's root trajectory makes exactly the decisions
+    ``run_oracle_greedy`` (``compassnav decide``) makes, and records a sample at each of
+    them except the escape moves (which are no candidate, so they carry no label)."""
+    from compassnav.config import load_config
+    from compassnav.data.config import GenDataConfig
+    from compassnav.data.parallel import UnitRunner
+
+    gcfg = load_config(GenDataConfig, None, ["sim.camera.width=160", "sim.camera.height=120", "split=val",
+                                             "episodes_per_scene=1", "backtracking.enabled=false"])
+    runner = UnitRunner(gcfg, seed=0)
+    cache = DistanceFieldCache()
+    n_escapes = 0
+    try:
+        for i in range(3):
+            sid = scene_id("val", i)
+            house = sim.load_house(sid)
+            ep = sample_objectnav_episodes(sid, house.navgrid, house.objects, 1, seed=0, config=sim.config.episodes, cache=cache)[0]
+            steps = list(run_oracle_greedy(sim, ep, None, GreedyConfig(), cache))
+            res = runner.run(i)
+            assert res.stats.error is None and res.stats.success
+            expect = [(r.step, r.pose.to_list()) for r in steps if r.chosen_id != ESCAPE_ID]
+            assert [(s.step, list(s.pose)) for s in res.samples] == expect
+            escapes = sum(r.chosen_id == ESCAPE_ID for r in steps)
+            assert res.stats.filtered.get("escape_decision", 0) == escapes
+            assert all(r.escape is not None for r in steps if r.chosen_id == ESCAPE_ID)
+            n_escapes += escapes
+    finally:
+        runner.close()
+    assert n_escapes > 0
+
+
+def test_decide_cli_json_shows_escape_steps(tmp_path):
+    """``compassnav decide --json``: an escape step has chosen_id -1 and its (r, theta);
+    every step's image is written (the escape image carries an ESCAPE caption)."""
+    import json
+
+    from typer.testing import CliRunner
+
+    from compassnav.cli.main import app
+
+    args = ["decide", "--split", "val", "--episode", "0", "--steps", "6", "--out", str(tmp_path), "--json",
+            "-s", "camera.width=160", "-s", "camera.height=120"]
+    res = CliRunner().invoke(app, args)
+    assert res.exit_code == 0, res.output
+    rows = [json.loads(line) for line in res.output.splitlines() if line.startswith("{")]
+    assert rows and all((tmp_path / f"step_{r['step']:03d}.png").exists() for r in rows)
+    escapes = [r for r in rows if r["chosen_id"] == ESCAPE_ID]
+    assert escapes, "episode 0 escapes within 6 decisions"
+    for r in escapes:
+        assert r["escape"]["r"] > 0 and "ESCAPE" in r["escape"]["caption"]
+    for r in rows:
+        if r["chosen_id"] != ESCAPE_ID:
+            assert r["escape"] is None and 0 <= r["chosen_id"] < len(r["candidates"])

@@ -1,7 +1,7 @@
 """Configuration of Compass-Data generation and distillation, with the paper's values.
 
 One :class:`GenDataConfig` describes a whole run (simulator, APM, explored map,
-backtracking, filters, encoding, sharding); it is stored in the manifest, and a resumed
+backtracking, the greedy policy, filters, encoding, sharding); it is stored in the manifest, and a resumed
 run must present the same one. Parallelism (workers, Ray) is *not* part of it: it never
 changes the data.
 """
@@ -16,6 +16,7 @@ from compassnav.config import StrictModel
 from compassnav.data.filters import FilterConfig
 from compassnav.decision.apm import ActionProposalConfig
 from compassnav.decision.explore_map import ExploredMapConfig
+from compassnav.decision.greedy import GreedyPolicyConfig
 from compassnav.sim.config import SimConfig
 
 
@@ -57,6 +58,10 @@ class GenDataConfig(StrictModel):
     apm: ActionProposalConfig = ActionProposalConfig()
     explored_map: ExploredMapConfig = ExploredMapConfig()
     backtracking: BacktrackConfig = BacktrackConfig()
+    greedy: GreedyPolicyConfig = Field(
+        GreedyPolicyConfig(),
+        description="the oracle-greedy step choice (decision.greedy), the same rule `compassnav decide` runs",
+    )
     filters: FilterConfig = FilterConfig()
 
 

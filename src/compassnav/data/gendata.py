@@ -10,8 +10,11 @@ threshold, or several candidates within a tolerance of the best) the state (pose
 explored-map copy, candidates) is recorded; after the trajectory the agent returns to
 the most ambiguous recorded states (``sim.reset_to``), takes the best *alternative*, and
 continues greedily to the goal: a new trajectory sharing the prefix, recorded from the
-branch point on. Everything is a pure function of (config, seed, unit), which is what
-makes resume and parallel generation reproduce the same dataset.
+branch point on. The step choice itself is the decision layer's oracle-greedy policy
+(:class:`~compassnav.decision.greedy.GreedyPolicy`, configured by ``greedy:``), the same
+one ``compassnav decide`` runs; this module adds recording and backtracking. Everything
+is a pure function of (config, seed, unit), which is what makes resume and parallel
+generation reproduce the same dataset.
 """
 
 from __future__ import annotations
@@ -29,10 +32,11 @@ from compassnav.data.filters import GoalImageFilter, loop_check
 from compassnav.data.prompts import render_prompt
 from compassnav.data.schema import CandidateRecord, Provenance, RFTSample
 from compassnav.data.writer import UnitResult, UnitStats
-from compassnav.decision.actions import Candidate
+from compassnav.decision.actions import Candidate, PolarAction
 from compassnav.decision.apm import propose
 from compassnav.decision.controller import execute, translate
 from compassnav.decision.explore_map import ExploredMap
+from compassnav.decision.greedy import GreedyPolicy, PolicyState, goal_distance
 from compassnav.decision.oracle import EpisodeOracle, optimal_id
 from compassnav.decision.overlay import compose_iin, draw_candidates
 from compassnav.reward.functions import certainty
@@ -66,40 +70,6 @@ def best_alternative(distances: list[float | None], best: int) -> int | None:
     return min(options)[1] if options else None
 
 
-STUCK = -1
-"""choose_action's answer when only "turn around" is offered right after turning around."""
-
-
-def choose_action(dists: list[float | None], last_id: int | None) -> int | None:
-    """The action to execute, from the distances of the points each candidate really
-    reaches: the nearest, or :data:`STUCK` in a local minimum.
-
-    Algorithm 1 turns in whole 30-degree steps and stops at walls, so the point reached
-    can be far from the annotated landing point; choosing on reached points keeps the
-    greedy agent from walking into walls. The distance of "turn around" is that of the
-    current position, so it wins whenever no arrow gets closer (the goal behind a wall
-    to the side, outside both fans, or nearer than the shortest arrow, 0.75 m). Having
-    just turned around, the agent would then turn forever: that is a local minimum.
-    The samples' labels (``optimal_id``, distances) stay the paper's landing-point
-    annotation either way.
-    """
-    options = [(d, i) for i, d in enumerate(dists) if d is not None]
-    if not options:
-        return None
-    best = min(options)[1]
-    return STUCK if best == 0 and last_id == 0 else best
-
-
-def escape_action(ends: np.ndarray, dists: list[float | None], recent: list[tuple[float, float]],
-                  tabu_radius: float = 0.5) -> int | None:
-    """The nearest-to-goal arrow whose end is not where the agent recently stood."""
-    arrows = [(d, i) for i, d in enumerate(dists) if i != 0 and d is not None]
-    fresh = [(d, i) for d, i in arrows
-             if all(math.hypot(ends[i][0] - x, ends[i][1] - y) > tabu_radius for x, y in recent)]
-    pick = fresh or arrows
-    return min(pick)[1] if pick else None
-
-
 @dataclass
 class BranchPoint:
     """A recorded ambiguous state to come back to."""
@@ -116,6 +86,7 @@ class BranchPoint:
     steps_used: int
     path_length: float
     depth: int
+    policy: PolicyState  # the greedy policy's history at this point (visits, stall count)
 
 
 @dataclass
@@ -129,7 +100,7 @@ class Trajectory:
     success: bool = False
     steps_used: int = 0
     path_length: float = 0.0
-    last_id: int | None = None
+    escapes: int = 0  # decisions that executed the policy's escape move (no sample recorded)
 
 
 class GenDataAgent:
@@ -143,15 +114,16 @@ class GenDataAgent:
         self.goal_filter = GoalImageFilter(cfg.filters)
         self._last_obs: Observation | None = None
         self._kin: Kinematics | None = None
-        self.recoveries = 0
+        self.escapes = 0  # escape decisions over this agent's lifetime (measurement)
+        self.escape_steps = 0  # primitive steps those took
         self._fast = cfg.fast_execute and type(sim).__name__ == "ProceduralSimulator"
 
     # ------------------------------------------------------------------ helpers
     def _done(self, oracle: EpisodeOracle, pose: Pose) -> bool:
-        p = np.array([[pose.x, pose.y]])
-        geo = float(oracle.distance(p)[0])
-        euc = float(np.min(np.linalg.norm(oracle.goal_points - p, axis=1)))
-        return min(geo, euc) < self.cfg.success_distance
+        return goal_distance(None, oracle, pose) < self.cfg.success_distance
+
+    def _policy(self, oracle: EpisodeOracle, state: PolicyState | None = None) -> GreedyPolicy:
+        return GreedyPolicy(self.cfg.greedy, self._kinematics(), oracle.distance, self.cfg.apm.r_min, state)
 
     def _image(self, obs: Observation, cands: list[Candidate], goal_rgb: np.ndarray | None) -> bytes:
         img = draw_candidates(obs.rgb, cands, self.sim.intrinsics, self.sim.camera_height)
@@ -190,9 +162,15 @@ class GenDataAgent:
     def _run(
         self, ep: Episode, oracle: EpisodeOracle, traj: Trajectory, pose: Pose, explored: ExploredMap,
         first_step: int, points: list[BranchPoint], depth: int, goal: tuple[np.ndarray | None, bytes | None], unit: int,
+        policy: GreedyPolicy,
     ) -> None:
-        """Greedy from ``pose`` until success or the step cap, recording samples and
-        ambiguous points (only while ``depth`` allows further branching)."""
+        """Follow ``policy`` from ``pose`` until success or the step cap, recording samples
+        and ambiguous points (only while ``depth`` allows further branching).
+
+        A decision where the policy escapes (``Choice.escape``: a move that is none of the
+        arrows) records no sample: the image would show arrows the agent did not take and
+        the label would name one it did not execute. The escape still spends primitive
+        steps and counts in the manifest (``filtered.escape_decision``)."""
         cfg = self.cfg
         sim = self.sim
         last = self._last_obs
@@ -212,72 +190,27 @@ class GenDataAgent:
             best = optimal_id(cands, dists)
             if best is None:  # nothing reachable: the episode cannot continue
                 return
-            g = certainty(dists)
-            traj.samples.append(self._sample(ep, traj, step, obs, cands, dists, best, g, goal[0], goal[1], unit))
-            traj.positions.append((pose.x, pose.y))
-            ends, rdists = self._reached(oracle, cands, pose)
-            choice = choose_action(rdists, traj.last_id)
-            if choice is None:
-                return
-            if choice == STUCK:  # local minimum: oracle primitive moves, else an escape arrow
-                moved = self._recover(oracle, traj, float(rdists[0] or math.inf))
-                if moved is not None:
-                    traj.moved.append(moved)
-                    traj.last_id = None
-                    obs = self._last_obs if self._last_obs is not None else sim.observe()
-                    step += 1
-                    continue
-                choice = escape_action(ends, rdists, traj.positions[-8:])
-                choice = 0 if choice is None else choice
-            if is_ambiguous(dists, g, cfg) and best_alternative(rdists, choice) is not None:
-                points.append(
-                    BranchPoint(traj.branch, step, pose, replace(explored, explored=explored.explored.copy()),
-                                cands, dists, g, rdists, choice, traj.steps_used, traj.path_length, depth)
-                )
-            moved = self._act(cands[choice], traj)
-            traj.last_id = choice
-            traj.moved.append(moved)
+            choice = policy.choose(pose, cands, dists)
+            if choice.escape:
+                traj.escapes += 1
+                self.escapes += 1
+                before = traj.steps_used
+                traj.moved.append(self._act(choice.action, traj))
+                self.escape_steps += traj.steps_used - before
+            else:
+                g = certainty(dists)
+                traj.samples.append(self._sample(ep, traj, step, obs, cands, dists, best, g, goal[0], goal[1], unit))
+                traj.positions.append((pose.x, pose.y))
+                if is_ambiguous(dists, g, cfg) and best_alternative(choice.reached, choice.chosen_id) is not None:
+                    points.append(
+                        BranchPoint(traj.branch, step, pose, replace(explored, explored=explored.explored.copy()),
+                                    cands, dists, g, choice.reached, choice.chosen_id, traj.steps_used,
+                                    traj.path_length, depth, policy.snapshot())
+                    )
+                traj.moved.append(self._act(choice.action, traj))
+            policy.observed(sim.pose)
             obs = sim.observe() if self._last_obs is None else self._last_obs
             step += 1
-
-    def _reached(self, oracle: EpisodeOracle, cands: list[Candidate], pose: Pose) -> tuple[np.ndarray, list[float | None]]:
-        """Where each candidate's primitive sequence really ends (pure kinematics on the
-        navigable grid, no rendering) and that point's distance to the goal."""
-        kin = self._kinematics()
-        ends = np.zeros((len(cands), 2))
-        for k, c in enumerate(cands):
-            p = pose
-            for prim in translate(c.action, self.sim_turn_deg, self.sim_forward):
-                p = kin.step(p, prim)[0]
-            ends[k] = (p.x, p.y)
-        d = oracle.distance(ends)
-        return ends, [float(v) if math.isfinite(v) else None for v in d]
-
-    def _recover(self, oracle: EpisodeOracle, traj: Trajectory, current: float) -> float | None:
-        """Leave a local minimum (no arrow gets closer, or the APM sees no floor in front
-        or behind, e.g. wedged between a bed and a wall): try every 30-degree heading and
-        up to 1 m forward with the kinematics, execute the primitives whose end is nearest
-        to the goal if it is closer than ``current``; None (nothing done) otherwise. No
-        sample is recorded for these primitives; they count against the step budget."""
-        kin = self._kinematics()
-        start = self.sim.pose
-        n_turn = max(1, round(360.0 / self.sim_turn_deg))
-        best: tuple[float, int, list[PrimitiveAction]] | None = None
-        for k in range(1, n_turn):
-            turn = [PrimitiveAction.TURN_LEFT] * k if k <= n_turn // 2 else [PrimitiveAction.TURN_RIGHT] * (n_turn - k)
-            p = start
-            for prim in turn:
-                p = kin.step(p, prim)[0]
-            for m in range(1, 5):
-                p = kin.step(p, PrimitiveAction.MOVE_FORWARD)[0]
-                d = float(oracle.distance(np.array([[p.x, p.y]]))[0])
-                plan = turn + [PrimitiveAction.MOVE_FORWARD] * m
-                if math.isfinite(d) and (best is None or (d, len(plan)) < (best[0], best[1])):
-                    best = (d, len(plan), plan)
-        if best is None or best[0] >= current - 1e-6:
-            return None
-        self.recoveries += 1
-        return self._run_primitives(best[2], traj)
 
     def _kinematics(self) -> Kinematics:
         grid = self.sim.navgrid
@@ -285,14 +218,15 @@ class GenDataAgent:
             self._kin = Kinematics(grid, self.cfg.sim.agent)
         return self._kin
 
-    def _act(self, cand: Candidate, traj: Trajectory, start: Pose | None = None) -> float:
-        plan = translate(cand.action, self.sim_turn_deg, self.sim_forward)
+    def _act(self, action: PolarAction, traj: Trajectory, start: Pose | None = None) -> float:
+        """Execute ``action`` (Algorithm 1) from the current pose or ``start``; metres moved."""
+        plan = translate(action, self.sim_turn_deg, self.sim_forward)
         if self._fast:
             return self._run_primitives(plan, traj, start)
         if start is not None:
             self.sim.reset_to(self.sim.scene_id, start)
         ex = execute(
-            self.sim, cand.action, self.sim_turn_deg, self.sim_forward,
+            self.sim, action, self.sim_turn_deg, self.sim_forward,
             max_steps=self.cfg.max_primitive_steps - traj.steps_used,
         )
         traj.steps_used += ex.num_steps
@@ -351,7 +285,7 @@ class GenDataAgent:
         explored = ExploredMap.for_navgrid(self.sim.navgrid, cfg.explored_map)
         points: list[BranchPoint] = []
         root = Trajectory("0", None, None)
-        self._run(ep, oracle, root, ep.start, explored, 0, points, 1, (goal_rgb, goal_png), unit)
+        self._run(ep, oracle, root, ep.start, explored, 0, points, 1, (goal_rgb, goal_png), unit, self._policy(oracle))
         stats.success = root.success
         stats.spl = success_spl(root.success, float(ep.geodesic_distance), root.path_length)
         stats.primitive_steps = root.steps_used
@@ -368,17 +302,22 @@ class GenDataAgent:
                 continue
             traj = Trajectory(f"{bp.branch}.{bp.step}", bp.branch, bp.step, steps_used=bp.steps_used, path_length=bp.path_length)
             self._last_obs = None
-            traj.moved.append(self._act(bp.candidates[alt], traj, start=bp.pose))
-            traj.last_id = alt
+            policy = self._policy(oracle, bp.policy)
+            policy.state.last = alt  # the branch took the alternative at this decision
+            traj.moved.append(self._act(bp.candidates[alt].action, traj, start=bp.pose))
+            policy.observed(self.sim.pose)
             traj.positions.append((bp.pose.x, bp.pose.y))
             sub = points if bp.depth + 1 <= cfg.backtracking.max_depth else []
             self._run(ep, oracle, traj, self.sim.pose, bp.explored, bp.step + 1, sub, bp.depth + 1,
-                      (goal_rgb, goal_png), unit)
+                      (goal_rgb, goal_png), unit, policy)
             stats.branches_run += 1
             stats.branches_succeeded += traj.success
             trajectories.append(traj)
         stats.ambiguous_points = sum(1 for p in points if p.branch == "0")
         samples: list[RFTSample] = []
+        escapes = sum(t.escapes for t in trajectories)
+        if escapes:
+            stats.filtered["escape_decision"] = escapes
         for traj in trajectories:
             if not traj.success and not cfg.keep_failed:
                 key = "failed_root" if traj.branch == "0" else "failed_branch"

@@ -12,9 +12,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-import numpy as np
-
 from compassnav.decision.actions import PolarAction
+from compassnav.sim.config import AgentConfig
+from compassnav.sim.kinematics import Kinematics
 from compassnav.sim.navgrid import NavigableGrid
 from compassnav.sim.protocol import Simulator
 from compassnav.sim.types import Observation, Pose, PrimitiveAction, wrap_angle
@@ -105,32 +105,44 @@ def execute(
     return Execution(taken, len(collided), len(taken), sim.pose, moved, collided, obs, truncated)
 
 
+def grid_kinematics(
+    grid: NavigableGrid, agent: AgentConfig | None = None, turn_deg: float = 30.0, forward_step: float = 0.25
+) -> Kinematics:
+    """The embedded simulator's kinematics on ``grid`` for an agent of ``agent``'s radius and
+    sliding setting (habitat ObjectNav defaults when omitted) with the given primitive sizes."""
+    base = agent if agent is not None else AgentConfig()
+    return Kinematics(grid, AgentConfig(radius=base.radius, forward_step=forward_step, turn_deg=turn_deg,
+                                        allow_sliding=base.allow_sliding))
+
+
 def dry_run(
-    grid: NavigableGrid, pose: Pose, action: PolarAction, turn_deg: float = 30.0, forward_step: float = 0.25
+    grid: NavigableGrid,
+    pose: Pose,
+    action: PolarAction,
+    turn_deg: float = 30.0,
+    forward_step: float = 0.25,
+    agent: AgentConfig | None = None,
+    kinematics: Kinematics | None = None,
 ) -> Pose:
     """Where ``translate(action)`` leaves the agent, traced on the navigable grid alone.
 
-    The primitives turn by whole ``turn_deg`` steps and move whole ``forward_step`` steps,
-    so the agent really ends ``ceil(r / 0.25) * 0.25`` metres along
-    ``yaw + sign(theta) * ceil(|theta| / 30deg) * 30deg``, not at the nominal landing
-    point. With sliding off (habitat ObjectNav) a blocked forward step stops at the wall
-    and every later one collides in place, so the end point is the last free point of
-    that straight segment (sampled every 1/8 cell). Renders nothing: this is how the
-    oracle can score the point an action *reaches* at the cost of a grid lookup.
+    This is the one place that predicts where an action ends: Algorithm 1's primitives are
+    replayed on :class:`~compassnav.sim.kinematics.Kinematics`, the code the embedded
+    simulator itself moves by (exact cell traversal, so a diagonal step that clips the
+    corner of a blocked cell is stopped, as in the simulator; sliding as ``agent`` says,
+    off by default like habitat ObjectNav). The agent thus ends where the simulator puts
+    it, bit for bit, not at the nominal landing point: whole 30-degree turns, whole 0.25 m
+    steps, stopped at walls. Renders nothing, so the oracle and the greedy policy can
+    score the point an action *reaches* at the cost of a few grid lookups. Pass
+    ``kinematics`` (its turn and step sizes win) to reuse one across calls. A pose off
+    the grid (which the simulator never produces) only turns: it cannot move.
     """
-    prims = translate(action, turn_deg, forward_step)
-    turns = sum(1 for p in prims if p == PrimitiveAction.TURN_LEFT) - sum(1 for p in prims if p == PrimitiveAction.TURN_RIGHT)
-    yaw = wrap_angle(pose.yaw + math.radians(turn_deg) * turns)
-    dist = forward_step * sum(1 for p in prims if p == PrimitiveAction.MOVE_FORWARD)
-    if dist <= 0.0:
-        return Pose(pose.x, pose.y, yaw)
-    step = grid.cell_size / 8.0
-    n = int(math.ceil(dist / step))
-    t = np.linspace(0.0, dist, n + 1)
-    pts = np.stack([pose.x + t * math.cos(yaw), pose.y + t * math.sin(yaw)], axis=1)
-    free = grid.is_navigable(pts)
-    if free.all():
-        return Pose(float(pts[-1, 0]), float(pts[-1, 1]), yaw)
-    first = int(np.argmin(free))
-    k = max(first - 1, 0)
-    return Pose(float(pts[k, 0]), float(pts[k, 1]), yaw)
+    kin = kinematics if kinematics is not None else grid_kinematics(grid, agent, turn_deg, forward_step)
+    end = pose
+    for prim in translate(action, kin.config.turn_deg, kin.config.forward_step):
+        try:
+            end = kin.step(end, prim)[0]
+        except ValueError:  # off the grid: moves are impossible, turns still apply
+            if prim != PrimitiveAction.MOVE_FORWARD:
+                end = Pose(end.x, end.y, wrap_angle(end.yaw + (kin.turn if prim == PrimitiveAction.TURN_LEFT else -kin.turn)))
+    return end

@@ -1,31 +1,36 @@
-"""The oracle-greedy agent: at every step take the candidate nearest to the goal.
+"""The oracle-greedy policy: at every decision take the candidate nearest to the goal.
 
-It is the decision layer end to end (explored map -> APM -> oracle -> controller) and
-the policy the GenData agent follows between branch points (paper App. C.2); the CLI
-``compassnav decide`` and the reliability tests run it. Success follows the authors'
-evaluation: min(geodesic, Euclidean) distance to the nearest goal view point below the
-success distance (1 m), within the 500 primitive-step cap (FACTS.md).
+This module is the one place the oracle's step choice lives (:class:`GreedyPolicy`:
+given the candidates, their annotated distances, where each really ends and the visit
+history, which candidate or escape move to execute). ``compassnav decide``, the
+reliability tests (:func:`run_oracle_greedy`) and the GenData agent
+(``compassnav.data.gendata``) all follow it. Success follows the authors' evaluation:
+min(geodesic, Euclidean) distance to the nearest goal view point below the success
+distance (1 m), within the 500 primitive-step cap (FACTS.md).
 
 The choice is the paper's GenData rule, "the action with the shortest distance" (App.
-C.2), with three documented, configurable additions (:class:`GreedyConfig`) that keep
-it from stalling on the embedded simulator: candidates are scored at the point they
-really reach (exact grid kinematics), a visited-place penalty breaks ties and loops,
-and an escape action (still an Algorithm 1 polar action) gets the agent out of dead
-ends of the decision space. Measured on one ObjectNav episode in each of val houses
-0-39 at 160x120: 29/40 (72.5%) with the pure rule, 40/40 with the additions.
+C.2), with three documented, configurable additions (:class:`GreedyPolicyConfig`) that
+keep it from stalling on the embedded simulator: candidates are scored at the point
+they really reach (``controller.dry_run``, the simulator's own kinematics), a
+visited-place penalty breaks ties and loops, and an escape move (still an Algorithm 1
+polar action) gets the agent out of dead ends of the decision space. The labels the
+data carry are unaffected: distances at the nominal landing points, optimal_id = argmin.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
+from typing import Literal
 
 import numpy as np
+from pydantic import Field
 
+from compassnav.config import StrictModel
 from compassnav.decision.actions import TURN_AROUND_ID, Candidate, PolarAction
 from compassnav.decision.apm import ActionProposalConfig, propose
-from compassnav.decision.controller import Execution, dry_run, execute, translate
+from compassnav.decision.controller import Execution, dry_run, execute, grid_kinematics
 from compassnav.decision.explore_map import ExploredMap, ExploredMapConfig
 from compassnav.decision.oracle import EpisodeOracle, optimal_id
 from compassnav.sim.config import AgentConfig
@@ -34,89 +39,236 @@ from compassnav.sim.kinematics import Kinematics
 from compassnav.sim.protocol import Simulator
 from compassnav.sim.types import Episode, Observation, Pose
 
+ESCAPE_ID = -1
+"""``chosen_id`` of a decision that executed the escape move instead of a candidate."""
 
-@dataclass
-class GreedyConfig:
-    """Episode limits (paper / authors' evaluation defaults) and the agent's choice rule.
 
-    Primary criterion, always: the paper's GenData rule, "the action with the shortest
-    distance" (App. C.2), scored at the point each action really reaches. Pure
-    shortest-distance greedy stalls for good on ~1 episode in 4, though: Algorithm 1
-    turns in whole 30-degree steps, so the agent ends up to 30 degrees off the ray the
-    APM checked, runs into door jambs and rests against them, where every arrow it is
-    offered is blocked (all "reach" the current position and tie with turning around);
-    and with the goal beside it, outside both view cones, it oscillates between a few
-    places. The additions below are the smallest departures that fix this:
+class GreedyPolicyConfig(StrictModel):
+    """The oracle-greedy choice rule (``greedy:`` in a GenData config).
 
-    * ``exact_reach``: score the point the simulator's kinematics really reach;
-    * ``visit_penalty`` / ``visit_radius``: a tie-breaker in metres, which changes the
-      choice only between options whose distances differ by less than the penalty, i.e.
-      where greedy has no real progress to offer;
-    * ``escape`` / ``min_progress``: when two decisions in a row bring no progress, a
-      short move along the best heading Algorithm 1 can reach.
+    Primary criterion, always: "the action with the shortest distance" (App. C.2), scored
+    at the point each action really reaches. Pure shortest-distance greedy stalls for good
+    on ~1 episode in 4: Algorithm 1 turns in whole 30-degree steps, so the agent ends up
+    to 30 degrees off the ray the APM checked, runs into door jambs and rests against
+    them, where every arrow it is offered is blocked; and with the goal beside it,
+    outside both view cones, it oscillates between a few places. The fields below are the
+    smallest departures that fix this. ``choose_by_reached=False, visit_penalty=0,
+    escape="none"`` is the pure rule (29/40 val episodes, 72.5%).
 
-    ``GreedyConfig(visit_penalty=0, escape=False, exact_reach=False)`` is the pure rule.
+    The escape defaults were chosen by measurement (GenData root trajectories, 160x120,
+    four sets of 40 val episodes: 4/scene in houses 0-9, 1/scene in houses 0-39 and 40-79,
+    2/scene in houses 60-79; SR, SPL, escape decisions / their primitive steps per set):
+
+    * ``polar`` + ``stall`` + visit penalty 0.5 (default, ``compassnav decide``'s rule):
+      160/160, SPL 0.71-0.77, 103-129 escapes / 626-816 steps;
+    * ``primitive`` + ``turn_twice`` + no visit penalty (the former GenData rule):
+      158/160, SPL 0.75-0.79, 78-96 escapes / 489-579 steps;
+    * ``primitive`` + ``stall`` + 0.5: 79/80 on the first two sets; ``polar`` +
+      ``turn_twice`` + 0.5: 80/80 but SPL 0.58-0.62; ``escape="none"``: 69/80.
+
+    Success rate decides (the issues ask for >= 95%), so the polar escape stays; the
+    former GenData rule is one config away for shorter paths.
     """
 
-    success_distance: float = 1.0  # metres to the nearest goal view point (paper: 1 m)
-    # Score candidates by the point the controller really reaches (dry run on the grid:
-    # whole 30-degree turns, whole 0.25 m steps, stop at walls) rather than the nominal
-    # landing point; the nominal one can lie behind a door frame the agent's body hits.
-    choose_by_reached: bool = True
-    # Trace the reached point with the grid kinematics the embedded simulator moves by
-    # (exact cell traversal, the simulator's sliding setting; ``Kinematics``) instead of
-    # the sampled ``controller.dry_run``. After a blocked step the agent rests 1e-6 m from
-    # a cell edge, and a diagonal move from there clips the corner of a blocked cell: the
-    # simulator stops it at once, while samples every 1/8 cell step over the clip and
-    # report a free move, so the agent retried the same blocked arrow to the step cap.
-    exact_reach: bool = True
-    # Added to the score of an action whose dry run hits a wall: an agent parked against a
-    # door jamb can be blocked in every direction the candidates offer.
-    collision_penalty: float = 0.0
-    max_primitive_steps: int = 500  # episode cap in primitive steps (paper: 500)
-    turn_deg: float = 30.0
-    forward_step: float = 0.25
-    apm: ActionProposalConfig = field(default_factory=ActionProposalConfig)
-    explored: ExploredMapConfig = field(default_factory=ExploredMapConfig)
-    # Visited-place penalty (anti-loop tie-breaker), metres added to a candidate's score
-    # per earlier decision made within ``visit_radius`` of the point it reaches (the
-    # current position counts: it is visited). The count grows with every return, so a
-    # loop between a few places gets more expensive each round until an option that
-    # leads somewhere new wins, and an action that leaves the agent where it stands
-    # (blocked arrows, turning around) stops tying with real moves. Only used with
-    # ``choose_by_reached`` (it needs the reached points).
-    visit_penalty: float = 0.5
-    # Metres: a reached point this close to an earlier decision position revisits it.
-    # Below the APM's shortest arrow (r_min, 0.75 m) so that any arrow that really moves
-    # the agent leaves its current place; two forward steps (0.5 m) by default.
-    visit_radius: float = 0.5
-    # Escape rule. When the previous decision brought the agent no closer to the goal
-    # (it turned around, or ran into a wall) and the best candidate would not either, the
-    # agent is in a dead end of the decision space: facing walls both ways (only "turn
-    # around" offered), parked against a jamb that blocks every arrow, or the goal beside
-    # it. Greedy would repeat the same few actions to the step cap. The agent then
-    # executes the best *escape action* instead: of the polar actions (``apm.r_min``, the
-    # shortest move the APM ever proposes; k x ``turn_deg``) along each heading whole
-    # turns reach exactly, the best-scored one (goal distance of the point really reached
-    # + visit penalty) that moves the agent at least half a forward step (less is a
-    # wall-stop in place). It is an Algorithm 1 action and an oracle's choice, like the
-    # GenData agent's recovery moves; the step records it in ``DecisionStep.escape``
-    # with ``chosen_id = ESCAPE_ID``. Measured (val houses 0-39): 121 of 465 decisions,
-    # mostly right after a turn-around that showed no way forward either.
-    escape: bool = True
-    # Metres of goal-distance decrease that count as progress for the escape rule: one
-    # grid cell (5 cm), below which distance-field differences are discretisation.
-    min_progress: float = 0.05
-    # Consecutive no-progress decisions (up to the previous one) before the escape action
-    # replaces a no-progress candidate. 1 = escape right after a fruitless turn-around;
-    # measured on val houses 0-39: 1 -> 40/40 in 465 decisions, 2 -> 38/40, 3 -> 35/40.
-    escape_after: int = 1
+    choose_by_reached: bool = Field(
+        True, description="score the point each action really reaches (dry run), not its nominal landing point"
+    )
+    collision_penalty: float = Field(
+        0.0, ge=0.0, description="metres added to an action whose dry run stops at a wall before its last step"
+    )
+    visit_penalty: float = Field(
+        0.5, ge=0.0, description="metres added per earlier decision position within visit_radius of the reached point: "
+        "a tie-breaker that makes loops dearer each round and stops blocked arrows tying with real moves",
+    )
+    visit_radius: float = Field(
+        0.5, gt=0.0, description="metres; below the APM's shortest arrow (r_min 0.75 m), two forward steps",
+    )
+    escape: Literal["polar", "primitive", "none"] = Field(
+        "polar",
+        description="dead-end escape: 'polar' = an r_min move along the best of the 360/turn_deg headings, "
+        "scored with the visit penalty (measured best SR); 'primitive' = the former GenData recovery, "
+        "1..escape_max_forward_steps steps along any turned heading, only if strictly closer; 'none'",
+    )
+    escape_trigger: Literal["stall", "turn_twice"] = Field(
+        "stall",
+        description="when to escape: 'stall' = the chosen candidate brings no progress after escape_after "
+        "decisions without progress; 'turn_twice' = the old GenData rule, the best option is a second "
+        "turn-around in a row",
+    )
+    escape_after: int = Field(
+        1, ge=1, le=100, description="consecutive no-progress decisions before escaping (1 -> 40/40, 2 -> 38/40, 3 -> 35/40)",
+    )
+    min_progress: float = Field(
+        0.05, ge=0.0, description="metres of goal-distance decrease that count as progress: one grid cell",
+    )
+    escape_max_forward_steps: int = Field(
+        4, ge=1, le=40, description="'primitive' escape: longest move tried, in forward steps (4 x 0.25 = 1 m)",
+    )
 
 
-ESCAPE_ID = -1
-"""``DecisionStep.chosen_id`` when the agent executed its escape action, not a candidate."""
+class GreedyConfig(StrictModel):
+    """Episode limits (the paper's / authors' evaluation defaults) and the choice rule."""
+
+    success_distance: float = Field(1.0, gt=0.0, description="metres to the nearest goal view point (paper: 1 m)")
+    max_primitive_steps: int = Field(500, ge=1, description="episode cap in primitive steps (paper: 500)")
+    turn_deg: float = Field(30.0, gt=0.0, le=180.0)
+    forward_step: float = Field(0.25, gt=0.0)
+    apm: ActionProposalConfig = ActionProposalConfig()
+    explored: ExploredMapConfig = ExploredMapConfig()
+    policy: GreedyPolicyConfig = GreedyPolicyConfig()
 
 
+@dataclass
+class Choice:
+    """What the policy decided at one decision point."""
+
+    chosen_id: int  # a candidate id, or ESCAPE_ID
+    action: PolarAction  # what to execute: the candidate's action or the escape move
+    ends: list[Pose]  # where each candidate really ends (dry run)
+    reached: list[float | None]  # goal distance at ``ends``
+    candidate_id: int  # the candidate the rule picked (== chosen_id unless escaping)
+
+    @property
+    def escape(self) -> bool:
+        return self.chosen_id == ESCAPE_ID
+
+
+@dataclass
+class PolicyState:
+    """The history the policy's choice depends on (copied at a GenData branch point)."""
+
+    visited: list[tuple[float, float]] = field(default_factory=list)  # decision positions
+    stalled: int = 0  # consecutive decisions, up to the previous one, without progress
+    last: int | None = None  # the previous decision's candidate id
+    here: float = math.inf  # goal distance at the current decision
+
+
+class GreedyPolicy:
+    """The oracle-greedy step choice on one navigable grid and goal set.
+
+    ``distance`` maps (N, 2) points to geodesic metres (inf = unreachable), e.g.
+    ``EpisodeOracle.distance``; ``kinematics`` is the simulator's agent motion (so the
+    dry runs are exact); ``escape_r`` is the escape move's length (the APM's ``r_min``,
+    the shortest move it ever proposes). Call :meth:`choose` at each decision and
+    :meth:`observed` with the pose the executed action left the agent in.
+    """
+
+    def __init__(self, cfg: GreedyPolicyConfig, kinematics: Kinematics,
+                 distance: Callable[[np.ndarray], np.ndarray], escape_r: float, state: PolicyState | None = None) -> None:
+        self.cfg = cfg
+        self.kin = kinematics
+        self.distance = distance
+        self.escape_r = float(escape_r)
+        self.state = state if state is not None else PolicyState()
+
+    def snapshot(self) -> PolicyState:
+        s = self.state
+        return PolicyState(list(s.visited), s.stalled, s.last, s.here)
+
+    def ends(self, pose: Pose, actions: list[PolarAction]) -> list[Pose]:
+        return [dry_run(self.kin.grid, pose, a, kinematics=self.kin) for a in actions]
+
+    def _dist(self, ends: list[Pose]) -> list[float | None]:
+        if not ends:
+            return []
+        d = self.distance(np.array([[e.x, e.y] for e in ends], dtype=np.float64))
+        return [float(v) if math.isfinite(v) else None for v in d]
+
+    def choose(self, pose: Pose, cands: list[Candidate], distances: list[float | None]) -> Choice:
+        """The candidate with the lowest score (reached goal distance + penalties; ties:
+        lower id; none reachable: turn around). The only way to look sideways is to move,
+        so a second turn-around in a row is replaced by the best moving candidate; and when
+        that still brings no progress after ``escape_after`` decisions that brought none,
+        the escape move replaces it (``chosen_id = ESCAPE_ID``)."""
+        cfg, st = self.cfg, self.state
+        st.here = float(self.distance(np.array([[pose.x, pose.y]]))[0])
+        st.visited.append((pose.x, pose.y))
+        ends = self.ends(pose, [c.action for c in cands])
+        reached = self._dist(ends)
+        score = self._scores([c.action for c in cands], pose, ends, reached) if cfg.choose_by_reached else distances
+        chosen = optimal_id(cands, score)
+        if chosen is None:
+            chosen = TURN_AROUND_ID
+        turned_twice = chosen == TURN_AROUND_ID and st.last == TURN_AROUND_ID
+        if turned_twice:
+            moving = [c for c in cands[1:] if score[c.id] is not None]
+            if moving:
+                chosen = min(moving, key=lambda c: (score[c.id], c.id)).id
+        progress = reached[chosen] is not None and reached[chosen] < st.here - cfg.min_progress
+        if cfg.escape_trigger == "stall":
+            stuck = st.stalled >= cfg.escape_after and not progress
+        else:
+            stuck = turned_twice
+        escape = None
+        if cfg.escape != "none" and cfg.choose_by_reached and stuck:
+            escape = self._polar_escape(pose) if cfg.escape == "polar" else self._primitive_escape(pose)
+        st.last = chosen
+        if escape is not None:
+            return Choice(ESCAPE_ID, escape, ends, reached, chosen)
+        return Choice(chosen, cands[chosen].action, ends, reached, chosen)
+
+    def observed(self, pose_after: Pose) -> None:
+        """Update the no-progress counter with where the executed action left the agent."""
+        st = self.state
+        gained = float(self.distance(np.array([[pose_after.x, pose_after.y]]))[0]) < st.here - self.cfg.min_progress
+        st.stalled = 0 if gained else st.stalled + 1
+
+    # -- escape moves --------------------------------------------------------------------
+    def _thetas(self) -> list[float]:
+        """Every heading whole turns reach, each by its fewest turns (k left, n - k right)."""
+        n = max(1, int(round(360.0 / self.kin.config.turn_deg)))
+        return [math.radians(self.kin.config.turn_deg) * (k if k <= n // 2 else k - n) for k in range(n)]
+
+    def _polar_escape(self, pose: Pose) -> PolarAction | None:
+        """Of the ``escape_r`` moves along every heading, the best-scored one (reached goal
+        distance + visit penalty) that moves the agent at least half a forward step (less
+        is a wall-stop in place); None if none does."""
+        actions = [PolarAction(self.escape_r, t) for t in self._thetas()]
+        ends = self.ends(pose, actions)
+        score = self._scores(actions, pose, ends, self._dist(ends))
+        half = self.kin.config.forward_step / 2
+        moving = [(sc, i) for i, (sc, e) in enumerate(zip(score, ends, strict=True))
+                  if sc is not None and math.hypot(e.x - pose.x, e.y - pose.y) >= half]
+        return actions[min(moving)[1]] if moving else None
+
+    def _primitive_escape(self, pose: Pose) -> PolarAction | None:
+        """The former GenData recovery: turn to any other heading and move 1 to
+        ``escape_max_forward_steps`` steps; the move whose end is nearest the goal (ties:
+        fewer primitives) if strictly closer than here, else None."""
+        step = self.kin.config.forward_step
+        turn = math.radians(self.kin.config.turn_deg)
+        actions = [PolarAction(m * step, t) for t in self._thetas()[1:]
+                   for m in range(1, self.cfg.escape_max_forward_steps + 1)]
+        d = self._dist(self.ends(pose, actions))
+        cost = [round(abs(a.theta) / turn) + round(a.r / step) for a in actions]
+        options = [(v, c, i) for i, (v, c) in enumerate(zip(d, cost, strict=True)) if v is not None]
+        if not options or min(options)[0] >= self.state.here - 1e-6:
+            return None
+        return actions[min(options)[2]]
+
+    def _scores(self, actions: list[PolarAction], pose: Pose, ends: list[Pose],
+                reached: list[float | None]) -> list[float | None]:
+        """Reached goal distance, plus the collision penalty if the dry run stops short of
+        its whole forward steps, plus the visit penalty per earlier decision position within
+        ``visit_radius`` of the end point (``None`` = unreachable)."""
+        cfg, step = self.cfg, self.kin.config.forward_step
+        seen = np.asarray(self.state.visited or np.zeros((0, 2)), dtype=np.float64).reshape(-1, 2)
+        out: list[float | None] = []
+        for a, end, d in zip(actions, ends, reached, strict=True):
+            if d is None:
+                out.append(None)
+                continue
+            asked = step * math.ceil(a.r / step - 1e-9)
+            hit = math.hypot(end.x - pose.x, end.y - pose.y) < asked - 1e-3
+            score = d + (cfg.collision_penalty if hit else 0.0)
+            if cfg.visit_penalty > 0.0 and len(seen):
+                near = np.hypot(seen[:, 0] - end.x, seen[:, 1] - end.y) < cfg.visit_radius
+                score += cfg.visit_penalty * int(np.count_nonzero(near))
+            out.append(score)
+        return out
+
+
+# ---------------------------------------------------------------------------- episodes
 @dataclass
 class DecisionStep:
     """One decision: what the agent saw, was offered, and did."""
@@ -134,12 +286,26 @@ class DecisionStep:
     escape: PolarAction | None = None  # executed instead of a candidate (chosen_id = ESCAPE_ID)
 
 
-def goal_distance(sim: Simulator, oracle: EpisodeOracle, pose: Pose) -> float:
+def goal_distance(sim: Simulator | None, oracle: EpisodeOracle, pose: Pose) -> float:
     """min(geodesic, Euclidean) metres from ``pose`` to the nearest goal view point."""
     p = np.array([[pose.x, pose.y]])
     geo = float(oracle.distance(p)[0])
     euc = float(np.min(np.hypot(*(oracle.goal_points - p).T)))
     return min(geo, euc)
+
+
+def sim_kinematics(sim: Simulator, turn_deg: float, forward_step: float) -> Kinematics:
+    """Kinematics on ``sim``'s grid with its agent (radius, sliding) when it exposes a
+    ``config.agent``, else the habitat ObjectNav defaults, and the given primitives."""
+    agent = getattr(getattr(sim, "config", None), "agent", None)
+    return grid_kinematics(sim.navgrid, agent if isinstance(agent, AgentConfig) else None, turn_deg, forward_step)
+
+
+def reached_ends(sim: Simulator, cands: list[Candidate], pose: Pose, cfg: GreedyConfig,
+                 kin: Kinematics | None = None) -> list[Pose]:
+    """The pose each candidate leaves the agent in (``controller.dry_run``; renders nothing)."""
+    kin = kin if kin is not None else sim_kinematics(sim, cfg.turn_deg, cfg.forward_step)
+    return [dry_run(sim.navgrid, pose, c.action, kinematics=kin) for c in cands]
 
 
 def run_oracle_greedy(
@@ -149,152 +315,30 @@ def run_oracle_greedy(
     config: GreedyConfig | None = None,
     cache: DistanceFieldCache | None = None,
 ) -> Iterator[DecisionStep]:
-    """Reset ``sim`` to ``episode`` and yield one :class:`DecisionStep` per decision.
-
-    Stops when the agent is within the success distance (before deciding), at the
-    primitive-step cap, or after ``max_decisions``. Each decision takes the candidate
-    with the lowest score (:class:`GreedyConfig`: reached goal distance + penalties;
-    ties: lower id). If no candidate is reachable the agent turns around (id 0). The
-    only way to look sideways is to move, so when the best option is a second
-    turn-around in a row (the goal lies beside the agent, outside both view cones) the
-    agent takes its best moving candidate instead; and when that still brings no
-    progress after a decision that brought none, it executes the escape action.
-    """
+    """Reset ``sim`` to ``episode`` and yield one :class:`DecisionStep` per decision of
+    :class:`GreedyPolicy`; stops within the success distance (before deciding), at the
+    primitive-step cap, or after ``max_decisions``."""
     cfg = config or GreedyConfig()
     obs = sim.reset(episode)
     oracle = EpisodeOracle(sim.navgrid, episode.goal_view_points, cache)
     emap = ExploredMap.for_navgrid(sim.navgrid, cfg.explored)
-    used = 0
-    k = 0
-    last: int | None = None
-    visited: list[tuple[float, float]] = []  # decision positions, for the visit penalty
-    kin = grid_kinematics(sim, cfg) if cfg.exact_reach else None
-    stalled = 0  # consecutive decisions, up to the previous one, that brought no progress
+    policy = GreedyPolicy(cfg.policy, sim_kinematics(sim, cfg.turn_deg, cfg.forward_step), oracle.distance, cfg.apm.r_min)
+    used = k = 0
     while max_decisions is None or k < max_decisions:
         pose = sim.pose
         if goal_distance(sim, oracle, pose) < cfg.success_distance or used >= cfg.max_primitive_steps:
             return
-        visited.append((pose.x, pose.y))
         emap.update(obs.depth, sim.intrinsics, sim.camera_height, pose)
         cands = propose(obs.depth, sim.intrinsics, sim.camera_height, pose, emap, cfg.apm)
         dists = oracle.annotate(cands, pose)
-        ends = reached_ends(sim, cands, pose, cfg, kin)
-        reached = [float(d) if math.isfinite(d) else None for d in oracle.distance(np.array([[e.x, e.y] for e in ends]))]
-        best = optimal_id(cands, dists)
-        score = _scores(cands, pose, ends, reached, cfg, visited) if cfg.choose_by_reached else dists
-        chosen = optimal_id(cands, score)
-        if chosen is None:
-            chosen = TURN_AROUND_ID
-        if chosen == TURN_AROUND_ID and last == TURN_AROUND_ID:
-            moving = [c for c in cands[1:] if score[c.id] is not None]
-            if moving:
-                chosen = min(moving, key=lambda c: (score[c.id], c.id)).id
-        escape: PolarAction | None = None
-        here = float(oracle.distance(np.array([[pose.x, pose.y]]))[0])
-        progress = reached[chosen] is not None and reached[chosen] < here - cfg.min_progress
-        if cfg.escape and cfg.choose_by_reached and stalled >= cfg.escape_after and not progress:
-            escape = _escape_action(sim, oracle, pose, cfg, kin, visited)
-        last = chosen
-        action = escape if escape is not None else cands[chosen].action
-        ex = execute(sim, action, cfg.turn_deg, cfg.forward_step, max_steps=cfg.max_primitive_steps - used)
+        choice = policy.choose(pose, cands, dists)
+        ex = execute(sim, choice.action, cfg.turn_deg, cfg.forward_step, max_steps=cfg.max_primitive_steps - used)
         used += ex.num_steps
-        gained = float(oracle.distance(np.array([[ex.final_pose.x, ex.final_pose.y]]))[0]) < here - cfg.min_progress
-        stalled = 0 if gained else stalled + 1
-        if escape is not None:
-            chosen = ESCAPE_ID
-        yield DecisionStep(k, pose, obs, cands, dists, reached, best, chosen, ex, used, escape)
+        policy.observed(ex.final_pose)
+        yield DecisionStep(k, pose, obs, cands, dists, choice.reached, optimal_id(cands, dists), choice.chosen_id,
+                           ex, used, choice.action if choice.escape else None)
         obs = ex.observation if ex.observation is not None else sim.observe()
         k += 1
-
-
-def grid_kinematics(sim: Simulator, cfg: GreedyConfig) -> Kinematics:
-    """Grid kinematics on ``sim``'s navigable grid with ``sim``'s agent (its radius and
-    sliding setting when it exposes a ``config.agent``, else the habitat ObjectNav
-    defaults) and the primitive sizes of ``cfg``."""
-    agent = getattr(getattr(sim, "config", None), "agent", None)
-    sliding = agent.allow_sliding if isinstance(agent, AgentConfig) else AgentConfig().allow_sliding
-    radius = agent.radius if isinstance(agent, AgentConfig) else AgentConfig().radius
-    return Kinematics(sim.navgrid, AgentConfig(radius=radius, forward_step=cfg.forward_step, turn_deg=cfg.turn_deg, allow_sliding=sliding))
-
-
-def reached_ends(
-    sim: Simulator, cands: list[Candidate], pose: Pose, cfg: GreedyConfig, kin: Kinematics | None = None
-) -> list[Pose]:
-    """The pose each candidate leaves the agent in: Algorithm 1's primitives replayed on
-    the navigable grid with exact kinematics (``kin``, built from ``sim`` when omitted
-    and ``cfg.exact_reach``), else with ``controller.dry_run``. Renders nothing; falls
-    back to the dry run if ``pose`` is off the grid."""
-    if kin is None and cfg.exact_reach:
-        kin = grid_kinematics(sim, cfg)
-    out: list[Pose] = []
-    for c in cands:
-        end: Pose | None = None
-        if kin is not None:
-            try:
-                end = pose
-                for prim in translate(c.action, cfg.turn_deg, cfg.forward_step):
-                    end = kin.step(end, prim)[0]
-            except ValueError:
-                end = None
-        out.append(end if end is not None else dry_run(sim.navgrid, pose, c.action, cfg.turn_deg, cfg.forward_step))
-    return out
-
-
-def _displacement(a: Pose, b: Pose) -> float:
-    return math.hypot(b.x - a.x, b.y - a.y)
-
-
-def _escape_action(
-    sim: Simulator,
-    oracle: EpisodeOracle,
-    pose: Pose,
-    cfg: GreedyConfig,
-    kin: Kinematics | None,
-    visited: list[tuple[float, float]],
-) -> PolarAction | None:
-    """The escape action (see ``GreedyConfig.escape``): of the moves of length ``r_min``
-    along every heading whole ``turn_deg`` turns reach, the best-scored one that leaves
-    the agent's place; ``None`` if none does."""
-    n = max(1, int(round(360.0 / cfg.turn_deg)))
-    # k turns left for k <= n/2, else n - k turns right: each heading by its fewest turns.
-    thetas = [math.radians(cfg.turn_deg) * (k if k <= n // 2 else k - n) for k in range(n)]
-    actions = [PolarAction(cfg.apm.r_min, t) for t in thetas]
-    probes = [Candidate(i, a, a.landing(pose), False) for i, a in enumerate(actions)]
-    ends = reached_ends(sim, probes, pose, cfg, kin)
-    dist = oracle.distance(np.array([[e.x, e.y] for e in ends]))
-    reached = [float(d) if math.isfinite(d) else None for d in dist]
-    score = _scores(probes, pose, ends, reached, cfg, visited)
-    moving = [(sc, i) for i, (sc, e) in enumerate(zip(score, ends, strict=True))
-              if sc is not None and _displacement(pose, e) >= cfg.forward_step / 2]
-    return actions[min(moving)[1]] if moving else None
-
-
-def _scores(
-    cands: list[Candidate],
-    pose: Pose,
-    ends: list[Pose],
-    reached: list[float | None],
-    cfg: GreedyConfig,
-    visited: list[tuple[float, float]] | None = None,
-) -> list[float | None]:
-    """Each candidate's score: the goal distance of the point it really reaches (``ends``),
-    plus the collision penalty if it stops short of its whole forward steps, plus the
-    visit penalty per earlier decision position within ``visit_radius`` of that point
-    (``None`` = unreachable)."""
-    seen = np.asarray(visited if visited else np.zeros((0, 2)), dtype=np.float64).reshape(-1, 2)
-    out: list[float | None] = []
-    for c, end, d in zip(cands, ends, reached, strict=True):
-        if d is None:
-            out.append(None)
-            continue
-        asked = cfg.forward_step * math.ceil(c.r / cfg.forward_step - 1e-9)
-        hit = math.hypot(end.x - pose.x, end.y - pose.y) < asked - 1e-3
-        score = d + (cfg.collision_penalty if hit else 0.0)
-        if cfg.visit_penalty > 0.0 and len(seen):
-            visits = int(np.count_nonzero(np.hypot(seen[:, 0] - end.x, seen[:, 1] - end.y) < cfg.visit_radius))
-            score += cfg.visit_penalty * visits
-        out.append(score)
-    return out
 
 
 @dataclass
@@ -304,7 +348,8 @@ class EpisodeOutcome:
     decisions: int
     primitive_steps: int
     collisions: int
-    escapes: int = 0  # decisions that executed the escape action
+    escapes: int = 0  # decisions that executed the escape move
+    escape_steps: int = 0  # primitive steps those escape moves took
 
 
 def evaluate_oracle_greedy(
@@ -312,12 +357,13 @@ def evaluate_oracle_greedy(
 ) -> EpisodeOutcome:
     """Run a whole episode and report success (within the success distance at the end)."""
     cfg = config or GreedyConfig()
-    decisions = steps = collisions = escapes = 0
+    out = EpisodeOutcome(False, math.inf, 0, 0, 0)
     for rec in run_oracle_greedy(sim, episode, None, cfg, cache):
-        decisions += 1
-        escapes += int(rec.escape is not None)
-        steps = rec.steps_used
-        collisions += rec.execution.collisions
-    oracle = EpisodeOracle(sim.navgrid, episode.goal_view_points, cache)
-    d = goal_distance(sim, oracle, sim.pose)
-    return EpisodeOutcome(bool(d < cfg.success_distance), d if math.isfinite(d) else math.inf, decisions, steps, collisions, escapes)
+        out.decisions += 1
+        out.escapes += int(rec.escape is not None)
+        out.escape_steps += rec.execution.num_steps if rec.escape is not None else 0
+        out.primitive_steps = rec.steps_used
+        out.collisions += rec.execution.collisions
+    d = goal_distance(sim, EpisodeOracle(sim.navgrid, episode.goal_view_points, cache), sim.pose)
+    out.success, out.final_distance = bool(d < cfg.success_distance), d if math.isfinite(d) else math.inf
+    return out

@@ -58,7 +58,8 @@ def reached_points(sim: Simulator | NavigableGrid, candidates: list[Candidate], 
     """(N, 2) positions actually reached by executing each candidate from ``pose``.
 
     With a :class:`NavigableGrid` the controller is dry-run on the grid
-    (:func:`~compassnav.decision.controller.dry_run`, sliding off, no rendering). With a
+    (:func:`~compassnav.decision.controller.dry_run`: the embedded simulator's own
+    kinematics, sliding off, no rendering; it agrees with the simulator exactly). With a
     simulator each candidate is run from a fresh ``reset_to(pose)`` and the agent is put
     back at ``pose`` afterwards (one rendered step per primitive, but exact for any
     backend, sliding included).
@@ -91,7 +92,8 @@ def annotate(
     ``geodesic_distance`` is used. By default landing points are the candidates'
     ``landing`` (from the current pose, as in the paper); with ``reached_by`` they are
     the points the controller actually reaches, in that simulator or dry-run on that
-    navigable grid (whole 30-degree turns, whole 0.25 m steps, stops at walls).
+    navigable grid (whole 30-degree turns, whole 0.25 m steps, exact cell traversal,
+    stops at walls).
     Unreachable -> ``None``. The result is aligned with ``candidates``.
     """
     if not candidates:
