@@ -43,7 +43,9 @@ def main() -> None:
         n, dt = run(cfg, args.episodes, w, args.seed)
         rate = n / dt
         base = base or rate
-        print(f"workers={w}: {n} samples in {dt:.1f} s = {rate:.1f} samples/s ({rate / w:.1f} per worker), speed-up x{rate / base:.2f}")
+        load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")  # shared machines skew the figures
+        print(f"workers={w}: {n} samples in {dt:.1f} s = {rate:.1f} samples/s ({rate / w:.1f} per worker), "
+              f"speed-up x{rate / base:.2f}, load average {load:.2f}")
 
 
 if __name__ == "__main__":

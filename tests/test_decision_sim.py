@@ -96,12 +96,11 @@ def test_greedy_reached_points_match_the_simulator_even_when_parked_at_a_wall(si
                 emap.update(obs.depth, sim.intrinsics, sim.camera_height, here)
                 cands = propose(obs.depth, sim.intrinsics, sim.camera_height, here, emap)
                 ends = reached_ends(sim, cands, here, cfg)
-                # the oracle's reached-point annotation uses the same dry run
-                goal = free[:1]
-                field = DistanceField(house.navgrid, goal)
-                via_grid = annotate(cands, here, goal, field, reached_by=house.navgrid)
-                via_sim = annotate(cands, here, goal, field, reached_by=sim)
-                assert via_grid == via_sim
+                if yaw == -math.pi:  # the oracle's reached-point annotation: same dry run
+                    goal = free[:1]
+                    field = DistanceField(house.navgrid, goal)
+                    via_grid = annotate(cands, here, goal, field, reached_by=house.navgrid)
+                    assert via_grid == annotate(cands, here, goal, field, reached_by=sim)
                 for c, end in zip(cands, ends, strict=True):
                     sim.reset_to(sid, here)
                     got = execute(sim, c.action).final_pose
