@@ -3,7 +3,8 @@ annotation and backtracking.
 
 Each step: observe, update the explored map, propose candidates (APM), annotate every
 candidate's geodesic distance (oracle), record a sample, execute the nearest-to-goal
-candidate with the turn-then-move controller. A trajectory ends within the success
+candidate with the turn-then-move controller (at a dead end the policy's escape move
+instead, and then no sample: see ``GenDataAgent._run``). A trajectory ends within the success
 distance of a goal view point (min of geodesic and Euclidean, as the authors' code) or
 after the primitive-step cap. Where the decision is ambiguous (certainty g_t below the
 threshold, or several candidates within a tolerance of the best) the state (pose,
@@ -302,7 +303,7 @@ class GenDataAgent:
                 continue
             traj = Trajectory(f"{bp.branch}.{bp.step}", bp.branch, bp.step, steps_used=bp.steps_used, path_length=bp.path_length)
             self._last_obs = None
-            policy = self._policy(oracle, bp.policy)
+            policy = self._policy(oracle, replace(bp.policy, visited=list(bp.policy.visited)))
             policy.state.last = alt  # the branch took the alternative at this decision
             traj.moved.append(self._act(bp.candidates[alt].action, traj, start=bp.pose))
             policy.observed(self.sim.pose)
@@ -315,7 +316,7 @@ class GenDataAgent:
             trajectories.append(traj)
         stats.ambiguous_points = sum(1 for p in points if p.branch == "0")
         samples: list[RFTSample] = []
-        escapes = sum(t.escapes for t in trajectories)
+        escapes = sum(t.escapes for t in trajectories)  # decisions without a sample, all trajectories run
         if escapes:
             stats.filtered["escape_decision"] = escapes
         for traj in trajectories:
