@@ -1,7 +1,7 @@
 """Compass-Data generation throughput: annotated samples per second, end to end
-(render, APM, oracle annotation, overlay, PNG encode, parquet write), 1 and 2 workers.
+(render, APM, oracle annotation, overlay, image encode, parquet write), 1 and 2 workers.
 
-    python benchmarks/bench_gendata.py [--episodes 16] [--width 640 --height 480]
+    python benchmarks/bench_gendata.py [--episodes 32] [--width 640 --height 480] [--render-threads 1]
 
 Issue 5 targets: >= 25 samples/s per core at 640x480, >= 1.7x with 2 workers. Worker
 start-up (spawn, imports, first house) is included, as a user would see it.
@@ -15,6 +15,9 @@ import tempfile
 import time
 
 os.environ.setdefault("NUMBA_THREADING_LAYER", "workqueue")
+RENDER_THREADS_DEFAULT = "1"
+"""llvmpipe threads per process. 1 makes "samples/s per core" mean what it says: one worker
+is one core (renderer included). Override with --render-threads or LP_NUM_THREADS."""
 
 from compassnav.config import load_config  # noqa: E402
 from compassnav.data.config import GenDataConfig  # noqa: E402
@@ -30,14 +33,18 @@ def run(cfg: GenDataConfig, episodes: int, workers: int, seed: int) -> tuple[int
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--episodes", type=int, default=16)
+    ap.add_argument("--episodes", type=int, default=32)
     ap.add_argument("--width", type=int, default=640)
     ap.add_argument("--height", type=int, default=480)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--workers", type=int, nargs="+", default=[1, 2])
+    ap.add_argument("--render-threads", default=os.environ.get("LP_NUM_THREADS", RENDER_THREADS_DEFAULT),
+                    help="llvmpipe rasteriser threads per process (LP_NUM_THREADS)")
     args = ap.parse_args()
+    os.environ["LP_NUM_THREADS"] = str(args.render_threads)  # before any GL context exists
     cfg = load_config(GenDataConfig, None, [f"sim.camera.width={args.width}", f"sim.camera.height={args.height}", "split=val"])
-    print(f"GenData {args.width}x{args.height}, {args.episodes} val episodes, backtracking on, cores={os.cpu_count()}")
+    print(f"GenData {args.width}x{args.height}, {args.episodes} val episodes, backtracking on, "
+          f"cores={os.cpu_count()}, render threads per process={args.render_threads}")
     base = None
     for w in args.workers:
         n, dt = run(cfg, args.episodes, w, args.seed)

@@ -37,7 +37,9 @@ class FakeTeacher(BaseHTTPRequestHandler):
         assert self.path == "/v1/chat/completions"
         user = body["messages"][1]["content"]
         image = [c for c in user if c["type"] == "image_url"][0]["image_url"]["url"]
-        assert image.startswith("data:image/png;base64,") and base64.b64decode(image.split(",", 1)[1])[:4] == b"\x89PNG"
+        head, payload = image.split(",", 1)
+        magic = {"data:image/png;base64": b"\x89PNG", "data:image/jpeg;base64": b"\xff\xd8\xff"}
+        assert head in magic and base64.b64decode(payload).startswith(magic[head]), head  # mime matches bytes
         text = [c for c in user if c["type"] == "text"][0]["text"]
         arrows = int(re.search(r"has (\d+) potential actions", text).group(1))
         with self.lock:

@@ -12,6 +12,7 @@ after which a ``--resume`` rerun continues from the last written shard.
 from __future__ import annotations
 
 import multiprocessing as mp
+import os
 import traceback
 from collections.abc import Callable, Iterator
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
@@ -84,8 +85,21 @@ def _any_free_pose(sim, sid: str):
 _RUNNER: UnitRunner | None = None
 
 
-def _init_worker(cfg_json: str, seed: int) -> None:
+RENDER_THREADS_ENV = "LP_NUM_THREADS"
+"""Mesa llvmpipe's rasteriser thread count. One worker process per core renders with one
+thread each: N workers x (all cores) threads would oversubscribe the CPU (measured: 2
+workers x 2 threads scaled x1.4, 2 x 1 thread scales further)."""
+
+
+def _pin_render_threads(threads: int) -> None:
+    """Set llvmpipe's thread count for GL contexts created later in this process (a user's
+    explicit setting wins)."""
+    os.environ.setdefault(RENDER_THREADS_ENV, str(max(1, threads)))
+
+
+def _init_worker(cfg_json: str, seed: int, render_threads: int) -> None:
     global _RUNNER
+    _pin_render_threads(render_threads)
     _RUNNER = UnitRunner(GenDataConfig.model_validate_json(cfg_json), seed)
 
 
@@ -129,7 +143,7 @@ def run_units(
         return
     ctx = mp.get_context("spawn")
     with ProcessPoolExecutor(workers, mp_context=ctx, initializer=_init_worker,
-                             initargs=(cfg.model_dump_json(), int(seed))) as pool:
+                             initargs=(cfg.model_dump_json(), int(seed), (os.cpu_count() or 1) // workers)) as pool:
         def submit(u: int) -> Future:
             fut = pool.submit(_run_in_worker, u)
             fut.unit = u  # type: ignore[attr-defined]
@@ -150,6 +164,7 @@ def _ray_unit(cfg_json: str, seed: int, unit: int) -> UnitResult:
     key = (cfg_json, int(seed))
     if key not in _RAY_RUNNERS:
         _RAY_RUNNERS.clear()
+        _pin_render_threads(1)  # one Ray CPU per task
         _RAY_RUNNERS[key] = UnitRunner(GenDataConfig.model_validate_json(cfg_json), seed)
     return _RAY_RUNNERS[key].run(unit)
 
