@@ -3,10 +3,8 @@
 from __future__ import annotations
 
 import json
-import math
 from pathlib import Path
 
-import cv2
 import typer
 
 from compassnav.cli.common import ConfigOption, OverrideOption, fail, load_sim_config
@@ -14,31 +12,6 @@ from compassnav.cli.common import ConfigOption, OverrideOption, fail, load_sim_c
 
 def _round(v: float | None, nd: int = 4) -> float | None:
     return None if v is None else round(float(v), nd)
-
-
-def escape_caption(r: float, theta: float) -> str:
-    """The image caption of an escape step, matching the JSON's ``escape`` (r, theta)."""
-    deg = math.degrees(theta)
-    turn = "straight" if abs(deg) < 0.5 else f"{'left' if deg > 0 else 'right'} {abs(deg):.0f} deg"
-    return f"ESCAPE: {r:.2f} m, {turn}"
-
-
-def draw_escape(img, rec, intrinsics, camera_height) -> None:
-    """Mark an escape step on its image (in place): the caption at the top and, when the
-    move's heading is inside the field of view, a green arrow towards its landing point.
-    The candidates stay drawn, none highlighted: the agent took none of them."""
-    from compassnav.decision.actions import Candidate  # noqa: PLC0415
-    from compassnav.decision.overlay import GREEN, OverlayStyle, draw_text, project_candidates  # noqa: PLC0415
-
-    st = OverlayStyle()
-    lw, _, _, _, label = st.sizes(img.shape[0])
-    act = rec.escape
-    half_fov = math.atan2(intrinsics.width / 2, intrinsics.fx)
-    if abs(act.theta) < half_fov:
-        probe = Candidate(rec.chosen_id, act, act.landing(rec.pose), False)
-        tip = project_candidates([probe], intrinsics, camera_height, st)[rec.chosen_id]
-        cv2.arrowedLine(img, (img.shape[1] // 2, img.shape[0] - 1), tip, GREEN, lw + 1, line_type=cv2.LINE_AA)
-    draw_text(img, escape_caption(act.r, act.theta), (img.shape[1] / 2, label), label, GREEN)
 
 
 def decide(
@@ -61,7 +34,12 @@ def decide(
     from PIL import Image
 
     from compassnav.decision.greedy import GreedyConfig, run_oracle_greedy
-    from compassnav.decision.overlay import compose_iin, draw_candidates
+    from compassnav.decision.overlay import (
+        compose_iin,
+        draw_candidates,
+        draw_escape,
+        escape_caption,
+    )
     from compassnav.sim.episodes import sample_iin_episodes, sample_objectnav_episodes
     from compassnav.sim.factory import make_simulator
     from compassnav.sim.geodesic import DistanceFieldCache
@@ -96,7 +74,7 @@ def decide(
         for rec in run_oracle_greedy(sim, ep, steps, cfg, cache):
             img = draw_candidates(rec.observation.rgb, rec.candidates, sim.intrinsics, sim.camera_height, rec.chosen_id)
             if rec.escape is not None:
-                draw_escape(img, rec, sim.intrinsics, sim.camera_height)
+                draw_escape(img, rec.escape, rec.pose, sim.intrinsics, sim.camera_height)
             if goal_img is not None:
                 img = compose_iin(img, goal_img)
             path = out / f"step_{rec.step:03d}.png"

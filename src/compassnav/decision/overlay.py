@@ -29,13 +29,14 @@ import cv2
 import numpy as np
 from PIL import Image, ImageDraw, ImageFont
 
-from compassnav.decision.actions import TURN_AROUND_ID, Candidate
-from compassnav.sim.types import CameraIntrinsics
+from compassnav.decision.actions import TURN_AROUND_ID, Candidate, PolarAction
+from compassnav.sim.types import CameraIntrinsics, Pose
 
 RED = (255, 0, 0)
 WHITE = (255, 255, 255)
 BLACK = (0, 0, 0)
 GREEN = (0, 200, 0)
+ESCAPE_PROBE_ID = -1  # id of the stand-in candidate used to project an escape move
 
 _FONT_PATHS = (
     "/usr/share/fonts/truetype/dejavu/DejaVuSans-Bold.ttf",
@@ -201,3 +202,27 @@ def compose_iin(view: np.ndarray, goal_image: np.ndarray, border: int | None = N
     cv2.rectangle(canvas, (cx - tw // 2 - pad, b), (cx + tw // 2 + pad, b + size + 2 * pad), WHITE, -1)
     draw_text(canvas, label, (cx, b + pad + size / 2), size, BLACK)
     return canvas
+
+
+def escape_caption(r: float, theta: float) -> str:
+    """The caption of an escape move (a move that is none of the arrows): distance and turn."""
+    deg = math.degrees(theta)
+    turn = "straight" if abs(deg) < 0.5 else f"{'left' if deg > 0 else 'right'} {abs(deg):.0f} deg"
+    return f"ESCAPE: {r:.2f} m, {turn}"
+
+
+def draw_escape(
+    img: np.ndarray, action: PolarAction, pose: Pose, intrinsics: CameraIntrinsics, camera_height: float,
+    style: OverlayStyle | None = None,
+) -> None:
+    """Mark an escape move on an overlay image (in place): the caption at the top and, when
+    the move's heading is inside the field of view, a green arrow towards its landing point.
+    The candidates stay drawn, none highlighted: the agent took none of them."""
+    st = style or OverlayStyle()
+    lw, _, _, _, label = st.sizes(img.shape[0])
+    half_fov = math.atan2(intrinsics.width / 2, intrinsics.fx)
+    if abs(action.theta) < half_fov:
+        probe = Candidate(ESCAPE_PROBE_ID, action, action.landing(pose), False)
+        tip = project_candidates([probe], intrinsics, camera_height, st)[ESCAPE_PROBE_ID]
+        cv2.arrowedLine(img, (img.shape[1] // 2, img.shape[0] - 1), tip, GREEN, lw + 1, line_type=cv2.LINE_AA)
+    draw_text(img, escape_caption(action.r, action.theta), (img.shape[1] / 2, label), label, GREEN)
