@@ -13,6 +13,7 @@ from compassnav.sim.navgrid import NavigableGrid
 from compassnav.sim.protocol import Simulator
 from compassnav.sim.scenes import SPLIT_RANGES, parse_scene_id, scene_id
 from compassnav.sim.types import (
+    GOAL_CATEGORIES,
     CameraIntrinsics,
     Episode,
     Observation,
@@ -24,6 +25,7 @@ from compassnav.sim.types import (
 )
 
 __all__ = [
+    "GOAL_CATEGORIES",
     "SPLIT_RANGES",
     "AgentConfig",
     "CameraConfig",

@@ -21,10 +21,7 @@ import numpy as np
 from compassnav.sim.config import EpisodeConfig
 from compassnav.sim.geodesic import DistanceFieldCache
 from compassnav.sim.navgrid import NavigableGrid
-from compassnav.sim.types import Episode, Pose, SceneObject, wrap_angle
-
-GOAL_CATEGORIES: tuple[str, ...] = ("chair", "bed", "toilet", "sofa", "potted_plant", "tv_monitor")
-"""The paper's six ObjectNav goal categories (HM3D ObjectNav; habitat names plant "plant")."""
+from compassnav.sim.types import GOAL_CATEGORIES, Episode, Pose, SceneObject, wrap_angle
 
 CATEGORY_TO_TASK_ID: dict[str, int] = {
     # habitat-lab objectnav_hm3d_v2 ids (chair 0, bed 1, plant 2, toilet 3, tv_monitor 4, sofa 5)

@@ -13,6 +13,9 @@ from enum import IntEnum
 
 import numpy as np
 
+GOAL_CATEGORIES: tuple[str, ...] = ("chair", "bed", "toilet", "sofa", "potted_plant", "tv_monitor")
+"""The paper's six goal categories (HM3D ObjectNav / IIN; habitat names the plant "plant")."""
+
 
 class PrimitiveAction(IntEnum):
     """habitat-sim's primitive actions, in habitat's order."""

@@ -20,7 +20,6 @@ from scipy import ndimage
 
 from compassnav.sim.procedural.layout import Door, Layout, Room
 
-GOAL_CATEGORIES: tuple[str, ...] = ("chair", "bed", "toilet", "sofa", "potted_plant", "tv_monitor")
 DISTRACTOR_CATEGORIES: tuple[str, ...] = (
     "table", "desk", "cabinet", "counter", "bathtub", "sink", "shelf", "wardrobe", "fridge", "lamp",
 )

@@ -21,7 +21,7 @@ from scipy import ndimage
 from compassnav.sim.config import HouseConfig
 from compassnav.sim.mesh import Material, SceneMesh
 from compassnav.sim.navgrid import NavigableGrid
-from compassnav.sim.procedural.furniture import GOAL_CATEGORIES, Placed, place_furniture
+from compassnav.sim.procedural.furniture import Placed, place_furniture
 from compassnav.sim.procedural.layout import (
     DOOR_HEIGHT,
     Door,
@@ -33,7 +33,7 @@ from compassnav.sim.procedural.layout import (
 from compassnav.sim.procedural.models import build_model
 from compassnav.sim.procedural.primitives import PartList, box, rect_xy, tri_normals
 from compassnav.sim.procedural.viewpoints import view_points
-from compassnav.sim.types import SceneObject
+from compassnav.sim.types import GOAL_CATEGORIES, SceneObject
 
 MAX_SEED = 2**63 - 1
 GRID_MARGIN = 0.5  # metres of (blocked) outside around the footprint

@@ -12,8 +12,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from compassnav.sim.procedural.furniture import GOAL_CATEGORIES
-from compassnav.sim.types import Pose
+from compassnav.sim.types import GOAL_CATEGORIES, Pose
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
