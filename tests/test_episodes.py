@@ -120,6 +120,34 @@ def test_objectnav_sampling_constraints(scene):
     assert seen >= {"chair", "bed", "sofa"}
 
 
+def _start_goal_distances(grid, e):
+    geo = DistanceField(grid, e.goal_view_points).lookup(e.start.position[None])[0]
+    euc = np.min(np.hypot(*(e.goal_view_points - e.start.position).T))
+    return geo, euc
+
+
+def test_no_episode_starts_inside_the_success_radius(scene):
+    """Success is min(geodesic, Euclidean) < success distance: a start just behind the wall
+    from the sofa's view points (Euclidean < 1 m, geodesic several metres round by the door)
+    is in the geodesic band but already "successful", so the sampler must reject it."""
+    grid, objects = scene
+    sofa = next(o for o in objects if o.category == "sofa")
+    fp = grid.free_points()
+    field = DistanceField(grid, sofa.view_points)
+    geo = field.lookup(fp)
+    euc = np.min(np.hypot(fp[:, None, 0] - sofa.view_points[:, 0], fp[:, None, 1] - sofa.view_points[:, 1]), axis=1)
+    cfg = EpisodeConfig(min_geodesic_m=0.5, max_geodesic_m=30.0)
+    through_wall = (geo >= cfg.min_geodesic_m) & (euc < 1.0)
+    assert through_wall.mean() > 0.01, "scene no longer has in-band starts within 1 m through a wall"
+    for success in (1.0, 2.0):
+        for sampler in (sample_objectnav_episodes, sample_iin_episodes):
+            eps = sampler(SCENE, grid, objects, 300, seed=4, config=cfg, categories=["sofa"], success_distance=success)
+            for e in eps:
+                geo_e, euc_e = _start_goal_distances(grid, e)
+                assert min(geo_e, euc_e) >= success, e.episode_id
+                assert e.euclidean_distance == pytest.approx(euc_e)
+
+
 def test_sampling_is_deterministic_per_seed(scene):
     grid, objects = scene
     a = sample_objectnav_episodes(SCENE, grid, objects, 10, seed=5)
@@ -296,5 +324,8 @@ def test_episodes_on_a_real_house(tmp_path):
     for e in eps + iin:
         assert house.navgrid.is_navigable(e.start.position[None])[0]
         assert 1.5 <= e.geodesic_distance <= 30.0
+    many = sample_objectnav_episodes(SCENE, house.navgrid, house.objects, 400, seed=1, categories=present)
+    # without the Euclidean check ~2.5% of starts were within 1 m of a view point through a wall
+    assert min(min(e.geodesic_distance, e.euclidean_distance) for e in many) >= 1.0
     back = load_episodes(save_episodes(tmp_path / "h.json.gz", eps + iin, {SCENE: house.objects}))
     assert [e.episode_id for e in back] == [e.episode_id for e in eps + iin]

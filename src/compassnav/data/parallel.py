@@ -56,7 +56,8 @@ class UnitRunner:
         if sid not in self._scene_cache:
             self.sim.reset_to(sid, _any_free_pose(self.sim, sid))
             sample = ep_mod.sample_iin_episodes if cfg.task == "iin" else ep_mod.sample_objectnav_episodes
-            eps = sample(sid, self.sim.navgrid, self.sim.objects, k, self.seed, cfg.sim.episodes, cache=self.fields)
+            eps = sample(sid, self.sim.navgrid, self.sim.objects, k, self.seed, cfg.sim.episodes, cache=self.fields,
+                         success_distance=cfg.sim.success_distance)
             self._scene_cache = {sid: eps}  # one scene at a time: units arrive roughly in order
         return self._scene_cache[sid][unit % k]
 

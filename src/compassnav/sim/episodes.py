@@ -3,7 +3,9 @@
 Sampling follows habitat-lab's ObjectNav dataset generation: a navigable start with a random
 heading, a goal category present in the scene, and a start-to-goal geodesic distance (to the
 nearest view point of any instance) inside ``[min_geodesic_m, max_geodesic_m]`` (habitat's
-generator uses 1-30 m). Geodesic distance comes from :mod:`compassnav.sim.geodesic`, one field
+generator uses 1-30 m), and a start that is not already a success: min(geodesic, Euclidean)
+distance to the goal set at least the success distance (success is measured on that minimum,
+so a start 0.7 m from a view point through a wall would score success and SPL 1 with no step). Geodesic distance comes from :mod:`compassnav.sim.geodesic`, one field
 per goal set. Instance-Image-Goal (Krantz et al., habitat's InstanceImageNav) fixes one
 instance and adds the pose its goal image is rendered from: a view point facing the object.
 
@@ -18,7 +20,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from compassnav.sim.config import EpisodeConfig
+from compassnav.sim.config import EpisodeConfig, SimConfig
 from compassnav.sim.geodesic import DistanceFieldCache
 from compassnav.sim.navgrid import NavigableGrid
 from compassnav.sim.types import GOAL_CATEGORIES, Episode, Pose, SceneObject, wrap_angle
@@ -40,6 +42,10 @@ SAMPLE_BATCH = 256
 
 MAX_SAMPLE_BATCHES = 200
 """Batches tried before giving up on a scene whose free space rarely meets the distance band."""
+
+DEFAULT_SUCCESS_DISTANCE: float = SimConfig.model_fields["success_distance"].default
+"""Success radius the samplers keep starts outside of unless told otherwise (the simulator's
+default ``success_distance``, the paper's 1 m); pass ``SimConfig.success_distance``."""
 
 GOAL_IMAGE_MIN_DISTANCE_QUANTILE = 0.5
 """IIN goal images are taken from the farther half of the instance's view points, so the
@@ -91,6 +97,7 @@ def _sample(
     seed: int,
     config: EpisodeConfig,
     cache: DistanceFieldCache,
+    success_distance: float,
 ) -> list[Episode]:
     if count < 0:
         raise ValueError(f"episode count must be >= 0, got {count}")
@@ -98,11 +105,14 @@ def _sample(
         raise ValueError(
             f"min_geodesic_m {config.min_geodesic_m} > max_geodesic_m {config.max_geodesic_m}"
         )
+    if not success_distance > 0.0:
+        raise ValueError(f"success_distance must be > 0, got {success_distance}")
     rng = _rng(scene_id, seed, task)
     free_pts = navgrid.free_points()
     if len(free_pts) == 0:
         raise ValueError(f"scene {scene_id!r} has no navigable cell")
-    fields = [cache.get(navgrid, _view_points(objs)) for _, objs in goal_sets]
+    goal_points = [_view_points(objs) for _, objs in goal_sets]
+    fields = [cache.get(navgrid, pts) for pts in goal_points]
     usable = [k for k, f in enumerate(fields) if f.reachable.any()]
     if not usable:
         raise ValueError(f"scene {scene_id!r}: no goal reachable for task {task!r}")
@@ -117,7 +127,9 @@ def _sample(
             if len(sel) == 0:
                 continue
             d = fields[k].lookup(starts[sel])
-            goals[sel[~((d >= config.min_geodesic_m) & (d <= config.max_geodesic_m))]] = -1
+            in_band = (d >= config.min_geodesic_m) & (d <= config.max_geodesic_m)
+            not_done = np.minimum(d, _euclidean(starts[sel], goal_points[k])) >= success_distance
+            goals[sel[~(in_band & not_done)]] = -1
         for i in np.nonzero(goals >= 0)[0]:
             if len(episodes) >= count:
                 break
@@ -137,9 +149,16 @@ def _sample(
     if len(episodes) < count:
         raise ValueError(
             f"scene {scene_id!r}: found only {len(episodes)} of {count} {task} episodes with geodesic "
-            f"distance in [{config.min_geodesic_m}, {config.max_geodesic_m}] m"
+            f"distance in [{config.min_geodesic_m}, {config.max_geodesic_m}] m and at least "
+            f"{success_distance} m (geodesic and Euclidean) from the goal"
         )
     return episodes
+
+
+def _euclidean(points: np.ndarray, goal_points: np.ndarray) -> np.ndarray:
+    """(N,) straight-line metres from each of ``points`` to the nearest of ``goal_points``."""
+    diff = points[:, None, :] - goal_points[None, :, :]
+    return np.sqrt(np.min(np.einsum("ngk,ngk->ng", diff, diff), axis=1))
 
 
 def _make_episode(task, scene_id, goal_set, field, start, yaw, index, seed, rng) -> Episode:
@@ -147,7 +166,7 @@ def _make_episode(task, scene_id, goal_set, field, start, yaw, index, seed, rng)
     vps = _view_points(objs)
     pose = Pose(float(start[0]), float(start[1]), wrap_angle(float(yaw)))
     geo = float(field.lookup(start[None])[0])
-    euclid = float(np.min(np.hypot(*(vps - start).T)))
+    euclid = float(_euclidean(np.asarray(start, dtype=np.float64)[None], vps)[0])
     image_pose = _goal_image_pose(objs[0], rng) if task == "iin" else None
     return Episode(
         episode_id=f"{scene_id}:{task}:{seed}:{index:05d}",
@@ -198,11 +217,15 @@ def sample_objectnav_episodes(
     config: EpisodeConfig | None = None,
     categories: Sequence[str] = GOAL_CATEGORIES,
     cache: DistanceFieldCache | None = None,
+    success_distance: float = DEFAULT_SUCCESS_DISTANCE,
 ) -> list[Episode]:
     """``count`` ObjectNav episodes in one scene, deterministic in ``seed``.
 
     The goal category is drawn uniformly among ``categories`` present (with view points and
-    reachable) in the scene; its goal set is every view point of every instance.
+    reachable) in the scene; its goal set is every view point of every instance. Starts lie
+    at least ``success_distance`` (geodesic and Euclidean) from the goal set: pass the
+    simulator's ``SimConfig.success_distance``. ``cache`` (shared across calls) is used
+    as given, even while empty.
     Raises ValueError on an unknown category or when the scene cannot supply the episodes.
     """
     by_cat = _goal_objects(objects, categories)
@@ -216,8 +239,9 @@ def sample_objectnav_episodes(
         goal_sets,
         count,
         seed,
-        config or EpisodeConfig(),
-        cache or DistanceFieldCache(),
+        config if config is not None else EpisodeConfig(),
+        cache if cache is not None else DistanceFieldCache(),
+        success_distance,
     )
 
 
@@ -230,10 +254,12 @@ def sample_iin_episodes(
     config: EpisodeConfig | None = None,
     categories: Sequence[str] = GOAL_CATEGORIES,
     cache: DistanceFieldCache | None = None,
+    success_distance: float = DEFAULT_SUCCESS_DISTANCE,
 ) -> list[Episode]:
     """``count`` Instance-Image-Goal episodes: one goal instance each, drawn uniformly among the
     scene's instances of ``categories``; ``goal_image_pose`` faces the instance from one of its
-    view points (the simulator renders the goal image there)."""
+    view points (the simulator renders the goal image there). ``success_distance`` and
+    ``cache`` as in :func:`sample_objectnav_episodes`."""
     by_cat = _goal_objects(objects, categories)
     goal_sets = [(c, [o]) for c, objs in by_cat.items() for o in objs]
     if not goal_sets:
@@ -245,13 +271,15 @@ def sample_iin_episodes(
         goal_sets,
         count,
         seed,
-        config or EpisodeConfig(),
-        cache or DistanceFieldCache(),
+        config if config is not None else EpisodeConfig(),
+        cache if cache is not None else DistanceFieldCache(),
+        success_distance,
     )
 
 
 __all__ = [
     "CATEGORY_TO_TASK_ID",
+    "DEFAULT_SUCCESS_DISTANCE",
     "GOAL_CATEGORIES",
     "TASKS",
     "facing_yaw",
