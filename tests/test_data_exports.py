@@ -65,11 +65,92 @@ def test_export_loads_back(rft_dir: Path, tmp_path: Path, fmt: str) -> None:
         ds = datasets.load_dataset("parquet", data_files=str(out / "*.parquet"), split="train")
         row = ds[0]
         assert row["image"].size == (32, 24) and row["history"] == ""
-        keys = [k for k, v in row["action_to_goal_dis"].items() if v is not None]
-        assert keys[0] == "1" and row["solution"].startswith("<answer>")
+        keys = list(json.loads(row["action_to_goal_dis"]))
+        assert keys == ["1", "2", "3", "4"] and row["solution"].startswith("<answer>")
     else:
         ds = datasets.load_dataset(str(out), split="train")
         assert ds[0]["image"].size == (32, 24) and len(ds[0]["distances"]) == ds[0]["num_candidates"]
+
+
+def _write_dataset(out: Path, units: list) -> Path:
+    w = DatasetWriter(out, num_units=len(units), seed=0, config={}, units_per_shard=2)
+    for u in units:
+        w.add(u)
+    w.close()
+    return out
+
+
+# distances indexed by candidate id (0 = turn around); None = unreachable
+TURN_AROUND_BEST = [0.5, 2.0, 3.0]
+NULL_TURN_AROUND = [None, 2.0, 3.0, 1.0, 4.0]
+SIX_CANDIDATES = [5.0, 4.0, None, 2.5, 3.0, 6.0]
+
+
+def test_public_export_keys_and_reward_per_row(tmp_path: Path) -> None:
+    """Mixed candidate counts: every row keeps exactly its own keys "1".."n" with the
+    turn-around under "n", so the reward's zero_is_last_key reading scores the
+    exported answer (incl. answer 0) with the maximum gap-aware reward."""
+    table = [TURN_AROUND_BEST, NULL_TURN_AROUND, SIX_CANDIDATES]
+    data = _write_dataset(tmp_path / "mixed", [make_unit(u, steps=1, distances=d) for u, d in enumerate(table)])
+    export(data, "compassnav-public", tmp_path / "pub")
+    rows = datasets.load_dataset("parquet", data_files=str(tmp_path / "pub" / "*.parquet"), split="train")
+    assert len(rows) == len(table)
+    for row, dist in zip(rows, table, strict=True):
+        n = len(dist)
+        stored = json.loads(row["action_to_goal_dis"])
+        assert list(stored) == [str(k) for k in range(1, n + 1)]
+        assert stored[str(n)] == dist[0] and [stored[str(k)] for k in range(1, n)] == dist[1:]
+        answer = int(row["solution"].removeprefix("<answer>").removesuffix("</answer>"))
+        vec = parse_distances(row["action_to_goal_dis"], zero_is_last_key=True)
+        best = max(gap_aware_reward(vec, i) for i in vec.ids)
+        assert gap_aware_reward(vec, answer) == pytest.approx(best) and best > 0
+    assert rows[0]["solution"] == "<answer>0</answer>"  # the turn-around is the nearest there
+
+
+def test_public_check_rejects_padded_keys(tmp_path: Path) -> None:
+    """A row padded to a dataset-wide key set (action 0 under its own n, None after)
+    is what the reward misreads; check_export must refuse it."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    from compassnav.data.exports import PUBLIC_SCHEMA
+
+    padded = {"1": 2.0, "2": 3.0, "3": 1.0, "4": None, "5": None}
+    row = {"image": {"bytes": b"", "path": "x.png"}, "problem": "<image>go", "solution": "<answer>0</answer>",
+           "action_to_goal_dis": json.dumps(padded), "history": ""}
+    pq.write_table(pa.Table.from_pylist([row], schema=PUBLIC_SCHEMA), tmp_path / "train-00000.parquet")
+    with pytest.raises(ExportError, match="not the nearest"):
+        check_export(tmp_path, "compassnav-public")
+
+
+@pytest.mark.parametrize("where", ["same", "inside", "parent"])
+def test_export_refuses_to_overwrite_the_dataset(tmp_path: Path, where: str) -> None:
+    data = _write_dataset(tmp_path / "ds" / "rft", [make_unit(0)])
+    out = {"same": data, "inside": data / "export", "parent": data.parent}[where]
+    before = sorted(p.name for p in data.iterdir())
+    with pytest.raises(ExportError, match="overlaps the dataset"):
+        export(data, "hf", out, overwrite=True)
+    assert sorted(p.name for p in data.iterdir()) == before
+    assert check_export(export(data, "hf", tmp_path / "ok").out, "hf") == 3
+
+
+def test_export_out_is_a_file(rft_dir: Path, tmp_path: Path) -> None:
+    target = tmp_path / "file.txt"
+    target.write_text("x")
+    for overwrite in (False, True):
+        with pytest.raises(ExportError, match="not a directory"):
+            export(rft_dir, "hf", target, overwrite=overwrite)
+    assert target.read_text() == "x"
+
+
+def test_cli_export_overlap_is_a_clear_error(rft_dir: Path) -> None:
+    from typer.testing import CliRunner
+
+    from compassnav.cli.data import app
+
+    res = CliRunner().invoke(app, ["export", str(rft_dir), "--format", "hf", "--out", str(rft_dir), "--overwrite"])
+    assert res.exit_code == 2 and "overlaps the dataset" in res.output
+    assert (rft_dir / "manifest.json").is_file()
 
 
 def test_sft_export_carries_teacher_text(tmp_path: Path) -> None:

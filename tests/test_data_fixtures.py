@@ -20,11 +20,25 @@ def png(seed: int, size: tuple[int, int] = (32, 24)) -> bytes:
     return buf.getvalue()
 
 
-def make_sample(unit: int, step: int, n: int = 4, task: str = "objectnav", sft: bool = False, branch: str = "0") -> RFTSample:
-    rng = np.random.default_rng(unit * 1000 + step)
-    dist = [float(x) for x in rng.uniform(1.0, 8.0, n)]
-    if n > 2:
-        dist[2] = None  # one unreachable candidate
+def make_sample(
+    unit: int,
+    step: int,
+    n: int = 4,
+    task: str = "objectnav",
+    sft: bool = False,
+    branch: str = "0",
+    distances: list[float | None] | None = None,
+) -> RFTSample:
+    """A sample with ``n`` candidates; ``distances`` (indexed by id, None = unreachable)
+    overrides the seeded random ones, which leave candidate 2 unreachable."""
+    if distances is not None:
+        dist = list(distances)
+        n = len(dist)
+    else:
+        rng = np.random.default_rng(unit * 1000 + step)
+        dist = [float(x) for x in rng.uniform(1.0, 8.0, n)]
+        if n > 2:
+            dist[2] = None  # one unreachable candidate
     cands = [
         CandidateRecord(i, 0.0 if i == 0 else 1.0 + 0.1 * i, 3.14159 if i == 0 else 0.3 * i, (float(i), 2.0), i % 2 == 0, dist[i])
         for i in range(n)

@@ -12,11 +12,15 @@ text first and the user text after a blank line where a format has no system slo
 - ``verl``: ``prompt`` (chat), ``images``, ``reward_model.ground_truth``, ``extra_info``.
 - ``compassnav-public``: the authors' schema (image, problem, solution,
   action_to_goal_dis with keys "1".."n" and action 0 under the last key, history).
+  ``action_to_goal_dis`` is a JSON object string per row: a parquet struct would need
+  one key set for the whole dataset, and padding a row with fewer candidates puts
+  ``null`` under its last key, which the reward (``zero_is_last_key``) reads as action 0.
 """
 
 from __future__ import annotations
 
 import json
+import math
 import shutil
 from collections.abc import Iterator
 from dataclasses import dataclass
@@ -28,11 +32,29 @@ import pyarrow.parquet as pq
 
 from compassnav.data.schema import HF_METADATA, RFTSample, SFTSample, image_format
 from compassnav.data.writer import iter_samples, read_manifest, shard_paths
-from compassnav.reward.distances import DistanceFormatError, encode_ground_truth, parse_distances
+from compassnav.reward.distances import (
+    TURN_AROUND_ID,
+    DistanceFormatError,
+    encode_ground_truth,
+    parse_distances,
+)
 
 FORMATS = ("hf", "llamafactory", "easyr1", "verl", "compassnav-public")
 IMAGE_TAG = "<image>"
 DATASET_NAME = "compassnav"
+NEAREST_TOL_M = 1e-9
+"""Float slack (metres) when checking that an exported answer is the nearest candidate."""
+
+
+PUBLIC_SCHEMA = pa.schema(
+    [
+        ("image", pa.struct([("bytes", pa.binary()), ("path", pa.string())])),
+        ("problem", pa.string()),
+        ("solution", pa.string()),
+        ("action_to_goal_dis", pa.string()),  # JSON {"1": d, ..., "n": d_turn_around}
+        ("history", pa.string()),
+    ]
+)
 
 
 class ExportError(ValueError):
@@ -53,12 +75,23 @@ def ground_truth(s: RFTSample) -> str:
     return encode_ground_truth(s.distances, s.optimal_id)
 
 
+def _finite_or_none(d: float | None) -> float | None:
+    return d if d is not None and math.isfinite(d) else None
+
+
 def public_distances(s: RFTSample) -> dict[str, float | None]:
-    """The authors' ``action_to_goal_dis``: keys "1".."n-1" for arrows, "n" for action 0."""
+    """The authors' ``action_to_goal_dis``: keys "1".."n-1" for arrows, "n" for action 0
+    (``None`` where unreachable), exactly ``n`` keys for a sample with ``n`` candidates."""
     n = len(s.candidates)
-    out = {str(c.id): c.distance for c in s.candidates if c.id != 0}
-    out[str(n)] = s.candidates[0].distance
+    by_id = {c.id: c.distance for c in s.candidates}
+    out = {str(i): _finite_or_none(by_id[i]) for i in range(1, n)}
+    out[str(n)] = _finite_or_none(by_id[TURN_AROUND_ID])
     return out
+
+
+def public_distances_json(s: RFTSample) -> str:
+    """:func:`public_distances` as the JSON string stored in the export's column."""
+    return json.dumps(public_distances(s), allow_nan=False)
 
 
 def flat_prompt(s: RFTSample) -> str:
@@ -78,12 +111,24 @@ def _safe(sample_id: str) -> str:
     return sample_id.replace("/", "_").replace(":", "_")
 
 
-def _prepare_out(out: Path, overwrite: bool) -> None:
+def _prepare_out(out: Path, overwrite: bool, data_dir: Path) -> None:
+    """Make ``out`` an empty directory; never one that holds or lies inside ``data_dir``
+    (``--overwrite`` would delete the dataset being exported)."""
+    src, dst = data_dir.resolve(), out.resolve()
+    if dst == src or dst.is_relative_to(src) or src.is_relative_to(dst):
+        raise ExportError(
+            f"export directory {str(out)!r} overlaps the dataset {str(data_dir)!r}; choose a separate --out"
+        )
+    if out.exists() and not out.is_dir():
+        raise ExportError(f"export path {str(out)!r} exists and is not a directory")
     if out.exists() and any(out.iterdir()):
         if not overwrite:
             raise ExportError(f"export directory {str(out)!r} is not empty (pass --overwrite)")
         shutil.rmtree(out)
-    out.mkdir(parents=True, exist_ok=True)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:  # e.g. a parent that is a file, or no permission
+        raise ExportError(f"cannot create export directory {str(out)!r}: {exc}") from exc
 
 
 def _write_parquet(
@@ -165,10 +210,6 @@ def _export_llamafactory(data_dir: Path, out: Path) -> list[str]:
 
 def _export_rows(data_dir: Path, out: Path, fmt: str) -> list[str]:
     files = []
-    max_n = 1
-    if fmt == "compassnav-public":  # a fixed struct of keys "1".."N" across the dataset
-        for s in iter_samples(data_dir):
-            max_n = max(max_n, len(s.candidates))
     for i, batch in enumerate(_batches(data_dir)):
         rows = []
         for s in batch:
@@ -197,29 +238,18 @@ def _export_rows(data_dir: Path, out: Path, fmt: str) -> list[str]:
                     }
                 )
             else:
-                dis = public_distances(s)
                 rows.append(
                     {
                         "image": img,
                         "problem": flat_prompt(s),
                         "solution": f"<answer>{s.optimal_id}</answer>",
-                        "action_to_goal_dis": {str(k): dis.get(str(k)) for k in range(1, max_n + 1)},
+                        "action_to_goal_dis": public_distances_json(s),
                         "history": "",
                     }
                 )
         name = f"train-{i:05d}.parquet"
         if fmt == "compassnav-public":
-            dis_type = pa.struct([(str(k), pa.float64()) for k in range(1, max_n + 1)])
-            schema = pa.schema(
-                [
-                    ("image", pa.struct([("bytes", pa.binary()), ("path", pa.string())])),
-                    ("problem", pa.string()),
-                    ("solution", pa.string()),
-                    ("action_to_goal_dis", dis_type),
-                    ("history", pa.string()),
-                ]
-            )
-            _write_parquet(rows, out / name, HF_METADATA, schema)
+            _write_parquet(rows, out / name, HF_METADATA, PUBLIC_SCHEMA)
         else:
             _write_parquet(rows, out / name)
         files.append(name)
@@ -234,7 +264,7 @@ def export(data_dir: str | Path, fmt: str, out: str | Path, overwrite: bool = Fa
     manifest = read_manifest(data_dir)
     if manifest.get("status") != "complete":
         raise ExportError(f"{str(data_dir)!r} is an unfinished run ({manifest.get('status')}); resume it first")
-    _prepare_out(out, overwrite)
+    _prepare_out(out, overwrite, data_dir)
     if fmt == "hf":
         files = _export_hf(data_dir, out)
     elif fmt == "llamafactory":
@@ -272,7 +302,7 @@ def _check_gt(text: str, where: str) -> None:
     except (DistanceFormatError, KeyError, ValueError) as exc:
         raise ExportError(f"{where}: ground truth does not parse as a distance vector: {exc}") from exc
     feasible = {i: d for i, d in zip(vec.ids, vec.distances, strict=True) if d == d}
-    if answer not in feasible or feasible[answer] > min(feasible.values()) + 1e-9:
+    if answer not in feasible or feasible[answer] > min(feasible.values()) + NEAREST_TOL_M:
         raise ExportError(f"{where}: ground-truth answer {answer} is not the nearest candidate")
 
 
@@ -323,9 +353,28 @@ def check_export(out: str | Path, fmt: str) -> int:
             _check_gt(row["reward_model"]["ground_truth"], where)
         else:
             _check_tags([row["problem"]], 1, where)
-            dis = {k: v for k, v in row["action_to_goal_dis"].items() if v is not None}
-            answer = int(row["solution"].removeprefix("<answer>").removesuffix("</answer>"))
-            key = str(max(int(k) for k in dis)) if answer == 0 else str(answer)
-            if key not in dis or dis[key] > min(dis.values()) + 1e-9:
-                raise ExportError(f"{where}: solution {answer} is not the nearest action in action_to_goal_dis")
+            _check_public_distances(row["action_to_goal_dis"], row["solution"], where)
     return len(rows)
+
+
+def _check_public_distances(text: str, solution: str, where: str) -> None:
+    """The row's own keys must be exactly "1".."n" (n = its candidate count, action 0
+    under "n", possibly null), and the reward reading them with ``zero_is_last_key``
+    must find the solution's answer nearest."""
+    try:
+        raw = json.loads(text)
+        answer = int(solution.removeprefix("<answer>").removesuffix("</answer>"))
+    except (TypeError, ValueError) as exc:
+        raise ExportError(f"{where}: action_to_goal_dis / solution do not parse: {exc}") from exc
+    if not isinstance(raw, dict) or not raw:
+        raise ExportError(f"{where}: action_to_goal_dis must be a non-empty JSON object")
+    n = len(raw)
+    if set(raw) != {str(k) for k in range(1, n + 1)}:
+        raise ExportError(f"{where}: action_to_goal_dis keys {sorted(raw)} are not exactly '1'..'{n}'")
+    try:
+        vec = parse_distances(raw, zero_is_last_key=True)
+    except DistanceFormatError as exc:
+        raise ExportError(f"{where}: action_to_goal_dis does not parse as a distance vector: {exc}") from exc
+    chosen, feasible = vec.distance_of(answer), vec.feasible()
+    if not math.isfinite(chosen) or chosen > min(feasible) + NEAREST_TOL_M:
+        raise ExportError(f"{where}: solution {answer} is not the nearest action in action_to_goal_dis")
