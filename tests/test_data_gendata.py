@@ -46,6 +46,14 @@ def test_objectnav_units(runner: UnitRunner) -> None:
     assert st.trajectories >= 1 and 0.0 < st.spl <= 1.0
 
 
+def test_the_runner_cache_serves_sampling_and_the_agent(runner: UnitRunner) -> None:
+    """The agent uses the (initially empty, hence falsy) cache it is given: each goal set's
+    distance field is built once, by the sampler, and the agent's oracle hits it."""
+    assert runner.agent.fields is runner.fields
+    runner.run(0)
+    assert runner.fields.hits >= 1 and runner.fields.misses == len(runner.fields)
+
+
 def test_iin_composite_and_goal_image() -> None:
     r = UnitRunner(load_config(GenDataConfig, None, SMALL + ["task=iin"]), seed=0)
     try:

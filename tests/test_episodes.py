@@ -148,6 +148,17 @@ def test_no_episode_starts_inside_the_success_radius(scene):
                 assert e.euclidean_distance == pytest.approx(euc_e)
 
 
+def test_a_passed_cache_is_used_even_when_empty(scene):
+    """``DistanceFieldCache`` has ``__len__``: an empty one is falsy and must not be replaced."""
+    grid, objects = scene
+    cache = DistanceFieldCache()
+    sample_objectnav_episodes(SCENE, grid, objects, 5, seed=0, cache=cache)
+    built = cache.misses
+    assert built == len(cache) > 0 and cache.hits == 0
+    sample_iin_episodes(SCENE, grid, objects, 5, seed=0, cache=cache, categories=["bed"])  # one instance: same set
+    assert cache.misses == built and cache.hits == 1
+
+
 def test_sampling_is_deterministic_per_seed(scene):
     grid, objects = scene
     a = sample_objectnav_episodes(SCENE, grid, objects, 10, seed=5)

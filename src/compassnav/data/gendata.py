@@ -111,7 +111,7 @@ class GenDataAgent:
         self.sim = sim
         self.cfg = cfg
         self.seed = int(seed)
-        self.fields = fields or DistanceFieldCache()
+        self.fields = fields if fields is not None else DistanceFieldCache()  # an empty cache is falsy
         self.goal_filter = GoalImageFilter(cfg.filters)
         self._last_obs: Observation | None = None
         self._kin: Kinematics | None = None

@@ -318,7 +318,7 @@ def run_oracle_greedy(
     """Reset ``sim`` to ``episode`` and yield one :class:`DecisionStep` per decision of
     :class:`GreedyPolicy`; stops within the success distance (before deciding), at the
     primitive-step cap, or after ``max_decisions``."""
-    cfg = config or GreedyConfig()
+    cfg = config if config is not None else GreedyConfig()
     obs = sim.reset(episode)
     oracle = EpisodeOracle(sim.navgrid, episode.goal_view_points, cache)
     emap = ExploredMap.for_navgrid(sim.navgrid, cfg.explored)
@@ -356,7 +356,7 @@ def evaluate_oracle_greedy(
     sim: Simulator, episode: Episode, config: GreedyConfig | None = None, cache: DistanceFieldCache | None = None
 ) -> EpisodeOutcome:
     """Run a whole episode and report success (within the success distance at the end)."""
-    cfg = config or GreedyConfig()
+    cfg = config if config is not None else GreedyConfig()
     out = EpisodeOutcome(False, math.inf, 0, 0, 0)
     for rec in run_oracle_greedy(sim, episode, None, cfg, cache):
         out.decisions += 1
