@@ -23,7 +23,8 @@ SMALL = ["sim.camera.width=160", "sim.camera.height=120", "split=val", "units_pe
 
 class FakeTeacher(BaseHTTPRequestHandler):
     """Speaks POST /v1/chat/completions. Answers the first arrow (or 0) in the required
-    format; on request the first call per prompt gets garbage, a 503, or a stall."""
+    format; on request (``faults``: call number -> fault, 0 = every call) a call gets a
+    garbage answer, a 503, a stall, or a body that is not JSON."""
 
     calls: list[dict] = []
     faults: dict[str, int] = {}
@@ -51,6 +52,13 @@ class FakeTeacher(BaseHTTPRequestHandler):
         if fault == "503":
             self.send_response(503)
             self.end_headers()
+            return
+        if fault == "badjson":  # HTTP 200 whose body is no chat completion
+            out = b"<html>proxy error</html>"
+            self.send_response(200)
+            self.send_header("Content-Length", str(len(out)))
+            self.end_headers()
+            self.wfile.write(out)
             return
         content = "I am not sure." if fault == "garbage" else f"<think>arrow 1 looks open</think><answer>{1 if arrows else 0}</answer>"
         out = json.dumps({"id": f"c{n}", "object": "chat.completion", "model": body["model"],
@@ -90,6 +98,46 @@ def test_client_retries_and_counts(server: str, tmp_path: Path) -> None:
     bad = TeacherClient(cfg.model_copy(update={"malformed_retries": 0}), ResponseCache(tmp_path / "c2.jsonl"))
     FakeTeacher.faults = {0: "garbage"}
     assert bad.ask("s", "has 2 potential actions", png(99), 3) is None and bad.counters.malformed == 1
+
+
+def test_cache_recovers_from_a_torn_last_line(tmp_path: Path) -> None:
+    path = tmp_path / "cache.jsonl"
+    cache = ResponseCache(path)
+    cache.put("a", "<answer>1</answer>")
+    cache.put("b", "line\u2028separator")  # a text splitlines() would cut in two
+    with open(path, "a", encoding="utf-8") as fh:
+        fh.write('{"key": "c", "te')  # killed mid-write
+    resumed = ResponseCache(path)
+    assert len(resumed) == 2 and resumed.get("b") == "line\u2028separator" and resumed.get("c") is None
+    resumed.put("d", "<answer>2</answer>")
+    again = ResponseCache(path)
+    assert {k: again.get(k) for k in "abd"} == {"a": "<answer>1</answer>", "b": "line\u2028separator", "d": "<answer>2</answer>"}
+    assert all(json.loads(line) for line in path.read_text(encoding="utf-8").split("\n")[:-1])
+
+
+def test_cache_keeps_a_complete_record_missing_its_newline(tmp_path: Path) -> None:
+    path = tmp_path / "cache.jsonl"
+    path.write_text(json.dumps({"key": "a", "text": "t"}), encoding="utf-8")
+    ResponseCache(path).put("b", "u")
+    again = ResponseCache(path)
+    assert again.get("a") == "t" and again.get("b") == "u"
+
+
+def test_unparseable_body_is_retried_counted_once_and_not_cached(server: str, tmp_path: Path) -> None:
+    from test_data_fixtures import png
+
+    cfg = TeacherConfig(url=server, model="m", timeout_s=5, retries=1, backoff_s=0.0, malformed_retries=0)
+    FakeTeacher.faults = {1: "badjson"}
+    cache = ResponseCache(tmp_path / "c.jsonl")
+    client = TeacherClient(cfg, cache, sleep=lambda s: None)
+    reply = client.ask("s", "has 2 potential actions", png(1), 3)
+    assert reply is not None and reply.choice == 1
+    c = client.counters
+    assert (c.bad_bodies, c.malformed, c.retries, c.gave_up, len(cache)) == (1, 0, 1, 0, 1)
+    FakeTeacher.faults = {0: "badjson"}  # never a usable body: give up, cache nothing
+    assert client.ask("s", "has 2 potential actions", png(2), 3) is None
+    assert (c.bad_bodies, c.malformed, c.gave_up, len(cache)) == (1 + cfg.retries + 1, 0, 1, 1)
+    assert len(ResponseCache(tmp_path / "c.jsonl")) == 1
 
 
 def test_unreachable_teacher_is_counted(tmp_path: Path) -> None:

@@ -7,7 +7,8 @@ recorded with the teacher's full ``<think>...</think><answer>k</answer>`` text (
 the oracle's distances, so SFT rows carry the same ground truth as RFT rows); only
 steps of episodes that reach the goal become SFT samples, as in the paper.
 
-Reliability: timeouts, connection errors, 429 and 5xx are retried with backoff;
+Reliability: timeouts, connection errors, 429, 5xx and response bodies that are not a
+chat completion are retried with backoff (``retries``);
 answers that are not one valid ``<answer>k</answer>`` are counted as malformed and
 re-asked; every response is cached on disk (JSONL keyed by a hash of the request) and
 the writer is resumable, so a rerun after a crash repeats no request.
@@ -40,7 +41,8 @@ class TeacherCounters:
     timeouts: int = 0
     http_errors: int = 0
     retries: int = 0
-    malformed: int = 0
+    bad_bodies: int = 0  # HTTP 200 whose body is not a chat completion (retried, never cached)
+    malformed: int = 0  # answers that are not one valid <answer>k</answer> (re-asked)
     gave_up: int = 0
 
 
@@ -54,19 +56,44 @@ class TeacherReply:
 class ResponseCache:
     """Append-only JSONL ``{"key": ..., "text": ...}``; the last line per key wins.
 
-    A torn last line (killed mid-write) is ignored on load."""
+    A torn last line (killed mid-write) is cut off on load, so the next record starts
+    on a line of its own instead of being glued to the fragment and lost."""
 
     def __init__(self, path: str | Path) -> None:
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self._data: dict[str, str] = {}
         if self.path.exists():
-            for line in self.path.read_text(encoding="utf-8").splitlines():
-                try:
-                    rec = json.loads(line)
-                    self._data[rec["key"]] = rec["text"]
-                except (json.JSONDecodeError, KeyError, TypeError):
-                    continue
+            self._load()
+
+    @staticmethod
+    def _record(line: bytes) -> tuple[str, str] | None:
+        try:
+            rec = json.loads(line)
+            return str(rec["key"]), str(rec["text"])
+        except (json.JSONDecodeError, UnicodeDecodeError, KeyError, TypeError):
+            return None
+
+    def _load(self) -> None:
+        raw = self.path.read_bytes()
+        # split on b"\n" only: texts may hold U+2028 and friends, which splitlines() breaks on
+        *lines, tail = raw.split(b"\n")
+        for line in lines:
+            rec = self._record(line)
+            if rec is not None:
+                self._data[rec[0]] = rec[1]
+        if not tail:
+            return
+        rec = self._record(tail)
+        with open(self.path, "r+b") as fh:
+            if rec is None:  # torn record: drop it
+                fh.truncate(len(raw) - len(tail))
+            else:  # complete record whose newline was lost: keep it, end the line
+                self._data[rec[0]] = rec[1]
+                fh.seek(0, os.SEEK_END)
+                fh.write(b"\n")
+            fh.flush()
+            os.fsync(fh.fileno())
 
     def get(self, key: str) -> str | None:
         return self._data.get(key)
@@ -128,7 +155,8 @@ class TeacherClient:
         return hashlib.sha256(json.dumps(body, sort_keys=True).encode()).hexdigest()
 
     def _post(self, body: dict[str, Any]) -> str | None:
-        """The response text, or None after exhausting retries."""
+        """The response text, or None after exhausting retries. A body that does not
+        parse as a chat completion is counted once in ``bad_bodies`` and retried."""
         httpx = self._httpx
         delay = self.cfg.backoff_s
         for attempt in range(self.cfg.retries + 1):
@@ -153,8 +181,8 @@ class TeacherClient:
             try:
                 return str(resp.json()["choices"][0]["message"]["content"] or "")
             except (ValueError, KeyError, IndexError, TypeError):
-                self.counters.malformed += 1
-                return ""
+                self.counters.bad_bodies += 1
+                continue
         self.counters.gave_up += 1
         return None
 
@@ -169,7 +197,7 @@ class TeacherClient:
                 self.counters.cache_hits += 1
             else:
                 text = self._post(body)
-                if text is None:
+                if text is None:  # nothing usable came back: nothing to cache
                     return None
                 self.cache.put(key, text)
             parsed = parse_answer(text)
