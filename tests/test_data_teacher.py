@@ -166,3 +166,62 @@ def test_distill_keeps_only_successful_episodes_and_resumes(server: str, tmp_pat
     m2 = distill_dataset(cfg, tcfg, episodes=4, seed=1, out=tmp_path / "sft2", cache_path=tmp_path / "cache.jsonl")
     assert len(FakeTeacher.calls) == n_calls and m2["teacher_counts"]["cache_hits"] >= len(samples)
     assert read_manifest(tmp_path / "sft2")["counts"] == m["counts"]
+
+
+# ---------------------------------------------------------------- bad input, per-episode failures
+def _distill_cli(tmp_path: Path, *extra: str):
+    from typer.testing import CliRunner
+
+    from compassnav.cli.data import app
+
+    args = ["distill", "--teacher-url", "http://127.0.0.1:9/v1", "--model", "m", "--out", str(tmp_path / "sft"),
+            "--episodes", "1", "--quiet", *extra]
+    return CliRunner().invoke(app, args)
+
+
+@pytest.mark.parametrize(("option", "value"), [("--timeout", "0"), ("--retries", "50")])
+def test_distill_cli_bad_option_is_one_line(tmp_path: Path, option: str, value: str) -> None:
+    res = _distill_cli(tmp_path, option, value)
+    assert res.exit_code == 2
+    lines = res.output.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(f"error: {option}:") and "Traceback" not in res.output
+
+
+def test_distill_cli_teacher_refusal_is_a_clear_error(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    import compassnav.data.teacher as teacher
+
+    def refuse(*args, **kwargs):
+        raise teacher.TeacherError("teacher answered HTTP 404: model 'm' not found")
+
+    monkeypatch.setattr(teacher, "distill_dataset", refuse)
+    res = _distill_cli(tmp_path)
+    assert res.exit_code == 2 and "HTTP 404" in res.output and "Traceback" not in res.output
+
+
+class _Runner:
+    def episode(self, unit: int):
+        return f"episode {unit}"
+
+
+def _agent_failing_with(exc: Exception):
+    from compassnav.data.distill import DistillAgent
+
+    agent = object.__new__(DistillAgent)  # run_unit needs no simulator when the episode fails
+
+    def fail(ep, unit):
+        raise exc
+
+    agent.run_teacher_episode = fail
+    return agent
+
+
+def test_distill_episode_failure_is_a_counted_skip() -> None:
+    result = _agent_failing_with(RuntimeError("navgrid exploded")).run_unit(_Runner(), 3)
+    assert result.unit == 3 and result.samples == [] and result.stats.error.startswith("RuntimeError: navgrid exploded")
+
+
+def test_distill_teacher_refusal_stops_the_run() -> None:
+    from compassnav.data.teacher import TeacherError
+
+    with pytest.raises(TeacherError):
+        _agent_failing_with(TeacherError("HTTP 401")).run_unit(_Runner(), 0)

@@ -30,6 +30,23 @@ def _gen_config(config: Path | None, overrides: list[str], **fields):
         fail(str(exc))
 
 
+TEACHER_OPTIONS = {"url": "--teacher-url", "model": "--model", "timeout_s": "--timeout", "retries": "--retries"}
+"""TeacherConfig fields set from distill's options, to name the option in errors."""
+
+
+def _option_errors(exc, options: dict[str, str]) -> str:
+    """A pydantic ValidationError as one line naming the command-line options."""
+    return "; ".join(
+        f"{options.get(str(err['loc'][0]), '.'.join(map(str, err['loc'])))}: {err['msg']} (got {err.get('input')!r})"
+        for err in exc.errors()
+    )
+
+
+def _warn_first_failure(manifest: dict) -> None:
+    first = next(s for sh in manifest["shards"] for s in sh["unit_stats"] if s["error"])
+    typer.secho(f"first failed unit {first['unit']}: {first['error'].splitlines()[0]}", fg=typer.colors.YELLOW, err=True)
+
+
 def _progress():
     from rich.progress import (  # noqa: PLC0415
         BarColumn,
@@ -52,7 +69,7 @@ def generate(
     task: str = typer.Option("objectnav", "--task", help="objectnav | iin"),
     split: str = typer.Option("train", "--split", help="train | val | test scenes"),
     episodes: int = typer.Option(200, "--episodes", min=1, help="episodes (work units) to generate"),
-    seed: int = typer.Option(0, "--seed", help="seed of episodes and houses: same seed, same dataset"),
+    seed: int = typer.Option(0, "--seed", help="seed of the episodes (houses depend only on the scene index): same seed, same dataset"),
     workers: int = typer.Option(1, "--workers", min=1, help="worker processes"),
     ray_address: str = typer.Option(None, "--ray-address", help="Ray cluster address ('local' = start one)"),
     resume: bool = typer.Option(False, "--resume", help="continue the run recorded in --out"),
@@ -95,8 +112,7 @@ def generate(
         f"(SR {c['success_rate']:.3f}, SPL {c['spl']:.3f}, {c['units_failed']} failed units); filters {manifest['filters']}"
     )
     if c["units_failed"]:
-        first = next(s for sh in manifest["shards"] for s in sh["unit_stats"] if s["error"])
-        typer.secho(f"first failed unit {first['unit']}: {first['error'].splitlines()[0]}", fg=typer.colors.YELLOW, err=True)
+        _warn_first_failure(manifest)
     if c["samples"] == 0:
         fail("no samples were generated", code=1)
 
@@ -153,11 +169,16 @@ def distill(
     """Compass-Data-SFT: the teacher acts as the ObjectNav policy; steps of its successful
     episodes become `<think>...</think><answer>k</answer>` samples."""
     cfg = _gen_config(config, overrides, task="objectnav", split=split)
+    from pydantic import ValidationError  # noqa: PLC0415
+
     from compassnav.data.config import TeacherConfig  # noqa: PLC0415
-    from compassnav.data.teacher import distill_dataset  # noqa: PLC0415
+    from compassnav.data.teacher import TeacherError, distill_dataset  # noqa: PLC0415
     from compassnav.data.writer import OutputDirError  # noqa: PLC0415
 
-    tcfg = TeacherConfig(url=teacher_url, model=model, timeout_s=timeout, retries=retries)
+    try:
+        tcfg = TeacherConfig(url=teacher_url, model=model, timeout_s=timeout, retries=retries)
+    except ValidationError as exc:
+        fail(_option_errors(exc, TEACHER_OPTIONS))
     cache_path = cache or out.parent / f"{out.name}.teacher-cache.jsonl"
     progress = None if quiet else _progress()
     bar = progress.add_task("distill", total=episodes, info="") if progress else None
@@ -173,8 +194,12 @@ def distill(
                                    resume=resume, on_unit=on_unit)
     except OutputDirError as exc:
         fail(str(exc))
+    except TeacherError as exc:  # e.g. HTTP 401 / 404: wrong key, URL or model name
+        fail(f"{exc} (check --teacher-url, --model and the API key)")
     finally:
         if progress:
             progress.stop()
     c = manifest["counts"]
+    if c["units_failed"]:
+        _warn_first_failure(manifest)
     typer.echo(f"{out}: {c['samples']} SFT samples from {c['success_rate']:.1%} successful teacher episodes; teacher {manifest['teacher_counts']}")

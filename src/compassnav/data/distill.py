@@ -9,16 +9,22 @@ is a separate model, so stopping is not part of what the navigation policy learn
 
 from __future__ import annotations
 
+import traceback
 from dataclasses import fields
 
 from compassnav.data.gendata import GenDataAgent, Trajectory, success_spl
 from compassnav.data.schema import RFTSample, SFTSample
+from compassnav.data.teacher import TeacherError
 from compassnav.data.writer import UnitResult, UnitStats
 from compassnav.decision.apm import propose
 from compassnav.decision.explore_map import ExploredMap
 from compassnav.decision.oracle import EpisodeOracle, optimal_id
 from compassnav.reward.functions import certainty
 from compassnav.sim.types import Episode
+
+
+ERROR_CHARS = 2000
+"""How much of a failed unit's message and traceback its stats keep (as GenData's)."""
 
 
 def to_sft(sample: RFTSample, response: str, model: str) -> SFTSample:
@@ -34,11 +40,16 @@ class DistillAgent(GenDataAgent):
         self.client = client
 
     def run_unit(self, runner, unit: int) -> UnitResult:
+        """One episode; a failure in it is a counted skip with its reason, like GenData's
+        units. A :class:`TeacherError` (the endpoint refuses every request) stops the run."""
         try:
             ep = runner.episode(unit)
-        except Exception as exc:  # counted skip, like GenData units
-            return UnitResult(unit, [], UnitStats(unit=unit, error=f"{type(exc).__name__}: {exc}"))
-        return self.run_teacher_episode(ep, unit)
+            return self.run_teacher_episode(ep, unit)
+        except TeacherError:
+            raise
+        except Exception as exc:
+            msg = f"{type(exc).__name__}: {exc}\n{traceback.format_exc(limit=3)}"
+            return UnitResult(unit, [], UnitStats(unit=unit, error=msg[-ERROR_CHARS:]))
 
     def run_teacher_episode(self, ep: Episode, unit: int) -> UnitResult:
         cfg, sim = self.cfg, self.sim
