@@ -206,3 +206,40 @@ def test_loop_filter() -> None:
     circling = np.array([[0.1, 0.1], [0.2, 0.1], [3.0, 0.0], [0.1, 0.2], [0.2, 0.2]])
     assert loop_check(circling, np.ones(5), cfg).reason == "loop_repeated_cells"
     assert loop_check(line, np.array([1, 0, 0, 0, 1, 1, 1, 1, 1, 1.0]), cfg).reason == "loop_turning_in_place"
+
+
+AMBIGUITY_CASES = [
+    ([None, 2.0], 0.0),  # one reachable candidate: nothing to branch to, whatever g
+    ([], 0.0),
+    ([3.0, 2.0, 2.2], 0.9),  # a tie within the tolerance
+    ([3.0, 2.0, 6.0], 0.05),  # low certainty
+    ([3.0, 2.0, 6.0], 0.9),
+]
+
+
+@pytest.mark.parametrize(("distances", "g"), AMBIGUITY_CASES)
+def test_ambiguity_matches_gendata(distances: list, g: float) -> None:
+    from compassnav.data.ambiguity import is_ambiguous
+    from compassnav.data.config import GenDataConfig
+    from compassnav.data.gendata import is_ambiguous as gendata_is_ambiguous
+
+    cfg = GenDataConfig()
+    bt = cfg.backtracking
+    assert is_ambiguous(distances, g, bt.certainty_threshold, bt.distance_tolerance) == gendata_is_ambiguous(distances, g, cfg)
+
+
+def test_stats_use_the_manifest_thresholds(tmp_path: Path) -> None:
+    """The fixture samples have certainty 0.42 and no ties: ambiguous only where the
+    run's recorded certainty threshold is above 0.42."""
+    from compassnav.data.stats import compute_stats
+
+    shares = {}
+    for threshold in (0.1, 0.5):
+        out = tmp_path / f"t{threshold}"
+        cfg = {"backtracking": {"certainty_threshold": threshold, "distance_tolerance": 0.0}}
+        w = DatasetWriter(out, num_units=2, seed=0, config=cfg, units_per_shard=2)
+        w.add(make_unit(0))
+        w.add(make_unit(1, steps=1, distances=[None, 2.0]))  # one reachable: never ambiguous
+        w.close()
+        shares[threshold] = compute_stats(out).ambiguous_share
+    assert shares == {0.1: 0.0, 0.5: pytest.approx(3 / 4)}

@@ -16,6 +16,8 @@ from typing import Any
 import numpy as np
 import pyarrow.parquet as pq
 
+from compassnav.data.ambiguity import is_ambiguous
+from compassnav.data.config import BacktrackConfig
 from compassnav.data.writer import read_manifest, shard_paths
 
 COLUMNS = ["episode_id", "goal", "task", "num_candidates", "certainty", "candidates", "provenance"]
@@ -58,22 +60,20 @@ def _describe(values: list[float] | list[int]) -> dict[str, float]:
     }
 
 
-def _thresholds(manifest: dict[str, Any]) -> tuple[float, float]:
-    bt = manifest.get("config", {}).get("backtracking", {})
-    return float(bt.get("certainty_threshold", 0.1)), float(bt.get("distance_tolerance", 0.25))
-
-
-def is_ambiguous(distances: list[float | None], certainty: float, cert_thr: float, tol: float) -> bool:
-    """The paper's ambiguous point: certainty below the threshold, or several candidates
-    within ``tol`` metres of the best."""
-    feasible = sorted(d for d in distances if d is not None)
-    near = sum(1 for d in feasible if d <= feasible[0] + tol) if feasible else 0
-    return certainty < cert_thr or near >= 2
+def thresholds(manifest: dict[str, Any]) -> tuple[float, float]:
+    """The certainty threshold and distance tolerance the run generated with (its
+    manifest's ``config.backtracking``), ``BacktrackConfig``'s defaults where absent."""
+    bt = (manifest.get("config") or {}).get("backtracking") or {}
+    fields = BacktrackConfig.model_fields
+    return (
+        float(bt.get("certainty_threshold", fields["certainty_threshold"].default)),
+        float(bt.get("distance_tolerance", fields["distance_tolerance"].default)),
+    )
 
 
 def compute_stats(data_dir: str | Path) -> DatasetStats:
     manifest = read_manifest(data_dir)
-    cert_thr, tol = _thresholds(manifest)
+    cert_thr, tol = thresholds(manifest)
     per_cat: Counter[str] = Counter()
     ep_cat: dict[str, str] = {}
     traj_len: Counter[str] = Counter()
