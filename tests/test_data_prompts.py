@@ -64,13 +64,28 @@ def test_render_fills_goal_and_arrows() -> None:
     assert "Current observation has 4 potential actions" in p.user
     assert "{" not in p.user and "{" not in p.system
     q = render_prompt("iin", "potted_plant", 3)
-    assert "(the potted_plant) you need to find" in q.user and "has 2 potential actions" in q.user
+    assert "(the potted plant) you need to find" in q.user and "has 2 potential actions" in q.user
     s = render_prompt("stop_objectnav", "sofa")
     assert "The target object is: SOFA." in s.system and "{goal}" not in s.user
     assert p.version == q.version == template_version() and "+" in p.version
 
 
-@pytest.mark.parametrize("args", [("objectnav", "chair", 0), ("nav", "chair", 3), ("iin", "", 3), ("iin", "chair", None)])
+@pytest.mark.parametrize(
+    ("category", "shown"),
+    [("potted_plant", "POTTED PLANT"), ("tv_monitor", "TV MONITOR"), ("chair", "CHAIR"), ("sofa", "SOFA")],
+)
+def test_goal_ids_are_shown_as_words(category: str, shown: str) -> None:
+    from compassnav.sim.types import GOAL_CATEGORIES
+
+    assert category in GOAL_CATEGORIES
+    p = render_prompt("objectnav", category, 3)
+    assert f"navigate to the nearest {shown}," in p.user and "_" not in shown
+    assert f"The target object is: {shown}." in render_prompt("stop_objectnav", category).system
+    assert f"(the {shown.lower()})" in render_prompt("iin", category, 3).user
+    assert p.version.startswith("paper-appendix-v2+")
+
+
+@pytest.mark.parametrize("args", [("objectnav", "chair", 0), ("nav", "chair", 3), ("iin", "", 3), ("iin", "_", 3), ("iin", "chair", None)])
 def test_render_rejects_bad_input(args) -> None:
     with pytest.raises(ValueError):
         render_prompt(*args)

@@ -5,6 +5,10 @@ generation, distillation, training and evaluation all render them through
 :func:`render_prompt`, so a sample's ``prompt_version`` says exactly which wording the
 model saw. The version id is ``<yaml version>+<sha256 of all texts, 10 hex>``: editing
 a text without bumping the version still changes the id.
+
+Goals arrive as internal category ids (``potted_plant``, ``tv_monitor``); the model
+reads them as words (``POTTED PLANT``, ``tv monitor``): :func:`goal_display_name`
+turns an id into the text filled into ``{goal}``, the templates stay verbatim.
 """
 
 from __future__ import annotations
@@ -69,9 +73,20 @@ def raw_template(task: str) -> tuple[str, str]:
     return t.system, t.user
 
 
+CATEGORY_ID_SEPARATOR = "_"
+"""Joins the words of a multi-word category id (``potted_plant``, ``tv_monitor``)."""
+
+
+def goal_display_name(goal: str) -> str:
+    """The words a model reads for a category id: ``potted_plant`` -> ``potted plant``,
+    ``tv_monitor`` -> ``tv monitor``; single-word ids (``chair``) are unchanged."""
+    return " ".join(w for w in goal.strip().split(CATEGORY_ID_SEPARATOR) if w)
+
+
 def render_prompt(task: str, goal: str, num_actions: int | None = None) -> Prompt:
-    """Fill a template: ``{goal}`` (upper-cased for ObjectNav as in ``goal.upper()``) and
-    ``{num_arrows}`` = ``num_actions - 1`` (action 0, turn around, is not an arrow).
+    """Fill a template: ``{goal}`` (the goal's display name, :func:`goal_display_name`,
+    upper-cased for ObjectNav as in ``goal.upper()``) and ``{num_arrows}`` =
+    ``num_actions - 1`` (action 0, turn around, is not an arrow).
 
     ``task`` is ``objectnav`` / ``iin`` (navigation, needs ``num_actions`` >= 1) or
     ``stop_objectnav`` / ``stop_iin`` (the Stop Agent; ``num_actions`` is ignored).
@@ -82,7 +97,10 @@ def render_prompt(task: str, goal: str, num_actions: int | None = None) -> Promp
     if not isinstance(goal, str) or not goal.strip():
         raise ValueError("goal must be a non-empty string")
     t = templates[task]
-    values = {"goal": goal.upper() if t.goal_case == "upper" else goal}
+    name = goal_display_name(goal)
+    if not name:
+        raise ValueError(f"goal {goal!r} has no name to show")
+    values = {"goal": name.upper() if t.goal_case == "upper" else name}
     if task in NAV_TASKS:
         if num_actions is None or int(num_actions) < 1:
             raise ValueError(f"num_actions must be >= 1 for {task!r} (got {num_actions!r})")
@@ -93,4 +111,4 @@ def render_prompt(task: str, goal: str, num_actions: int | None = None) -> Promp
         raise ValueError(f"template {task!r} needs {exc} which was not provided") from exc
 
 
-__all__ = ["Prompt", "render_prompt", "template_version", "raw_template", "NAV_TASKS", "STOP_TASKS"]
+__all__ = ["Prompt", "render_prompt", "goal_display_name", "template_version", "raw_template", "NAV_TASKS", "STOP_TASKS"]
