@@ -15,6 +15,7 @@ from compassnav.config import ConfigError, load_config
 from compassnav.data.config import GenDataConfig
 from compassnav.data.generate import generate_dataset
 from compassnav.data.parallel import UnitRunner
+from compassnav.data.prompts import goal_display_name
 from compassnav.data.writer import iter_samples, shard_paths
 
 SMALL = ["sim.camera.width=160", "sim.camera.height=120", "split=val", "units_per_shard=2"]
@@ -54,6 +55,44 @@ def test_the_runner_cache_serves_sampling_and_the_agent(runner: UnitRunner) -> N
     assert runner.fields.hits >= 1 and runner.fields.misses == len(runner.fields)
 
 
+def test_gendata_turns_by_the_simulators_turn_size() -> None:
+    """``sim.agent.turn_deg=15``: the policy predicts and the agent moves with 15-degree turns
+    (decision yaws differ by whole 15-degree steps, not all of them whole 30s)."""
+    import math
+
+    turn = 15.0
+    r = UnitRunner(load_config(GenDataConfig, None, SMALL + [f"sim.agent.turn_deg={turn}", "backtracking.enabled=false"]),
+                   seed=0)
+    try:
+        res = [r.run(u) for u in range(2)]
+        assert r.agent.sim_turn_deg == turn
+    finally:
+        r.close()
+    assert all(x.stats.error is None and x.stats.success for x in res)
+    steps = [math.degrees(math.remainder(b.pose[2] - a.pose[2], 2 * math.pi)) / turn
+             for x in res for a, b in zip(x.samples, x.samples[1:])]
+    assert steps and all(abs(k - round(k)) < 1e-6 for k in steps)
+    assert any(round(k) % 2 for k in steps)
+
+
+def test_loop_filter_sees_one_record_per_decision(runner: UnitRunner, monkeypatch: pytest.MonkeyPatch) -> None:
+    """``loop_check`` reads N positions and N moves, one per executed decision, escape
+    decisions (which record no sample) included."""
+    import compassnav.data.gendata as gendata
+
+    seen: list[tuple[int, int]] = []
+
+    def spy(positions, moved, config):
+        seen.append((len(positions), len(moved)))
+        return real(positions, moved, config)
+
+    real = gendata.loop_check
+    monkeypatch.setattr(gendata, "loop_check", spy)
+    results = [runner.run(u) for u in range(4)]
+    assert sum(r.stats.filtered.get("escape_decision", 0) for r in results) > 0, "no escape in 4 episodes"
+    assert seen and all(n_pos == n_moved for n_pos, n_moved in seen), seen
+
+
 def test_iin_composite_and_goal_image() -> None:
     r = UnitRunner(load_config(GenDataConfig, None, SMALL + ["task=iin"]), seed=0)
     try:
@@ -64,7 +103,8 @@ def test_iin_composite_and_goal_image() -> None:
     assert samples and all(s.task == "iin" and s.goal_image is not None for s in samples)
     w, h = Image.open(io.BytesIO(samples[0].image)).size
     assert w > 2 * 160 and h > 120  # view + goal image on a white border
-    assert "GOAL IMAGE" in samples[0].user_prompt and f"(the {samples[0].goal})" in samples[0].user_prompt
+    goal = goal_display_name(samples[0].goal)
+    assert "GOAL IMAGE" in samples[0].user_prompt and f"(the {goal})" in samples[0].user_prompt
 
 
 def test_bad_config_is_a_clear_error() -> None:

@@ -74,7 +74,6 @@ def test_greedy_reached_points_match_the_simulator_even_when_parked_at_a_wall(si
     parked against a wall (1e-6 m from a blocked cell, where a diagonal move clips the
     cell's corner: the case the sampled dry run gets wrong)."""
     rng = np.random.default_rng(1)
-    cfg = GreedyConfig()
     n_checked = n_parked = 0
     for house_idx in range(4):
         sid = scene_id("val", house_idx)
@@ -95,7 +94,7 @@ def test_greedy_reached_points_match_the_simulator_even_when_parked_at_a_wall(si
                 emap = ExploredMap.for_navgrid(house.navgrid)
                 emap.update(obs.depth, sim.intrinsics, sim.camera_height, here)
                 cands = propose(obs.depth, sim.intrinsics, sim.camera_height, here, emap)
-                ends = reached_ends(sim, cands, here, cfg)
+                ends = reached_ends(sim, cands, here)
                 if yaw == -math.pi:  # the oracle's reached-point annotation: same dry run
                     goal = free[:1]
                     field = DistanceField(house.navgrid, goal)
@@ -184,3 +183,77 @@ def test_decide_cli_json_shows_escape_steps(tmp_path):
     for r in rows:
         if r["chosen_id"] != ESCAPE_ID:
             assert r["escape"] is None and 0 <= r["chosen_id"] < len(r["candidates"])
+
+
+TURN_15 = 15.0  # not the paper's 30: a setting only the simulator's config carries
+
+
+def _check_turns_match(rows, turn_deg):
+    """Each decision's turn primitives are Algorithm 1's for the simulator's turn size."""
+    for theta, prims in rows:
+        want = math.ceil(abs(math.degrees(theta)) / turn_deg - 1e-9)
+        assert sum(p != "MOVE_FORWARD" for p in prims) == want
+
+
+def test_greedy_moves_and_predicts_with_the_simulators_turn_size():
+    """Turn and step sizes come from the simulator: on a 15-degree simulator the agent
+    executes 15-degree turns, and the point it predicted for the chosen action (its
+    ``reached_distances``) is where the simulator put it."""
+    from compassnav.decision.greedy import sim_kinematics
+
+    s = ProceduralSimulator(SimConfig.model_validate({"camera": {"width": 160, "height": 120},
+                                                      "agent": {"turn_deg": TURN_15}}))
+    try:
+        sid = scene_id("val", 1)
+        house = s.load_house(sid)
+        cache = DistanceFieldCache()
+        ep = sample_objectnav_episodes(sid, house.navgrid, house.objects, 1, seed=0, config=s.config.episodes, cache=cache)[0]
+        recs = list(run_oracle_greedy(s, ep, 12, GreedyConfig.for_sim(s.config), cache))
+        assert sim_kinematics(s).config.turn_deg == TURN_15
+        field = cache.get(house.navgrid, ep.goal_view_points)
+        rows, n_turned = [], 0
+        for r in recs:
+            action = r.escape if r.escape is not None else r.candidates[r.chosen_id].action
+            rows.append((action.theta, [p.name for p in r.execution.primitives]))
+            n_turned += int(action.theta != 0.0)
+            turns = round(math.degrees(abs(math.remainder(r.execution.final_pose.yaw - r.pose.yaw, 2 * math.pi))) / TURN_15)
+            assert turns <= 12  # yaw moves in whole 15-degree steps
+            if r.escape is None:
+                here = field.lookup(np.array([[r.execution.final_pose.x, r.execution.final_pose.y]]))[0]
+                assert here == pytest.approx(r.reached_distances[r.chosen_id], abs=1e-9)
+        _check_turns_match(rows, TURN_15)
+        assert n_turned > 0
+    finally:
+        s.close()
+
+
+def test_decide_cli_uses_the_simulators_turn_size(tmp_path):
+    """``compassnav decide -s agent.turn_deg=15`` turns in 15-degree steps (it used 30)."""
+    import json
+
+    from typer.testing import CliRunner
+
+    from compassnav.cli.main import app
+
+    args = ["decide", "--split", "val", "--episode", "1", "--steps", "6", "--out", str(tmp_path), "--json",
+            "-s", "camera.width=160", "-s", "camera.height=120", "-s", f"agent.turn_deg={TURN_15}"]
+    res = CliRunner().invoke(app, args)
+    assert res.exit_code == 0, res.output
+    rows = [json.loads(line) for line in res.output.splitlines() if line.startswith("{")]
+    acts = [(r["escape"]["theta"] if r["chosen_id"] == ESCAPE_ID else r["candidates"][r["chosen_id"]]["theta"],
+             r["primitives"]) for r in rows]
+    assert any(t != 0.0 for t, _ in acts)
+    for theta, prims in acts:  # Algorithm 1 with 15-degree turns: ceil(|theta| / 15 deg) turns
+        t = abs(math.degrees(theta)) / TURN_15
+        whole = abs(t - round(t)) < 1e-2  # JSON rounds theta to 1e-4 rad (escapes turn whole steps)
+        assert sum(p != "MOVE_FORWARD" for p in prims) == (round(t) if whole else math.ceil(t))
+
+
+def test_gendata_rejects_an_apm_radius_other_than_the_agents():
+    from compassnav.config import ConfigError, load_config
+    from compassnav.data.config import GenDataConfig
+
+    with pytest.raises(ConfigError, match="apm.agent_radius"):
+        load_config(GenDataConfig, None, ["sim.agent.radius=0.2"])
+    assert load_config(GenDataConfig, None, ["sim.agent.radius=0.2", "apm.agent_radius=0.2"]).apm.agent_radius == 0.2
+    assert load_config(GenDataConfig, None, ["apm.agent_radius=0"]).apm.agent_radius == 0.0

@@ -29,7 +29,8 @@ def decide(
     each decision: overlay image with the chosen arrow highlighted, and JSON. A step
     where the agent escaped a dead end (a move that is none of the arrows) has
     ``chosen_id`` -1 and its ``escape`` (r, theta) in the JSON; its image carries an
-    "ESCAPE" caption and, when in view, a green arrow."""
+    "ESCAPE" caption and, when in view, a green arrow. The agent moves with the simulator's
+    settings (``-s agent.turn_deg=15`` turns in 15-degree steps, in the prediction too)."""
     import numpy as np
     from PIL import Image
 
@@ -61,7 +62,8 @@ def decide(
         house = house_loader(sid)
         sampler = sample_objectnav_episodes if task == "objectnav" else sample_iin_episodes
         try:
-            ep = sampler(sid, house.navgrid, house.objects, 1, seed, sim_config.episodes, cache=cache)[0]
+            ep = sampler(sid, house.navgrid, house.objects, 1, seed, sim_config.episodes, cache=cache,
+                         success_distance=sim_config.success_distance)[0]
         except ValueError as exc:
             fail(str(exc))
         goal_img = None
@@ -69,7 +71,7 @@ def decide(
             sim.reset(ep)
             goal_img = sim.render_at(ep.goal_image_pose).rgb
         out.mkdir(parents=True, exist_ok=True)
-        cfg = GreedyConfig(success_distance=sim_config.success_distance)
+        cfg = GreedyConfig.for_sim(sim_config)  # turn / step sizes and success distance: the simulator's
         n = 0
         for rec in run_oracle_greedy(sim, ep, steps, cfg, cache):
             img = draw_candidates(rec.observation.rgb, rec.candidates, sim.intrinsics, sim.camera_height, rec.chosen_id)

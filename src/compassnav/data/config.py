@@ -2,7 +2,8 @@
 
 One :class:`GenDataConfig` describes a whole run (simulator, APM, explored map,
 backtracking, the greedy policy, filters, encoding, sharding); it is stored in the manifest, and a resumed
-run must present the same one. Parallelism (workers, Ray) is *not* part of it: it never
+run must present the same one. What the simulator defines is set only in ``sim:`` (turn and
+forward-step sizes, agent radius, success distance): the agent reads it from the simulator. Parallelism (workers, Ray) is *not* part of it: it never
 changes the data.
 """
 
@@ -10,7 +11,7 @@ from __future__ import annotations
 
 from typing import Literal
 
-from pydantic import Field
+from pydantic import Field, model_validator
 
 from compassnav.config import StrictModel
 from compassnav.data.filters import FilterConfig
@@ -43,7 +44,6 @@ class GenDataConfig(StrictModel):
     scene_offset: int = Field(0, ge=0, description="first scene index of the split to use")
     episodes_file: str | None = Field(None, description="habitat-style json.gz episodes; unit u = its u-th episode")
     max_primitive_steps: int = Field(500, ge=1, le=100_000, description="episode cap (paper: 500)")
-    success_distance: float = Field(1.0, gt=0.0, description="episode ends within this of a goal view point (paper: 1 m)")
     fast_execute: bool = Field(
         True,
         description="procedural backend: run the primitives of an action on its kinematics and render only "
@@ -67,6 +67,18 @@ class GenDataConfig(StrictModel):
         description="the oracle-greedy step choice (decision.greedy), the same rule `compassnav decide` runs",
     )
     filters: FilterConfig = FilterConfig()
+
+    @model_validator(mode="after")
+    def _apm_clears_the_simulated_agent(self) -> GenDataConfig:
+        """``apm.agent_radius`` is the simulated agent's disc (or 0: VLMNav's line rays);
+        a different value proposes arrows the agent does not fit along, or hides ones it does."""
+        radius, agent = self.apm.agent_radius, self.sim.agent.radius
+        if radius not in (0.0, agent):
+            raise ValueError(
+                f"apm.agent_radius ({radius}) must equal sim.agent.radius ({agent}), or be 0 for VLMNav's "
+                f"line rays: set apm.agent_radius={agent}"
+            )
+        return self
 
 
 class TeacherConfig(StrictModel):

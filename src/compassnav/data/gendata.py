@@ -37,14 +37,14 @@ from compassnav.decision.actions import Candidate, PolarAction
 from compassnav.decision.apm import propose
 from compassnav.decision.controller import execute, translate
 from compassnav.decision.explore_map import ExploredMap
-from compassnav.decision.greedy import GreedyPolicy, PolicyState, goal_distance
+from compassnav.decision.greedy import GreedyPolicy, PolicyState, goal_distance, sim_kinematics, sim_success_distance
 from compassnav.decision.oracle import EpisodeOracle, optimal_id
 from compassnav.decision.overlay import compose_iin, draw_candidates
 from compassnav.reward.functions import certainty
 from compassnav.sim.geodesic import DistanceFieldCache
 from compassnav.sim.kinematics import Kinematics
 from compassnav.sim.protocol import Simulator
-from compassnav.sim.types import Episode, Observation, Pose, PrimitiveAction
+from compassnav.sim.types import Episode, Observation, Pose
 
 
 def encode_image(rgb: np.ndarray, cfg: GenDataConfig) -> bytes:
@@ -96,12 +96,19 @@ class Trajectory:
     parent: str | None
     branch_step: int | None
     samples: list[RFTSample] = field(default_factory=list)
+    # one entry each per decision executed (sampled or escape): where it was taken, metres
+    # its action travelled; written together by ``record`` (the loop filter reads both)
     positions: list[tuple[float, float]] = field(default_factory=list)
     moved: list[float] = field(default_factory=list)
     success: bool = False
     steps_used: int = 0
     path_length: float = 0.0
     escapes: int = 0  # decisions that executed the policy's escape move (no sample recorded)
+
+    def record(self, pose: Pose, moved: float) -> None:
+        """One executed decision: the position it was taken at and the metres it moved."""
+        self.positions.append((pose.x, pose.y))
+        self.moved.append(float(moved))
 
 
 class GenDataAgent:
@@ -114,14 +121,12 @@ class GenDataAgent:
         self.fields = fields if fields is not None else DistanceFieldCache()  # an empty cache is falsy
         self.goal_filter = GoalImageFilter(cfg.filters)
         self._last_obs: Observation | None = None
-        self._kin: Kinematics | None = None
         self.escapes = 0  # escape decisions over this agent's lifetime (measurement)
         self.escape_steps = 0  # primitive steps those took
-        self._fast = cfg.fast_execute and type(sim).__name__ == "ProceduralSimulator"
 
     # ------------------------------------------------------------------ helpers
     def _done(self, oracle: EpisodeOracle, pose: Pose) -> bool:
-        return goal_distance(None, oracle, pose) < self.cfg.success_distance
+        return goal_distance(oracle, pose) < sim_success_distance(self.sim)
 
     def _policy(self, oracle: EpisodeOracle, state: PolicyState | None = None) -> GreedyPolicy:
         return GreedyPolicy(self.cfg.greedy, self._kinematics(), oracle.distance, self.cfg.apm.r_min, state)
@@ -196,34 +201,32 @@ class GenDataAgent:
                 traj.escapes += 1
                 self.escapes += 1
                 before = traj.steps_used
-                traj.moved.append(self._act(choice.action, traj))
+                traj.record(pose, self._act(choice.action, traj))
                 self.escape_steps += traj.steps_used - before
             else:
                 g = certainty(dists)
                 traj.samples.append(self._sample(ep, traj, step, obs, cands, dists, best, g, goal[0], goal[1], unit))
-                traj.positions.append((pose.x, pose.y))
                 if is_ambiguous(dists, g, cfg) and best_alternative(choice.reached, choice.chosen_id) is not None:
                     points.append(
                         BranchPoint(traj.branch, step, pose, replace(explored, explored=explored.explored.copy()),
                                     cands, dists, g, choice.reached, choice.chosen_id, traj.steps_used,
                                     traj.path_length, depth, policy.snapshot())
                     )
-                traj.moved.append(self._act(choice.action, traj))
+                traj.record(pose, self._act(choice.action, traj))
             policy.observed(sim.pose)
             obs = sim.observe() if self._last_obs is None else self._last_obs
             step += 1
 
     def _kinematics(self) -> Kinematics:
-        grid = self.sim.navgrid
-        if self._kin is None or self._kin.grid is not grid:
-            self._kin = Kinematics(grid, self.cfg.sim.agent)
-        return self._kin
+        """The simulator's agent motion in its current scene: the one source of the turn and
+        step sizes the policy predicts with and the controller executes."""
+        return sim_kinematics(self.sim)
 
     def _act(self, action: PolarAction, traj: Trajectory, start: Pose | None = None) -> float:
         """Execute ``action`` (Algorithm 1) from the current pose or ``start``; metres moved."""
-        plan = translate(action, self.sim_turn_deg, self.sim_forward)
-        if self._fast:
-            return self._run_primitives(plan, traj, start)
+        kin = getattr(self.sim, "kinematics", None) if self.cfg.fast_execute else None
+        if kin is not None:
+            return self._run_on_kinematics(kin, action, traj, start)
         if start is not None:
             self.sim.reset_to(self.sim.scene_id, start)
         ex = execute(
@@ -235,35 +238,30 @@ class GenDataAgent:
         self._last_obs = ex.observation
         return ex.moved
 
-    def _run_primitives(self, plan: list[PrimitiveAction], traj: Trajectory, start: Pose | None = None) -> float:
-        """Execute primitives; with ``fast_execute`` on the procedural backend they run
-        on its own kinematics and only the final pose is rendered (the intermediate
-        frames are never looked at; poses, collisions and step counts are identical)."""
+    def _run_on_kinematics(self, kin: Kinematics, action: PolarAction, traj: Trajectory, start: Pose | None) -> float:
+        """``fast_execute``: a simulator that exposes the ``kinematics`` it steps by (the
+        procedural backend) runs the primitives on it and renders only the final pose (the
+        intermediate frames are never looked at; poses, collisions and step counts are
+        identical to stepping the simulator)."""
+        plan = translate(action, kin.config.turn_deg, kin.config.forward_step)
         plan = plan[: max(0, self.cfg.max_primitive_steps - traj.steps_used)]
+        pose = self.sim.pose if start is None else start
         moved = 0.0
-        if self._fast:
-            kin = self._kinematics()
-            pose = self.sim.pose if start is None else start
-            for prim in plan:
-                pose, _, m = kin.step(pose, prim)
-                moved += m
-            self._last_obs = self.sim.reset_to(self.sim.scene_id, pose)
-        else:
-            for prim in plan:
-                res = self.sim.step(prim)
-                moved += res.moved
-                self._last_obs = res.observation
+        for prim in plan:
+            pose, _, m = kin.step(pose, prim)
+            moved += m
+        self._last_obs = self.sim.reset_to(self.sim.scene_id, pose)
         traj.steps_used += len(plan)
         traj.path_length += moved
         return moved
 
     @property
     def sim_turn_deg(self) -> float:
-        return self.cfg.sim.agent.turn_deg
+        return self._kinematics().config.turn_deg
 
     @property
     def sim_forward(self) -> float:
-        return self.cfg.sim.agent.forward_step
+        return self._kinematics().config.forward_step
 
     # ------------------------------------------------------------------ one episode
     def run_episode(self, ep: Episode, unit: int) -> UnitResult:
@@ -305,9 +303,8 @@ class GenDataAgent:
             self._last_obs = None
             policy = self._policy(oracle, replace(bp.policy, visited=list(bp.policy.visited)))
             policy.state.last = alt  # the branch took the alternative at this decision
-            traj.moved.append(self._act(bp.candidates[alt].action, traj, start=bp.pose))
+            traj.record(bp.pose, self._act(bp.candidates[alt].action, traj, start=bp.pose))
             policy.observed(self.sim.pose)
-            traj.positions.append((bp.pose.x, bp.pose.y))
             sub = points if bp.depth + 1 <= cfg.backtracking.max_depth else []
             self._run(ep, oracle, traj, self.sim.pose, bp.explored, bp.step + 1, sub, bp.depth + 1,
                       (goal_rgb, goal_png), unit, policy)

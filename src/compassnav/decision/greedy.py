@@ -30,10 +30,10 @@ from pydantic import Field
 from compassnav.config import StrictModel
 from compassnav.decision.actions import TURN_AROUND_ID, Candidate, PolarAction
 from compassnav.decision.apm import ActionProposalConfig, propose
-from compassnav.decision.controller import Execution, dry_run, execute, grid_kinematics
+from compassnav.decision.controller import Execution, dry_run, execute
 from compassnav.decision.explore_map import ExploredMap, ExploredMapConfig
 from compassnav.decision.oracle import EpisodeOracle, optimal_id
-from compassnav.sim.config import AgentConfig
+from compassnav.sim.config import AgentConfig, SimConfig
 from compassnav.sim.geodesic import DistanceFieldCache
 from compassnav.sim.kinematics import Kinematics
 from compassnav.sim.protocol import Simulator
@@ -107,15 +107,26 @@ class GreedyPolicyConfig(StrictModel):
 
 
 class GreedyConfig(StrictModel):
-    """Episode limits (the paper's / authors' evaluation defaults) and the choice rule."""
+    """The episode cap (the paper's / authors' evaluation default) and the choice rule.
 
-    success_distance: float = Field(1.0, gt=0.0, description="metres to the nearest goal view point (paper: 1 m)")
+    What belongs to the simulator is not repeated here: the turn and forward-step sizes and
+    the agent's radius and sliding come from the simulator the agent runs on
+    (:func:`sim_kinematics`), the success distance from its ``SimConfig.success_distance``
+    (:func:`sim_success_distance`). Build one with :meth:`for_sim` so the APM's
+    agent-width check uses the simulator's agent radius too.
+    """
+
     max_primitive_steps: int = Field(500, ge=1, description="episode cap in primitive steps (paper: 500)")
-    turn_deg: float = Field(30.0, gt=0.0, le=180.0)
-    forward_step: float = Field(0.25, gt=0.0)
     apm: ActionProposalConfig = ActionProposalConfig()
     explored: ExploredMapConfig = ExploredMapConfig()
     policy: GreedyPolicyConfig = GreedyPolicyConfig()
+
+    @classmethod
+    def for_sim(cls, sim_config: SimConfig, **fields: object) -> GreedyConfig:
+        """A config for an agent on a simulator built from ``sim_config``: the APM clears
+        that agent's radius (unless ``fields`` gives an ``apm``)."""
+        fields.setdefault("apm", ActionProposalConfig(agent_radius=sim_config.agent.radius))
+        return cls.model_validate(fields)
 
 
 @dataclass
@@ -286,7 +297,7 @@ class DecisionStep:
     escape: PolarAction | None = None  # executed instead of a candidate (chosen_id = ESCAPE_ID)
 
 
-def goal_distance(sim: Simulator | None, oracle: EpisodeOracle, pose: Pose) -> float:
+def goal_distance(oracle: EpisodeOracle, pose: Pose) -> float:
     """min(geodesic, Euclidean) metres from ``pose`` to the nearest goal view point."""
     p = np.array([[pose.x, pose.y]])
     geo = float(oracle.distance(p)[0])
@@ -294,17 +305,34 @@ def goal_distance(sim: Simulator | None, oracle: EpisodeOracle, pose: Pose) -> f
     return min(geo, euc)
 
 
-def sim_kinematics(sim: Simulator, turn_deg: float, forward_step: float) -> Kinematics:
-    """Kinematics on ``sim``'s grid with its agent (radius, sliding) when it exposes a
-    ``config.agent``, else the habitat ObjectNav defaults, and the given primitives."""
-    agent = getattr(getattr(sim, "config", None), "agent", None)
-    return grid_kinematics(sim.navgrid, agent if isinstance(agent, AgentConfig) else None, turn_deg, forward_step)
+def _sim_config(sim: Simulator) -> SimConfig | None:
+    cfg = getattr(sim, "config", None)
+    return cfg if isinstance(cfg, SimConfig) else None
 
 
-def reached_ends(sim: Simulator, cands: list[Candidate], pose: Pose, cfg: GreedyConfig,
-                 kin: Kinematics | None = None) -> list[Pose]:
-    """The pose each candidate leaves the agent in (``controller.dry_run``; renders nothing)."""
-    kin = kin if kin is not None else sim_kinematics(sim, cfg.turn_deg, cfg.forward_step)
+def sim_success_distance(sim: Simulator) -> float:
+    """The success radius of ``sim``: its ``config.success_distance`` when it carries a
+    :class:`SimConfig`, else the default (the paper's 1 m)."""
+    cfg = _sim_config(sim)
+    return (cfg if cfg is not None else SimConfig()).success_distance
+
+
+def sim_kinematics(sim: Simulator) -> Kinematics:
+    """The motion of ``sim``'s agent in its loaded scene, the one source of the turn and
+    forward-step sizes: the simulator's own ``kinematics`` when it exposes one for its
+    current grid (the procedural backend), else kinematics on its grid with its
+    ``config.agent`` (habitat ObjectNav defaults when it carries no :class:`SimConfig`)."""
+    kin = getattr(sim, "kinematics", None)
+    if isinstance(kin, Kinematics) and kin.grid is sim.navgrid:
+        return kin
+    cfg = _sim_config(sim)
+    return Kinematics(sim.navgrid, cfg.agent if cfg is not None else AgentConfig())
+
+
+def reached_ends(sim: Simulator, cands: list[Candidate], pose: Pose, kin: Kinematics | None = None) -> list[Pose]:
+    """The pose each candidate leaves the agent in (``controller.dry_run`` on the
+    simulator's kinematics, or ``kin``; renders nothing)."""
+    kin = kin if kin is not None else sim_kinematics(sim)
     return [dry_run(sim.navgrid, pose, c.action, kinematics=kin) for c in cands]
 
 
@@ -316,23 +344,31 @@ def run_oracle_greedy(
     cache: DistanceFieldCache | None = None,
 ) -> Iterator[DecisionStep]:
     """Reset ``sim`` to ``episode`` and yield one :class:`DecisionStep` per decision of
-    :class:`GreedyPolicy`; stops within the success distance (before deciding), at the
-    primitive-step cap, or after ``max_decisions``."""
-    cfg = config if config is not None else GreedyConfig()
+    :class:`GreedyPolicy`; stops within the simulator's success distance (before deciding),
+    at the primitive-step cap, or after ``max_decisions``. Turn and step sizes are the
+    simulator's (:func:`sim_kinematics`): the policy predicts with the motion it executes."""
     obs = sim.reset(episode)
     oracle = EpisodeOracle(sim.navgrid, episode.goal_view_points, cache)
+    yield from _decisions(sim, obs, oracle, max_decisions, config if config is not None else GreedyConfig())
+
+
+def _decisions(sim: Simulator, obs: Observation, oracle: EpisodeOracle, max_decisions: int | None,
+               cfg: GreedyConfig) -> Iterator[DecisionStep]:
     emap = ExploredMap.for_navgrid(sim.navgrid, cfg.explored)
-    policy = GreedyPolicy(cfg.policy, sim_kinematics(sim, cfg.turn_deg, cfg.forward_step), oracle.distance, cfg.apm.r_min)
+    kin = sim_kinematics(sim)
+    success_distance = sim_success_distance(sim)
+    policy = GreedyPolicy(cfg.policy, kin, oracle.distance, cfg.apm.r_min)
     used = k = 0
     while max_decisions is None or k < max_decisions:
         pose = sim.pose
-        if goal_distance(sim, oracle, pose) < cfg.success_distance or used >= cfg.max_primitive_steps:
+        if goal_distance(oracle, pose) < success_distance or used >= cfg.max_primitive_steps:
             return
         emap.update(obs.depth, sim.intrinsics, sim.camera_height, pose)
         cands = propose(obs.depth, sim.intrinsics, sim.camera_height, pose, emap, cfg.apm)
         dists = oracle.annotate(cands, pose)
         choice = policy.choose(pose, cands, dists)
-        ex = execute(sim, choice.action, cfg.turn_deg, cfg.forward_step, max_steps=cfg.max_primitive_steps - used)
+        ex = execute(sim, choice.action, kin.config.turn_deg, kin.config.forward_step,
+                     max_steps=cfg.max_primitive_steps - used)
         used += ex.num_steps
         policy.observed(ex.final_pose)
         yield DecisionStep(k, pose, obs, cands, dists, choice.reached, optimal_id(cands, dists), choice.chosen_id,
@@ -355,15 +391,17 @@ class EpisodeOutcome:
 def evaluate_oracle_greedy(
     sim: Simulator, episode: Episode, config: GreedyConfig | None = None, cache: DistanceFieldCache | None = None
 ) -> EpisodeOutcome:
-    """Run a whole episode and report success (within the success distance at the end)."""
+    """Run a whole episode and report success (within the simulator's success distance at the end)."""
     cfg = config if config is not None else GreedyConfig()
     out = EpisodeOutcome(False, math.inf, 0, 0, 0)
-    for rec in run_oracle_greedy(sim, episode, None, cfg, cache):
+    obs = sim.reset(episode)
+    oracle = EpisodeOracle(sim.navgrid, episode.goal_view_points, cache)
+    for rec in _decisions(sim, obs, oracle, None, cfg):
         out.decisions += 1
         out.escapes += int(rec.escape is not None)
         out.escape_steps += rec.execution.num_steps if rec.escape is not None else 0
         out.primitive_steps = rec.steps_used
         out.collisions += rec.execution.collisions
-    d = goal_distance(sim, EpisodeOracle(sim.navgrid, episode.goal_view_points, cache), sim.pose)
-    out.success, out.final_distance = bool(d < cfg.success_distance), d if math.isfinite(d) else math.inf
+    d = goal_distance(oracle, sim.pose)
+    out.success, out.final_distance = bool(d < sim_success_distance(sim)), d if math.isfinite(d) else math.inf
     return out

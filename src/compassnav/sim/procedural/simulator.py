@@ -93,6 +93,13 @@ class ProceduralSimulator:
     def pose(self) -> Pose:
         return self._pose
 
+    @property
+    def kinematics(self) -> Kinematics | None:
+        """The grid kinematics the agent moves by in the loaded scene (None before one is
+        loaded): ``step`` is exactly ``kinematics.step``, so callers may predict or replay
+        primitives on it without rendering."""
+        return self._kinematics
+
     def load_house(self, scene_id: str) -> House:
         """Generate (or fetch from the cache) the house behind ``scene_id``."""
         if scene_id in self._houses:
