@@ -89,21 +89,46 @@ def _generate(out: Path, *extra: str) -> subprocess.Popen:
                             env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
 
 
+KILL_AFTER_UNITS = 2
+"""The killed run is stopped once this many units (one shard each) are on disk."""
+
+# Runs the same generation as the CLI, but blocks (never finishes) once KILL_AFTER_UNITS
+# units are written and says so on stdout: the kill then always lands in a run that has
+# exactly that many shards, however fast the units are.
+_BLOCKING_RUN = """
+import sys, threading
+from compassnav.config import load_config
+from compassnav.data.config import GenDataConfig
+from compassnav.data.generate import generate_dataset
+out, kill_after, episodes, seed, *overrides = sys.argv[1:]
+cfg = load_config(GenDataConfig, None, overrides)
+def on_unit(result, done, total):
+    if done == int(kill_after):
+        print("written", flush=True)
+        threading.Event().wait()
+generate_dataset(cfg, episodes=int(episodes), seed=int(seed), out=out, on_unit=on_unit)
+"""
+
+
+def _overrides() -> list[str]:
+    it = iter(SMALL)
+    return [f"split={v}" if k == "--split" else v for k, v in zip(it, it)]
+
+
 @pytest.mark.slow
 def test_kill_and_resume_equals_uninterrupted(tmp_path: Path) -> None:
     ref, cut = tmp_path / "ref", tmp_path / "cut"
     p = _generate(ref)
     assert p.wait(timeout=300) == 0, p.stderr.read().decode()[-2000:]
-    victim = _generate(cut)
-    deadline = time.time() + 300
-    while time.time() < deadline:  # kill -9 once the first shards are on disk
-        if (cut / "manifest.json").exists() and len(json.loads((cut / "manifest.json").read_text())["shards"]) >= 2:
-            break
-        time.sleep(0.05)
+    env = {**os.environ, "NUMBA_THREADING_LAYER": "workqueue"}
+    victim = subprocess.Popen([sys.executable, "-c", _BLOCKING_RUN, str(cut), str(KILL_AFTER_UNITS), "6", "3", *_overrides()],
+                              env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    line = victim.stdout.readline()  # blocks until the run has written its shards (or died)
+    assert line == b"written\n", victim.stderr.read().decode()[-2000:]
     victim.send_signal(signal.SIGKILL)
     victim.wait()
     partial = read_manifest(cut)
-    assert partial["status"] == "in_progress" and 2 <= len(partial["shards"]) < 6
+    assert partial["status"] == "in_progress" and len(partial["shards"]) == KILL_AFTER_UNITS
     again = _generate(cut)  # no --resume: refused
     assert again.wait(timeout=60) == 2 and b"--resume" in again.stderr.read()
     resumed = _generate(cut, "--resume")
@@ -113,3 +138,27 @@ def test_kill_and_resume_equals_uninterrupted(tmp_path: Path) -> None:
     assert [s["sha256"] for s in a["shards"]] == [s["sha256"] for s in b["shards"]]
     assert [p.read_bytes() for p in shard_paths(ref)] == [p.read_bytes() for p in shard_paths(cut, verify=True)]
     assert b["last_run"]["units_run"] < 6
+
+
+def test_generate_refuses_units_beyond_the_split(tmp_path: Path) -> None:
+    from compassnav.config import load_config
+    from compassnav.data.config import GenDataConfig
+    from compassnav.data.generate import SplitTooSmallError, check_units_fit_split, generate_dataset
+    from compassnav.sim.scenes import split_size
+
+    last = split_size("val") - 1
+    cfg = load_config(GenDataConfig, None, ["split=val", f"scene_offset={last}"])
+    k = cfg.episodes_per_scene
+    check_units_fit_split(cfg, k)  # exactly the last scene's episodes fit
+    with pytest.raises(SplitTooSmallError, match=f"at most {k} episodes fit"):
+        check_units_fit_split(cfg, k + 1)
+    with pytest.raises(ValueError, match=f"has {last + 1} scenes"):
+        generate_dataset(cfg, episodes=k + 1, seed=0, out=tmp_path / "out")
+    assert not (tmp_path / "out").exists()  # refused before anything was written
+    from typer.testing import CliRunner
+
+    from compassnav.cli.data import app
+
+    res = CliRunner().invoke(app, ["generate", "--split", "val", "--episodes", str(k + 1), "--out", str(tmp_path / "o"),
+                                   "--quiet", "-s", f"scene_offset={last}"])
+    assert res.exit_code == 2 and "at most" in res.output

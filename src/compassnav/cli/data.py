@@ -79,7 +79,7 @@ def generate(
 ) -> None:
     """Generate Compass-Data-RFT: dense candidate distances with backtracking branches."""
     cfg = _gen_config(config, overrides, task=task, split=split)
-    from compassnav.data.generate import generate_dataset  # noqa: PLC0415
+    from compassnav.data.generate import SplitTooSmallError, generate_dataset  # noqa: PLC0415
     from compassnav.data.parallel import WorkerDied  # noqa: PLC0415
     from compassnav.data.writer import OutputDirError  # noqa: PLC0415
 
@@ -99,7 +99,7 @@ def generate(
     try:
         manifest = generate_dataset(cfg, episodes=episodes, seed=seed, out=out, workers=workers,
                                     ray_address=ray_address, resume=resume, on_unit=on_unit)
-    except OutputDirError as exc:
+    except (OutputDirError, SplitTooSmallError) as exc:
         fail(str(exc))
     except WorkerDied as exc:
         fail(str(exc), code=1)

@@ -16,6 +16,26 @@ from compassnav.data.parallel import run_units
 from compassnav.data.writer import DatasetWriter, UnitResult
 
 
+class SplitTooSmallError(ValueError):
+    """The requested episodes need more scenes than the split has."""
+
+
+def check_units_fit_split(cfg: GenDataConfig, episodes: int) -> None:
+    """Unit ``u`` is episode ``u % episodes_per_scene`` of scene ``scene_offset + u //
+    episodes_per_scene``: the last unit's scene must exist in the split."""
+    from compassnav.sim.scenes import split_size  # noqa: PLC0415
+
+    size = split_size(cfg.split)
+    last_scene = cfg.scene_offset + (episodes - 1) // cfg.episodes_per_scene
+    if last_scene >= size:
+        room = max(0, size - cfg.scene_offset) * cfg.episodes_per_scene
+        raise SplitTooSmallError(
+            f"{episodes} episodes at {cfg.episodes_per_scene} per scene from scene {cfg.scene_offset} need scenes "
+            f"up to index {last_scene}, but split {cfg.split!r} has {size} scenes (0..{size - 1}); "
+            f"at most {room} episodes fit: lower --episodes or scene_offset, or raise episodes_per_scene"
+        )
+
+
 def generate_dataset(
     cfg: GenDataConfig,
     *,
@@ -30,7 +50,8 @@ def generate_dataset(
     """Generate ``episodes`` units into ``out``; returns the final manifest.
 
     ``on_unit(result, done, total)`` is called after each unit (progress bars). With an
-    episodes file, ``episodes`` is capped at the file's length.
+    episodes file, ``episodes`` is capped at the file's length; without one, the units
+    must fit the split's scenes (:func:`check_units_fit_split`, a ``ValueError``).
     """
     if cfg.episodes_file:
         from compassnav.sim.episode_files import load_episodes  # noqa: PLC0415
@@ -38,6 +59,8 @@ def generate_dataset(
         episodes = min(episodes, len(load_episodes(cfg.episodes_file)))
     if episodes < 1:
         raise ValueError(f"episodes must be >= 1, got {episodes}")
+    if not cfg.episodes_file:
+        check_units_fit_split(cfg, episodes)
     writer = DatasetWriter(
         out,
         num_units=episodes,
