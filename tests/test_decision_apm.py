@@ -210,3 +210,30 @@ def test_low_resolution_works():
     assert len(c) > 1
     for x in c[1:]:
         assert x.r == pytest.approx(min(CFG.clip_factor * (2.0 - R) / math.cos(x.theta), CFG.r_max), rel=0.05)
+
+
+def test_config_rejects_contradicting_spacings_and_radii():
+    """The paper requires theta_Delta > theta_delta; r_min > r_max would drop every action."""
+    from pydantic import ValidationError
+
+    with pytest.raises(ValidationError, match="theta_Delta"):
+        ActionProposalConfig(theta_Delta=CFG.theta_delta / 2)
+    with pytest.raises(ValidationError, match="theta_Delta"):
+        ActionProposalConfig(theta_Delta=CFG.theta_delta)
+    with pytest.raises(ValidationError, match="r_min"):
+        ActionProposalConfig(r_min=CFG.r_max + 0.1)
+    assert ActionProposalConfig(r_min=CFG.r_max).r_min == CFG.r_max
+
+
+@pytest.mark.parametrize("dist", [1.5, 2.0, 4.0])
+def test_clip_then_drop_below_r_min(dist):
+    """Paper order: r <- min(2/3 r, r_max), then drop r < r_min. With r_min = r_max only
+    actions whose clipped radius reaches r_max survive, each exactly r_max long."""
+    k = intr()
+    cfg = ActionProposalConfig(agent_radius=0.0, r_min=LINE.r_max)
+    depth = analytic_depth(k, [(1.0, 0.0, dist)])
+    got = propose(depth, k, H_CAM, Pose(0, 0, 0), config=cfg)
+    rays = cast_rays(depth, k, H_CAM, cfg)
+    reach = np.minimum(cfg.clip_factor * rays.ranges, cfg.r_max) >= cfg.r_min
+    assert (len(got) > 1) == bool(reach.any())
+    assert all(x.r == pytest.approx(cfg.r_max) for x in got[1:])

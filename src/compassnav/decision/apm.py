@@ -27,7 +27,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from pydantic import Field
+from pydantic import Field, model_validator
 
 from compassnav.config import StrictModel
 from compassnav.decision.actions import Candidate, PolarAction, turn_around_candidate
@@ -87,6 +87,16 @@ class ActionProposalConfig(StrictModel):
     corridor_columns: int = Field(160, ge=2, le=4096, description="image columns sampled for the agent-width check")
     window: int = Field(4, ge=1, le=64, description="ray trace stops at the first window of this many pixels ... (VLMNav: 4)")
     min_navigable: int = Field(3, ge=1, le=64, description="... with fewer than this many navigable pixels (VLMNav: <= 2 stops)")
+
+    @model_validator(mode="after")
+    def _paper_orderings(self) -> ActionProposalConfig:
+        """The paper's relations: explored actions are spaced wider than unexplored ones
+        (theta_Delta > theta_delta), and an action can be kept at all (r_min <= r_max)."""
+        if not self.theta_Delta > self.theta_delta:
+            raise ValueError(f"theta_Delta ({self.theta_Delta}) must exceed theta_delta ({self.theta_delta})")
+        if self.r_min > self.r_max:
+            raise ValueError(f"r_min ({self.r_min}) must not exceed r_max ({self.r_max}): every action would be dropped")
+        return self
 
 
 @dataclass(frozen=True)
@@ -166,9 +176,9 @@ def propose(
     """
     cfg = config or ActionProposalConfig()
     rays = cast_rays(depth, intrinsics, camera_height, cfg)
-    radii = cfg.clip_factor * rays.ranges
-    keep = (radii >= cfg.r_min) & (radii > 0.0)
-    thetas, raw, radii = rays.thetas[keep], rays.ranges[keep], np.minimum(radii[keep], cfg.r_max)
+    radii = np.minimum(cfg.clip_factor * rays.ranges, cfg.r_max)  # paper: r <- min(2/3 r, r_max) ...
+    keep = (radii >= cfg.r_min) & (radii > 0.0)  # ... then drop r < r_min (and blocked rays)
+    thetas, raw, radii = rays.thetas[keep], rays.ranges[keep], radii[keep]
     if explored_map is not None and len(thetas):
         probe = cfg.explore_probe_factor * raw
         yaw = pose.yaw + thetas
