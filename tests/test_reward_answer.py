@@ -67,9 +67,32 @@ def test_overall_is_weighted_sum() -> None:
     assert score_response("no answer", ds).overall == 0.0
 
 
-def test_parsing_stays_linear_on_pathological_text() -> None:
-    texts = ["<answer>" * 50_000, "<think>" * 30_000 + "</answer>" * 30_000, "<" + " " * 300_000]
-    start = time.perf_counter()
-    for text in texts:
+PATHOLOGICAL = {
+    "repeated open tags": lambda n: "<answer>" * n,
+    "unbalanced think/answer": lambda n: "<think>" * n + "</answer>" * n,
+    "one long unclosed tag": lambda n: "<" + " " * (10 * n),
+}
+BASE_REPEATS = 25_000
+GROWTH = 8
+"""Input grows GROWTH-fold: linear parsing takes ~GROWTH x longer, quadratic GROWTH**2 x."""
+LINEAR_MARGIN = 3
+"""Slack over the linear ratio for timer noise; still far below quadratic (3 x 8 < 64)."""
+TIMING_RUNS = 3
+
+
+def _parse_seconds(text: str) -> float:
+    best = float("inf")
+    for _ in range(TIMING_RUNS):  # the fastest run: least disturbed by other processes
+        start = time.perf_counter()
         assert parse_answer(text).choice is None
-    assert time.perf_counter() - start < 2.0
+        best = min(best, time.perf_counter() - start)
+    return best
+
+
+@pytest.mark.parametrize("make", PATHOLOGICAL.values(), ids=PATHOLOGICAL.keys())
+def test_parsing_stays_linear_on_pathological_text(make) -> None:
+    """Time grows with the input's length, not its square (a regex that backtracks
+    would take GROWTH**2 times longer on the GROWTH-times longer text)."""
+    small = _parse_seconds(make(BASE_REPEATS))
+    large = _parse_seconds(make(BASE_REPEATS * GROWTH))
+    assert large < LINEAR_MARGIN * GROWTH * max(small, time.get_clock_info("perf_counter").resolution)
