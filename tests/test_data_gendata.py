@@ -126,6 +126,7 @@ def test_greedy_policy_settings_from_the_cli_overrides() -> None:
         load_config(GenDataConfig, None, ["greedy.escape=sideways"])
 
 
+@pytest.mark.slow  # spawns worker processes that each build a simulator
 def test_workers_do_not_change_the_dataset(tmp_path: Path) -> None:
     cfg = load_config(GenDataConfig, None, SMALL)
     m1 = generate_dataset(cfg, episodes=4, seed=5, out=tmp_path / "w1", workers=1)

@@ -25,6 +25,17 @@ from compassnav.sim.navgrid import NavigableGrid
 from compassnav.sim.types import CameraIntrinsics, Pose
 
 
+AGENT_DOT_RADIUS_M = 0.12
+"""Radius of the agent's dot in :meth:`ExploredMap.to_image`, metres (about the agent's 0.18 m
+disc, a little smaller so the heading line stays visible)."""
+
+HEADING_LINE_M = 0.4
+"""Length of the heading line drawn from the agent's dot, metres."""
+
+AGENT_DOT_MIN_PX = 2
+"""The dot never shrinks below this many pixels on a coarse map."""
+
+
 class ExploredMapConfig(StrictModel):
     px_per_m: float = Field(100.0, gt=1.0, le=1000.0, description="map resolution (VLMNav map_scale: 100 px/m)")
     max_range: float = Field(2.0, gt=0.0, le=20.0, description="observed floor within this range is explored (paper App. C.1: 2 m)")
@@ -129,8 +140,9 @@ class ExploredMap:
         img[self.explored] = np.asarray(explored_rgb, dtype=np.uint8)
         if pose is not None:
             c = self.world_to_px([[pose.x, pose.y]])[0]
-            tip = self.world_to_px([[pose.x + 0.4 * math.cos(pose.yaw), pose.y + 0.4 * math.sin(pose.yaw)]])[0]
-            r = max(2, int(round(0.12 * self.px_per_m)))
+            tip = self.world_to_px([[pose.x + HEADING_LINE_M * math.cos(pose.yaw),
+                                     pose.y + HEADING_LINE_M * math.sin(pose.yaw)]])[0]
+            r = max(AGENT_DOT_MIN_PX, int(round(AGENT_DOT_RADIUS_M * self.px_per_m)))
             cv2.circle(img, (int(c[0]), int(c[1])), r, (255, 0, 0), -1)
             cv2.line(img, (int(c[0]), int(c[1])), (int(tip[0]), int(tip[1])), (255, 0, 0), max(1, r // 2))
         return np.ascontiguousarray(img[::-1])
