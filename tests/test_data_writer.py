@@ -3,12 +3,10 @@
 from __future__ import annotations
 
 import dataclasses
-import json
 import os
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
@@ -111,8 +109,8 @@ generate_dataset(cfg, episodes=int(episodes), seed=int(seed), out=out, on_unit=o
 
 
 def _overrides() -> list[str]:
-    it = iter(SMALL)
-    return [f"split={v}" if k == "--split" else v for k, v in zip(it, it)]
+    """SMALL's CLI options as config overrides (``-s k=v`` -> ``k=v``, ``--split s`` -> ``split=s``)."""
+    return [f"split={v}" if k == "--split" else v for k, v in zip(SMALL[::2], SMALL[1::2], strict=True)]
 
 
 @pytest.mark.slow

@@ -22,7 +22,6 @@ from compassnav.decision.oracle import EpisodeOracle, optimal_id
 from compassnav.reward.functions import certainty
 from compassnav.sim.types import Episode
 
-
 ERROR_CHARS = 2000
 """How much of a failed unit's message and traceback its stats keep (as GenData's)."""
 
