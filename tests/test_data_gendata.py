@@ -4,6 +4,7 @@ same dataset whatever the parallelism (processes, Ray), CLI."""
 from __future__ import annotations
 
 import io
+import itertools
 from pathlib import Path
 
 import pytest
@@ -70,7 +71,7 @@ def test_gendata_turns_by_the_simulators_turn_size() -> None:
         r.close()
     assert all(x.stats.error is None and x.stats.success for x in res)
     steps = [math.degrees(math.remainder(b.pose[2] - a.pose[2], 2 * math.pi)) / turn
-             for x in res for a, b in zip(x.samples, x.samples[1:])]
+             for x in res for a, b in itertools.pairwise(x.samples)]
     assert steps and all(abs(k - round(k)) < 1e-6 for k in steps)
     assert any(round(k) % 2 for k in steps)
 

@@ -37,7 +37,13 @@ from compassnav.decision.actions import Candidate, PolarAction
 from compassnav.decision.apm import propose
 from compassnav.decision.controller import execute, translate
 from compassnav.decision.explore_map import ExploredMap
-from compassnav.decision.greedy import GreedyPolicy, PolicyState, goal_distance, sim_kinematics, sim_success_distance
+from compassnav.decision.greedy import (
+    GreedyPolicy,
+    PolicyState,
+    goal_distance,
+    sim_kinematics,
+    sim_success_distance,
+)
 from compassnav.decision.oracle import EpisodeOracle, optimal_id
 from compassnav.decision.overlay import compose_iin, draw_candidates
 from compassnav.reward.functions import certainty

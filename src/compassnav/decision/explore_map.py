@@ -24,7 +24,6 @@ from compassnav.decision.geometry import column_to_theta, free_range_along_colum
 from compassnav.sim.navgrid import NavigableGrid
 from compassnav.sim.types import CameraIntrinsics, Pose
 
-
 AGENT_DOT_RADIUS_M = 0.12
 """Radius of the agent's dot in :meth:`ExploredMap.to_image`, metres (about the agent's 0.18 m
 disc, a little smaller so the heading line stays visible)."""
