@@ -131,7 +131,9 @@ def main() -> None:
         sid = scene_id("val", i)
         house = sim.load_house(sid)
         grid = house.navgrid
-        ep = sample_objectnav_episodes(sid, grid, house.objects, 1, seed=0, config=cfg.episodes)[0]
+        ep = sample_objectnav_episodes(
+            sid, grid, house.objects, 1, seed=0, config=cfg.episodes, success_distance=cfg.success_distance
+        )[0]
         decisions = [np.array([c.landing for c in rec.candidates]) for rec in run_oracle_greedy(sim, ep, MAX_DECISIONS)]
         pts = np.concatenate(decisions)
         offsets = np.cumsum([0] + [len(d) for d in decisions])

@@ -209,23 +209,21 @@ def test_loop_filter() -> None:
 
 
 AMBIGUITY_CASES = [
-    ([None, 2.0], 0.0),  # one reachable candidate: nothing to branch to, whatever g
-    ([], 0.0),
-    ([3.0, 2.0, 2.2], 0.9),  # a tie within the tolerance
-    ([3.0, 2.0, 6.0], 0.05),  # low certainty
-    ([3.0, 2.0, 6.0], 0.9),
+    ([None, 2.0], 0.0, False),  # one reachable candidate: nothing to branch to, whatever g
+    ([], 0.0, False),
+    ([3.0, 2.0, 2.2], 0.9, True),  # a tie within the 0.25 m tolerance
+    ([3.0, 2.0, 6.0], 0.05, True),  # certainty below 0.1
+    ([3.0, 2.0, 6.0], 0.9, False),
 ]
 
 
-@pytest.mark.parametrize(("distances", "g"), AMBIGUITY_CASES)
-def test_ambiguity_matches_gendata(distances: list, g: float) -> None:
+@pytest.mark.parametrize(("distances", "g", "expected"), AMBIGUITY_CASES)
+def test_ambiguity_with_the_paper_thresholds(distances: list, g: float, expected: bool) -> None:
     from compassnav.data.ambiguity import is_ambiguous
-    from compassnav.data.config import GenDataConfig
-    from compassnav.data.gendata import is_ambiguous as gendata_is_ambiguous
+    from compassnav.data.config import BacktrackConfig
 
-    cfg = GenDataConfig()
-    bt = cfg.backtracking
-    assert is_ambiguous(distances, g, bt.certainty_threshold, bt.distance_tolerance) == gendata_is_ambiguous(distances, g, cfg)
+    bt = BacktrackConfig()
+    assert is_ambiguous(distances, g, bt.certainty_threshold, bt.distance_tolerance) is expected
 
 
 def test_stats_use_the_manifest_thresholds(tmp_path: Path) -> None:

@@ -78,9 +78,8 @@ class DistillAgent(GenDataAgent):
                 stats.filtered["teacher_failed"] = 1
                 break
             samples.append(to_sft(rft, reply.text, self.client.cfg.model))
-            traj.positions.append((pose.x, pose.y))
             self._last_obs = None
-            traj.moved.append(self._act(cands[reply.choice].action, traj))
+            traj.record(pose, self._act(cands[reply.choice].action, traj))
             obs = self._last_obs if self._last_obs is not None else sim.observe()
             step += 1
         stats.success = traj.success

@@ -28,6 +28,7 @@ import numpy as np
 from PIL import Image
 
 from compassnav.data import GENERATOR_VERSION
+from compassnav.data.ambiguity import is_ambiguous
 from compassnav.data.config import GenDataConfig
 from compassnav.data.filters import GoalImageFilter, loop_check
 from compassnav.data.prompts import render_prompt
@@ -61,14 +62,6 @@ def encode_image(rgb: np.ndarray, cfg: GenDataConfig) -> bytes:
     else:
         img.save(buf, format="JPEG", quality=cfg.jpeg_quality)
     return buf.getvalue()
-
-
-def is_ambiguous(distances: list[float | None], g: float, cfg: GenDataConfig) -> bool:
-    feasible = sorted(d for d in distances if d is not None)
-    if len(feasible) < 2:
-        return False
-    near = sum(1 for d in feasible if d <= feasible[0] + cfg.backtracking.distance_tolerance)
-    return g < cfg.backtracking.certainty_threshold or near >= 2
 
 
 def best_alternative(distances: list[float | None], best: int) -> int | None:
@@ -212,7 +205,7 @@ class GenDataAgent:
             else:
                 g = certainty(dists)
                 traj.samples.append(self._sample(ep, traj, step, obs, cands, dists, best, g, goal[0], goal[1], unit))
-                if is_ambiguous(dists, g, cfg) and best_alternative(choice.reached, choice.chosen_id) is not None:
+                if is_ambiguous(dists, g, cfg.backtracking.certainty_threshold, cfg.backtracking.distance_tolerance) and best_alternative(choice.reached, choice.chosen_id) is not None:
                     points.append(
                         BranchPoint(traj.branch, step, pose, replace(explored, explored=explored.explored.copy()),
                                     cands, dists, g, choice.reached, choice.chosen_id, traj.steps_used,

@@ -47,7 +47,12 @@ def sample_episode_set(
             continue
         sid = scene_id(split, index)
         house = build_house(sid, config, build_mesh=False)
-        episodes.extend(sampler(sid, house.navgrid, house.objects, n, seed * SCENE_SEED_STRIDE + index, config.episodes))
+        episodes.extend(
+            sampler(
+                sid, house.navgrid, house.objects, n, seed * SCENE_SEED_STRIDE + index, config.episodes,
+                success_distance=config.success_distance,
+            )
+        )
         objects[sid] = house.objects
     return episodes, objects
 
