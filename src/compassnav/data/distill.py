@@ -16,9 +16,8 @@ from compassnav.data.gendata import GenDataAgent, Trajectory, success_spl
 from compassnav.data.schema import RFTSample, SFTSample
 from compassnav.data.teacher import TeacherError
 from compassnav.data.writer import UnitResult, UnitStats
-from compassnav.decision.apm import propose
 from compassnav.decision.explore_map import ExploredMap
-from compassnav.decision.oracle import EpisodeOracle, optimal_id
+from compassnav.decision.oracle import EpisodeOracle
 from compassnav.reward.functions import certainty
 from compassnav.sim.types import Episode
 
@@ -66,13 +65,11 @@ class DistillAgent(GenDataAgent):
                 break
             if traj.steps_used >= cfg.max_primitive_steps:
                 break
-            explored.update(obs.depth, sim.intrinsics, sim.camera_height, pose)
-            cands = propose(obs.depth, sim.intrinsics, sim.camera_height, pose, explored, cfg.apm)
-            dists = oracle.annotate(cands, pose)
-            best = optimal_id(cands, dists)
-            if best is None:
+            decision = self._perceive(obs, pose, explored, oracle)
+            if decision is None:
                 break
-            rft = self._sample(ep, traj, step, obs, cands, dists, best, certainty(dists), None, None, unit)
+            cands, dists = decision.candidates, decision.distances
+            rft = self._sample(ep, traj, step, obs, cands, dists, decision.optimal_id, certainty(dists), None, None, unit)
             reply = self.client.ask(rft.system_prompt, rft.user_prompt, rft.image, len(cands))
             if reply is None:  # the teacher failed on this step: the episode cannot succeed
                 stats.filtered["teacher_failed"] = 1

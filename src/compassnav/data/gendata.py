@@ -71,6 +71,15 @@ def best_alternative(distances: list[float | None], best: int) -> int | None:
 
 
 @dataclass
+class Decision:
+    """One annotated decision point: the candidates offered, their distances, the argmin."""
+
+    candidates: list[Candidate]
+    distances: list[float | None]
+    optimal_id: int
+
+
+@dataclass
 class BranchPoint:
     """A recorded ambiguous state to come back to."""
 
@@ -126,6 +135,17 @@ class GenDataAgent:
     # ------------------------------------------------------------------ helpers
     def _done(self, oracle: EpisodeOracle, pose: Pose) -> bool:
         return goal_distance(oracle, pose) < sim_success_distance(self.sim)
+
+    def _perceive(self, obs: Observation, pose: Pose, explored: ExploredMap, oracle: EpisodeOracle) -> Decision | None:
+        """Where every decision point starts (GenData and teacher distillation alike): update
+        the explored map with the frame, propose candidates (APM) and annotate each with its
+        geodesic distance (oracle). ``None`` when no candidate is reachable."""
+        sim = self.sim
+        explored.update(obs.depth, sim.intrinsics, sim.camera_height, pose)
+        cands = propose(obs.depth, sim.intrinsics, sim.camera_height, pose, explored, self.cfg.apm)
+        dists = oracle.annotate(cands, pose)
+        best = optimal_id(cands, dists)
+        return None if best is None else Decision(cands, dists, best)
 
     def _policy(self, oracle: EpisodeOracle, state: PolicyState | None = None) -> GreedyPolicy:
         return GreedyPolicy(self.cfg.greedy, self._kinematics(), oracle.distance, self.cfg.apm.r_min, state)
@@ -189,12 +209,10 @@ class GenDataAgent:
                 return
             if traj.steps_used >= cfg.max_primitive_steps:
                 return
-            explored.update(obs.depth, sim.intrinsics, sim.camera_height, pose)
-            cands = propose(obs.depth, sim.intrinsics, sim.camera_height, pose, explored, cfg.apm)
-            dists = oracle.annotate(cands, pose)
-            best = optimal_id(cands, dists)
-            if best is None:  # nothing reachable: the episode cannot continue
+            decision = self._perceive(obs, pose, explored, oracle)
+            if decision is None:  # nothing reachable: the episode cannot continue
                 return
+            cands, dists, best = decision.candidates, decision.distances, decision.optimal_id
             choice = policy.choose(pose, cands, dists)
             if choice.escape:
                 traj.escapes += 1
