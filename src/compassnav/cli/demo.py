@@ -14,7 +14,7 @@ import typer
 
 from compassnav.cli.common import ConfigOption, OverrideOption, fail
 
-DEMO_OBJECTNAV_EPISODES = 8
+DEMO_OBJECTNAV_EPISODES = 16
 DEMO_IIN_EPISODES = 4
 DEMO_WORKERS = 2
 DEMO_PREVIEW_SCENE = 3  # val scene shown in the preview panel
