@@ -13,7 +13,7 @@ import math
 from dataclasses import dataclass, field
 
 from compassnav.decision.actions import PolarAction
-from compassnav.sim.config import AgentConfig
+from compassnav.sim.config import AgentConfig, SimConfig
 from compassnav.sim.kinematics import Kinematics
 from compassnav.sim.navgrid import NavigableGrid
 from compassnav.sim.protocol import Simulator
@@ -146,3 +146,28 @@ def dry_run(
             if prim != PrimitiveAction.MOVE_FORWARD:
                 end = Pose(end.x, end.y, wrap_angle(end.yaw + (kin.turn if prim == PrimitiveAction.TURN_LEFT else -kin.turn)))
     return end
+
+
+# ------------------------------------------------------------ the simulator's motion
+def _sim_config(sim: Simulator) -> SimConfig | None:
+    cfg = getattr(sim, "config", None)
+    return cfg if isinstance(cfg, SimConfig) else None
+
+
+def sim_success_distance(sim: Simulator) -> float:
+    """The success radius of ``sim``: its ``config.success_distance`` when it carries a
+    :class:`SimConfig`, else the default (the paper's 1 m)."""
+    cfg = _sim_config(sim)
+    return (cfg if cfg is not None else SimConfig()).success_distance
+
+
+def sim_kinematics(sim: Simulator) -> Kinematics:
+    """The motion of ``sim``'s agent in its loaded scene, the one source of the turn and
+    forward-step sizes: the simulator's own ``kinematics`` when it exposes one for its
+    current grid (the procedural backend), else kinematics on its grid with its
+    ``config.agent`` (habitat ObjectNav defaults when it carries no :class:`SimConfig`)."""
+    kin = getattr(sim, "kinematics", None)
+    if isinstance(kin, Kinematics) and kin.grid is sim.navgrid:
+        return kin
+    cfg = _sim_config(sim)
+    return Kinematics(sim.navgrid, cfg.agent if cfg is not None else AgentConfig())

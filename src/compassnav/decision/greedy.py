@@ -30,10 +30,16 @@ from pydantic import Field
 from compassnav.config import StrictModel
 from compassnav.decision.actions import TURN_AROUND_ID, Candidate, PolarAction
 from compassnav.decision.apm import ActionProposalConfig, propose
-from compassnav.decision.controller import Execution, dry_run, execute
+from compassnav.decision.controller import (
+    Execution,
+    dry_run,
+    execute,
+    sim_kinematics,
+    sim_success_distance,
+)
 from compassnav.decision.explore_map import ExploredMap, ExploredMapConfig
 from compassnav.decision.oracle import EpisodeOracle, optimal_id
-from compassnav.sim.config import AgentConfig, SimConfig
+from compassnav.sim.config import SimConfig
 from compassnav.sim.geodesic import DistanceFieldCache
 from compassnav.sim.kinematics import Kinematics
 from compassnav.sim.protocol import Simulator
@@ -303,30 +309,6 @@ def goal_distance(oracle: EpisodeOracle, pose: Pose) -> float:
     geo = float(oracle.distance(p)[0])
     euc = float(np.min(np.hypot(*(oracle.goal_points - p).T)))
     return min(geo, euc)
-
-
-def _sim_config(sim: Simulator) -> SimConfig | None:
-    cfg = getattr(sim, "config", None)
-    return cfg if isinstance(cfg, SimConfig) else None
-
-
-def sim_success_distance(sim: Simulator) -> float:
-    """The success radius of ``sim``: its ``config.success_distance`` when it carries a
-    :class:`SimConfig`, else the default (the paper's 1 m)."""
-    cfg = _sim_config(sim)
-    return (cfg if cfg is not None else SimConfig()).success_distance
-
-
-def sim_kinematics(sim: Simulator) -> Kinematics:
-    """The motion of ``sim``'s agent in its loaded scene, the one source of the turn and
-    forward-step sizes: the simulator's own ``kinematics`` when it exposes one for its
-    current grid (the procedural backend), else kinematics on its grid with its
-    ``config.agent`` (habitat ObjectNav defaults when it carries no :class:`SimConfig`)."""
-    kin = getattr(sim, "kinematics", None)
-    if isinstance(kin, Kinematics) and kin.grid is sim.navgrid:
-        return kin
-    cfg = _sim_config(sim)
-    return Kinematics(sim.navgrid, cfg.agent if cfg is not None else AgentConfig())
 
 
 def reached_ends(sim: Simulator, cands: list[Candidate], pose: Pose, kin: Kinematics | None = None) -> list[Pose]:

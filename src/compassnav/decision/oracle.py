@@ -19,8 +19,9 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 
 from compassnav.decision.actions import Candidate, landing_points
-from compassnav.decision.controller import dry_run, execute
+from compassnav.decision.controller import dry_run, execute, sim_kinematics
 from compassnav.sim.geodesic import DistanceField, DistanceFieldCache
+from compassnav.sim.kinematics import Kinematics
 from compassnav.sim.navgrid import NavigableGrid
 from compassnav.sim.protocol import Simulator
 from compassnav.sim.types import Pose
@@ -54,7 +55,9 @@ def distances_at(points: np.ndarray, goal_points: np.ndarray, field_or_sim: Dist
     return d
 
 
-def reached_points(sim: Simulator | NavigableGrid, candidates: list[Candidate], pose: Pose) -> np.ndarray:
+def reached_points(
+    sim: Simulator | NavigableGrid, candidates: list[Candidate], pose: Pose, kinematics: Kinematics | None = None
+) -> np.ndarray:
     """(N, 2) positions actually reached by executing each candidate from ``pose``.
 
     With a :class:`NavigableGrid` the controller is dry-run on the grid
@@ -62,16 +65,20 @@ def reached_points(sim: Simulator | NavigableGrid, candidates: list[Candidate], 
     kinematics, sliding off, no rendering; it agrees with the simulator exactly). With a
     simulator each candidate is run from a fresh ``reset_to(pose)`` and the agent is put
     back at ``pose`` afterwards (one rendered step per primitive, but exact for any
-    backend, sliding included).
+    backend, sliding included). Turn and step sizes are the simulator's
+    (:func:`~compassnav.decision.controller.sim_kinematics`); on a bare grid they are
+    ``kinematics``' (habitat ObjectNav's 30 deg / 0.25 m, sliding off, when omitted).
     """
     if isinstance(sim, NavigableGrid):
-        return np.array([[p.x, p.y] for p in (dry_run(sim, pose, c.action) for c in candidates)], dtype=np.float64).reshape(-1, 2)
+        ends = (dry_run(sim, pose, c.action, kinematics=kinematics) for c in candidates)
+        return np.array([[p.x, p.y] for p in ends], dtype=np.float64).reshape(-1, 2)
+    step = sim_kinematics(sim).config
     scene = sim.scene_id
     out = np.zeros((len(candidates), 2), dtype=np.float64)
     try:
         for k, cand in enumerate(candidates):
             sim.reset_to(scene, pose)
-            final = execute(sim, cand.action).final_pose
+            final = execute(sim, cand.action, step.turn_deg, step.forward_step).final_pose
             out[k] = (final.x, final.y)
     finally:
         sim.reset_to(scene, pose)
@@ -84,6 +91,7 @@ def annotate(
     goal_points: np.ndarray,
     field_or_sim: DistanceLookup | Simulator,
     reached_by: Simulator | NavigableGrid | None = None,
+    kinematics: Kinematics | None = None,
 ) -> list[float | None]:
     """Geodesic metres from each candidate's landing point to the nearest goal point.
 
@@ -98,7 +106,7 @@ def annotate(
     """
     if not candidates:
         return []
-    pts = reached_points(reached_by, candidates, pose) if reached_by is not None else landing_points(candidates)
+    pts = reached_points(reached_by, candidates, pose, kinematics) if reached_by is not None else landing_points(candidates)
     return _to_optional(distances_at(pts, goal_points, field_or_sim))
 
 
@@ -135,6 +143,10 @@ class EpisodeOracle:
         return distances_at(points, self.goal_points, self.field)
 
     def annotate(
-        self, candidates: list[Candidate], pose: Pose, reached_by: Simulator | NavigableGrid | None = None
+        self,
+        candidates: list[Candidate],
+        pose: Pose,
+        reached_by: Simulator | NavigableGrid | None = None,
+        kinematics: Kinematics | None = None,
     ) -> list[float | None]:
-        return annotate(candidates, pose, self.goal_points, self.field, reached_by=reached_by)
+        return annotate(candidates, pose, self.goal_points, self.field, reached_by=reached_by, kinematics=kinematics)
