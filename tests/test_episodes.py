@@ -340,3 +340,9 @@ def test_episodes_on_a_real_house(tmp_path):
     assert min(min(e.geodesic_distance, e.euclidean_distance) for e in many) >= 1.0
     back = load_episodes(save_episodes(tmp_path / "h.json.gz", eps + iin, {SCENE: house.objects}))
     assert [e.episode_id for e in back] == [e.episode_id for e in eps + iin]
+
+
+def test_episode_sets_share_the_task_list_of_episodes():
+    from compassnav.sim import episode_sets, episodes
+
+    assert episode_sets.TASKS is episodes.TASKS
