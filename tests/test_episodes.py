@@ -346,3 +346,17 @@ def test_episode_sets_share_the_task_list_of_episodes():
     from compassnav.sim import episode_sets, episodes
 
     assert episode_sets.TASKS is episodes.TASKS
+
+
+@pytest.mark.parametrize("key", ["compassnav", "info"])
+@pytest.mark.parametrize("bad", [["objectnav"], "iin", 3])
+def test_non_object_extension_names_file_and_episode(tmp_path, scene, key, bad):
+    grid, objects = scene
+    ep = sample_objectnav_episodes(SCENE, grid, objects, 1, seed=0)[0]
+    path = save_episodes(tmp_path / "ext.json.gz", [ep], {SCENE: objects})
+    doc = json.loads(gzip.open(path, "rt").read())
+    doc["episodes"][0][key] = bad
+    with gzip.open(path, "wt") as f:
+        json.dump(doc, f)
+    with pytest.raises(EpisodeFileError, match=rf"ext\.json\.gz.*episode '{ep.episode_id}'.*'{key}'"):
+        load_episodes(path)

@@ -26,11 +26,12 @@ from compassnav.sim.frames import (
 from compassnav.sim.types import Episode, SceneObject
 
 FORMAT_VERSION = 1
+EXTENSION_KEY = "compassnav"
+"""Per-episode key holding what habitat's layout lacks (habitat-lab ignores unknown keys)."""
 
 
 class EpisodeFileError(ValueError):
     """An episode file is missing, unreadable or not in the expected layout."""
-
 
 
 def goals_key(scene_id: str, category: str) -> str:
@@ -99,7 +100,7 @@ def save_episodes(
                 "goals": [],
                 "start_room": None,
                 "shortest_paths": None,
-                "compassnav": {
+                EXTENSION_KEY: {
                     "version": FORMAT_VERSION,
                     "task": ep.task,
                     "goal_object_ids": [int(i) for i in ep.goal_object_ids],
@@ -161,13 +162,23 @@ def load_episodes(path: str | Path) -> list[Episode]:
     return episodes
 
 
+def _optional_mapping(raw: dict, key: str) -> dict:
+    """``raw[key]`` when it is an object, ``{}`` when absent or null; anything else is an error."""
+    value = raw.get(key)
+    if value is None:
+        return {}
+    if not isinstance(value, dict):
+        raise ValueError(f"{key!r} must be a JSON object, got {type(value).__name__}")
+    return value
+
+
 def _parse_episode(raw: dict, goals_by_category: dict) -> Episode:
     scene_id, category = str(raw["scene_id"]), str(raw["object_category"])
     key = goals_key(scene_id, category)
     if key not in goals_by_category:
         raise ValueError(f"no goals_by_category entry {key!r}")
     goal_list = goals_by_category[key]
-    ext = raw.get("compassnav") or {}
+    ext = _optional_mapping(raw, EXTENSION_KEY)
     task = ext.get("task", "objectnav")
     if task not in TASKS:
         raise ValueError(f"unknown task {task!r}; expected one of {list(TASKS)}")
@@ -182,7 +193,7 @@ def _parse_episode(raw: dict, goals_by_category: dict) -> Episode:
         for vp in by_id[i]["view_points"]
     ]
     image = ext.get("goal_image_pose")
-    info = raw.get("info") or {}
+    info = _optional_mapping(raw, "info")
     start = pose_from_habitat(raw["start_position"], raw["start_rotation"])
     return Episode(
         episode_id=str(raw["episode_id"]),
