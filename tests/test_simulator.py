@@ -122,9 +122,29 @@ def test_cli_episodes_round_trip(tmp_path: Path) -> None:
         (["sim", "preview", "--seed", "5000"], "out of range"),
         (["sim", "preview", "--set", "camera.widht=3"], "camera.widht"),
         (["sim", "episodes", "--task", "pointnav"], "unknown task"),
+        (["sim", "episodes", "--seed", "-1"], "--seed"),
+        (["sim", "preview", "--set", "backend=habitat"], "procedural"),
+        (["decide", "--set", "backend=habitat", "--steps", "1"], "habitat-sim backend"),
+        (["decide", "--seed", "-1"], "--seed"),
     ],
 )
 def test_cli_bad_input_exits_2_naming_the_value(args: list[str], message: str, tmp_path: Path) -> None:
     res = runner.invoke(app, [*args, "--out", str(tmp_path / "x")])
     assert res.exit_code == 2
     assert message in res.output
+
+
+@pytest.mark.parametrize(
+    "args",
+    [
+        ["sim", "preview", "--set", "camera.width=64", "--set", "camera.height=48"],
+        ["sim", "episodes", "--count", "2", "--scenes", "1"],
+        ["reward", "analyze"],
+    ],
+)
+def test_cli_unwritable_output_is_a_one_line_error(args: list[str], tmp_path: Path) -> None:
+    blocker = tmp_path / "file"
+    blocker.write_text("not a directory")
+    res = runner.invoke(app, [*args, "--out", str(blocker / "sub" / "x.png")])
+    assert res.exit_code == 2
+    assert "error:" in res.output and "Traceback" not in res.output

@@ -7,20 +7,21 @@ from pathlib import Path
 
 import typer
 
-from compassnav.cli.common import ConfigOption, OverrideOption, fail, load_sim_config
+from compassnav.cli.common import ConfigOption, OverrideOption, fail, load_sim_config, user_errors
 
 
 def _round(v: float | None, nd: int = 4) -> float | None:
     return None if v is None else round(float(v), nd)
 
 
+@user_errors
 def decide(
     split: str = typer.Option("val", help="scene split: train, val or test"),
     episode: int = typer.Option(0, min=0, help="episode index: one episode sampled in scene <index> of the split"),
     steps: int = typer.Option(20, min=1, help="decisions to run (stops earlier on success or at 500 primitive steps)"),
     out: Path = typer.Option("out/decide", help="folder for the per-step overlay images"),  # noqa: B008
     json_out: bool = typer.Option(False, "--json", help="print one JSON object per step"),
-    seed: int = typer.Option(0, help="episode sampling seed"),
+    seed: int = typer.Option(0, min=0, help="episode sampling seed"),
     task: str = typer.Option("objectnav", help="objectnav or iin (iin writes the view | goal-image composite)"),
     config: Path | None = ConfigOption,
     override: list[str] = OverrideOption,

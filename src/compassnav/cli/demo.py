@@ -12,7 +12,7 @@ from pathlib import Path
 
 import typer
 
-from compassnav.cli.common import ConfigOption, OverrideOption, fail
+from compassnav.cli.common import ConfigOption, OverrideOption, fail, user_errors
 
 DEMO_OBJECTNAV_EPISODES = 16
 DEMO_IIN_EPISODES = 4
@@ -31,6 +31,7 @@ def _generate(task: str, episodes: int, out: Path, workers: int, config: Path | 
     return generate_dataset(cfg, episodes=episodes, seed=0, out=out, workers=workers, resume=resume)
 
 
+@user_errors
 def demo(
     out: Path = typer.Option(Path("out/demo"), "--out", help="directory for everything the demo writes"),
     episodes: int = typer.Option(DEMO_OBJECTNAV_EPISODES, "--episodes", min=1, help="ObjectNav episodes to generate"),

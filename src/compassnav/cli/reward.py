@@ -7,7 +7,7 @@ from pathlib import Path
 
 import typer
 
-from compassnav.cli.common import ConfigOption, OverrideOption, fail
+from compassnav.cli.common import ConfigOption, OverrideOption, fail, user_errors
 
 app = typer.Typer(no_args_is_help=True, add_completion=False)
 
@@ -28,6 +28,7 @@ def _reward_config(config: Path | None, override: list[str]):
 
 
 @app.command("score")
+@user_errors
 def score(
     distances: str = typer.Option(..., help='JSON: {"1": 2.1, "2": 3.4} or [3.4, 2.1]; null = unreachable'),
     response: str = typer.Option(..., help="policy response, <think>...</think><answer>k</answer>"),
@@ -120,6 +121,7 @@ def _write_heatmaps(maps: dict, taus, betas, cfg, out: Path) -> None:
 
 
 @app.command("analyze")
+@user_errors
 def analyze(
     out: Path = OutDirOption,
     config: Path | None = ConfigOption,

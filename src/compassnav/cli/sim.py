@@ -6,12 +6,25 @@ from pathlib import Path
 
 import typer
 
-from compassnav.cli.common import ConfigOption, OverrideOption, fail, load_sim_config
+from compassnav.cli.common import ConfigOption, OverrideOption, fail, load_sim_config, user_errors
+
+PROCEDURAL_ONLY = "the embedded procedural houses (backend: procedural)"
+
+
+def _procedural_config(config: Path | None, override: list[str]):
+    """``sim`` commands draw and sample the embedded houses; another backend is an error,
+    not silently ignored."""
+    sim_config = load_sim_config(config, override)
+    if sim_config.backend != "procedural":
+        fail(f"backend {sim_config.backend!r}: compassnav sim works on {PROCEDURAL_ONLY} only")
+    return sim_config
+
 
 app = typer.Typer(no_args_is_help=True, add_completion=False)
 
 
 @app.command("preview")
+@user_errors
 def preview(
     split: str = typer.Option("val", help="scene split: train, val or test"),
     seed: int = typer.Option(0, help="scene index within the split"),
@@ -22,7 +35,7 @@ def preview(
     """One panel: RGB, depth, instance colours and a top-down map of the house."""
     from compassnav.sim.preview import render_preview
 
-    sim_config = load_sim_config(config, override)
+    sim_config = _procedural_config(config, override)
     try:
         path = render_preview(split, seed, out, sim_config)
     except ValueError as exc:
@@ -31,11 +44,12 @@ def preview(
 
 
 @app.command("episodes")
+@user_errors
 def episodes(
     task: str = typer.Option("objectnav", help="objectnav or iin"),
     split: str = typer.Option("val", help="scene split: train, val or test"),
     count: int = typer.Option(50, min=1, help="number of episodes"),
-    seed: int = typer.Option(0, help="sampling seed"),
+    seed: int = typer.Option(0, min=0, help="sampling seed"),
     out: Path = typer.Option(Path("episodes.json.gz"), help="habitat-style json.gz to write"),
     scenes: int = typer.Option(10, min=1, help="number of scenes of the split to draw episodes from"),
     config: Path | None = ConfigOption,
@@ -44,7 +58,7 @@ def episodes(
     """Sample an episode set and write it in habitat's ObjectNav json.gz layout."""
     from compassnav.sim.episode_sets import build_episode_set
 
-    sim_config = load_sim_config(config, override)
+    sim_config = _procedural_config(config, override)
     try:
         path, n = build_episode_set(task, split, count, seed, out, sim_config, num_scenes=scenes)
     except ValueError as exc:
