@@ -30,6 +30,8 @@ from compassnav.sim.types import Pose, SceneObject
 CELL = 0.05
 SCENE = "procedural/val/00000"
 VIEW_RADIUS = 1.0
+HABITAT_HM3D_V2_TASK_IDS = {"chair": 0, "bed": 1, "plant": 2, "toilet": 3, "tv_monitor": 4, "sofa": 5}
+"""habitat-lab's objectnav_hm3d_v2 ``category_to_task_category_id``, names as habitat spells them."""
 
 
 def make_scene():
@@ -235,7 +237,8 @@ def test_json_gz_round_trip_and_habitat_layout(tmp_path, scene):
     path = save_episodes(tmp_path / "sub" / "eps.json.gz", eps, {SCENE: objects})
     doc = json.loads(gzip.open(path, "rt").read())
     assert set(doc) >= {"episodes", "goals_by_category", "category_to_task_category_id"}
-    assert doc["category_to_task_category_id"] == CATEGORY_TO_TASK_ID
+    assert doc["category_to_task_category_id"] == HABITAT_HM3D_V2_TASK_IDS
+    assert set(CATEGORY_TO_TASK_ID) == set(GOAL_CATEGORIES)
     raw = doc["episodes"][0]
     assert set(raw) >= {
         "episode_id",
@@ -359,4 +362,93 @@ def test_non_object_extension_names_file_and_episode(tmp_path, scene, key, bad):
     with gzip.open(path, "wt") as f:
         json.dump(doc, f)
     with pytest.raises(EpisodeFileError, match=rf"ext\.json\.gz.*episode '{ep.episode_id}'.*'{key}'"):
+        load_episodes(path)
+
+
+def _with_plant(scene):
+    """The test scene plus a potted plant in room A."""
+    grid, objects = scene
+    fp = grid.free_points()
+    x, y = 2.0, 4.0
+    plant = SceneObject(
+        id=8,
+        category="potted_plant",
+        center=np.array([x, y, 0.3]),
+        size=np.array([0.4, 0.4, 0.6]),
+        yaw=0.0,
+        room="room",
+        view_points=fp[np.hypot(fp[:, 0] - x, fp[:, 1] - y) <= VIEW_RADIUS][::7],
+    )
+    return grid, [*objects, plant]
+
+
+def test_files_use_habitat_category_names(tmp_path, scene):
+    grid, objects = _with_plant(scene)
+    (ep,) = sample_objectnav_episodes(SCENE, grid, objects, 1, seed=0, categories=["potted_plant"])
+    path = save_episodes(tmp_path / "plant.json.gz", [ep], {SCENE: objects})
+    text = gzip.open(path, "rt").read()
+    assert "potted_plant" not in text
+    doc = json.loads(text)
+    assert doc["episodes"][0]["object_category"] == "plant"
+    (goal,) = doc["goals_by_category"][goals_key(SCENE, "plant")]
+    assert (goal["object_category"], goal["object_name"]) == ("plant", "plant_8")
+    assert doc["category_to_scene_annotation_category_id"] == HABITAT_HM3D_V2_TASK_IDS
+    (back,) = load_episodes(path)
+    assert (back.goal_category, back.goal_object_ids) == ("potted_plant", (8,))
+    np.testing.assert_array_equal(back.goal_view_points, ep.goal_view_points)
+
+
+def _plain_habitat_doc(category: str, goal: SceneObject) -> dict:
+    """A file as habitat's ObjectNav HM3D v2 writes it: no compassnav key, habitat names."""
+    vp = goal.view_points[0]
+    return {
+        "episodes": [
+            {
+                "episode_id": "0",
+                "scene_id": SCENE,
+                "start_position": [1.0, 0.0, -1.0],
+                "start_rotation": [0.0, 0.0, 0.0, 1.0],
+                "object_category": category,
+                "info": {"geodesic_distance": 3.0, "euclidean_distance": 2.0},
+                "goals": [],
+                "start_room": None,
+                "shortest_paths": None,
+            }
+        ],
+        "goals_by_category": {
+            goals_key(SCENE, category): [
+                {
+                    "object_id": goal.id,
+                    "object_category": category,
+                    "position": [goal.center[0], goal.center[2], -goal.center[1]],
+                    "view_points": [
+                        {"agent_state": {"position": [vp[0], 0.0, -vp[1]], "rotation": [0, 0, 0, 1]}}
+                    ],
+                }
+            ]
+        },
+        "category_to_task_category_id": HABITAT_HM3D_V2_TASK_IDS,
+    }
+
+
+@pytest.mark.parametrize("name", ["plant", "potted_plant"])
+def test_plain_habitat_plant_file_loads(tmp_path, scene, name):
+    _, objects = _with_plant(scene)
+    plant = objects[-1]
+    path = tmp_path / "habitat.json.gz"
+    with gzip.open(path, "wt") as f:
+        json.dump(_plain_habitat_doc(name, plant), f)
+    (ep,) = load_episodes(path)
+    assert (ep.task, ep.goal_category, ep.goal_object_ids) == ("objectnav", "potted_plant", (8,))
+    assert (ep.start.x, ep.start.y) == (1.0, 1.0)
+    np.testing.assert_allclose(ep.goal_view_points, plant.view_points[:1])
+
+
+@pytest.mark.parametrize("name", ["lamp", "table", "Plant", "tv"])
+def test_unknown_category_in_file_is_rejected(tmp_path, scene, name):
+    _, objects = _with_plant(scene)
+    path = tmp_path / "odd.json.gz"
+    with gzip.open(path, "wt") as f:
+        json.dump(_plain_habitat_doc(name, objects[-1]), f)
+    with pytest.raises(EpisodeFileError, match=rf"odd\.json\.gz.*unknown object category '{name}'"):
         load_episodes(path)

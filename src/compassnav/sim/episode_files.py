@@ -4,6 +4,10 @@ Episodes resolve their ``goals`` through ``goals_by_category["<scene>_<category>
 positions are y-up (:mod:`compassnav.sim.frames`). What habitat lacks (task, goal instance
 ids, goal image pose, seed) goes under a ``"compassnav"`` key per episode, which habitat-lab
 ignores; plain habitat files without it load too.
+
+Category names are mapped here and only here: files carry habitat's names (``plant``),
+compassnav uses its own (``potted_plant``, see :data:`HABITAT_CATEGORY_NAMES`). Loading also
+accepts our names, as older compassnav files wrote them, and rejects any other category.
 """
 
 from __future__ import annotations
@@ -23,7 +27,7 @@ from compassnav.sim.frames import (
     to_habitat_position,
     yaw_to_habitat_rotation,
 )
-from compassnav.sim.types import Episode, SceneObject
+from compassnav.sim.types import GOAL_CATEGORIES, Episode, SceneObject
 
 FORMAT_VERSION = 1
 EXTENSION_KEY = "compassnav"
@@ -34,17 +38,41 @@ class EpisodeFileError(ValueError):
     """An episode file is missing, unreadable or not in the expected layout."""
 
 
+HABITAT_CATEGORY_NAMES: dict[str, str] = {"potted_plant": "plant"}
+"""Our goal category -> its name in habitat's ObjectNav HM3D v2 files, where they differ
+(habitat: chair, bed, plant, toilet, tv_monitor, sofa). Files carry habitat's names; the
+rest of compassnav uses ours."""
+
+_FROM_HABITAT: dict[str, str] = {v: k for k, v in HABITAT_CATEGORY_NAMES.items()}
+
+
+def to_habitat_category(category: str) -> str:
+    """The name habitat's files use for our goal category ``category``."""
+    return HABITAT_CATEGORY_NAMES.get(category, category)
+
+
+def from_habitat_category(name: str) -> str:
+    """Our goal category for a file's category ``name`` (habitat's, or ours as older
+    compassnav files wrote it); ValueError if it is no goal category."""
+    category = _FROM_HABITAT.get(name, name)
+    if category not in GOAL_CATEGORIES:
+        expected = sorted({to_habitat_category(c) for c in GOAL_CATEGORIES})
+        raise ValueError(f"unknown object category {name!r}; expected one of {expected}")
+    return category
+
+
 def goals_key(scene_id: str, category: str) -> str:
-    """habitat's ``goals_by_category`` key: ``<scene>_<category>``."""
+    """habitat's ``goals_by_category`` key: ``<scene>_<category>`` (category as the file names it)."""
     return f"{scene_id}_{category}"
 
 
 def _goal_entry(scene_id: str, obj: SceneObject) -> dict:
     vps = np.asarray(obj.view_points, dtype=np.float64).reshape(-1, 2)
+    category = to_habitat_category(obj.category)
     return {
         "object_id": int(obj.id),
-        "object_name": f"{obj.category}_{int(obj.id)}",
-        "object_category": obj.category,
+        "object_name": f"{category}_{int(obj.id)}",
+        "object_category": category,
         "room_name": obj.room,
         "position": to_habitat_position(obj.position, float(obj.center[2])),
         "view_points": [
@@ -71,7 +99,8 @@ def save_episodes(
             raise ValueError(
                 f"episode {ep.episode_id!r}: no objects given for scene {ep.scene_id!r}"
             )
-        key = goals_key(ep.scene_id, ep.goal_category)
+        file_category = to_habitat_category(ep.goal_category)
+        key = goals_key(ep.scene_id, file_category)
         if key not in goals_by_category:
             goals_by_category[key] = [
                 _goal_entry(ep.scene_id, o)
@@ -92,7 +121,7 @@ def save_episodes(
                 "scene_id": ep.scene_id,
                 "start_position": position,
                 "start_rotation": rotation,
-                "object_category": ep.goal_category,
+                "object_category": file_category,
                 "info": {
                     "geodesic_distance": ep.geodesic_distance,
                     "euclidean_distance": ep.euclidean_distance,
@@ -117,11 +146,12 @@ def save_episodes(
                 },
             }
         )
+    task_ids = {to_habitat_category(c): i for c, i in CATEGORY_TO_TASK_ID.items()}
     doc = {
         "episodes": out,
         "goals_by_category": goals_by_category,
-        "category_to_task_category_id": dict(CATEGORY_TO_TASK_ID),
-        "category_to_scene_annotation_category_id": dict(CATEGORY_TO_TASK_ID),
+        "category_to_task_category_id": task_ids,
+        "category_to_scene_annotation_category_id": dict(task_ids),
     }
     path.parent.mkdir(parents=True, exist_ok=True)
     with gzip.open(path, "wt", encoding="utf-8") as f:
@@ -173,8 +203,9 @@ def _optional_mapping(raw: dict, key: str) -> dict:
 
 
 def _parse_episode(raw: dict, goals_by_category: dict) -> Episode:
-    scene_id, category = str(raw["scene_id"]), str(raw["object_category"])
-    key = goals_key(scene_id, category)
+    scene_id, file_category = str(raw["scene_id"]), str(raw["object_category"])
+    category = from_habitat_category(file_category)
+    key = goals_key(scene_id, file_category)
     if key not in goals_by_category:
         raise ValueError(f"no goals_by_category entry {key!r}")
     goal_list = goals_by_category[key]
@@ -212,4 +243,12 @@ def _parse_episode(raw: dict, goals_by_category: dict) -> Episode:
     )
 
 
-__all__ = ["EpisodeFileError", "goals_key", "load_episodes", "save_episodes"]
+__all__ = [
+    "HABITAT_CATEGORY_NAMES",
+    "EpisodeFileError",
+    "from_habitat_category",
+    "goals_key",
+    "load_episodes",
+    "save_episodes",
+    "to_habitat_category",
+]

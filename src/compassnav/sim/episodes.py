@@ -26,7 +26,8 @@ from compassnav.sim.navgrid import NavigableGrid
 from compassnav.sim.types import GOAL_CATEGORIES, Episode, Pose, SceneObject, wrap_angle
 
 CATEGORY_TO_TASK_ID: dict[str, int] = {
-    # habitat-lab objectnav_hm3d_v2 ids (chair 0, bed 1, plant 2, toilet 3, tv_monitor 4, sofa 5)
+    # habitat-lab objectnav_hm3d_v2 ids (chair 0, bed 1, plant 2, toilet 3, tv_monitor 4, sofa 5),
+    # keyed by our category names; episode_files writes habitat's names ("plant") into files.
     "chair": 0,
     "bed": 1,
     "potted_plant": 2,
