@@ -148,3 +148,25 @@ def test_cli_unwritable_output_is_a_one_line_error(args: list[str], tmp_path: Pa
     res = runner.invoke(app, [*args, "--out", str(blocker / "sub" / "x.png")])
     assert res.exit_code == 2
     assert "error:" in res.output and "Traceback" not in res.output
+
+
+def test_config_orderings_are_checked_at_load_time() -> None:
+    from compassnav.config import ConfigError
+    from compassnav.decision.apm import ActionProposalConfig
+
+    with pytest.raises(ConfigError, match=r"episodes: .*min_geodesic_m \(20.0\) must be below max_geodesic_m \(10.0\)"):
+        load_config(SimConfig, None, ["episodes.min_geodesic_m=20", "episodes.max_geodesic_m=10"])
+    with pytest.raises(ValueError, match="min_navigable"):
+        ActionProposalConfig(window=2, min_navigable=3)
+
+
+def test_geodesic_lookup_of_non_finite_points_is_inf_without_warnings(sim) -> None:
+    import warnings
+
+    pose = _start(sim)
+    sim.reset_to(scene_id("val", 0), pose)
+    goals = np.array([pose.position])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        d = sim.geodesic_distance(np.array([[np.nan, 1.0], [np.inf, 0.0], pose.position]), goals)
+    assert np.isinf(d[:2]).all() and d[2] < 0.05

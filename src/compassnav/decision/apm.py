@@ -96,6 +96,8 @@ class ActionProposalConfig(StrictModel):
             raise ValueError(f"theta_Delta ({self.theta_Delta}) must exceed theta_delta ({self.theta_delta})")
         if self.r_min > self.r_max:
             raise ValueError(f"r_min ({self.r_min}) must not exceed r_max ({self.r_max}): every action would be dropped")
+        if self.min_navigable > self.window:
+            raise ValueError(f"min_navigable ({self.min_navigable}) must not exceed window ({self.window})")
         return self
 
 

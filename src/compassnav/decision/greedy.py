@@ -198,6 +198,8 @@ class GreedyPolicy:
         that still brings no progress after ``escape_after`` decisions that brought none,
         the escape move replaces it (``chosen_id = ESCAPE_ID``)."""
         cfg, st = self.cfg, self.state
+        if [c.id for c in cands] != list(range(len(cands))):  # scores are indexed by id below
+            raise ValueError(f"candidate ids must be 0..{len(cands) - 1} in order, got {[c.id for c in cands]}")
         st.here = float(self.distance(np.array([[pose.x, pose.y]]))[0])
         st.visited.append((pose.x, pose.y))
         ends = self.ends(pose, [c.action for c in cands])

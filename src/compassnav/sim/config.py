@@ -53,6 +53,14 @@ class EpisodeConfig(StrictModel):
     view_point_radius: float = Field(1.0, gt=0.0, description="view points lie within this of the object (paper: 1 m)")
     max_view_points_per_object: int = Field(200, ge=1, description="subsample view points above this")
 
+    @model_validator(mode="after")
+    def _band_ordered(self) -> EpisodeConfig:
+        if self.min_geodesic_m >= self.max_geodesic_m:
+            raise ValueError(
+                f"min_geodesic_m ({self.min_geodesic_m}) must be below max_geodesic_m ({self.max_geodesic_m})"
+            )
+        return self
+
 
 class SimConfig(StrictModel):
     backend: Literal["procedural", "habitat"] = "procedural"

@@ -173,11 +173,13 @@ class DistanceField:
         cell = grid.cell_size
         vals = self.values
         h, w = vals.shape
+        finite = np.isfinite(p).all(axis=1)  # NaN / inf queries are simply unreachable
+        p = np.where(finite[:, None], p, 0.0)
         u = (p[:, 0] - grid.origin[0]) / cell - 0.5  # continuous col
         v = (p[:, 1] - grid.origin[1]) / cell - 0.5  # continuous row
         own_c = np.floor(u + 0.5).astype(np.int64)
         own_r = np.floor(v + 0.5).astype(np.int64)
-        inside = (own_r >= 0) & (own_r < h) & (own_c >= 0) & (own_c < w)
+        inside = finite & (own_r >= 0) & (own_r < h) & (own_c >= 0) & (own_c < w)
         own_val = np.full(n, np.inf)
         own_val[inside] = vals[own_r[inside], own_c[inside]]
         good = inside & np.isfinite(own_val)

@@ -104,7 +104,18 @@ class GLRenderer:
             ) from exc
         self.intrinsics = intrinsics
         self.camera_height = float(camera_height)
+        self._closed = True  # until every GL object exists: __del__ must not close half an object
+        try:
+            self._setup(mesh, intrinsics)
+        except Exception:
+            self._ctx.release()
+            raise
         self._closed = False
+
+    def _setup(self, mesh: SceneMesh, intrinsics: CameraIntrinsics) -> None:
+        """Compile the shaders, upload the mesh once and allocate the framebuffer."""
+        import moderngl
+
         ctx = self._ctx
         with ctx:  # several renderers may live in one process: make ours current
             ctx.enable(moderngl.DEPTH_TEST)

@@ -117,6 +117,7 @@ class ProceduralSimulator:
         house = self.load_house(scene_id)
         if self._renderer is not None:
             self._renderer.close()
+            self._renderer = None  # a failing make_renderer must not leave a closed one behind
         self._renderer = make_renderer(house.mesh, self._intrinsics, self.camera_height, self.config.renderer)
         self._kinematics = Kinematics(house.navgrid, self.config.agent)
         self._house = house
