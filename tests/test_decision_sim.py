@@ -108,25 +108,39 @@ def test_greedy_reached_points_match_the_simulator_even_when_parked_at_a_wall(si
     assert n_parked >= 8 and n_checked > 50
 
 
-@pytest.mark.slow
-def test_oracle_greedy_success_rate(sim):
-    """Issue 3: the oracle-greedy agent reaches the goal in at least 95% of val episodes
-    (one ObjectNav episode in each of the first 40 val houses, 160x120 frames)."""
+def _greedy_success(sim, split: str, houses: range) -> tuple[int, int, int, int]:
     cache = DistanceFieldCache()
-    n, ok, escapes, decisions = 40, 0, 0, 0
-    for i in range(n):
-        sid = scene_id("val", i)
+    n, ok, escapes, decisions = len(houses), 0, 0, 0
+    for i in houses:
+        sid = scene_id(split, i)
         house = sim.load_house(sid)
         ep = sample_objectnav_episodes(sid, house.navgrid, house.objects, 1, seed=0, config=sim.config.episodes, cache=cache)[0]
         out = evaluate_oracle_greedy(sim, ep, cache=cache)
         ok += int(out.success)
         escapes += out.escapes
         decisions += out.decisions
+    return n, ok, escapes, decisions
+
+
+@pytest.mark.slow
+def test_oracle_greedy_success_rate(sim):
+    """Issue 3: the oracle-greedy agent reaches the goal in at least 95% of val episodes
+    (one ObjectNav episode in each of the first 40 val houses, 160x120 frames)."""
+    n, ok, escapes, decisions = _greedy_success(sim, "val", range(40))
     print(f"oracle-greedy success: {ok}/{n}; escape moves {escapes}/{decisions} decisions")
     assert ok / n >= 0.95
     # the escape rule is a recovery, not the policy: most decisions take a candidate
     # (measured: 121 escapes in 465 decisions)
     assert escapes < 0.5 * decisions
+
+
+@pytest.mark.slow
+def test_oracle_greedy_success_rate_on_held_out_houses(sim):
+    """The policy's defaults were tuned on val houses 0-39: check them on houses they never
+    saw (the test split)."""
+    n, ok, _, _ = _greedy_success(sim, "test", range(30))
+    print(f"oracle-greedy success on test houses: {ok}/{n}")
+    assert ok / n >= 0.95
 
 
 def test_gendata_follows_the_same_greedy_policy(sim):
