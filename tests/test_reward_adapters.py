@@ -10,7 +10,12 @@ from types import ModuleType
 import pytest
 from pydantic import ValidationError
 
-from compassnav.reward import RewardConfig, encode_ground_truth, gap_aware_reward
+from compassnav.reward import (
+    DistanceFormatError,
+    RewardConfig,
+    encode_ground_truth,
+    gap_aware_reward,
+)
 from compassnav.reward.adapters import adapter_path, make_trl_reward_func
 
 DISTANCES = [{"0": 5.0, "1": 1.0, "2": 2.0}, [None, 3.0, 3.0, 3.0]]
@@ -108,3 +113,24 @@ def test_easyr1_sequential_single_input() -> None:
     one = module.compute_score({"response": RESPONSES[1], "response_length": 5, "ground_truth": gt})
     assert one == module.compute_score([{"response": RESPONSES[1], "ground_truth": gt}])[0]
     assert one["accuracy"] == 1.0
+
+
+DEEP_JSON = {
+    "5000-deep array": "[" * 5000 + "]" * 5000,
+    "3000 nested wrappers": '{"distances": ' * 3000 + "[1.0]" + "}" * 3000,
+    "too many wrappers": json.dumps({"distances": {"distances": {"distances": {"distances": {
+        "distances": {"distances": [1.0]}}}}}}),
+}
+
+
+@pytest.mark.parametrize("ground_truth", DEEP_JSON.values(), ids=DEEP_JSON.keys())
+def test_deeply_nested_distances_are_a_format_error(ground_truth: str) -> None:
+    """A dataset bug, reported as one: DistanceFormatError, never a RecursionError."""
+    easyr1, verl = load_by_path("easyr1"), load_by_path("verl")
+    inputs = [{"response": RESPONSES[0], "response_length": 1, "ground_truth": ground_truth}]
+    with pytest.raises(DistanceFormatError, match="nested too deeply|wrapped more than"):
+        easyr1.compute_score(inputs)
+    with pytest.raises(DistanceFormatError, match="nested too deeply|wrapped more than"):
+        verl.compute_score("compassnav/objectnav", RESPONSES[0], ground_truth, {"split": "train"})
+    with pytest.raises(DistanceFormatError, match="nested too deeply|wrapped more than"):
+        verl.compute_score("x", RESPONSES[0], "{}", extra_info={"distances": ground_truth})

@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import json
 
+import pytest
 from typer.testing import CliRunner
 
 from compassnav.cli.main import app
@@ -30,6 +31,20 @@ def test_score_rejects_bad_distances() -> None:
     result = runner.invoke(app, ["reward", "score", "--distances", "{oops", "--response", "x"])
     assert result.exit_code == 2
     assert "not valid JSON" in result.output
+
+
+@pytest.mark.parametrize(
+    "distances",
+    ["[" * 5000 + "]" * 5000, '{"distances": ' * 3000 + "[1.0]" + "}" * 3000],
+    ids=["5000-deep array", "3000 nested wrappers"],
+)
+def test_score_rejects_deeply_nested_distances(distances: str) -> None:
+    result = runner.invoke(app, ["reward", "score", "--distances", distances, "--response", "x"])
+    assert result.exit_code == 2, result.output
+    assert not isinstance(result.exception, RecursionError)
+    lines = result.output.strip().splitlines()
+    assert len(lines) == 1 and "nested too deeply" in lines[0], result.output
+    assert "Traceback" not in result.output
 
 
 def test_analyze_writes_paper_figures(tmp_path) -> None:

@@ -20,6 +20,7 @@ from compassnav.reward import (
     parse_distances,
     softmax_score,
 )
+from compassnav.reward.distances import MAX_WRAPPER_DEPTH
 
 
 def softmax_by_hand(ds: list[float], k: int, tau: float) -> float:
@@ -118,6 +119,22 @@ def test_public_layout_moves_last_key_to_turn_around() -> None:
 def test_parse_distances_rejects_bad_data(bad: object) -> None:
     with pytest.raises(DistanceFormatError):
         parse_distances(bad)
+
+
+def _wrapped(depth: int, inner: object) -> dict:
+    for _ in range(depth):
+        inner = {"distances": inner}
+    return inner
+
+
+def test_parse_distances_bounds_wrapper_depth() -> None:
+    assert parse_distances(_wrapped(MAX_WRAPPER_DEPTH, [1.0])).distances == (1.0,)
+    assert parse_distances(json.dumps({"distances": json.dumps(_wrapped(2, [1.0]))})).ids == (0,)
+    with pytest.raises(DistanceFormatError, match="wrapped more than"):
+        parse_distances(_wrapped(MAX_WRAPPER_DEPTH + 1, [1.0]))
+    deep = _wrapped(3000, [1.0])  # a Python object: no JSON parser involved
+    with pytest.raises(DistanceFormatError, match="wrapped more than"):
+        parse_distances(deep)
 
 
 def test_ground_truth_round_trip() -> None:

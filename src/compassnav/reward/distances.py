@@ -8,7 +8,9 @@ trainer's ground-truth column. :func:`parse_distances` turns all of them into on
 rewards drop such candidates from the softmax and give 0 when one is chosen.
 
 Malformed distances are a dataset bug, not policy output, so they raise
-:class:`DistanceFormatError` with the offending entry instead of silently scoring 0.
+:class:`DistanceFormatError` with the offending entry instead of silently scoring 0. That
+includes JSON nested too deeply for the parser and more than :data:`MAX_WRAPPER_DEPTH`
+wrappers: no input reaches the trainer or the CLI as a ``RecursionError``.
 """
 
 from __future__ import annotations
@@ -24,6 +26,10 @@ import numpy as np
 
 DISTANCE_KEYS = ("distances", "action_to_goal_dis")
 """Keys under which a wrapper object carries the distance map (ours, the public schema's)."""
+
+MAX_WRAPPER_DEPTH = 4
+"""Most ``{"distances": ...}`` wrappers read around one vector; ours writes one, and a
+trainer may wrap that once more. Deeper nesting is a dataset bug, not a shape to search."""
 
 TURN_AROUND_ID = 0
 """Candidate id of the turn-around action (DESIGN.md data contract)."""
@@ -103,19 +109,36 @@ def _to_distance(value: Any, key: Any) -> float:
     return d if math.isfinite(d) else math.nan
 
 
-def _unwrap(obj: Any) -> Any:
+def _decode(obj: Any) -> Any:
+    """Bytes and JSON text -> Python objects; anything else as it is."""
     if isinstance(obj, (bytes, bytearray)):
-        obj = obj.decode("utf-8")
-    if isinstance(obj, str):
         try:
-            obj = json.loads(obj)
-        except json.JSONDecodeError as exc:
-            raise DistanceFormatError(f"distances are not valid JSON: {exc}") from None
-    if isinstance(obj, Mapping):
-        for key in DISTANCE_KEYS:
-            if key in obj:
-                return _unwrap(obj[key])
-    return obj
+            obj = obj.decode("utf-8")
+        except UnicodeDecodeError as exc:
+            raise DistanceFormatError(f"distances are not UTF-8 text: {exc}") from None
+    if not isinstance(obj, str):
+        return obj
+    try:
+        return json.loads(obj)
+    except RecursionError:
+        raise DistanceFormatError("distances are nested too deeply to be read as JSON") from None
+    except ValueError as exc:  # JSONDecodeError, and ints past Python's digit limit
+        raise DistanceFormatError(f"distances are not valid JSON: {exc}") from None
+
+
+def _unwrap(obj: Any) -> Any:
+    """Peel ``{"distances": ...}`` wrappers (and JSON text inside them) off the vector."""
+    for _ in range(MAX_WRAPPER_DEPTH + 1):
+        obj = _decode(obj)
+        if not isinstance(obj, Mapping):
+            return obj
+        key = next((k for k in DISTANCE_KEYS if k in obj), None)
+        if key is None:
+            return obj
+        obj = obj[key]
+    raise DistanceFormatError(
+        f"distances are wrapped more than {MAX_WRAPPER_DEPTH} levels deep in {DISTANCE_KEYS} keys"
+    )
 
 
 def parse_distances(obj: Any, *, zero_is_last_key: bool = False) -> DistanceVector:
