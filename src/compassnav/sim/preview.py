@@ -63,7 +63,7 @@ def draw_panel(obs: Observation, house, out: Path, title: str) -> Path:
         if oid == 0 or oid not in by_id:
             continue
         rows, cols = np.nonzero(obs.instance == oid)
-        axes[1, 0].text(cols.mean(), rows.mean(), by_id[oid], color="white", fontsize=8, ha="center",
+        axes[1, 0].text(cols.mean(), rows.mean(), by_id[oid].replace("_", " "), color="white", fontsize=8, ha="center",
                         bbox={"facecolor": "black", "alpha": 0.5, "pad": 1})
     axes[1, 0].set_title("instances")
     for ax in axes.flat[:3]:
