@@ -4,6 +4,7 @@ the distance order, and the batched forms equal the scalar ones."""
 from __future__ import annotations
 
 import math
+import re
 
 import numpy as np
 import pytest
@@ -27,6 +28,7 @@ from compassnav.reward import (
     score_batch,
     score_response,
 )
+from compassnav.reward.answer import NAME_PROBE_CHARS, scan_tags
 
 FAST = settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
@@ -83,6 +85,33 @@ def test_any_text_scores_in_unit_range(text, distances, kind) -> None:
     assert in_unit(s.overall) and in_unit(s.accuracy) and in_unit(s.format)
     (b,) = score_batch([text], [distances], cfg)
     assert b.overall == pytest.approx(s.overall, abs=1e-12)
+
+
+REFERENCE_TAG_RE = re.compile(r"<\s*(/\s*)?(think|answer)\s*>", re.ASCII)
+"""The tag grammar as one regex: what the hand-written, counted scanner must agree with."""
+TAG_PIECES = ["<", ">", "/", " ", "\t", "\n", "think", "answer", "thin", "answe", "x", "٣"]
+
+
+@FAST
+@given(st.one_of(responses, st.lists(st.sampled_from(TAG_PIECES), max_size=40).map("".join)))
+def test_tag_scanner_matches_the_tag_grammar(text) -> None:
+    scan = scan_tags(text)
+    expected = [(m.group(2), m.group(1) is not None, m.start(), m.end())
+                for m in REFERENCE_TAG_RE.finditer(text)]
+    assert [(t.name, t.closing, t.start, t.end) for t in scan.tags] == expected
+    assert len(text) <= scan.chars_examined <= len(text) + (1 + NAME_PROBE_CHARS) * text.count("<")
+
+
+@FAST
+@given(responses)
+def test_a_choice_only_comes_from_an_answer_after_thinking(text) -> None:
+    parsed = parse_answer(text)
+    if parsed.choice is not None:
+        tags = scan_tags(text).tags
+        (answer_open,) = [t for t in tags if t.name == "answer" and not t.closing]
+        thinks = [t for t in tags if t.name == "think"]
+        assert all(t.end <= answer_open.start for t in thinks)
+        assert not thinks or thinks[-1].closing
 
 
 feasible_lists = st.lists(st.floats(-100.0, 1000.0), min_size=1, max_size=10)

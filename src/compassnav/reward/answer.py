@@ -6,13 +6,19 @@ and around them; the authors' code strips it for the larger Qwen models. A respo
 is *well formed* when it is exactly one think block followed by exactly one answer
 block holding a non-negative integer, with only whitespace around them.
 
-The chosen index is read from the answer block even when the think block is missing,
-but never from a response with more than one answer block: hedging with several
-answers must not collect a reward.
+The chosen index comes only from an answer block that stands after the reasoning: after
+every think tag, the last of which closes the think block. An answer inside the think
+block (the policy musing "maybe <answer>2</answer>"), inside one left open, or before it
+is part of the reasoning or a guess, not the decision, and gives no choice. The think
+block may be missing (the index is still read), but a response with more than one
+answer block, wherever they stand, gives none: hedging with several answers must not
+collect a reward.
 
-Tags are found with one linear regex scan and paired by a token walk, so run time
-stays linear in the text length for any input (no backtracking blow-up on nested or
-unclosed tags).
+Tags are found by :func:`scan_tags`, a single forward pass that jumps from one ``<`` to
+the next and never revisits a character except the one that ends a failed tag, then
+paired by a walk over the tags; run time stays linear in the text length for any input
+(no backtracking blow-up on nested, repeated or unclosed tags). The scan reports how many
+characters it looked at, so its linearity is tested by counting, not by timing.
 """
 
 from __future__ import annotations
@@ -20,7 +26,12 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass
 
-TAG_RE = re.compile(r"<\s*(/\s*)?(think|answer)\s*>", re.ASCII)
+TAG_NAMES = ("think", "answer")
+TAG_OPEN, TAG_CLOSE, TAG_SLASH = "<", ">", "/"
+SPACE_RE = re.compile(r"\s*", re.ASCII)
+"""A run of ASCII whitespace; one greedy character class, so matching it never backtracks."""
+NAME_PROBE_CHARS = sum(len(name) for name in TAG_NAMES)
+"""Most characters compared while trying the tag names at one position."""
 INTEGER_RE = re.compile(r"[0-9]+", re.ASCII)
 MAX_ID_DIGITS = 9
 """Longer digit strings are no candidate id; also keeps int() far from its size limit."""
@@ -36,9 +47,11 @@ class ParsedAnswer:
     """What a response says.
 
     ``choice`` is the chosen candidate id or None (missing, several answers, not an
-    integer). ``think`` is the reasoning text of the single think block, if any.
-    ``layout_ok`` says the text is one think block then one answer block and nothing
-    else; ``integer_answer`` says the single answer block holds only digits;
+    integer, or an answer inside or before the think block). ``think`` is the reasoning
+    text of the single think block, if any. ``answer_text`` is the raw text of the single
+    answer block when it stands after the reasoning, else None. ``layout_ok`` says the
+    text is one think block then one answer block and nothing else; ``integer_answer``
+    says that answer block (single, after the reasoning) holds only digits;
     ``well_formed`` is both.
     """
 
@@ -61,14 +74,64 @@ class _Tag:
     end: int
 
 
-def _tags(text: str) -> list[_Tag]:
-    return [
-        _Tag(m.group(2), m.group(1) is not None, m.start(), m.end())
-        for m in TAG_RE.finditer(text)
-    ]
+@dataclass(frozen=True)
+class TagScan:
+    """The think / answer tags of a text, in order, and the work it took to find them.
+
+    ``chars_examined`` counts the text positions the scan reads (one tag attempt reading a
+    position several times counts it once, names tried count their full length): each
+    position is read once, except that a ``<`` which starts no tag costs at most
+    one more for the character that ended it plus :data:`NAME_PROBE_CHARS` for the names
+    tried, so ``chars_examined <= len(text) + (1 + NAME_PROBE_CHARS) * text.count("<")``.
+    """
+
+    tags: tuple[_Tag, ...]
+    chars_examined: int
 
 
-def _blocks(tags: list[_Tag], name: str) -> list[tuple[_Tag, _Tag]] | None:
+def _skip_space(text: str, start: int) -> int:
+    return SPACE_RE.match(text, start).end()
+
+
+def _tag_at(text: str, pos: int) -> tuple[_Tag | None, int, int]:
+    """Read a tag at ``text[pos] == "<"``: ``<\\s*(/\\s*)?(think|answer)\\s*>``.
+
+    Returns the tag (None if there is none), where scanning resumes, and the characters
+    examined. Everything before the resume point is whitespace, ``/`` or a tag name, so
+    no ``<`` is skipped; on a failure it is the character that did not fit.
+    """
+    i = _skip_space(text, pos + 1)
+    closing = text.startswith(TAG_SLASH, i)
+    if closing:
+        i = _skip_space(text, i + 1)
+    name = next((n for n in TAG_NAMES if text.startswith(n, i)), None)
+    probed = NAME_PROBE_CHARS
+    if name is not None:
+        i = _skip_space(text, i + len(name))
+        if text.startswith(TAG_CLOSE, i):
+            end = i + 1
+            return _Tag(name, closing, pos, end), end, end - pos + probed
+    examined = min(i + 1, len(text)) - pos + probed
+    return None, i, examined
+
+
+def scan_tags(text: str) -> TagScan:
+    """All think / answer tags of ``text`` in one forward pass (see :class:`TagScan`)."""
+    tags: list[_Tag] = []
+    examined = 0
+    start = 0
+    while True:
+        pos = text.find(TAG_OPEN, start)
+        if pos < 0:
+            return TagScan(tuple(tags), examined + len(text) - start)
+        examined += pos - start  # the "<" itself is the tag attempt's first position
+        tag, start, cost = _tag_at(text, pos)
+        examined += cost
+        if tag is not None:
+            tags.append(tag)
+
+
+def _blocks(tags: tuple[_Tag, ...], name: str) -> list[tuple[_Tag, _Tag]] | None:
     """The ``name`` blocks as (open, close) pairs; None if that tag is unbalanced or
     nested (an open tag not directly followed by its close among ``name`` tags)."""
     own = [t for t in tags if t.name == name]
@@ -82,17 +145,29 @@ def _blocks(tags: list[_Tag], name: str) -> list[tuple[_Tag, _Tag]] | None:
     return pairs
 
 
+def _after_thinking(tags: tuple[_Tag, ...], answer_open: _Tag) -> bool:
+    """The answer opens after every think tag, and the last think tag closes a block: it
+    is neither inside a think block (closed or left open) nor before one."""
+    last_think = next((t for t in reversed(tags) if t.name == "think"), None)
+    return last_think is None or (last_think.closing and last_think.end <= answer_open.start)
+
+
 def parse_answer(text: object) -> ParsedAnswer:
-    """Parse a response; never raises (non-strings are treated as empty responses)."""
+    """Parse a response; never raises (non-strings are treated as empty responses).
+
+    The choice is read only from the single answer block, and only when it stands after
+    the reasoning (:func:`_after_thinking`); an answer inside or before the think block
+    gives no choice and no format credit for its digits.
+    """
     if not isinstance(text, str):
         return ParsedAnswer(None, None, None, layout_ok=False, integer_answer=False)
-    tags = _tags(text)
+    tags = scan_tags(text).tags
     answers = _blocks(tags, "answer")
     thinks = _blocks(tags, "think")
     answer_text = None
     choice = None
     integer_answer = False
-    if answers is not None and len(answers) == 1:
+    if answers is not None and len(answers) == 1 and _after_thinking(tags, answers[0][0]):
         opening, closing = answers[0]
         answer_text = text[opening.end : closing.start]
         stripped = answer_text.strip()
