@@ -452,3 +452,14 @@ def test_unknown_category_in_file_is_rejected(tmp_path, scene, name):
         json.dump(_plain_habitat_doc(name, objects[-1]), f)
     with pytest.raises(EpisodeFileError, match=rf"odd\.json\.gz.*unknown object category '{name}'"):
         load_episodes(path)
+
+
+def test_goals_are_keyed_like_habitat_lab_and_basenames_must_not_collide(tmp_path):
+    """habitat-lab looks goals up under ``basename(scene_id)_<category>``."""
+    assert goals_key("procedural/val/00003", "plant") == "00003_plant"
+    from compassnav.sim.episode_sets import sample_episode_set
+
+    val, objs_val = sample_episode_set("objectnav", "val", 1, seed=0, num_scenes=1)
+    test, objs_test = sample_episode_set("objectnav", "test", 1, seed=0, num_scenes=1)
+    with pytest.raises(ValueError, match="share a basename"):
+        save_episodes(tmp_path / "mixed.json.gz", val + test, {**objs_val, **objs_test})

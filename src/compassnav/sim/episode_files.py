@@ -15,7 +15,7 @@ from __future__ import annotations
 import gzip
 import json
 import math
-from pathlib import Path
+from pathlib import Path, PurePosixPath
 
 import numpy as np
 
@@ -62,8 +62,9 @@ def from_habitat_category(name: str) -> str:
 
 
 def goals_key(scene_id: str, category: str) -> str:
-    """habitat's ``goals_by_category`` key: ``<scene>_<category>`` (category as the file names it)."""
-    return f"{scene_id}_{category}"
+    """habitat-lab's ``goals_by_category`` key, ``ObjectGoalNavEpisode.goals_key``:
+    ``<basename of the scene id>_<category>`` (category as the file names it)."""
+    return f"{PurePosixPath(scene_id).name}_{category}"
 
 
 def _goal_entry(scene_id: str, obj: SceneObject) -> dict:
@@ -94,6 +95,11 @@ def save_episodes(
     path = Path(path)
     goals_by_category: dict[str, list[dict]] = {}
     out = []
+    by_basename: dict[str, str] = {}
+    for sid in sorted({ep.scene_id for ep in episodes}):
+        other = by_basename.setdefault(PurePosixPath(sid).name, sid)
+        if other != sid:  # habitat keys goals by the scene's basename: they would collide
+            raise ValueError(f"scenes {other!r} and {sid!r} share a basename; write them to separate files")
     for ep in episodes:
         if ep.scene_id not in objects_by_scene:
             raise ValueError(
