@@ -26,6 +26,8 @@ def test_demo_writes_dataset_stats_exports_and_reward_analysis(tmp_path: Path) -
         assert manifest["counts"]["samples"] > 0
         assert manifest["counts"]["success_rate"] >= 0.5
     assert (out / "preview.png").stat().st_size > 10_000
+    decisions = sorted((out / "decide").glob("step_*.png"))
+    assert decisions and decisions[0].name == "step_000.png"
     assert (out / "stats" / "stats.md").read_text().count("|") > 10
     assert list((out / "export" / "compassnav-public").glob("*.parquet"))
     assert (out / "reward" / "figure4_reward_comparison.png").exists()

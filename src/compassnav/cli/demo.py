@@ -1,6 +1,7 @@
 """`compassnav demo`: the main job on the embedded default, end to end, in a few minutes.
 
-It previews a house, generates a small Compass-Data-RFT set for ObjectNav and for
+It previews a house, draws a few oracle-greedy decisions (the arrows the policy chooses
+among, the chosen one highlighted), generates a small Compass-Data-RFT set for ObjectNav and for
 Instance-Image-Goal navigation (dense candidate distances, backtracking branches),
 exports it to the authors' public schema and to EasyR1, writes its statistics and the
 reward analysis, and prints where everything is. Rerunning resumes finished work.
@@ -12,12 +13,14 @@ from pathlib import Path
 
 import typer
 
-from compassnav.cli.common import ConfigOption, OverrideOption, fail, user_errors
+from compassnav.cli.common import ConfigOption, OverrideOption, user_errors
 
 DEMO_OBJECTNAV_EPISODES = 16
 DEMO_IIN_EPISODES = 4
 DEMO_WORKERS = 2
 DEMO_PREVIEW_SCENE = 3  # val scene shown in the preview panel
+DEMO_DECISIONS = 8  # oracle-greedy decisions drawn to show the decision space
+SIM_SECTION = "sim."  # GenDataConfig overrides of the simulator, which decide takes bare
 DEMO_EXPORTS = ("compassnav-public", "easyr1")
 
 
@@ -39,10 +42,12 @@ def demo(
     config: Path | None = ConfigOption,
     override: list[str] = OverrideOption,
 ) -> None:
-    """Preview a house, generate Compass-Data (ObjectNav + IIN), export it, and analyse it."""
+    """Preview a house, show oracle-greedy decisions, generate Compass-Data (ObjectNav + IIN),
+    export it, and analyse it."""
     from rich.console import Console
     from rich.table import Table
 
+    from compassnav.cli.decide import decide
     from compassnav.cli.reward import analyze
     from compassnav.data.exports import export
     from compassnav.data.stats import write_stats
@@ -50,26 +55,28 @@ def demo(
 
     console = Console()
     out.mkdir(parents=True, exist_ok=True)
-    try:
-        console.print("[bold]1/5[/] simulator preview of a val house")
-        preview = render_preview("val", DEMO_PREVIEW_SCENE, out / "preview.png")
-        console.print("[bold]2/5[/] Compass-Data-RFT, ObjectNav (train houses)")
-        objnav = _generate("objectnav", episodes, out / "rft-objectnav", workers, config, override)
-        console.print("[bold]3/5[/] Compass-Data-RFT, Instance-Image-Goal (train houses)")
-        iin = _generate("iin", max(1, episodes // 2), out / "rft-iin", workers, config, override)
-        console.print("[bold]4/5[/] exports and dataset statistics")
-        for fmt in DEMO_EXPORTS:
-            export(out / "rft-objectnav", fmt, out / "export" / fmt, overwrite=True)
-        write_stats(out / "rft-objectnav", out / "stats")
-        console.print("[bold]5/5[/] gap-aware reward analysis (paper Figures 4 and 6)")
-        analyze(out=out / "reward", config=None, override=[])
-    except (ValueError, OSError) as exc:  # ConfigError is a ValueError
-        fail(str(exc))
+    console.print("[bold]1/6[/] simulator preview of a val house")
+    preview = render_preview("val", DEMO_PREVIEW_SCENE, out / "preview.png")
+    console.print("[bold]2/6[/] the decision space: oracle-greedy decisions on a val episode")
+    sim_overrides = [o.removeprefix(SIM_SECTION) for o in override if o.startswith(SIM_SECTION)]
+    decide(split="val", episode=0, steps=DEMO_DECISIONS, out=out / "decide", json_out=False, seed=0,
+           task="objectnav", config=None, override=sim_overrides)
+    console.print("[bold]3/6[/] Compass-Data-RFT, ObjectNav (train houses)")
+    objnav = _generate("objectnav", episodes, out / "rft-objectnav", workers, config, override)
+    console.print("[bold]4/6[/] Compass-Data-RFT, Instance-Image-Goal (train houses)")
+    iin = _generate("iin", max(1, episodes // 2), out / "rft-iin", workers, config, override)
+    console.print("[bold]5/6[/] exports and dataset statistics")
+    for fmt in DEMO_EXPORTS:
+        export(out / "rft-objectnav", fmt, out / "export" / fmt, overwrite=True)
+    write_stats(out / "rft-objectnav", out / "stats")
+    console.print("[bold]6/6[/] gap-aware reward analysis (paper Figures 4 and 6)")
+    analyze(out=out / "reward", config=None, override=[])
 
     table = Table(title="compassnav demo")
     table.add_column("what")
     table.add_column("result")
     table.add_row("house preview", str(preview))
+    table.add_row("decisions (arrows + chosen action)", str(out / "decide"))
     for name, manifest, path in (("ObjectNav RFT", objnav, "rft-objectnav"), ("IIN RFT", iin, "rft-iin")):
         counts = manifest["counts"]
         table.add_row(
