@@ -50,10 +50,7 @@ def decide(
     if task not in ("objectnav", "iin"):
         fail(f"unknown task {task!r}; expected objectnav or iin")
     sim_config = load_sim_config(config, override)
-    try:
-        sid = scene_id(split, episode)
-    except ValueError as exc:
-        fail(str(exc))
+    sid = scene_id(split, episode)  # bad split / index: a one-line error via user_errors
     sim = make_simulator(sim_config)
     cache = DistanceFieldCache()
     try:
@@ -62,11 +59,8 @@ def decide(
             fail("compassnav decide samples episodes on the procedural backend only")
         house = house_loader(sid)
         sampler = sample_objectnav_episodes if task == "objectnav" else sample_iin_episodes
-        try:
-            ep = sampler(sid, house.navgrid, house.objects, 1, seed, sim_config.episodes, cache=cache,
-                         success_distance=sim_config.success_distance)[0]
-        except ValueError as exc:
-            fail(str(exc))
+        ep = sampler(sid, house.navgrid, house.objects, 1, seed, sim_config.episodes, cache=cache,
+                     success_distance=sim_config.success_distance)[0]
         goal_img = None
         if task == "iin" and ep.goal_image_pose is not None:
             sim.reset(ep)

@@ -36,10 +36,7 @@ def preview(
     from compassnav.sim.preview import render_preview
 
     sim_config = _procedural_config(config, override)
-    try:
-        path = render_preview(split, seed, out, sim_config)
-    except ValueError as exc:
-        fail(str(exc))
+    path = render_preview(split, seed, out, sim_config)
     typer.echo(f"wrote {path}")
 
 
@@ -59,8 +56,5 @@ def episodes(
     from compassnav.sim.episode_sets import build_episode_set
 
     sim_config = _procedural_config(config, override)
-    try:
-        path, n = build_episode_set(task, split, count, seed, out, sim_config, num_scenes=scenes)
-    except ValueError as exc:
-        fail(str(exc))
+    path, n = build_episode_set(task, split, count, seed, out, sim_config, num_scenes=scenes)
     typer.echo(f"wrote {n} {task} episodes to {path}")
