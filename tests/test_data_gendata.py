@@ -66,7 +66,7 @@ def test_gendata_turns_by_the_simulators_turn_size() -> None:
                    seed=0)
     try:
         res = [r.run(u) for u in range(2)]
-        assert r.agent.sim_turn_deg == turn
+        assert r.sim.kinematics.config.turn_deg == turn
     finally:
         r.close()
     assert all(x.stats.error is None and x.stats.success for x in res)
@@ -168,7 +168,7 @@ def test_cli_generate_export_stats(tmp_path: Path) -> None:
 def test_fast_execute_matches_stepping_the_simulator() -> None:
     out = []
     for fast in ("true", "false"):
-        r = UnitRunner(load_config(GenDataConfig, None, SMALL + [f"fast_execute={fast}"]), seed=0)
+        r = UnitRunner(load_config(GenDataConfig, None, SMALL + [f"rollout.fast_execute={fast}"]), seed=0)
         try:
             out.append([r.run(u) for u in (0, 1)])
         finally:

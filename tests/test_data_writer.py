@@ -142,7 +142,7 @@ def test_generate_refuses_units_beyond_the_split(tmp_path: Path) -> None:
     from compassnav.config import load_config
     from compassnav.data.config import GenDataConfig
     from compassnav.data.generate import SplitTooSmallError, check_units_fit_split, generate_dataset
-    from compassnav.sim.scenes import split_size
+    from compassnav.sim.procedural.scenes import split_size
 
     last = split_size("val") - 1
     cfg = load_config(GenDataConfig, None, ["split=val", f"scene_offset={last}"])

@@ -47,7 +47,7 @@ def analytic_depth(k: CameraIntrinsics, walls: list[tuple[float, float, float]] 
 
 CFG = ActionProposalConfig()
 LINE = ActionProposalConfig(agent_radius=0.0)  # VLMNav's line rays, for exact ray geometry
-R = CFG.agent_radius
+R = CFG.clearance  # the default agent's radius: the config derives it from the simulator
 
 
 def test_open_floor_gives_r_max_everywhere():

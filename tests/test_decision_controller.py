@@ -8,6 +8,7 @@ import pytest
 
 from compassnav.decision import PolarAction
 from compassnav.decision.controller import num_primitive_steps, translate
+from compassnav.sim.config import AgentConfig
 from compassnav.sim.types import PrimitiveAction
 
 L, R, F = PrimitiveAction.TURN_LEFT, PrimitiveAction.TURN_RIGHT, PrimitiveAction.MOVE_FORWARD
@@ -42,7 +43,7 @@ def test_algorithm_1_table(r, theta_deg, turns, forwards):
 
 
 def test_turns_before_forwards_and_custom_primitives():
-    prims = translate(PolarAction(1.0, math.radians(-50)), turn_deg=10, forward_step=0.5)
+    prims = translate(PolarAction(1.0, math.radians(-50)), AgentConfig(turn_deg=10, forward_step=0.5))
     assert prims == [R] * 5 + [F] * 2
 
 
@@ -55,4 +56,4 @@ def test_polar_action_normalises_and_validates():
     with pytest.raises(ValueError):
         PolarAction(float("nan"), 0.0)
     with pytest.raises(ValueError):
-        translate(PolarAction(1.0, 0.0), turn_deg=0)
+        AgentConfig(turn_deg=0)  # turn and step sizes are validated where they are configured

@@ -87,11 +87,11 @@ def test_reached_points_use_the_simulators_turn_and_step_sizes():
     """With 15-degree turns, a candidate at 40 degrees takes ceil(40/15) = 3 turns (45 deg),
     not ceil(40/30) = 2 (60 deg): predicting with the default sizes would land elsewhere."""
     from compassnav.config import load_config
-    from compassnav.decision.controller import sim_kinematics
     from compassnav.decision.oracle import reached_points
     from compassnav.sim.config import SimConfig
-    from compassnav.sim.episode_sets import sample_episode_set
     from compassnav.sim.factory import make_simulator
+    from compassnav.sim.kinematics import Kinematics
+    from compassnav.sim.procedural.episode_sets import sample_episode_set
 
     cfg = load_config(SimConfig, None, ["camera.width=64", "camera.height=48", "agent.turn_deg=15"])
     episodes, _ = sample_episode_set("objectnav", "val", 1, seed=0, config=cfg, num_scenes=1)
@@ -100,8 +100,8 @@ def test_reached_points_use_the_simulators_turn_and_step_sizes():
         pose = sim.pose
         cand = Candidate(1, PolarAction(0.5, math.radians(40)), (0.0, 0.0), False)
         by_sim = reached_points(sim, [cand], pose)[0]
-        by_grid = reached_points(sim.navgrid, [cand], pose, kinematics=sim_kinematics(sim))[0]
-        default_grid = reached_points(sim.navgrid, [cand], pose)[0]
+        by_grid = reached_points(sim.kinematics, [cand], pose)[0]
+        default_grid = reached_points(Kinematics(sim.navgrid), [cand], pose)[0]
         assert sim.pose == pose  # the agent is put back
     np.testing.assert_allclose(by_grid, by_sim, atol=1e-9)
     assert np.hypot(*(by_sim - pose.position)) > 0.2  # this start is open ahead-left

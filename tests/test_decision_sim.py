@@ -8,21 +8,15 @@ import math
 import numpy as np
 import pytest
 
-from compassnav.decision import ExploredMap, execute, propose
+from compassnav.decision import ESCAPE_ID, ExploredMap, execute, propose
 from compassnav.decision.controller import dry_run
-from compassnav.decision.greedy import (
-    ESCAPE_ID,
-    GreedyConfig,
-    evaluate_oracle_greedy,
-    reached_ends,
-    run_oracle_greedy,
-)
-from compassnav.decision.oracle import annotate
+from compassnav.decision.oracle import annotate, reached_points
+from compassnav.rollout import OracleAgentConfig, oracle_greedy, summarize
 from compassnav.sim.config import SimConfig
 from compassnav.sim.episodes import sample_objectnav_episodes
 from compassnav.sim.geodesic import DistanceField, DistanceFieldCache
+from compassnav.sim.procedural.scenes import scene_id
 from compassnav.sim.procedural.simulator import ProceduralSimulator
-from compassnav.sim.scenes import scene_id
 from compassnav.sim.types import Pose, PrimitiveAction
 
 
@@ -55,7 +49,7 @@ def test_candidates_navigable_and_reachable_or_collision_reported(sim):
                 sim.reset_to(sid, pose)
                 ex = execute(sim, c.action)
                 # the grid dry run of Algorithm 1 replays the simulator's own kinematics: exact
-                expect = dry_run(house.navgrid, pose, c.action)
+                expect = dry_run(sim.kinematics, pose, c.action)
                 assert (ex.final_pose.x, ex.final_pose.y) == (expect.x, expect.y)
                 asked = 0.25 * math.ceil(c.r / 0.25 - 1e-9)
                 reached_all = abs(ex.moved - asked) < 1e-3
@@ -94,16 +88,16 @@ def test_greedy_reached_points_match_the_simulator_even_when_parked_at_a_wall(si
                 emap = ExploredMap.for_navgrid(house.navgrid)
                 emap.update(obs.depth, sim.intrinsics, sim.camera_height, here)
                 cands = propose(obs.depth, sim.intrinsics, sim.camera_height, here, emap)
-                ends = reached_ends(sim, cands, here)
+                ends = reached_points(sim.kinematics, cands, here)
                 if yaw == -math.pi:  # the oracle's reached-point annotation: same dry run
                     goal = free[:1]
                     field = DistanceField(house.navgrid, goal)
-                    via_grid = annotate(cands, here, goal, field, reached_by=house.navgrid)
+                    via_grid = annotate(cands, here, goal, field, reached_by=sim.kinematics)
                     assert via_grid == annotate(cands, here, goal, field, reached_by=sim)
                 for c, end in zip(cands, ends, strict=True):
                     sim.reset_to(sid, here)
                     got = execute(sim, c.action).final_pose
-                    assert math.hypot(got.x - end.x, got.y - end.y) < 1e-9
+                    assert math.hypot(got.x - end[0], got.y - end[1]) < 1e-9
                     n_checked += 1
     assert n_parked >= 8 and n_checked > 50
 
@@ -115,7 +109,7 @@ def _greedy_success(sim, split: str, houses: range) -> tuple[int, int, int, int]
         sid = scene_id(split, i)
         house = sim.load_house(sid)
         ep = sample_objectnav_episodes(sid, house.navgrid, house.objects, 1, seed=0, config=sim.config.episodes, cache=cache)[0]
-        out = evaluate_oracle_greedy(sim, ep, cache=cache)
+        out = summarize(oracle_greedy(sim, ep, fields=cache))
         ok += int(out.success)
         escapes += out.escapes
         decisions += out.decisions
@@ -161,14 +155,17 @@ def test_gendata_follows_the_same_greedy_policy(sim):
             sid = scene_id("val", i)
             house = sim.load_house(sid)
             ep = sample_objectnav_episodes(sid, house.navgrid, house.objects, 1, seed=0, config=sim.config.episodes, cache=cache)[0]
-            steps = list(run_oracle_greedy(sim, ep, None, GreedyConfig(), cache))
+            steps = list(oracle_greedy(sim, ep, OracleAgentConfig(), cache))
             res = runner.run(i)
             assert res.stats.error is None and res.stats.success
-            expect = [(r.step, r.pose.to_list()) for r in steps if r.chosen_id != ESCAPE_ID]
+            expect, seen = [], set()
+            for r in steps:  # GenData records each state once, and no escape move
+                if not r.choice.escape and tuple(r.pose.to_list()) not in seen:
+                    expect.append((r.view.step, r.pose.to_list()))
+                    seen.add(tuple(r.pose.to_list()))
             assert [(s.step, list(s.pose)) for s in res.samples] == expect
-            escapes = sum(r.chosen_id == ESCAPE_ID for r in steps)
+            escapes = sum(r.choice.escape for r in steps)
             assert res.stats.filtered.get("escape_decision", 0) == escapes
-            assert all(r.escape is not None for r in steps if r.chosen_id == ESCAPE_ID)
             n_escapes += escapes
     finally:
         runner.close()
@@ -213,8 +210,6 @@ def test_greedy_moves_and_predicts_with_the_simulators_turn_size():
     """Turn and step sizes come from the simulator: on a 15-degree simulator the agent
     executes 15-degree turns, and the point it predicted for the chosen action (its
     ``reached_distances``) is where the simulator put it."""
-    from compassnav.decision.greedy import sim_kinematics
-
     s = ProceduralSimulator(SimConfig.model_validate({"camera": {"width": 160, "height": 120},
                                                       "agent": {"turn_deg": TURN_15}}))
     try:
@@ -222,19 +217,19 @@ def test_greedy_moves_and_predicts_with_the_simulators_turn_size():
         house = s.load_house(sid)
         cache = DistanceFieldCache()
         ep = sample_objectnav_episodes(sid, house.navgrid, house.objects, 1, seed=0, config=s.config.episodes, cache=cache)[0]
-        recs = list(run_oracle_greedy(s, ep, 12, GreedyConfig.for_sim(s.config), cache))
-        assert sim_kinematics(s).config.turn_deg == TURN_15
+        recs = list(oracle_greedy(s, ep, fields=cache, max_decisions=12))
+        assert s.kinematics.config.turn_deg == TURN_15
         field = cache.get(house.navgrid, ep.goal_view_points)
         rows, n_turned = [], 0
         for r in recs:
-            action = r.escape if r.escape is not None else r.candidates[r.chosen_id].action
+            action = r.choice.action
             rows.append((action.theta, [p.name for p in r.execution.primitives]))
             n_turned += int(action.theta != 0.0)
             turns = round(math.degrees(abs(math.remainder(r.execution.final_pose.yaw - r.pose.yaw, 2 * math.pi))) / TURN_15)
             assert turns <= 12  # yaw moves in whole 15-degree steps
-            if r.escape is None:
+            if not r.choice.escape:
                 here = field.lookup(np.array([[r.execution.final_pose.x, r.execution.final_pose.y]]))[0]
-                assert here == pytest.approx(r.reached_distances[r.chosen_id], abs=1e-9)
+                assert here == pytest.approx(r.choice.reached[r.choice.candidate_id], abs=1e-9)
         _check_turns_match(rows, TURN_15)
         assert n_turned > 0
     finally:
@@ -263,11 +258,14 @@ def test_decide_cli_uses_the_simulators_turn_size(tmp_path):
         assert sum(p != "MOVE_FORWARD" for p in prims) == (round(t) if whole else math.ceil(t))
 
 
-def test_gendata_rejects_an_apm_radius_other_than_the_agents():
-    from compassnav.config import ConfigError, load_config
+def test_the_apm_clears_the_simulated_agents_radius_unless_set():
+    """``rollout.apm.agent_radius`` is derived from the simulator (None), never a copy that
+    must be kept equal; 0 keeps VLMNav's line rays."""
+    from compassnav.config import load_config
     from compassnav.data.config import GenDataConfig
 
-    with pytest.raises(ConfigError, match="apm.agent_radius"):
-        load_config(GenDataConfig, None, ["sim.agent.radius=0.2"])
-    assert load_config(GenDataConfig, None, ["sim.agent.radius=0.2", "apm.agent_radius=0.2"]).apm.agent_radius == 0.2
-    assert load_config(GenDataConfig, None, ["apm.agent_radius=0"]).apm.agent_radius == 0.0
+    cfg = load_config(GenDataConfig, None, ["sim.agent.radius=0.2"])
+    assert cfg.rollout.apm.agent_radius is None
+    assert cfg.rollout.apm.for_agent(cfg.sim.agent.radius).agent_radius == 0.2
+    line = load_config(GenDataConfig, None, ["rollout.apm.agent_radius=0"]).rollout.apm
+    assert line.for_agent(0.2).agent_radius == 0.0

@@ -346,7 +346,8 @@ def test_episodes_on_a_real_house(tmp_path):
 
 
 def test_episode_sets_share_the_task_list_of_episodes():
-    from compassnav.sim import episode_sets, episodes
+    from compassnav.sim import episodes
+    from compassnav.sim.procedural import episode_sets
 
     assert episode_sets.TASKS is episodes.TASKS
 
@@ -457,7 +458,7 @@ def test_unknown_category_in_file_is_rejected(tmp_path, scene, name):
 def test_goals_are_keyed_like_habitat_lab_and_basenames_must_not_collide(tmp_path):
     """habitat-lab looks goals up under ``basename(scene_id)_<category>``."""
     assert goals_key("procedural/val/00003", "plant") == "00003_plant"
-    from compassnav.sim.episode_sets import sample_episode_set
+    from compassnav.sim.procedural.episode_sets import sample_episode_set
 
     val, objs_val = sample_episode_set("objectnav", "val", 1, seed=0, num_scenes=1)
     test, objs_test = sample_episode_set("objectnav", "test", 1, seed=0, num_scenes=1)

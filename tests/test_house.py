@@ -24,7 +24,7 @@ from compassnav.sim.procedural import (
 )
 from compassnav.sim.procedural.furniture import door_clearance
 from compassnav.sim.procedural.layout import MAX_SIDE
-from compassnav.sim.scenes import house_seed
+from compassnav.sim.procedural.scenes import house_seed
 
 SEEDS = (
     [house_seed("train", i) for i in range(300)]

@@ -11,7 +11,7 @@ from compassnav.sim.mesh import Material
 from compassnav.sim.procedural import GOAL_CATEGORIES, generate_house
 from compassnav.sim.procedural.models import BUILDERS, build_model
 from compassnav.sim.procedural.primitives import box, cone, cylinder, sphere, tri_normals
-from compassnav.sim.scenes import house_seed
+from compassnav.sim.procedural.scenes import house_seed
 
 MESH_SEEDS = [0, 1, 2, 3, 17, 99, house_seed("val", 3), house_seed("test", 7)]
 MIN_TRIANGLES, MAX_TRIANGLES = 1_000, 25_000

@@ -13,10 +13,10 @@ from compassnav.cli.main import app
 from compassnav.config import load_config
 from compassnav.sim.config import SimConfig
 from compassnav.sim.episode_files import load_episodes
-from compassnav.sim.episode_sets import sample_episode_set
 from compassnav.sim.factory import make_simulator
+from compassnav.sim.procedural.episode_sets import sample_episode_set
+from compassnav.sim.procedural.scenes import scene_id
 from compassnav.sim.protocol import Simulator
-from compassnav.sim.scenes import scene_id
 from compassnav.sim.types import Pose, PrimitiveAction
 
 SMALL = ["camera.width=160", "camera.height=120"]

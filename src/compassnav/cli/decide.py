@@ -35,51 +35,48 @@ def decide(
     import numpy as np
     from PIL import Image
 
-    from compassnav.decision.greedy import GreedyConfig, run_oracle_greedy
     from compassnav.decision.overlay import (
         compose_iin,
         draw_candidates,
         draw_escape,
         escape_caption,
     )
+    from compassnav.rollout import OracleAgentConfig, oracle_greedy
     from compassnav.sim.episodes import sample_iin_episodes, sample_objectnav_episodes
     from compassnav.sim.factory import make_simulator
     from compassnav.sim.geodesic import DistanceFieldCache
-    from compassnav.sim.scenes import scene_id
 
     if task not in ("objectnav", "iin"):
         fail(f"unknown task {task!r}; expected objectnav or iin")
     sim_config = load_sim_config(config, override)
-    sid = scene_id(split, episode)  # bad split / index: a one-line error via user_errors
     sim = make_simulator(sim_config)
     cache = DistanceFieldCache()
     try:
-        house_loader = getattr(sim, "load_house", None)
-        if house_loader is None:
-            fail("compassnav decide samples episodes on the procedural backend only")
-        house = house_loader(sid)
+        sid = sim.scenes(split)[episode]  # bad split / index: a one-line error via user_errors
+        sim.load_scene(sid)
         sampler = sample_objectnav_episodes if task == "objectnav" else sample_iin_episodes
-        ep = sampler(sid, house.navgrid, house.objects, 1, seed, sim_config.episodes, cache=cache,
-                     success_distance=sim_config.success_distance)[0]
+        ep = sampler(sid, sim.navgrid, sim.objects, 1, seed, sim_config.episodes, cache=cache,
+                     success_distance=sim.success_distance)[0]
         goal_img = None
         if task == "iin" and ep.goal_image_pose is not None:
-            sim.reset(ep)
             goal_img = sim.render_at(ep.goal_image_pose).rgb
         out.mkdir(parents=True, exist_ok=True)
-        cfg = GreedyConfig.for_sim(sim_config)  # turn / step sizes and success distance: the simulator's
         n = 0
-        for rec in run_oracle_greedy(sim, ep, steps, cfg, cache):
-            img = draw_candidates(rec.observation.rgb, rec.candidates, sim.intrinsics, sim.camera_height, rec.chosen_id)
-            if rec.escape is not None:
-                draw_escape(img, rec.escape, rec.pose, sim.intrinsics, sim.camera_height)
+        for rec in oracle_greedy(sim, ep, OracleAgentConfig(), cache, max_decisions=steps):
+            view, choice = rec.view, rec.choice
+            img = draw_candidates(view.observation.rgb, view.candidates, sim.intrinsics, sim.camera_height,
+                                  choice.candidate_id)
+            escape = choice.action if choice.escape else None
+            if escape is not None:
+                draw_escape(img, escape, rec.pose, sim.intrinsics, sim.camera_height)
             if goal_img is not None:
                 img = compose_iin(img, goal_img)
-            path = out / f"step_{rec.step:03d}.png"
+            path = out / f"step_{view.step:03d}.png"
             Image.fromarray(np.ascontiguousarray(img)).save(path)
             n += 1
             if json_out:
                 obj = {
-                    "step": rec.step,
+                    "step": view.step,
                     "episode_id": ep.episode_id,
                     "scene_id": ep.scene_id,
                     "goal": ep.goal_category,
@@ -94,13 +91,13 @@ def decide(
                             "distance": _round(d),
                             "reached_distance": _round(e),
                         }
-                        for c, d, e in zip(rec.candidates, rec.distances, rec.reached_distances, strict=True)
+                        for c, d, e in zip(view.candidates, view.distances, choice.reached or [], strict=True)
                     ],
-                    "optimal_id": rec.optimal_id,
-                    "chosen_id": rec.chosen_id,
-                    "escape": None if rec.escape is None else {
-                        "r": round(rec.escape.r, 4), "theta": round(rec.escape.theta, 4),
-                        "caption": escape_caption(rec.escape.r, rec.escape.theta),
+                    "optimal_id": view.optimal_id,
+                    "chosen_id": choice.candidate_id,
+                    "escape": None if escape is None else {
+                        "r": round(escape.r, 4), "theta": round(escape.theta, 4),
+                        "caption": escape_caption(escape.r, escape.theta),
                     },
                     "primitives": [p.name for p in rec.execution.primitives],
                     "collisions": rec.execution.collisions,

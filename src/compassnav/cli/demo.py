@@ -51,7 +51,7 @@ def demo(
     from compassnav.cli.reward import analyze
     from compassnav.data.exports import export
     from compassnav.data.stats import write_stats
-    from compassnav.sim.preview import render_preview
+    from compassnav.sim.procedural.preview import render_preview
 
     console = Console()
     out.mkdir(parents=True, exist_ok=True)

@@ -33,7 +33,7 @@ def preview(
     override: list[str] = OverrideOption,
 ) -> None:
     """One panel: RGB, depth, instance colours and a top-down map of the house."""
-    from compassnav.sim.preview import render_preview
+    from compassnav.sim.procedural.preview import render_preview
 
     sim_config = _procedural_config(config, override)
     path = render_preview(split, seed, out, sim_config)
@@ -53,7 +53,7 @@ def episodes(
     override: list[str] = OverrideOption,
 ) -> None:
     """Sample an episode set and write it in habitat's ObjectNav json.gz layout."""
-    from compassnav.sim.episode_sets import build_episode_set
+    from compassnav.sim.procedural.episode_sets import build_episode_set
 
     sim_config = _procedural_config(config, override)
     path, n = build_episode_set(task, split, count, seed, out, sim_config, num_scenes=scenes)

@@ -1,6 +1,6 @@
 """Configuration of Compass-Data generation and distillation, with the paper's values.
 
-One :class:`GenDataConfig` describes a whole run (simulator, APM, explored map,
+One :class:`GenDataConfig` describes a whole run (simulator, the decision loop,
 backtracking, the greedy policy, filters, encoding, sharding); it is stored in the manifest, and a resumed
 run must present the same one. What the simulator defines is set only in ``sim:`` (turn and
 forward-step sizes, agent radius, success distance): the agent reads it from the simulator. Parallelism (workers, Ray) is *not* part of it: it never
@@ -11,13 +11,12 @@ from __future__ import annotations
 
 from typing import Literal
 
-from pydantic import Field, model_validator
+from pydantic import Field
 
 from compassnav.config import StrictModel
 from compassnav.data.filters import FilterConfig
-from compassnav.decision.apm import ActionProposalConfig
-from compassnav.decision.explore_map import ExploredMapConfig
-from compassnav.decision.greedy import GreedyPolicyConfig
+from compassnav.decision.config import GreedyPolicyConfig
+from compassnav.rollout.runner import RolloutConfig
 from compassnav.sim.config import SimConfig
 
 
@@ -43,12 +42,6 @@ class GenDataConfig(StrictModel):
     )
     scene_offset: int = Field(0, ge=0, description="first scene index of the split to use")
     episodes_file: str | None = Field(None, description="habitat-style json.gz episodes; unit u = its u-th episode")
-    max_primitive_steps: int = Field(500, ge=1, le=100_000, description="episode cap (paper: 500)")
-    fast_execute: bool = Field(
-        True,
-        description="procedural backend: run the primitives of an action on its kinematics and render only "
-        "the decision frames (identical poses and step counts, ~7x fewer renders)",
-    )
     keep_failed: bool = Field(False, description="also write trajectories that never reached the goal")
     image_format: Literal["png", "jpeg"] = Field(
         "jpeg",
@@ -59,26 +52,18 @@ class GenDataConfig(StrictModel):
     jpeg_quality: int = Field(95, ge=1, le=100, description="JPEG quality; 95 keeps arrow numbers crisp")
     units_per_shard: int = Field(8, ge=1, le=10_000, description="episodes per parquet shard (also the resume granularity)")
     sim: SimConfig = SimConfig()
-    apm: ActionProposalConfig = ActionProposalConfig()
-    explored_map: ExploredMapConfig = ExploredMapConfig()
+    rollout: RolloutConfig = Field(RolloutConfig(), description="the decision loop: APM, explored map, budget")
     backtracking: BacktrackConfig = BacktrackConfig()
     greedy: GreedyPolicyConfig = Field(
         GreedyPolicyConfig(),
         description="the oracle-greedy step choice (decision.greedy), the same rule `compassnav decide` runs",
     )
     filters: FilterConfig = FilterConfig()
-
-    @model_validator(mode="after")
-    def _apm_clears_the_simulated_agent(self) -> GenDataConfig:
-        """``apm.agent_radius`` is the simulated agent's disc (or 0: VLMNav's line rays);
-        a different value proposes arrows the agent does not fit along, or hides ones it does."""
-        radius, agent = self.apm.agent_radius, self.sim.agent.radius
-        if radius not in (0.0, agent):
-            raise ValueError(
-                f"apm.agent_radius ({radius}) must equal sim.agent.radius ({agent}), or be 0 for VLMNav's "
-                f"line rays: set apm.agent_radius={agent}"
-            )
-        return self
+    max_single_choice_samples: int | None = Field(
+        None, ge=0,
+        description="most samples per trajectory where only the turn-around is offered (the label is then "
+        "trivial); None = keep all (they are counted in the manifest and stats either way)",
+    )
 
 
 class TeacherConfig(StrictModel):

@@ -1,27 +1,25 @@
 """The GenData agent (paper §3.1, App. C.2): oracle-greedy navigation with dense
-annotation and backtracking.
+annotation and backtracking, on the one episode loop (:mod:`compassnav.rollout`).
 
-Each step: observe, update the explored map, propose candidates (APM), annotate every
-candidate's geodesic distance (oracle), record a sample, execute the nearest-to-goal
-candidate with the turn-then-move controller (at a dead end the policy's escape move
-instead, and then no sample: see ``GenDataAgent._run``). A trajectory ends within the success
-distance of a goal view point (min of geodesic and Euclidean, as the authors' code) or
-after the primitive-step cap. Where the decision is ambiguous (certainty g_t below the
-threshold, or several candidates within a tolerance of the best) the state (pose,
-explored-map copy, candidates) is recorded; after the trajectory the agent returns to
-the most ambiguous recorded states (``sim.reset_to``), takes the best *alternative*, and
-continues greedily to the goal: a new trajectory sharing the prefix, recorded from the
-branch point on. The step choice itself is the decision layer's oracle-greedy policy
-(:class:`~compassnav.decision.greedy.GreedyPolicy`, configured by ``greedy:``), the same
-one ``compassnav decide`` runs; this module adds recording and backtracking. Everything
-is a pure function of (config, seed, unit), which is what makes resume and parallel
-generation reproduce the same dataset.
+The loop perceives (explored map, APM, oracle distance of every candidate), asks its
+chooser and executes. GenData's chooser is a :class:`Recorder` around the decision layer's
+oracle-greedy policy (:class:`~compassnav.decision.greedy.GreedyPolicy`, configured by
+``greedy:``, the same rule ``compassnav decide`` runs): it records a sample at every
+decision the policy takes with one of the offered arrows (an escape move records none: its
+image would show arrows the agent did not take), and where the decision is ambiguous
+(certainty g_t below the threshold, or several candidates within a tolerance of the best)
+it records the state (pose, explored-map copy, candidates, policy history) as a
+:class:`BranchPoint`. After the trajectory the agent returns to the most ambiguous
+recorded states, takes the best *alternative* and continues greedily: a new trajectory
+sharing the prefix, recorded from the branch point on, that ends as soon as it rejoins a
+state already recorded (its samples would repeat ones already written). Everything is a
+pure function of (config, seed, unit), which is what makes resume and parallel generation
+reproduce the same dataset.
 """
 
 from __future__ import annotations
 
 import io
-import math
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -34,24 +32,21 @@ from compassnav.data.filters import GoalImageFilter, loop_check
 from compassnav.data.prompts import render_prompt
 from compassnav.data.schema import CandidateRecord, Provenance, RFTSample
 from compassnav.data.writer import UnitResult, UnitStats
-from compassnav.decision.actions import Candidate, PolarAction
-from compassnav.decision.apm import propose
-from compassnav.decision.controller import execute, translate
+from compassnav.decision.actions import Candidate
+from compassnav.decision.choice import Choice, DecisionStep, DecisionView
 from compassnav.decision.explore_map import ExploredMap
-from compassnav.decision.greedy import (
-    GreedyPolicy,
-    PolicyState,
-    goal_distance,
-    sim_kinematics,
-    sim_success_distance,
-)
-from compassnav.decision.oracle import EpisodeOracle, optimal_id
+from compassnav.decision.greedy import GreedyPolicy, PolicyState
 from compassnav.decision.overlay import compose_iin, draw_candidates
 from compassnav.reward.functions import certainty
+from compassnav.rollout.oracle_agent import greedy_policy
+from compassnav.rollout.runner import EpisodeRunner, Outcome, Start
 from compassnav.sim.geodesic import DistanceFieldCache
-from compassnav.sim.kinematics import Kinematics
 from compassnav.sim.protocol import Simulator
 from compassnav.sim.types import Episode, Observation, Pose
+
+POSE_KEY_DECIMALS = 4
+"""A state is identified by its pose rounded to 0.1 mm / 1e-4 rad: grid kinematics reproduce
+poses bit for bit, so a rejoining branch meets exactly the recorded pose."""
 
 
 def encode_image(rgb: np.ndarray, cfg: GenDataConfig) -> bytes:
@@ -70,13 +65,8 @@ def best_alternative(distances: list[float | None], best: int) -> int | None:
     return min(options)[1] if options else None
 
 
-@dataclass
-class Decision:
-    """One annotated decision point: the candidates offered, their distances, the argmin."""
-
-    candidates: list[Candidate]
-    distances: list[float | None]
-    optimal_id: int
+def pose_key(pose: Pose) -> tuple[float, float, float]:
+    return (round(pose.x, POSE_KEY_DECIMALS), round(pose.y, POSE_KEY_DECIMALS), round(pose.yaw, POSE_KEY_DECIMALS))
 
 
 @dataclass
@@ -88,12 +78,10 @@ class BranchPoint:
     pose: Pose
     explored: ExploredMap
     candidates: list[Candidate]
-    distances: list[float | None]
     certainty: float
     reached: list[float | None]
     executed: int
     steps_used: int
-    path_length: float
     depth: int
     policy: PolicyState  # the greedy policy's history at this point (visits, stall count)
 
@@ -109,14 +97,87 @@ class Trajectory:
     positions: list[tuple[float, float]] = field(default_factory=list)
     moved: list[float] = field(default_factory=list)
     success: bool = False
-    steps_used: int = 0
-    path_length: float = 0.0
     escapes: int = 0  # decisions that executed the policy's escape move (no sample recorded)
+    single_choice: int = 0  # single-choice samples (only the turn-around offered) recorded
+    rejoined: str | None = None  # the trajectory whose recorded state this branch ran into
 
     def record(self, pose: Pose, moved: float) -> None:
         """One executed decision: the position it was taken at and the metres it moved."""
         self.positions.append((pose.x, pose.y))
         self.moved.append(float(moved))
+
+
+@dataclass
+class EpisodeContext:
+    """What every trajectory of one episode shares."""
+
+    episode: Episode
+    unit: int
+    goal_rgb: np.ndarray | None
+    goal_png: bytes | None
+    recorded: dict[tuple[float, float, float], Trajectory] = field(default_factory=dict)  # state -> owner
+    counts: dict[str, int] = field(default_factory=dict)  # samples not recorded, by reason
+
+    def skip(self, reason: str) -> None:
+        self.counts[reason] = self.counts.get(reason, 0) + 1
+
+
+class Recorder:
+    """GenData's chooser: the greedy policy's choice, recorded as samples and branch points.
+
+    ``forced`` is a branch's first decision (the alternative taken at its branch point);
+    ``points`` receives ambiguous states (``None``: this trajectory may not branch further).
+    """
+
+    def __init__(self, agent: GenDataAgent, ctx: EpisodeContext, traj: Trajectory, policy: GreedyPolicy,
+                 points: list[BranchPoint] | None, depth: int, forced: Choice | None = None) -> None:
+        self.agent, self.ctx, self.traj, self.policy = agent, ctx, traj, policy
+        self.points, self.depth, self.forced = points, depth, forced
+
+    def choose(self, view: DecisionView) -> Choice | None:
+        if self.forced is not None:
+            choice, self.forced = self.forced, None
+            return choice
+        if view.optimal_id is None:  # nothing reachable: the episode cannot continue
+            return None
+        key = pose_key(view.pose)
+        owner = self.ctx.recorded.get(key)
+        if owner is not None and owner is not self.traj:  # a branch rejoined a recorded state
+            self.traj.rejoined = owner.branch
+            return None
+        choice = self.policy.choose(view)
+        if not choice.escape:
+            if owner is not None:  # this trajectory looped back to its own state
+                self.ctx.skip("duplicate_state")
+            else:
+                self._record(view, choice, key)
+        return choice
+
+    def _record(self, view: DecisionView, choice: Choice, key: tuple[float, float, float]) -> None:
+        cfg = self.agent.cfg
+        g = certainty(view.distances)
+        single = len(view.candidates) == 1
+        cap = cfg.max_single_choice_samples
+        if single and cap is not None and self.traj.single_choice >= cap:
+            self.ctx.skip("single_choice_cap")
+        else:
+            self.traj.single_choice += int(single)
+            self.traj.samples.append(self.agent.sample(self.ctx, self.traj, view, g))
+            self.ctx.recorded[key] = self.traj
+        bt = cfg.backtracking
+        assert choice.reached is not None
+        if (self.points is not None and is_ambiguous(view.distances, g, bt.certainty_threshold, bt.distance_tolerance)
+                and best_alternative(choice.reached, choice.candidate_id) is not None):
+            self.points.append(BranchPoint(
+                self.traj.branch, view.step, view.pose, replace(view.explored, explored=view.explored.explored.copy()),
+                view.candidates, g, choice.reached, choice.candidate_id, view.steps_used, self.depth,
+                self.policy.snapshot(),
+            ))
+
+    def observed(self, step: DecisionStep) -> None:
+        self.traj.escapes += int(step.choice.escape)
+        self.traj.record(step.pose, step.execution.moved)
+        self.policy.observed(step)
 
 
 class GenDataAgent:
@@ -126,185 +187,78 @@ class GenDataAgent:
         self.sim = sim
         self.cfg = cfg
         self.seed = int(seed)
-        self.fields = fields if fields is not None else DistanceFieldCache()  # an empty cache is falsy
+        self.runner = EpisodeRunner(sim, cfg.rollout, fields)
         self.goal_filter = GoalImageFilter(cfg.filters)
-        self._last_obs: Observation | None = None
         self.escapes = 0  # escape decisions over this agent's lifetime (measurement)
-        self.escape_steps = 0  # primitive steps those took
 
-    # ------------------------------------------------------------------ helpers
-    def _done(self, oracle: EpisodeOracle, pose: Pose) -> bool:
-        return goal_distance(oracle, pose) < sim_success_distance(self.sim)
+    @property
+    def fields(self) -> DistanceFieldCache:
+        return self.runner.fields
 
-    def _perceive(self, obs: Observation, pose: Pose, explored: ExploredMap, oracle: EpisodeOracle) -> Decision | None:
-        """Where every decision point starts (GenData and teacher distillation alike): update
-        the explored map with the frame, propose candidates (APM) and annotate each with its
-        geodesic distance (oracle). ``None`` when no candidate is reachable."""
-        sim = self.sim
-        explored.update(obs.depth, sim.intrinsics, sim.camera_height, pose)
-        cands = propose(obs.depth, sim.intrinsics, sim.camera_height, pose, explored, self.cfg.apm)
-        dists = oracle.annotate(cands, pose)
-        best = optimal_id(cands, dists)
-        return None if best is None else Decision(cands, dists, best)
-
-    def _policy(self, oracle: EpisodeOracle, state: PolicyState | None = None) -> GreedyPolicy:
-        return GreedyPolicy(self.cfg.greedy, self._kinematics(), oracle.distance, self.cfg.apm.r_min, state)
-
-    def _image(self, obs: Observation, cands: list[Candidate], goal_rgb: np.ndarray | None) -> bytes:
+    def image(self, obs: Observation, cands: list[Candidate], goal_rgb: np.ndarray | None) -> bytes:
         img = draw_candidates(obs.rgb, cands, self.sim.intrinsics, self.sim.camera_height)
         if goal_rgb is not None:
             img = compose_iin(img, goal_rgb)
         return encode_image(img, self.cfg)
 
-    def _sample(
-        self, ep: Episode, traj: Trajectory, step: int, obs: Observation, cands: list[Candidate],
-        dists: list[float | None], best: int, g: float, goal_rgb: np.ndarray | None, goal_png: bytes | None, unit: int,
-    ) -> RFTSample:
-        prompt = render_prompt(ep.task, ep.goal_category, len(cands))
+    def sample(self, ctx: EpisodeContext, traj: Trajectory, view: DecisionView, g: float) -> RFTSample:
+        """The RFT sample of one decision (the paper's data contract, DESIGN.md)."""
+        ep, obs = ctx.episode, view.observation
+        prompt = render_prompt(ep.task, ep.goal_category, len(view.candidates))
         return RFTSample(
-            sample_id=f"{ep.episode_id}/{traj.branch}/{step:03d}",
+            sample_id=f"{ep.episode_id}/{traj.branch}/{view.step:03d}",
             episode_id=ep.episode_id,
             scene_id=ep.scene_id,
-            step=step,
+            step=view.step,
             task=ep.task,
             goal=ep.goal_category,
-            image=self._image(obs, cands, goal_rgb),
-            goal_image=goal_png,
+            image=self.image(obs, view.candidates, ctx.goal_rgb),
+            goal_image=ctx.goal_png,
             candidates=[
                 CandidateRecord(c.id, c.r, c.theta, (float(c.landing[0]), float(c.landing[1])), c.explored, d)
-                for c, d in zip(cands, dists, strict=True)
+                for c, d in zip(view.candidates, view.distances, strict=True)
             ],
-            optimal_id=best,
+            optimal_id=int(view.optimal_id),  # type: ignore[arg-type]  # the recorder skips None
             certainty=float(g),
             system_prompt=prompt.system,
             user_prompt=prompt.user,
             prompt_version=prompt.version,
-            provenance=Provenance(traj.branch, traj.parent, traj.branch_step, GENERATOR_VERSION, self.seed, unit),
+            provenance=Provenance(traj.branch, traj.parent, traj.branch_step, GENERATOR_VERSION, self.seed, ctx.unit),
             pose=(obs.pose.x, obs.pose.y, obs.pose.yaw),
         )
 
-    # ------------------------------------------------------------------ one trajectory
-    def _run(
-        self, ep: Episode, oracle: EpisodeOracle, traj: Trajectory, pose: Pose, explored: ExploredMap,
-        first_step: int, points: list[BranchPoint], depth: int, goal: tuple[np.ndarray | None, bytes | None], unit: int,
-        policy: GreedyPolicy,
-    ) -> None:
-        """Follow ``policy`` from ``pose`` until success or the step cap, recording samples
-        and ambiguous points (only while ``depth`` allows further branching).
-
-        A decision where the policy escapes (``Choice.escape``: a move that is none of the
-        arrows) records no sample: the image would show arrows the agent did not take and
-        the label would name one it did not execute. The escape still spends primitive
-        steps and counts in the manifest (``filtered.escape_decision``)."""
-        cfg = self.cfg
-        sim = self.sim
-        last = self._last_obs
-        same = last is not None and last.pose == pose and sim.pose == pose and sim.scene_id == ep.scene_id
-        obs = last if same else sim.reset_to(ep.scene_id, pose)
-        step = first_step
-        while True:
-            pose = sim.pose
-            if self._done(oracle, pose):
-                traj.success = True
-                return
-            if traj.steps_used >= cfg.max_primitive_steps:
-                return
-            decision = self._perceive(obs, pose, explored, oracle)
-            if decision is None:  # nothing reachable: the episode cannot continue
-                return
-            cands, dists, best = decision.candidates, decision.distances, decision.optimal_id
-            choice = policy.choose(pose, cands, dists)
-            if choice.escape:
-                traj.escapes += 1
-                self.escapes += 1
-                before = traj.steps_used
-                traj.record(pose, self._act(choice.action, traj))
-                self.escape_steps += traj.steps_used - before
-            else:
-                g = certainty(dists)
-                traj.samples.append(self._sample(ep, traj, step, obs, cands, dists, best, g, goal[0], goal[1], unit))
-                if is_ambiguous(dists, g, cfg.backtracking.certainty_threshold, cfg.backtracking.distance_tolerance) and best_alternative(choice.reached, choice.chosen_id) is not None:
-                    points.append(
-                        BranchPoint(traj.branch, step, pose, replace(explored, explored=explored.explored.copy()),
-                                    cands, dists, g, choice.reached, choice.chosen_id, traj.steps_used,
-                                    traj.path_length, depth, policy.snapshot())
-                    )
-                traj.record(pose, self._act(choice.action, traj))
-            policy.observed(sim.pose)
-            obs = sim.observe() if self._last_obs is None else self._last_obs
-            step += 1
-
-    def _kinematics(self) -> Kinematics:
-        """The simulator's agent motion in its current scene: the one source of the turn and
-        step sizes the policy predicts with and the controller executes."""
-        return sim_kinematics(self.sim)
-
-    def _act(self, action: PolarAction, traj: Trajectory, start: Pose | None = None) -> float:
-        """Execute ``action`` (Algorithm 1) from the current pose or ``start``; metres moved."""
-        kin = getattr(self.sim, "kinematics", None) if self.cfg.fast_execute else None
-        if kin is not None:
-            return self._run_on_kinematics(kin, action, traj, start)
-        if start is not None:
-            self.sim.reset_to(self.sim.scene_id, start)
-        ex = execute(
-            self.sim, action, self.sim_turn_deg, self.sim_forward,
-            max_steps=self.cfg.max_primitive_steps - traj.steps_used,
-        )
-        traj.steps_used += ex.num_steps
-        traj.path_length += ex.moved
-        self._last_obs = ex.observation
-        return ex.moved
-
-    def _run_on_kinematics(self, kin: Kinematics, action: PolarAction, traj: Trajectory, start: Pose | None) -> float:
-        """``fast_execute``: a simulator that exposes the ``kinematics`` it steps by (the
-        procedural backend) runs the primitives on it and renders only the final pose (the
-        intermediate frames are never looked at; poses, collisions and step counts are
-        identical to stepping the simulator)."""
-        plan = translate(action, kin.config.turn_deg, kin.config.forward_step)
-        plan = plan[: max(0, self.cfg.max_primitive_steps - traj.steps_used)]
-        pose = self.sim.pose if start is None else start
-        moved = 0.0
-        for prim in plan:
-            pose, _, m = kin.step(pose, prim)
-            moved += m
-        self._last_obs = self.sim.reset_to(self.sim.scene_id, pose)
-        traj.steps_used += len(plan)
-        traj.path_length += moved
-        return moved
-
-    @property
-    def sim_turn_deg(self) -> float:
-        return self._kinematics().config.turn_deg
-
-    @property
-    def sim_forward(self) -> float:
-        return self._kinematics().config.forward_step
+    def goal_image(self, ep: Episode, stats: UnitStats) -> tuple[np.ndarray, bytes] | None:
+        """IIN: the goal image rendered from the episode's goal view (None if filtered out)."""
+        if ep.goal_image_pose is None:
+            raise ValueError(f"IIN episode {ep.episode_id} has no goal_image_pose")
+        self.sim.load_scene(ep.scene_id)
+        gobs = self.sim.render_at(ep.goal_image_pose)
+        verdict = self.goal_filter.check(gobs.rgb, gobs.instance, ep.goal_object_ids, ep.goal_category)
+        if not verdict.keep:
+            stats.filtered[verdict.reason or "goal_image"] = 1
+            return None
+        return gobs.rgb, encode_image(gobs.rgb, self.cfg)
 
     # ------------------------------------------------------------------ one episode
     def run_episode(self, ep: Episode, unit: int) -> UnitResult:
-        cfg = self.cfg
+        cfg, runner = self.cfg, self.runner
         stats = UnitStats(unit=unit, episode_id=ep.episode_id, category=ep.goal_category)
-        self._last_obs = None
         goal_rgb = goal_png = None
         if ep.task == "iin":
-            if ep.goal_image_pose is None:
-                raise ValueError(f"IIN episode {ep.episode_id} has no goal_image_pose")
-            self.sim.reset_to(ep.scene_id, ep.start)
-            gobs = self.sim.render_at(ep.goal_image_pose)
-            verdict = self.goal_filter.check(gobs.rgb, gobs.instance, ep.goal_object_ids, ep.goal_category)
-            if not verdict.keep:
-                stats.filtered[verdict.reason or "goal_image"] = 1
+            goal = self.goal_image(ep, stats)
+            if goal is None:
                 return UnitResult(unit, [], stats)
-            goal_rgb, goal_png = gobs.rgb, encode_image(gobs.rgb, cfg)
-        self._last_obs = self.sim.reset_to(ep.scene_id, ep.start)
-        oracle = EpisodeOracle(self.sim.navgrid, ep.goal_view_points, self.fields)
-        explored = ExploredMap.for_navgrid(self.sim.navgrid, cfg.explored_map)
+            goal_rgb, goal_png = goal
+        ctx = EpisodeContext(ep, unit, goal_rgb, goal_png)
+        oracle = runner.oracle(ep)
         points: list[BranchPoint] = []
         root = Trajectory("0", None, None)
-        self._run(ep, oracle, root, ep.start, explored, 0, points, 1, (goal_rgb, goal_png), unit, self._policy(oracle))
+        rec = Recorder(self, ctx, root, greedy_policy(runner, oracle, cfg.greedy), points, depth=1)
+        rollout = runner.rollout(ep, rec, oracle).run()
+        root.success = bool(rollout.measures["success"])
         stats.success = root.success
-        stats.spl = success_spl(root.success, float(ep.geodesic_distance), root.path_length)
-        stats.primitive_steps = root.steps_used
+        stats.spl = rollout.measures["spl"]
+        stats.primitive_steps = rollout.steps_used
         trajectories = [root]
         taken: set[tuple[str, int]] = set()
         while cfg.backtracking.enabled and stats.branches_run < cfg.backtracking.max_branches_per_episode:
@@ -316,23 +270,41 @@ class GenDataAgent:
             alt = best_alternative(bp.reached, bp.executed)
             if alt is None:
                 continue
-            traj = Trajectory(f"{bp.branch}.{bp.step}", bp.branch, bp.step, steps_used=bp.steps_used, path_length=bp.path_length)
-            self._last_obs = None
-            policy = self._policy(oracle, replace(bp.policy, visited=list(bp.policy.visited)))
-            policy.state.last = alt  # the branch took the alternative at this decision
-            traj.record(bp.pose, self._act(bp.candidates[alt].action, traj, start=bp.pose))
-            policy.observed(self.sim.pose)
-            sub = points if bp.depth + 1 <= cfg.backtracking.max_depth else []
-            self._run(ep, oracle, traj, self.sim.pose, bp.explored, bp.step + 1, sub, bp.depth + 1,
-                      (goal_rgb, goal_png), unit, policy)
+            traj = self._branch(ctx, oracle, bp, alt, points, trajectories)
             stats.branches_run += 1
             stats.branches_succeeded += traj.success
             trajectories.append(traj)
         stats.ambiguous_points = sum(1 for p in points if p.branch == "0")
-        samples: list[RFTSample] = []
+        return self._collect(trajectories, ctx, stats)
+
+    def _branch(self, ctx: EpisodeContext, oracle, bp: BranchPoint, alt: int, points: list[BranchPoint],
+                trajectories: list[Trajectory]) -> Trajectory:
+        """Return to ``bp``, take the alternative ``alt`` and continue greedily."""
+        cfg = self.cfg
+        traj = Trajectory(f"{bp.branch}.{bp.step}", bp.branch, bp.step)
+        policy = greedy_policy(self.runner, oracle, cfg.greedy)
+        policy.state = replace(bp.policy, visited=list(bp.policy.visited), last=alt)  # it took the alternative here
+        sub = points if bp.depth + 1 <= cfg.backtracking.max_depth else None
+        forced = Choice(alt, bp.candidates[alt].action)
+        rec = Recorder(self, ctx, traj, policy, sub, bp.depth + 1, forced)
+        rollout = self.runner.rollout(ctx.episode, rec, oracle, Start(bp.pose, bp.explored, bp.step, bp.steps_used)).run()
+        if rollout.outcome is Outcome.GAVE_UP and traj.rejoined is not None:
+            owner = next(t for t in trajectories if t.branch == traj.rejoined)
+            traj.success = owner.success  # from the rejoined state on it is that trajectory
+            ctx.skip("rejoined_branch")
+        else:
+            traj.success = bool(rollout.measures["success"])
+        return traj
+
+    def _collect(self, trajectories: list[Trajectory], ctx: EpisodeContext, stats: UnitStats) -> UnitResult:
+        """Keep the samples of successful trajectories that pass the loop filter."""
+        cfg = self.cfg
+        stats.filtered.update(ctx.counts)
         escapes = sum(t.escapes for t in trajectories)  # decisions without a sample, all trajectories run
+        self.escapes += escapes
         if escapes:
             stats.filtered["escape_decision"] = escapes
+        samples: list[RFTSample] = []
         for traj in trajectories:
             if not traj.success and not cfg.keep_failed:
                 key = "failed_root" if traj.branch == "0" else "failed_branch"
@@ -345,9 +317,4 @@ class GenDataAgent:
             samples.extend(traj.samples)
             stats.trajectories += 1
         stats.samples = len(samples)
-        return UnitResult(unit, samples, stats)
-
-
-def success_spl(success: bool, shortest: float, path: float) -> float:
-    """SPL of one trajectory: S * l / max(l, p) (habitat's definition)."""
-    return float(success) * shortest / max(shortest, path, 1e-9) if math.isfinite(shortest) else 0.0
+        return UnitResult(ctx.unit, samples, stats)

@@ -23,9 +23,13 @@ class SplitTooSmallError(ValueError):
 def check_units_fit_split(cfg: GenDataConfig, episodes: int) -> None:
     """Unit ``u`` is episode ``u % episodes_per_scene`` of scene ``scene_offset + u //
     episodes_per_scene``: the last unit's scene must exist in the split."""
-    from compassnav.sim.scenes import split_size  # noqa: PLC0415
+    from compassnav.sim.factory import make_simulator  # noqa: PLC0415
 
-    size = split_size(cfg.split)
+    sim = make_simulator(cfg.sim)  # loads no scene: only its catalogue is read
+    try:
+        size = len(sim.scenes(cfg.split))
+    finally:
+        sim.close()
     last_scene = cfg.scene_offset + (episodes - 1) // cfg.episodes_per_scene
     if last_scene >= size:
         room = max(0, size - cfg.scene_offset) * cfg.episodes_per_scene

@@ -20,6 +20,9 @@ from concurrent.futures.process import BrokenProcessPool
 
 from compassnav.data.config import GenDataConfig
 from compassnav.data.writer import UnitResult, UnitStats
+from compassnav.sim.episode_files import load_episodes
+from compassnav.sim.episodes import sample_iin_episodes, sample_objectnav_episodes
+from compassnav.sim.types import Episode
 
 
 class WorkerDied(RuntimeError):
@@ -42,22 +45,21 @@ class UnitRunner:
         self._episodes_file = None
         self._scene_cache: dict[str, list] = {}
 
-    def episode(self, unit: int):
-        from compassnav.sim import episodes as ep_mod  # noqa: PLC0415
-        from compassnav.sim.scenes import scene_id  # noqa: PLC0415
-
+    def episode(self, unit: int) -> Episode:
+        """Unit ``u``: the u-th episode of ``episodes_file``, or episode ``u % k`` sampled in
+        scene ``scene_offset + u // k`` of the split (k = ``episodes_per_scene``)."""
         cfg = self.cfg
         if cfg.episodes_file:
             if self._episodes_file is None:
-                self._episodes_file = ep_mod.load_episodes(cfg.episodes_file)
+                self._episodes_file = load_episodes(cfg.episodes_file)
             return self._episodes_file[unit]
         k = cfg.episodes_per_scene
-        sid = scene_id(cfg.split, cfg.scene_offset + unit // k)
+        sid = self.sim.scenes(cfg.split)[cfg.scene_offset + unit // k]
         if sid not in self._scene_cache:
-            self.sim.reset_to(sid, _any_free_pose(self.sim, sid))
-            sample = ep_mod.sample_iin_episodes if cfg.task == "iin" else ep_mod.sample_objectnav_episodes
+            self.sim.load_scene(sid)
+            sample = sample_iin_episodes if cfg.task == "iin" else sample_objectnav_episodes
             eps = sample(sid, self.sim.navgrid, self.sim.objects, k, self.seed, cfg.sim.episodes, cache=self.fields,
-                         success_distance=cfg.sim.success_distance)
+                         success_distance=self.sim.success_distance)
             self._scene_cache = {sid: eps}  # one scene at a time: units arrive roughly in order
         return self._scene_cache[sid][unit % k]
 
@@ -72,14 +74,6 @@ class UnitRunner:
 
     def close(self) -> None:
         self.sim.close()
-
-
-def _any_free_pose(sim, sid: str):
-    from compassnav.sim.types import Pose  # noqa: PLC0415
-
-    house_grid = sim.load_house(sid).navgrid if hasattr(sim, "load_house") else sim.navgrid
-    x, y = house_grid.free_points()[0]
-    return Pose(float(x), float(y), 0.0)
 
 
 # ---------------------------------------------------------------- process workers

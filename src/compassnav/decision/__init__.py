@@ -2,8 +2,9 @@
 
 Depth -> candidate polar actions (:mod:`.apm`), the explored map (:mod:`.explore_map`),
 numbered arrows on the image (:mod:`.overlay`), turn-then-move execution
-(:mod:`.controller`, Algorithm 1) and the oracle's geodesic annotation of every
-candidate (:mod:`.oracle`).
+(:mod:`.controller`, Algorithm 1), the oracle's geodesic annotation of every
+candidate (:mod:`.oracle`), what a chooser sees and answers (:mod:`.choice`), the
+oracle-greedy chooser (:mod:`.greedy`) and every setting of these (:mod:`.config`).
 """
 
 from compassnav.decision.actions import (
@@ -14,14 +15,30 @@ from compassnav.decision.actions import (
     turn_around_candidate,
 )
 from compassnav.decision.apm import (
-    ActionProposalConfig,
     RayCast,
     cast_rays,
     propose,
     select_actions,
 )
-from compassnav.decision.controller import Execution, execute, num_primitive_steps, translate
-from compassnav.decision.explore_map import ExploredMap, ExploredMapConfig
+from compassnav.decision.choice import (
+    ESCAPE_ID,
+    STOP_ID,
+    Choice,
+    Chooser,
+    DecisionStep,
+    DecisionView,
+)
+from compassnav.decision.config import ActionProposalConfig, ExploredMapConfig, GreedyPolicyConfig
+from compassnav.decision.controller import (
+    Execution,
+    dry_run,
+    execute,
+    num_primitive_steps,
+    replay,
+    translate,
+)
+from compassnav.decision.explore_map import ExploredMap
+from compassnav.decision.greedy import GreedyPolicy, PolicyState
 from compassnav.decision.oracle import (
     DistanceLookup,
     EpisodeOracle,
@@ -37,9 +54,20 @@ from compassnav.decision.overlay import (
 )
 
 __all__ = [
+    "ESCAPE_ID",
+    "STOP_ID",
     "TURN_AROUND_ID",
     "ActionProposalConfig",
     "Candidate",
+    "Choice",
+    "Chooser",
+    "DecisionStep",
+    "DecisionView",
+    "GreedyPolicy",
+    "GreedyPolicyConfig",
+    "PolicyState",
+    "dry_run",
+    "replay",
     "DistanceLookup",
     "EpisodeOracle",
     "Execution",

@@ -8,7 +8,7 @@ new territory (explored-map check):
    ``height_tolerance`` of the floor;
 2. ``num_rays`` floor rays over ``ray_fov_factor`` x HFOV; each ray's length is the
    furthest navigable distance along it (:mod:`compassnav.decision.geometry`),
-   shortened so the agent's disc (``agent_radius``) clears every obstacle seen next to
+   shortened so the agent's disc (``agent_radius``, the simulated agent's) clears every obstacle seen next to
    the ray (an addition to VLMNav: its line rays graze door frames; 0 turns it off);
 3. radius clip ``r <- min(clip_factor * r, r_max)``, drop ``r < r_min``;
 4. greedy selection, longest first: unexplored actions (e_i = 1) at least
@@ -27,10 +27,9 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from pydantic import Field, model_validator
 
-from compassnav.config import StrictModel
 from compassnav.decision.actions import Candidate, PolarAction, turn_around_candidate
+from compassnav.decision.config import ActionProposalConfig
 from compassnav.decision.explore_map import ExploredMap
 from compassnav.decision.geometry import (
     column_to_theta,
@@ -41,64 +40,6 @@ from compassnav.decision.geometry import (
     theta_to_column,
 )
 from compassnav.sim.types import CameraIntrinsics, Pose
-
-# VLMNav's angular spacing is ``fov / spacing_ratio`` with fov in degrees and the result
-# used in radians (spacing_ratio = 360, explore_bias = 4); for habitat ObjectNav's 79 deg
-# HFOV that is 79/360 = 0.2194 rad (12.6 deg) and 4x that = 0.8778 rad (50.3 deg).
-_VLMNAV_THETA_DELTA = 79.0 / 360.0
-_VLMNAV_EXPLORE_BIAS = 4.0
-
-
-class ActionProposalConfig(StrictModel):
-    """APM parameters, named after the paper's symbols, defaulting to VLMNav's config."""
-
-    num_rays: int = Field(60, ge=2, le=2000, description="rays cast (VLMNav num_theta: 60)")
-    ray_fov_factor: float = Field(
-        1.5, gt=0.0, le=4.0,
-        description="rays span this x HFOV (VLMNav: 1.5); rays that fall outside the image are dropped",
-    )
-    height_tolerance: float = Field(
-        0.2, gt=0.0, le=2.0, description="navigable if |height - floor| < this (VLMNav navigability_height_threshold: 0.2 m)"
-    )
-    clip_factor: float = Field(2.0 / 3.0, gt=0.0, le=1.0, description="r <- min(clip_factor r, r_max) (paper App. C.1: 2/3; VLMNav clip_frac 0.66)")
-    r_max: float = Field(1.7, gt=0.0, le=10.0, description="r_max, metres (VLMNav max_action_dist: 1.7)")
-    r_min: float = Field(0.75, ge=0.0, le=10.0, description="drop actions with r < r_min, metres (VLMNav filter_thresh: 0.75)")
-    theta_delta: float = Field(
-        _VLMNAV_THETA_DELTA, gt=0.0, lt=math.pi,
-        description="theta_delta: min spacing between unexplored actions, rad (VLMNav fov/spacing_ratio = 79/360 = 0.219 rad)",
-    )
-    theta_Delta: float = Field(
-        _VLMNAV_THETA_DELTA * _VLMNAV_EXPLORE_BIAS, gt=0.0, lt=math.pi,
-        description="theta_Delta > theta_delta: min spacing of explored actions, rad (VLMNav explore_bias 4 x theta_delta = 0.878 rad)",
-    )
-    explore_probe_factor: float = Field(
-        0.8, gt=0.0, le=1.0,
-        description="e_i is read at this fraction of the unclipped ray length, the action's destination region (VLMNav e_i_scaling: 0.8)",
-    )
-    edge_margin: float = Field(
-        0.04, ge=0.0, lt=0.5,
-        description="rays within this fraction of the image width from the left/right edge are dropped so every arrow can be drawn (VLMNav image_edge_threshold: 0.04)",
-    )
-    agent_radius: float = Field(
-        0.18, ge=0.0, le=1.0,
-        description="rays are shortened so a disc of this radius fits along them (habitat ObjectNav agent: 0.18 m); "
-        "0 = VLMNav's line rays, which graze door frames",
-    )
-    corridor_columns: int = Field(160, ge=2, le=4096, description="image columns sampled for the agent-width check")
-    window: int = Field(4, ge=1, le=64, description="ray trace stops at the first window of this many pixels ... (VLMNav: 4)")
-    min_navigable: int = Field(3, ge=1, le=64, description="... with fewer than this many navigable pixels (VLMNav: <= 2 stops)")
-
-    @model_validator(mode="after")
-    def _paper_orderings(self) -> ActionProposalConfig:
-        """The paper's relations: explored actions are spaced wider than unexplored ones
-        (theta_Delta > theta_delta), and an action can be kept at all (r_min <= r_max)."""
-        if not self.theta_Delta > self.theta_delta:
-            raise ValueError(f"theta_Delta ({self.theta_Delta}) must exceed theta_delta ({self.theta_delta})")
-        if self.r_min > self.r_max:
-            raise ValueError(f"r_min ({self.r_min}) must not exceed r_max ({self.r_max}): every action would be dropped")
-        if self.min_navigable > self.window:
-            raise ValueError(f"min_navigable ({self.min_navigable}) must not exceed window ({self.window})")
-        return self
 
 
 @dataclass(frozen=True)
@@ -126,14 +67,14 @@ def cast_rays(depth: np.ndarray, intrinsics: CameraIntrinsics, camera_height: fl
     ranges = free_range_along_columns(
         d, intrinsics, camera_height, cols, config.height_tolerance, config.window, config.min_navigable
     )
-    if config.agent_radius > 0.0 and len(cols):
+    if config.clearance > 0.0 and len(cols):
         scan = np.unique(np.linspace(0, intrinsics.width - 1, config.corridor_columns).round().astype(np.int64))
         scan_free = free_range_along_columns(
             d, intrinsics, camera_height, scan, config.height_tolerance, config.window, config.min_navigable
         )
         ranges = corridor_limit(
             thetas, ranges, column_to_theta(scan, intrinsics), obstacle_ranges(d, intrinsics, scan, scan_free),
-            config.agent_radius,
+            config.clearance,
         )
     return RayCast(thetas, ranges, cols)
 

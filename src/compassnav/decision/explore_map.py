@@ -17,9 +17,8 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
-from pydantic import Field
 
-from compassnav.config import StrictModel
+from compassnav.decision.config import ExploredMapConfig
 from compassnav.decision.geometry import column_to_theta, free_range_along_columns, sanitize_depth
 from compassnav.sim.navgrid import NavigableGrid
 from compassnav.sim.types import CameraIntrinsics, Pose
@@ -33,13 +32,6 @@ HEADING_LINE_M = 0.4
 
 AGENT_DOT_MIN_PX = 2
 """The dot never shrinks below this many pixels on a coarse map."""
-
-
-class ExploredMapConfig(StrictModel):
-    px_per_m: float = Field(100.0, gt=1.0, le=1000.0, description="map resolution (VLMNav map_scale: 100 px/m)")
-    max_range: float = Field(2.0, gt=0.0, le=20.0, description="observed floor within this range is explored (paper App. C.1: 2 m)")
-    num_columns: int = Field(64, ge=4, le=4096, description="image columns traced per frame to build the explored fan")
-    height_tolerance: float = Field(0.2, gt=0.0, le=2.0, description="floor if |height| below this (VLMNav: 0.2 m)")
 
 
 @dataclass

@@ -19,7 +19,7 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 
 from compassnav.decision.actions import Candidate, landing_points
-from compassnav.decision.controller import dry_run, execute, sim_kinematics
+from compassnav.decision.controller import dry_run, execute
 from compassnav.sim.geodesic import DistanceField, DistanceFieldCache
 from compassnav.sim.kinematics import Kinematics
 from compassnav.sim.navgrid import NavigableGrid
@@ -39,49 +39,42 @@ def _to_optional(values: np.ndarray) -> list[float | None]:
 
 
 def distances_at(points: np.ndarray, goal_points: np.ndarray, field_or_sim: DistanceLookup | Simulator) -> np.ndarray:
-    """(N,) geodesic metres from ``points`` to the nearest of ``goal_points`` (inf if none)."""
+    """(N,) geodesic metres from ``points`` to the nearest of ``goal_points`` (inf if none):
+    from a distance field (``lookup``) or else the simulator's ``geodesic_distance``."""
     pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)
     if len(pts) == 0:
         return np.zeros(0, dtype=np.float64)
     if isinstance(field_or_sim, DistanceLookup):
         d = field_or_sim.lookup(pts)
-    elif hasattr(field_or_sim, "geodesic_distance"):
-        d = field_or_sim.geodesic_distance(pts, np.asarray(goal_points, dtype=np.float64).reshape(-1, 2))
     else:
-        raise TypeError(f"need a distance field (lookup) or a Simulator (geodesic_distance), got {type(field_or_sim).__name__}")
+        d = field_or_sim.geodesic_distance(pts, np.asarray(goal_points, dtype=np.float64).reshape(-1, 2))
     d = np.asarray(d, dtype=np.float64).reshape(-1)
     if d.shape != (len(pts),):
         raise ValueError(f"distance source returned {d.shape} values for {len(pts)} points")
     return d
 
 
-def reached_points(
-    sim: Simulator | NavigableGrid, candidates: list[Candidate], pose: Pose, kinematics: Kinematics | None = None
-) -> np.ndarray:
+def reached_points(by: Simulator | Kinematics, candidates: list[Candidate], pose: Pose) -> np.ndarray:
     """(N, 2) positions actually reached by executing each candidate from ``pose``.
 
-    With a :class:`NavigableGrid` the controller is dry-run on the grid
-    (:func:`~compassnav.decision.controller.dry_run`: the embedded simulator's own
-    kinematics, sliding off, no rendering; it agrees with the simulator exactly). With a
-    simulator each candidate is run from a fresh ``reset_to(pose)`` and the agent is put
-    back at ``pose`` afterwards (one rendered step per primitive, but exact for any
-    backend, sliding included). Turn and step sizes are the simulator's
-    (:func:`~compassnav.decision.controller.sim_kinematics`); on a bare grid they are
-    ``kinematics``' (habitat ObjectNav's 30 deg / 0.25 m, sliding off, when omitted).
+    With :class:`Kinematics` (e.g. ``sim.kinematics``) the controller is dry-run on it
+    (:func:`~compassnav.decision.controller.dry_run`: no rendering, and exactly where the
+    simulator would end). With a simulator each candidate is executed from a fresh
+    ``reset_to(pose)`` and the agent is put back at ``pose`` afterwards (one rendered step
+    per primitive; the check that the dry run agrees).
     """
-    if isinstance(sim, NavigableGrid):
-        ends = (dry_run(sim, pose, c.action, kinematics=kinematics) for c in candidates)
+    if isinstance(by, Kinematics):
+        ends = (dry_run(by, pose, c.action) for c in candidates)
         return np.array([[p.x, p.y] for p in ends], dtype=np.float64).reshape(-1, 2)
-    step = sim_kinematics(sim).config
-    scene = sim.scene_id
+    scene = by.scene_id
     out = np.zeros((len(candidates), 2), dtype=np.float64)
     try:
         for k, cand in enumerate(candidates):
-            sim.reset_to(scene, pose)
-            final = execute(sim, cand.action, step.turn_deg, step.forward_step).final_pose
+            by.reset_to(scene, pose)
+            final = execute(by, cand.action).final_pose
             out[k] = (final.x, final.y)
     finally:
-        sim.reset_to(scene, pose)
+        by.reset_to(scene, pose)
     return out
 
 
@@ -90,8 +83,7 @@ def annotate(
     pose: Pose,
     goal_points: np.ndarray,
     field_or_sim: DistanceLookup | Simulator,
-    reached_by: Simulator | NavigableGrid | None = None,
-    kinematics: Kinematics | None = None,
+    reached_by: Simulator | Kinematics | None = None,
 ) -> list[float | None]:
     """Geodesic metres from each candidate's landing point to the nearest goal point.
 
@@ -99,14 +91,13 @@ def annotate(
     ``goal_points`` (preferred: one per episode) or a simulator, whose
     ``geodesic_distance`` is used. By default landing points are the candidates'
     ``landing`` (from the current pose, as in the paper); with ``reached_by`` they are
-    the points the controller actually reaches, in that simulator or dry-run on that
-    navigable grid (whole 30-degree turns, whole 0.25 m steps, exact cell traversal,
-    stops at walls).
+    the points the controller actually reaches, in that simulator or dry-run on those
+    kinematics (whole turns, whole forward steps, stops at walls).
     Unreachable -> ``None``. The result is aligned with ``candidates``.
     """
     if not candidates:
         return []
-    pts = reached_points(reached_by, candidates, pose, kinematics) if reached_by is not None else landing_points(candidates)
+    pts = reached_points(reached_by, candidates, pose) if reached_by is not None else landing_points(candidates)
     return _to_optional(distances_at(pts, goal_points, field_or_sim))
 
 
@@ -146,7 +137,15 @@ class EpisodeOracle:
         self,
         candidates: list[Candidate],
         pose: Pose,
-        reached_by: Simulator | NavigableGrid | None = None,
-        kinematics: Kinematics | None = None,
+        reached_by: Simulator | Kinematics | None = None,
     ) -> list[float | None]:
-        return annotate(candidates, pose, self.goal_points, self.field, reached_by=reached_by, kinematics=kinematics)
+        return annotate(candidates, pose, self.goal_points, self.field, reached_by=reached_by)
+
+    def goal_distance(self, pose: Pose) -> float:
+        """min(geodesic, Euclidean) metres from ``pose`` to the nearest goal point: the
+        authors' success distance (FACTS.md); the Euclidean term matters only where the
+        straight line is shorter than the grid path, right next to a goal."""
+        p = np.array([[pose.x, pose.y]])
+        geo = float(self.distance(p)[0])
+        euc = float(np.min(np.hypot(*(self.goal_points - p).T)))
+        return min(geo, euc)

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 from collections import OrderedDict
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -18,7 +19,7 @@ from compassnav.sim.kinematics import Kinematics
 from compassnav.sim.navgrid import NavigableGrid
 from compassnav.sim.procedural.house import House, generate_house
 from compassnav.sim.procedural.renderer import make_renderer
-from compassnav.sim.scenes import house_seed, parse_scene_id
+from compassnav.sim.procedural.scenes import SplitScenes, house_seed, parse_scene_id
 from compassnav.sim.types import (
     CameraIntrinsics,
     Episode,
@@ -94,11 +95,28 @@ class ProceduralSimulator:
         return self._pose
 
     @property
-    def kinematics(self) -> Kinematics | None:
-        """The grid kinematics the agent moves by in the loaded scene (None before one is
-        loaded): ``step`` is exactly ``kinematics.step``, so callers may predict or replay
-        primitives on it without rendering."""
+    def kinematics(self) -> Kinematics:
+        """The grid kinematics the agent moves by in the loaded scene: ``step`` is exactly
+        ``kinematics.step``, so callers may predict or replay primitives on it without rendering."""
+        if self._kinematics is None:
+            raise RuntimeError("no scene loaded: call load_scene(), reset() or reset_to() first")
         return self._kinematics
+
+    @property
+    def success_distance(self) -> float:
+        return self.config.success_distance
+
+    def scenes(self, split: str) -> Sequence[str]:
+        return SplitScenes(split)
+
+    def load_scene(self, scene_id: str) -> None:
+        """Load the house (and its renderer) without placing the agent."""
+        self._load_scene(scene_id)
+
+    def render_info(self) -> dict[str, str]:
+        if self._renderer is None:
+            raise RuntimeError("no scene loaded: the renderer is chosen when the first scene loads")
+        return {"renderer": type(self._renderer).__name__}  # LEAD: name + driver after the repro merge
 
     def load_house(self, scene_id: str) -> House:
         """Generate (or fetch from the cache) the house behind ``scene_id``."""

@@ -9,7 +9,7 @@ import numpy as np
 from scipy import ndimage
 
 from compassnav.sim.config import SimConfig
-from compassnav.sim.scenes import scene_id
+from compassnav.sim.procedural.scenes import scene_id
 from compassnav.sim.types import Observation, Pose
 
 PREVIEW_YAWS = 12  # candidate headings tried at the preview position

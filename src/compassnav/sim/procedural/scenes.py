@@ -6,6 +6,9 @@ house is ever a train house. A scene id reads ``procedural/<split>/<index>``.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+from typing import overload
+
 SPLIT_RANGES: dict[str, tuple[int, int]] = {
     # split: (first house seed, number of houses)
     "train": (0, 100_000),
@@ -46,3 +49,33 @@ def parse_scene_id(sid: str) -> tuple[str, int]:
     split, index = parts[1], int(parts[2])
     house_seed(split, index)
     return split, index
+
+
+class SceneIndexError(IndexError, ValueError):
+    """A scene index outside its split (an IndexError for sequences, a ValueError for users)."""
+
+
+class SplitScenes(Sequence[str]):
+    """The scene ids of one split, ``procedural/<split>/00000`` onwards, without listing the
+    100,000 training houses up front."""
+
+    def __init__(self, split: str) -> None:
+        check_split(split)
+        self.split = split
+
+    def __len__(self) -> int:
+        return split_size(self.split)
+
+    @overload
+    def __getitem__(self, index: int) -> str: ...
+
+    @overload
+    def __getitem__(self, index: slice) -> list[str]: ...
+
+    def __getitem__(self, index: int | slice) -> str | list[str]:
+        if isinstance(index, slice):
+            return [scene_id(self.split, i) for i in range(*index.indices(len(self)))]
+        n = len(self)
+        if not -n <= index < n:
+            raise SceneIndexError(f"scene index {index} out of range for split {self.split!r} (0..{n - 1})")
+        return scene_id(self.split, index % n)

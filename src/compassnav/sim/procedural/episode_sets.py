@@ -13,8 +13,8 @@ from pathlib import Path
 from compassnav.sim.config import SimConfig
 from compassnav.sim.episode_files import save_episodes
 from compassnav.sim.episodes import TASKS, sample_iin_episodes, sample_objectnav_episodes
+from compassnav.sim.procedural.scenes import scene_id, split_size
 from compassnav.sim.procedural.simulator import build_house
-from compassnav.sim.scenes import scene_id, split_size
 from compassnav.sim.types import Episode, SceneObject
 
 SCENE_SEED_STRIDE = 1_000_003  # a prime: set seeds and scene indices never collide

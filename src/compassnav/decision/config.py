@@ -1,0 +1,157 @@
+"""Every configuration of the decision layer, with the paper's and VLMNav's values.
+
+One place for the decision space's settings (DESIGN.md): the Action Proposal Module
+(paper App. C.1, following VLMNav), the explored map, and the oracle-greedy choice rule
+(App. C.2). Each field says what it is and where its default comes from; results of
+tuning live in ``benchmarks/README.md``. What belongs to the simulated agent (radius,
+turn and step sizes, success distance) is never repeated here: it is read from the
+simulator (``sim.kinematics.config``, ``sim.success_distance``).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Literal
+
+from pydantic import Field, model_validator
+
+from compassnav.config import StrictModel
+from compassnav.sim.config import AgentConfig
+
+# VLMNav's angular spacing is ``fov / spacing_ratio`` with fov in degrees and the result
+# used in radians (spacing_ratio = 360, explore_bias = 4); for habitat ObjectNav's 79 deg
+# HFOV that is 79/360 = 0.2194 rad (12.6 deg) and 4x that = 0.8778 rad (50.3 deg).
+_VLMNAV_THETA_DELTA = 79.0 / 360.0
+_VLMNAV_EXPLORE_BIAS = 4.0
+
+
+class ActionProposalConfig(StrictModel):
+    """APM parameters, named after the paper's symbols, defaulting to VLMNav's config."""
+
+    num_rays: int = Field(60, ge=2, le=2000, description="rays cast (VLMNav num_theta: 60)")
+    ray_fov_factor: float = Field(
+        1.5, gt=0.0, le=4.0,
+        description="rays span this x HFOV (VLMNav: 1.5); rays that fall outside the image are dropped",
+    )
+    height_tolerance: float = Field(
+        0.2, gt=0.0, le=2.0, description="navigable if |height - floor| < this (VLMNav navigability_height_threshold: 0.2 m)"
+    )
+    clip_factor: float = Field(2.0 / 3.0, gt=0.0, le=1.0, description="r <- min(clip_factor r, r_max) (paper App. C.1: 2/3; VLMNav clip_frac 0.66)")
+    r_max: float = Field(1.7, gt=0.0, le=10.0, description="r_max, metres (VLMNav max_action_dist: 1.7)")
+    r_min: float = Field(0.75, ge=0.0, le=10.0, description="drop actions with r < r_min, metres (VLMNav filter_thresh: 0.75)")
+    theta_delta: float = Field(
+        _VLMNAV_THETA_DELTA, gt=0.0, lt=math.pi,
+        description="theta_delta: min spacing between unexplored actions, rad (VLMNav fov/spacing_ratio = 79/360 = 0.219 rad)",
+    )
+    theta_Delta: float = Field(
+        _VLMNAV_THETA_DELTA * _VLMNAV_EXPLORE_BIAS, gt=0.0, lt=math.pi,
+        description="theta_Delta > theta_delta: min spacing of explored actions, rad (VLMNav explore_bias 4 x theta_delta = 0.878 rad)",
+    )
+    explore_probe_factor: float = Field(
+        0.8, gt=0.0, le=1.0,
+        description="e_i is read at this fraction of the unclipped ray length, the action's destination region (VLMNav e_i_scaling: 0.8)",
+    )
+    edge_margin: float = Field(
+        0.04, ge=0.0, lt=0.5,
+        description="rays within this fraction of the image width from the left/right edge are dropped so every arrow can be drawn (VLMNav image_edge_threshold: 0.04)",
+    )
+    agent_radius: float | None = Field(
+        None, ge=0.0, le=1.0,
+        description="rays are shortened so a disc of this radius fits along them; None = the simulated agent's "
+        "radius (sim.agent.radius, filled in by for_agent); 0 = VLMNav's line rays, which graze door frames",
+    )
+    corridor_columns: int = Field(160, ge=2, le=4096, description="image columns sampled for the agent-width check")
+    window: int = Field(4, ge=1, le=64, description="ray trace stops at the first window of this many pixels ... (VLMNav: 4)")
+    min_navigable: int = Field(3, ge=1, le=64, description="... with fewer than this many navigable pixels (VLMNav: <= 2 stops)")
+
+    def for_agent(self, radius: float) -> ActionProposalConfig:
+        """This config with ``agent_radius`` resolved to the simulated agent's ``radius``
+        (unless set explicitly)."""
+        return self if self.agent_radius is not None else self.model_copy(update={"agent_radius": float(radius)})
+
+    @property
+    def clearance(self) -> float:
+        """The disc radius the rays clear: ``agent_radius``, or the default agent's when unresolved."""
+        return self.agent_radius if self.agent_radius is not None else AgentConfig().radius
+
+    @model_validator(mode="after")
+    def _paper_orderings(self) -> ActionProposalConfig:
+        """The paper's relations: explored actions are spaced wider than unexplored ones
+        (theta_Delta > theta_delta), and an action can be kept at all (r_min <= r_max)."""
+        if not self.theta_Delta > self.theta_delta:
+            raise ValueError(f"theta_Delta ({self.theta_Delta}) must exceed theta_delta ({self.theta_delta})")
+        if self.r_min > self.r_max:
+            raise ValueError(f"r_min ({self.r_min}) must not exceed r_max ({self.r_max}): every action would be dropped")
+        if self.min_navigable > self.window:
+            raise ValueError(f"min_navigable ({self.min_navigable}) must not exceed window ({self.window})")
+        return self
+
+
+class ExploredMapConfig(StrictModel):
+    px_per_m: float = Field(100.0, gt=1.0, le=1000.0, description="map resolution (VLMNav map_scale: 100 px/m)")
+    max_range: float = Field(2.0, gt=0.0, le=20.0, description="observed floor within this range is explored (paper App. C.1: 2 m)")
+    num_columns: int = Field(64, ge=4, le=4096, description="image columns traced per frame to build the explored fan")
+    height_tolerance: float = Field(0.2, gt=0.0, le=2.0, description="floor if |height| below this (VLMNav: 0.2 m)")
+
+
+class GreedyPolicyConfig(StrictModel):
+    """The oracle-greedy choice rule (``greedy:`` in a GenData config).
+
+    Primary criterion, always: "the action with the shortest distance" (App. C.2), scored
+    at the point each action really reaches. Pure shortest-distance greedy stalls for good
+    on ~1 episode in 4: Algorithm 1 turns in whole 30-degree steps, so the agent ends up
+    to 30 degrees off the ray the APM checked, runs into door jambs and rests against
+    them, where every arrow it is offered is blocked; and with the goal beside it,
+    outside both view cones, it oscillates between a few places. The fields below are the
+    smallest departures that fix this. ``choose_by_reached=False, visit_penalty=0,
+    escape="none"`` is the pure rule (29/40 val episodes, 72.5%).
+
+    The escape defaults were chosen by measurement (GenData root trajectories, 160x120,
+    four sets of 40 val episodes: 4/scene in houses 0-9, 1/scene in houses 0-39 and 40-79,
+    2/scene in houses 60-79; SR, SPL, escape decisions / their primitive steps per set):
+
+    * ``polar`` + ``stall`` + visit penalty 0.5 (default, ``compassnav decide``'s rule):
+      160/160, SPL 0.71-0.77, 103-129 escapes / 626-816 steps;
+    * ``primitive`` + ``turn_twice`` + no visit penalty (the former GenData rule):
+      158/160, SPL 0.75-0.79, 78-96 escapes / 489-579 steps;
+    * ``primitive`` + ``stall`` + 0.5: 79/80 on the first two sets; ``polar`` +
+      ``turn_twice`` + 0.5: 80/80 but SPL 0.58-0.62; ``escape="none"``: 69/80.
+
+    Success rate decides (the issues ask for >= 95%), so the polar escape stays; the
+    former GenData rule is one config away for shorter paths.
+    """
+
+    choose_by_reached: bool = Field(
+        True, description="score the point each action really reaches (dry run), not its nominal landing point"
+    )
+    collision_penalty: float = Field(
+        0.0, ge=0.0, description="metres added to an action whose dry run stops at a wall before its last step"
+    )
+    visit_penalty: float = Field(
+        0.5, ge=0.0, description="metres added per earlier decision position within visit_radius of the reached point: "
+        "a tie-breaker that makes loops dearer each round and stops blocked arrows tying with real moves",
+    )
+    visit_radius: float = Field(
+        0.5, gt=0.0, description="metres; below the APM's shortest arrow (r_min 0.75 m), two forward steps",
+    )
+    escape: Literal["polar", "primitive", "none"] = Field(
+        "polar",
+        description="dead-end escape: 'polar' = an r_min move along the best of the 360/turn_deg headings, "
+        "scored with the visit penalty (measured best SR); 'primitive' = the former GenData recovery, "
+        "1..escape_max_forward_steps steps along any turned heading, only if strictly closer; 'none'",
+    )
+    escape_trigger: Literal["stall", "turn_twice"] = Field(
+        "stall",
+        description="when to escape: 'stall' = the chosen candidate brings no progress after escape_after "
+        "decisions without progress; 'turn_twice' = the old GenData rule, the best option is a second "
+        "turn-around in a row",
+    )
+    escape_after: int = Field(
+        1, ge=1, le=100, description="consecutive no-progress decisions before escaping (1 -> 40/40, 2 -> 38/40, 3 -> 35/40)",
+    )
+    min_progress: float = Field(
+        0.05, ge=0.0, description="metres of goal-distance decrease that count as progress: one grid cell",
+    )
+    escape_max_forward_steps: int = Field(
+        4, ge=1, le=40, description="'primitive' escape: longest move tried, in forward steps (4 x 0.25 = 1 m)",
+    )

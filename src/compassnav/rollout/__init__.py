@@ -1,0 +1,48 @@
+"""The one episode loop and the one set of measures.
+
+:class:`EpisodeRunner` runs any :class:`~compassnav.decision.choice.Chooser` over an
+episode (perceive -> choose -> execute -> record); :mod:`.measures` defines distance to
+goal, success, path length, SPL and soft SPL once, in habitat-lab's reset/update shape.
+:func:`oracle_greedy` is the oracle-greedy agent on that loop (``compassnav decide``,
+the reliability tests, GenData's root trajectory).
+"""
+
+from compassnav.rollout.measures import (
+    SPL,
+    DistanceToGoal,
+    EpisodeState,
+    Measure,
+    Measures,
+    PathLength,
+    SoftSPL,
+    Success,
+    default_measures,
+)
+from compassnav.rollout.oracle_agent import (
+    OracleAgentConfig,
+    RolloutSummary,
+    oracle_greedy,
+    summarize,
+)
+from compassnav.rollout.runner import EpisodeRunner, Outcome, Rollout, RolloutConfig, Start
+
+__all__ = [
+    "SPL",
+    "DistanceToGoal",
+    "EpisodeRunner",
+    "EpisodeState",
+    "Measure",
+    "Measures",
+    "OracleAgentConfig",
+    "Outcome",
+    "PathLength",
+    "Rollout",
+    "RolloutConfig",
+    "RolloutSummary",
+    "SoftSPL",
+    "Start",
+    "Success",
+    "default_measures",
+    "oracle_greedy",
+    "summarize",
+]

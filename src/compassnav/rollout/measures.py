@@ -1,0 +1,158 @@
+"""Episode measures in habitat-lab's shape: each a small class with ``reset`` and ``update``.
+
+One definition of each for the whole package: GenData's manifest, ``compassnav decide``,
+the reliability tests and evaluation all read these. As in habitat-lab
+(``habitat/tasks/nav/nav.py``), a measure may depend on others (``requires``), which are
+updated before it; :class:`Measures` checks the order once, when it is built.
+
+Definitions (habitat-lab's, with the paper's success radius; FACTS.md):
+
+* ``distance_to_goal``: min(geodesic, Euclidean) metres from the agent to the nearest goal
+  view point (the authors' scoring), recomputed only when the agent moved;
+* ``success``: 1 if the episode ended with STOP within the success distance (an oracle
+  rollout's automatic stop counts as its STOP), else 0;
+* ``path_length``: metres the agent actually travelled (sum of its primitive displacements);
+* ``spl``: S * l / max(l, p), l = the episode's start geodesic, p = ``path_length``;
+* ``soft_spl``: max(0, 1 - d / l) * l / max(l, p) with the final ``distance_to_goal`` d.
+"""
+
+from __future__ import annotations
+
+import math
+from abc import ABC, abstractmethod
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass
+from typing import ClassVar
+
+from compassnav.decision.oracle import EpisodeOracle
+from compassnav.sim.types import Episode, Pose
+
+
+@dataclass
+class EpisodeState:
+    """What measures read: the episode, its oracle and where the agent is now."""
+
+    episode: Episode
+    oracle: EpisodeOracle
+    success_distance: float
+    pose: Pose
+    moved: float = 0.0  # metres travelled by the last update's action
+    stopped: bool = False  # the episode ended with STOP
+
+
+class Measure(ABC):
+    """One number about an episode, reset at its start and updated after every action."""
+
+    name: ClassVar[str]
+    requires: ClassVar[tuple[str, ...]] = ()
+    value: float = math.nan
+
+    @abstractmethod
+    def reset(self, state: EpisodeState, done: Mapping[str, Measure]) -> None: ...
+
+    @abstractmethod
+    def update(self, state: EpisodeState, done: Mapping[str, Measure]) -> None: ...
+
+
+class DistanceToGoal(Measure):
+    name = "distance_to_goal"
+
+    def reset(self, state: EpisodeState, done: Mapping[str, Measure]) -> None:
+        self._at: Pose | None = None
+        self.update(state, done)
+
+    def update(self, state: EpisodeState, done: Mapping[str, Measure]) -> None:
+        if self._at != state.pose:  # habitat: recomputed only when the agent moved
+            self._at = state.pose
+            self.value = state.oracle.goal_distance(state.pose)
+
+
+class Success(Measure):
+    name = "success"
+    requires = ("distance_to_goal",)
+
+    def reset(self, state: EpisodeState, done: Mapping[str, Measure]) -> None:
+        self.value = 0.0
+
+    def update(self, state: EpisodeState, done: Mapping[str, Measure]) -> None:
+        within = done["distance_to_goal"].value < state.success_distance
+        self.value = float(state.stopped and within)
+
+
+class PathLength(Measure):
+    name = "path_length"
+
+    def reset(self, state: EpisodeState, done: Mapping[str, Measure]) -> None:
+        self.value = 0.0
+
+    def update(self, state: EpisodeState, done: Mapping[str, Measure]) -> None:
+        self.value += state.moved
+
+
+def _shortest(state: EpisodeState) -> float:
+    """l: the episode's start-to-goal geodesic (as stored in the episode)."""
+    return float(state.episode.geodesic_distance)
+
+
+class SPL(Measure):
+    name = "spl"
+    requires = ("success", "path_length")
+
+    def reset(self, state: EpisodeState, done: Mapping[str, Measure]) -> None:
+        self.value = 0.0
+
+    def update(self, state: EpisodeState, done: Mapping[str, Measure]) -> None:
+        shortest, path = _shortest(state), done["path_length"].value
+        if not math.isfinite(shortest) or shortest <= 0.0:
+            self.value = 0.0
+            return
+        self.value = done["success"].value * shortest / max(shortest, path)
+
+
+class SoftSPL(Measure):
+    name = "soft_spl"
+    requires = ("distance_to_goal", "path_length")
+
+    def reset(self, state: EpisodeState, done: Mapping[str, Measure]) -> None:
+        self.value = 0.0
+
+    def update(self, state: EpisodeState, done: Mapping[str, Measure]) -> None:
+        shortest, path = _shortest(state), done["path_length"].value
+        if not math.isfinite(shortest) or shortest <= 0.0:
+            self.value = 0.0
+            return
+        soft = max(0.0, 1.0 - done["distance_to_goal"].value / shortest)
+        self.value = soft * shortest / max(shortest, path)
+
+
+def default_measures() -> list[Measure]:
+    """The navigation measures every rollout reports, in dependency order."""
+    return [DistanceToGoal(), Success(), PathLength(), SPL(), SoftSPL()]
+
+
+class Measures:
+    """An ordered set of measures, reset and updated together."""
+
+    def __init__(self, measures: Iterable[Measure] | None = None) -> None:
+        self._items: dict[str, Measure] = {}
+        for m in default_measures() if measures is None else measures:
+            missing = [r for r in m.requires if r not in self._items]
+            if missing:
+                raise ValueError(f"measure {m.name!r} needs {missing} listed before it")
+            if m.name in self._items:
+                raise ValueError(f"measure {m.name!r} listed twice")
+            self._items[m.name] = m
+
+    def reset(self, state: EpisodeState) -> None:
+        for m in self._items.values():
+            m.reset(state, self._items)
+
+    def update(self, state: EpisodeState) -> None:
+        for m in self._items.values():
+            m.update(state, self._items)
+
+    def __getitem__(self, name: str) -> float:
+        return self._items[name].value
+
+    def values(self) -> dict[str, float]:
+        return {name: m.value for name, m in self._items.items()}
