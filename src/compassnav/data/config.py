@@ -45,10 +45,10 @@ class GenDataConfig(StrictModel):
     keep_failed: bool = Field(False, description="also write trajectories that never reached the goal")
     image_format: Literal["png", "jpeg"] = Field(
         "jpeg",
-        description="encoding of sample images: a 640x480 overlay encodes in ~0.9 ms as JPEG q95 "
-        "(62 KiB) vs ~15 ms as PNG level 1 (244 KiB), measured here; png is lossless",
+        description="encoding of sample images: jpeg is ~15x faster to write, png is lossless "
+        "(benchmarks/README.md, 'GenData')",
     )
-    png_compress_level: int = Field(1, ge=0, le=9, description="zlib level: 1 is ~5x faster than 6 for ~15% more bytes")
+    png_compress_level: int = Field(1, ge=0, le=9, description="zlib level of png images")
     jpeg_quality: int = Field(95, ge=1, le=100, description="JPEG quality; 95 keeps arrow numbers crisp")
     units_per_shard: int = Field(8, ge=1, le=10_000, description="episodes per parquet shard (also the resume granularity)")
     sim: SimConfig = SimConfig()

@@ -98,27 +98,14 @@ class GreedyPolicyConfig(StrictModel):
     """The oracle-greedy choice rule (``greedy:`` in a GenData config).
 
     Primary criterion, always: "the action with the shortest distance" (App. C.2), scored
-    at the point each action really reaches. Pure shortest-distance greedy stalls for good
-    on ~1 episode in 4: Algorithm 1 turns in whole 30-degree steps, so the agent ends up
-    to 30 degrees off the ray the APM checked, runs into door jambs and rests against
-    them, where every arrow it is offered is blocked; and with the goal beside it,
-    outside both view cones, it oscillates between a few places. The fields below are the
-    smallest departures that fix this. ``choose_by_reached=False, visit_penalty=0,
-    escape="none"`` is the pure rule (29/40 val episodes, 72.5%).
-
-    The escape defaults were chosen by measurement (GenData root trajectories, 160x120,
-    four sets of 40 val episodes: 4/scene in houses 0-9, 1/scene in houses 0-39 and 40-79,
-    2/scene in houses 60-79; SR, SPL, escape decisions / their primitive steps per set):
-
-    * ``polar`` + ``stall`` + visit penalty 0.5 (default, ``compassnav decide``'s rule):
-      160/160, SPL 0.71-0.77, 103-129 escapes / 626-816 steps;
-    * ``primitive`` + ``turn_twice`` + no visit penalty (the former GenData rule):
-      158/160, SPL 0.75-0.79, 78-96 escapes / 489-579 steps;
-    * ``primitive`` + ``stall`` + 0.5: 79/80 on the first two sets; ``polar`` +
-      ``turn_twice`` + 0.5: 80/80 but SPL 0.58-0.62; ``escape="none"``: 69/80.
-
-    Success rate decides (the issues ask for >= 95%), so the polar escape stays; the
-    former GenData rule is one config away for shorter paths.
+    at the point each action really reaches. Pure shortest-distance greedy stalls on the
+    embedded simulator: Algorithm 1 turns in whole 30-degree steps, so the agent ends up to
+    30 degrees off the ray the APM checked and rests against door jambs where every arrow is
+    blocked, and with the goal beside it, outside the view cone, it oscillates. The fields
+    below are the smallest departures that fix this, each a documented deviation from the
+    paper; ``choose_by_reached=False, visit_penalty=0, escape="none"`` is the pure rule.
+    The measurements behind the defaults are in ``benchmarks/README.md`` ("Oracle-greedy
+    policy").
     """
 
     choose_by_reached: bool = Field(
@@ -132,26 +119,25 @@ class GreedyPolicyConfig(StrictModel):
         "a tie-breaker that makes loops dearer each round and stops blocked arrows tying with real moves",
     )
     visit_radius: float = Field(
-        0.5, gt=0.0, description="metres; below the APM's shortest arrow (r_min 0.75 m), two forward steps",
+        0.5, gt=0.0, description="metres within which an earlier decision position counts as visited",
     )
     escape: Literal["polar", "primitive", "none"] = Field(
         "polar",
         description="dead-end escape: 'polar' = an r_min move along the best of the 360/turn_deg headings, "
-        "scored with the visit penalty (measured best SR); 'primitive' = the former GenData recovery, "
-        "1..escape_max_forward_steps steps along any turned heading, only if strictly closer; 'none'",
+        "scored with the visit penalty; 'primitive' = 1..escape_max_forward_steps steps along any turned "
+        "heading, only if strictly closer; 'none' = never (the paper's rule)",
     )
     escape_trigger: Literal["stall", "turn_twice"] = Field(
         "stall",
         description="when to escape: 'stall' = the chosen candidate brings no progress after escape_after "
-        "decisions without progress; 'turn_twice' = the old GenData rule, the best option is a second "
-        "turn-around in a row",
+        "decisions without progress; 'turn_twice' = the best option is a second turn-around in a row",
     )
     escape_after: int = Field(
-        1, ge=1, le=100, description="consecutive no-progress decisions before escaping (1 -> 40/40, 2 -> 38/40, 3 -> 35/40)",
+        1, ge=1, le=100, description="consecutive no-progress decisions before escaping",
     )
     min_progress: float = Field(
-        0.05, ge=0.0, description="metres of goal-distance decrease that count as progress: one grid cell",
+        0.05, ge=0.0, description="metres of goal-distance decrease that count as progress (one 5 cm grid cell)",
     )
     escape_max_forward_steps: int = Field(
-        4, ge=1, le=40, description="'primitive' escape: longest move tried, in forward steps (4 x 0.25 = 1 m)",
+        4, ge=1, le=40, description="'primitive' escape: longest move tried, in forward steps",
     )
