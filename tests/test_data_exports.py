@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import datasets
 import numpy as np
 import pytest
 
@@ -21,8 +22,6 @@ from compassnav.data.writer import DatasetWriter
 from compassnav.reward.distances import parse_distances
 from compassnav.reward.functions import gap_aware_reward
 from test_data_fixtures import make_unit
-
-datasets = pytest.importorskip("datasets")
 
 
 @pytest.fixture(scope="module")
@@ -62,11 +61,11 @@ def test_export_loads_back(rft_dir: Path, tmp_path: Path, fmt: str) -> None:
         assert row["prompt"][0]["role"] == "system" and row["reward_model"]["style"] == "rule"
         assert parse_distances(row["reward_model"]["ground_truth"]).ids[0] == 0
     elif fmt == "compassnav-public":
-        ds = datasets.load_dataset("parquet", data_files=str(out / "*.parquet"), split="train")
+        ds = datasets.load_dataset("parquet", data_files=str(out / "train.parquet"), split="train")
         row = ds[0]
         assert row["image"].size == (32, 24) and row["history"] == ""
-        keys = list(json.loads(row["action_to_goal_dis"]))
-        assert keys == ["1", "2", "3", "4"] and row["solution"].startswith("<answer>")
+        assert "<image>" not in row["problem"] and row["num_candidates"] == 4
+        assert list(row["action_to_goal_dis"]) == ["1", "2", "3", "4"] and row["solution"].startswith("<answer>")
     else:
         ds = datasets.load_dataset(str(out), split="train")
         assert ds[0]["image"].size == (32, 24) and len(ds[0]["distances"]) == ds[0]["num_candidates"]
@@ -86,40 +85,61 @@ NULL_TURN_AROUND = [None, 2.0, 3.0, 1.0, 4.0]
 SIX_CANDIDATES = [5.0, 4.0, None, 2.5, 3.0, 6.0]
 
 
-def test_public_export_keys_and_reward_per_row(tmp_path: Path) -> None:
-    """Mixed candidate counts: every row keeps exactly its own keys "1".."n" with the
-    turn-around under "n", so the reward's zero_is_last_key reading scores the
-    exported answer (incl. answer 0) with the maximum gap-aware reward."""
+def test_public_export_struct_layout(tmp_path: Path) -> None:
+    """Mixed candidate counts: one struct of keys "1".."6" for the file; each row fills
+    "1".."n-1" with its arrows, "n" with the turn-around (null where unreachable) and
+    pads above n with null. (The authors' loader and reward: tests/test_public_compat.py.)"""
     table = [TURN_AROUND_BEST, NULL_TURN_AROUND, SIX_CANDIDATES]
     data = _write_dataset(tmp_path / "mixed", [make_unit(u, steps=1, distances=d) for u, d in enumerate(table)])
     export(data, "compassnav-public", tmp_path / "pub")
-    rows = datasets.load_dataset("parquet", data_files=str(tmp_path / "pub" / "*.parquet"), split="train")
+    rows = datasets.load_dataset("parquet", data_files=str(tmp_path / "pub" / "train.parquet"), split="train")
     assert len(rows) == len(table)
+    width = max(len(d) for d in table)
     for row, dist in zip(rows, table, strict=True):
         n = len(dist)
-        stored = json.loads(row["action_to_goal_dis"])
-        assert list(stored) == [str(k) for k in range(1, n + 1)]
-        assert stored[str(n)] == dist[0] and [stored[str(k)] for k in range(1, n)] == dist[1:]
-        answer = int(row["solution"].removeprefix("<answer>").removesuffix("</answer>"))
-        vec = parse_distances(row["action_to_goal_dis"], zero_is_last_key=True)
-        best = max(gap_aware_reward(vec, i) for i in vec.ids)
-        assert gap_aware_reward(vec, answer) == pytest.approx(best) and best > 0
+        stored = row["action_to_goal_dis"]
+        assert list(stored) == [str(k) for k in range(1, width + 1)] and row["num_candidates"] == n
+        assert [stored[str(k)] for k in range(1, n)] == dist[1:] and stored[str(n)] == dist[0]
+        assert all(stored[str(k)] is None for k in range(n + 1, width + 1))
     assert rows[0]["solution"] == "<answer>0</answer>"  # the turn-around is the nearest there
 
 
-def test_public_check_rejects_padded_keys(tmp_path: Path) -> None:
-    """A row padded to a dataset-wide key set (action 0 under its own n, None after)
-    is what the reward misreads; check_export must refuse it."""
+def _public_row(distances: dict, solution: str, n: int) -> dict:
+    import io
+
+    from PIL import Image
+
+    png = io.BytesIO()
+    Image.new("RGB", (4, 3)).save(png, "png")
+    return {"image": {"bytes": png.getvalue(), "path": "x.png"}, "problem": "go", "solution": solution,
+            "action_to_goal_dis": distances, "history": "", "num_candidates": n}
+
+
+PUBLIC_BAD_ROWS = {
+    "null turn-around as solution": ({"1": 2.0, "2": 3.0, "3": 1.0, "4": None, "5": None}, "<answer>0</answer>", 4),
+    "not the nearest": ({"1": 2.0, "2": 3.0, "3": 1.0}, "<answer>1</answer>", 3),
+    "padding not null": ({"1": 2.0, "2": 3.0, "3": 1.0}, "<answer>0</answer>", 2),
+    "problem with its own image tag": ({"1": 2.0, "2": 1.0}, "<answer>0</answer>", 2),
+}
+
+
+@pytest.mark.parametrize("case", PUBLIC_BAD_ROWS)
+def test_public_check_rejects_bad_rows(tmp_path: Path, case: str) -> None:
+    """A row the authors' reward would misread (or whose prompt gets two image slots)
+    is refused by check_export."""
     import pyarrow as pa
     import pyarrow.parquet as pq
 
-    from compassnav.data.exports import PUBLIC_SCHEMA
+    from compassnav.data.exports import public
 
-    padded = {"1": 2.0, "2": 3.0, "3": 1.0, "4": None, "5": None}
-    row = {"image": {"bytes": b"", "path": "x.png"}, "problem": "<image>go", "solution": "<answer>0</answer>",
-           "action_to_goal_dis": json.dumps(padded), "history": ""}
-    pq.write_table(pa.Table.from_pylist([row], schema=PUBLIC_SCHEMA), tmp_path / "train-00000.parquet")
-    with pytest.raises(ExportError, match="not the nearest"):
+    distances, solution, n = PUBLIC_BAD_ROWS[case]
+    row = _public_row(distances, solution, n)
+    if "image tag" in case:
+        row["problem"] = "<image>go"
+    width = len(distances)
+    table = pa.Table.from_pylist([row], schema=public.schema(width))
+    pq.write_table(table, tmp_path / public.FILE)
+    with pytest.raises(ExportError, match="not the nearest|must be null|<image> tags"):
         check_export(tmp_path, "compassnav-public")
 
 
