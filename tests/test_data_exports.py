@@ -88,7 +88,7 @@ SIX_CANDIDATES = [5.0, 4.0, None, 2.5, 3.0, 6.0]
 def test_public_export_struct_layout(tmp_path: Path) -> None:
     """Mixed candidate counts: one struct of keys "1".."6" for the file; each row fills
     "1".."n-1" with its arrows, "n" with the turn-around (null where unreachable) and
-    pads above n with null. (The authors' loader and reward: tests/test_public_compat.py.)"""
+    pads above n with null. (The authors' loader and reward: test_public_export_in_the_authors_pipeline.)"""
     table = [TURN_AROUND_BEST, NULL_TURN_AROUND, SIX_CANDIDATES]
     data = _write_dataset(tmp_path / "mixed", [make_unit(u, steps=1, distances=d) for u, d in enumerate(table)])
     export(data, "compassnav-public", tmp_path / "pub")
@@ -141,6 +141,109 @@ def test_public_check_rejects_bad_rows(tmp_path: Path, case: str) -> None:
     pq.write_table(table, tmp_path / public.FILE)
     with pytest.raises(ExportError, match="not the nearest|must be null|<image> tags"):
         check_export(tmp_path, "compassnav-public")
+
+
+# ---------------------------------------------------------------- the authors' pipeline
+# Re-implemented (not copied) from linengcs/CompassNav at commit
+# 1c8b24af52c57f6232404a9da1ed8cfb4dcb1510, the code they train CompassNav with:
+# - train/verl/utils/dataset.py, RLHFDataset: a file path is read with
+#   load_dataset(<its extension>, data_files=path, split); _build_messages renders
+#   data.format_prompt with content=example[prompt_key], splits the result on "<image>"
+#   and puts one {"type": "image"} before every piece after the first; __getitem__ pops
+#   image_key (a single PIL image becomes [image]), then replaces action_to_goal_dis by
+#   {k: v for k, v in it.items() if v is not None} and answer_key by "ground_truth";
+# - train/examples/format_prompt/nav.jinja: "<image> {{ content | trim }}";
+# - train/verl/workers/reward/function.py, BatchFunctionRewardManager: adds the row's
+#   action_to_goal_dis to each reward input;
+# - train/examples/reward_function/nav.py, hybrid_reward: answer 0 -> key len(mapping);
+#   keys sorted as integers; 0 for a missing key; one key -> 1; all equal -> 1/n; else
+#   softmax(-d/T) with T = 0.2 plus a bonus of 1.0 x clip((d2 - d1) / (|d1| + 1e-6)) for
+#   the argmin, clipped to [0, 1].
+AUTHORS_T, AUTHORS_BONUS, AUTHORS_EPS = 0.2, 1.0, 1e-6
+
+
+def authors_load(path: Path, prompt_key: str = "problem", answer_key: str = "solution",
+                 image_key: str = "image") -> list[tuple[list[dict], list, dict]]:
+    """(user content list, images, example) per row, as RLHFDataset builds them."""
+    from PIL.Image import Image as PILImage
+
+    from compassnav.data.exports.public import render_authors_prompt
+
+    out = []
+    for example in datasets.load_dataset(path.suffix[1:], data_files=str(path), split="train"):
+        prompt = render_authors_prompt(example[prompt_key])  # the nav.jinja template
+        content = []
+        for i, piece in enumerate(prompt.split("<image>")):
+            if i != 0:
+                content.append({"type": "image"})
+            if piece:
+                content.append({"type": "text", "text": piece})
+        images = example.pop(image_key)
+        if isinstance(images, PILImage):
+            images = [images]
+        raw = example.pop("action_to_goal_dis")
+        example["action_to_goal_dis"] = {k: v for k, v in raw.items() if v is not None}
+        example["ground_truth"] = example.pop(answer_key)
+        out.append((content, images, example))
+    return out
+
+
+def authors_hybrid_reward(response: str, distances: dict) -> float:
+    import math
+    import re
+
+    match = re.search(r"<answer>(\d+)</answer>", response, re.IGNORECASE)
+    if not match:
+        return 0.0
+    arrow = int(match.group(1)) or len(distances)
+    keys = sorted(distances, key=int)
+    if str(arrow) not in keys:
+        return 0.0
+    d = [float(distances[k]) for k in keys]
+    idx, n = keys.index(str(arrow)), len(d)
+    if n <= 1:
+        return 1.0
+    if abs(max(d) - min(d)) < AUTHORS_EPS:
+        return 1.0 / n
+    weights = [math.exp(-(x - min(d)) / AUTHORS_T) for x in d]
+    base = weights[idx] / sum(weights)
+    order = sorted(range(n), key=d.__getitem__)
+    certainty = max(0.0, min(1.0, (d[order[1]] - d[order[0]]) / (abs(d[order[0]]) + AUTHORS_EPS)))
+    bonus = AUTHORS_BONUS * certainty if idx == order[0] else 0.0
+    return max(0.0, min(1.0, base + bonus))
+
+
+NULL_TURN_AROUND_LAST_BEST = [None, 3.0, 1.0]  # the nearest arrow is the last one left after loading
+
+
+def test_public_export_in_the_authors_pipeline(tmp_path: Path) -> None:
+    """The export loads unchanged in the authors' loader: one image slot per image, the
+    distances iterate as a mapping with nulls dropped, and the exported solution gets
+    the maximum reward from their reward and from compassnav's gap-aware reward."""
+    from compassnav.data.exports.public import FILE, restore_turn_around
+
+    table = [TURN_AROUND_BEST, NULL_TURN_AROUND, SIX_CANDIDATES, NULL_TURN_AROUND_LAST_BEST]
+    data = _write_dataset(tmp_path / "mixed", [make_unit(u, steps=1, distances=d) for u, d in enumerate(table)])
+    export(data, "compassnav-public", tmp_path / "pub")
+    rows = authors_load(tmp_path / "pub" / FILE)
+    assert len(rows) == len(table)
+    for (content, images, example), dist in zip(rows, table, strict=True):
+        assert [c["type"] for c in content].count("image") == len(images) == 1
+        assert content[0] == {"type": "image"} and "<image>" not in content[1]["text"]
+        mapping = example["action_to_goal_dis"]
+        n = example["num_candidates"]
+        reachable = {str(n if i == 0 else i): d for i, d in enumerate(dist) if d is not None}
+        assert mapping == reachable and None not in mapping.values()
+        solution = example["ground_truth"]
+        answer = int(solution.removeprefix("<answer>").removesuffix("</answer>"))
+        theirs = {k: authors_hybrid_reward(f"<answer>{k}</answer>", mapping) for k in mapping}
+        assert authors_hybrid_reward(solution, mapping) == pytest.approx(max(theirs.values()))
+        ours = parse_distances(restore_turn_around(mapping, n), zero_is_last_key=True)
+        best = max(gap_aware_reward(ours, i) for i in ours.ids)
+        assert gap_aware_reward(ours, answer) == pytest.approx(best) and best > 0
+    # without num_candidates the last arrow of a row with a null turn-around reads as answer 0
+    *_, (_, _, last) = rows
+    assert gap_aware_reward(parse_distances(last["action_to_goal_dis"], zero_is_last_key=True), 2) == 0.0
 
 
 @pytest.mark.parametrize("where", ["same", "inside", "parent"])
