@@ -134,3 +134,46 @@ def test_deeply_nested_distances_are_a_format_error(ground_truth: str) -> None:
         verl.compute_score("compassnav/objectnav", RESPONSES[0], ground_truth, {"split": "train"})
     with pytest.raises(DistanceFormatError, match="nested too deeply|wrapped more than"):
         verl.compute_score("x", RESPONSES[0], "{}", extra_info={"distances": ground_truth})
+
+
+# The frameworks' own calling code, re-implemented from their source:
+# hiyouga/EasyR1 b44b311b669bf1fd1aa2fc36f2251482ba33cb16 verl/workers/reward/function.py
+# (AutoRewardManager: partial(fn, **reward_function_kwargs), convention from the module's
+# REWARD_TYPE, default "batch"); volcengine/verl b178a3cd56f58b2d502255daba591e92833930a7
+# verl/trainer/ppo/reward.py (_call_with_kwargs: reward_kwargs override call kwargs) and
+# the reward loop's naive manager (keyword call, reward_router_address / tokenizer extras).
+def test_easyr1_auto_reward_manager_convention() -> None:
+    from functools import partial
+
+    module = load_by_path("easyr1")
+    assert getattr(module, "REWARD_TYPE", "batch") == "batch" and module.REWARD_NAME == "compassnav"
+    reward_fn = partial(module.compute_score, **{"kind": "binary", "format_weight": 0.5})
+    gt = encode_ground_truth(DISTANCES[0])
+    scores = reward_fn([{"response": RESPONSES[0], "response_length": 7, "ground_truth": gt},
+                        {"response": "<think>a</think><answer>1</answer>", "response_length": 7, "ground_truth": gt}])
+    assert [s["overall"] for s in scores] == [pytest.approx(0.5), pytest.approx(1.0)]
+
+
+def test_verl_custom_reward_function_convention() -> None:
+    module = load_by_path("verl")
+    reward_kwargs = {"kind": "binary"}  # +custom_reward_function.reward_kwargs.kind=binary
+
+    def call_with_kwargs(raw_fn, extra_kwargs, *args, **kwargs):
+        return raw_fn(*args, **{**kwargs, **extra_kwargs})
+
+    gt = encode_ground_truth(DISTANCES[0], optimal_id=1)
+    extra_info = {"sample_id": "ep0000/0/000", "num_turns": 1, "rollout_reward_scores": {}}
+    out = call_with_kwargs(module.compute_score, reward_kwargs, data_source="compassnav/objectnav",
+                           solution_str="<think>a</think><answer>1</answer>", ground_truth=gt,
+                           extra_info=extra_info, reward_router_address=None, reward_model_tokenizer=None)
+    assert out["score"] == pytest.approx(1.0) and out["accuracy"] == 1.0
+
+
+def test_readme_training_stack_keys_are_current() -> None:
+    """The README's EasyR1 / verl lines use the keys those frameworks read today."""
+    from pathlib import Path
+
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    assert "worker.reward.reward_type=" not in readme  # removed in EasyR1 (#558)
+    assert "worker.reward.reward_function_kwargs=" in readme
+    assert "+custom_reward_function.reward_kwargs." in readme

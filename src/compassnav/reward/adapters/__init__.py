@@ -1,8 +1,9 @@
 """Trainer adapters: the same reward behind TRL's, EasyR1's and verl's calling conventions.
 
-EasyR1 and verl load a reward function from a file path (``path/to/file.py:compute_score``),
-so each adapter module uses absolute imports only and exposes a module-level
-``compute_score``; :func:`adapter_path` gives that path for a config file.
+EasyR1 and verl load a reward function from a file path (EasyR1:
+``worker.reward.reward_function=path/to/file.py:compute_score``; verl:
+``custom_reward_function.path`` + ``.name``), so each adapter module uses absolute imports
+only and exposes a module-level ``compute_score``; :func:`adapter_path` gives that path.
 """
 
 from __future__ import annotations

@@ -2,6 +2,16 @@
 ``custom_reward_function.name=compute_score``; ``custom_reward_function.reward_kwargs``
 selects the reward kind and its parameters.
 
+Checked against volcengine/verl at b178a3cd56f58b2d502255daba591e92833930a7
+(2026-01-29): ``verl/trainer/ppo/reward.py`` (``get_custom_reward_fn`` merges
+``reward_kwargs`` into every call), ``verl/workers/reward_manager/naive.py`` and the
+reward loop's ``naive.py`` (keyword call ``compute_score(data_source=, solution_str=,
+ground_truth=, extra_info=)``, plus ``reward_router_address`` / ``reward_model_tokenizer``
+under the reward loop, which :func:`config_from_kwargs` ignores). ``reward_kwargs`` is not
+in verl's ``ppo_trainer.yaml``, so Hydra needs the ``+`` to add it on the command line:
+``+custom_reward_function.reward_kwargs.kind=binary``,
+``+custom_reward_function.reward_kwargs.tau=0.2``.
+
 The distance vector is read from ``extra_info["distances"]`` when present, else from the
 ground truth (JSON or an object, as written by
 :func:`compassnav.reward.encode_ground_truth`). Returns a dict whose ``score`` verl
