@@ -71,6 +71,18 @@ def test_export_loads_back(rft_dir: Path, tmp_path: Path, fmt: str) -> None:
         assert ds[0]["image"].size == (32, 24) and len(ds[0]["distances"]) == ds[0]["num_candidates"]
 
 
+@pytest.mark.parametrize("fmt", FORMATS)
+def test_export_without_datasets_still_checks(rft_dir: Path, tmp_path: Path, fmt: str, monkeypatch) -> None:
+    """``datasets`` is not a core dependency: without it an export is written and checked
+    structurally through pyarrow / json."""
+    from compassnav.data import exports
+
+    for module in (exports.common, *exports.WRITERS.values()):
+        if hasattr(module, "hf_datasets"):
+            monkeypatch.setattr(module, "hf_datasets", lambda: None)
+    assert export(rft_dir, fmt, tmp_path / fmt).rows == 9
+
+
 def _write_dataset(out: Path, units: list) -> Path:
     w = DatasetWriter(out, num_units=len(units), seed=0, config={}, units_per_shard=2)
     for u in units:

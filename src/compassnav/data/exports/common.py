@@ -12,9 +12,8 @@ import shutil
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
-
 from types import ModuleType
+from typing import Any
 
 import pyarrow as pa
 import pyarrow.parquet as pq
@@ -138,12 +137,28 @@ def write_parquet(
     pq.write_table(table, path, compression=PARQUET_COMPRESSION)
 
 
-def write_parquet_stream(row_batches: Iterable[list[dict[str, Any]]], path: Path, schema: pa.Schema) -> None:
+def write_parquet_stream(
+    row_batches: Iterable[list[dict[str, Any]]],
+    path: Path,
+    schema: pa.Schema | None = None,
+    metadata: dict[bytes, bytes] | None = None,
+) -> None:
     """One parquet file from many row batches (one row group each), memory bounded:
-    for loaders that take a single file, not a directory."""
-    with pq.ParquetWriter(path, schema, compression=PARQUET_COMPRESSION) as writer:
+    for loaders that take files, not a directory. Without ``schema`` the first batch's
+    inferred schema holds for the file."""
+    writer: pq.ParquetWriter | None = None
+    try:
         for rows in row_batches:
-            writer.write_table(pa.Table.from_pylist(rows, schema=schema))
+            table = pa.Table.from_pylist(rows, schema=schema)
+            if writer is None:
+                schema = table.schema.with_metadata({**(table.schema.metadata or {}), **(metadata or {})})
+                writer = pq.ParquetWriter(path, schema, compression=PARQUET_COMPRESSION)
+            writer.write_table(table.cast(schema))
+    finally:
+        if writer is not None:
+            writer.close()
+    if writer is None:
+        raise ExportError("nothing to export: the dataset has no samples")
 
 
 def hf_datasets() -> ModuleType | None:

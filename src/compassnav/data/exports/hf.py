@@ -14,7 +14,12 @@ from pathlib import Path
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from compassnav.data.exports.common import PARQUET_COMPRESSION, ExportError, hf_datasets, load_parquet
+from compassnav.data.exports.common import (
+    PARQUET_COMPRESSION,
+    ExportError,
+    hf_datasets,
+    load_parquet,
+)
 from compassnav.data.writer import read_manifest, shard_paths
 
 DATA_DIR = "data"

@@ -13,7 +13,14 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from compassnav.data.exports.common import IMAGE_TAG, ExportError, check_tags, hf_datasets, safe_name, target_text
+from compassnav.data.exports.common import (
+    IMAGE_TAG,
+    ExportError,
+    check_tags,
+    hf_datasets,
+    safe_name,
+    target_text,
+)
 from compassnav.data.schema import image_format
 from compassnav.data.writer import iter_samples
 

@@ -138,7 +138,7 @@ def write(data_dir: Path, out: Path) -> list[str]:
     width = _width(data_dir)
     if width == 0:
         raise ExportError(f"{str(data_dir)!r} has no samples with candidates to export")
-    write_parquet_stream(_rows(data_dir, width), out / FILE, schema(width))
+    write_parquet_stream(_rows(data_dir, width), out / FILE, schema=schema(width))
     return [FILE]
 
 

@@ -8,6 +8,10 @@
 managers call ``compute_score(data_source, solution_str, ground_truth, extra_info)``
 with exactly these columns. Images are tagged ``datasets.Image`` so verl receives PIL
 images.
+
+One file, ``train.parquet``: verl's ``data.train_files`` takes parquet *files* (each
+read with ``load_dataset("parquet", data_files=file)["train"]``, then concatenated),
+so ``data.train_files=<out>/train.parquet`` is the whole dataset.
 """
 
 from __future__ import annotations
@@ -21,13 +25,15 @@ from compassnav.data.exports.common import (
     check_ground_truth,
     check_tags,
     ground_truth,
+    hf_datasets,
     image_cell,
     image_list_metadata,
     load_parquet,
-    write_parquet,
+    write_parquet_stream,
 )
 from compassnav.data.schema import RFTSample
 
+FILE = "train.parquet"
 IMAGE_KEY = "images"
 ABILITY = "navigation"
 
@@ -54,16 +60,18 @@ def row(s: RFTSample) -> dict:
 
 
 def write(data_dir: Path, out: Path) -> list[str]:
-    files = []
-    for i, batch in enumerate(batches(data_dir)):
-        name = f"train-{i:05d}.parquet"
-        write_parquet([row(s) for s in batch], out / name, metadata=image_list_metadata(IMAGE_KEY))
-        files.append(name)
-    return files
+    rows = ([row(s) for s in batch] for batch in batches(data_dir))
+    write_parquet_stream(rows, out / FILE, metadata=image_list_metadata(IMAGE_KEY))
+    return [FILE]
 
 
 def check(out: Path) -> int:
-    ds = load_parquet(sorted(out.glob("train-*.parquet")))
+    """Read ``train.parquet`` as verl's ``RLHFDataset._read_files_and_tokenize`` does."""
+    hf = hf_datasets()
+    if hf is None:
+        ds = load_parquet([out / FILE])
+    else:
+        ds = hf.concatenate_datasets([hf.load_dataset("parquet", data_files=str(out / FILE))["train"]])
     for i, r in enumerate(ds):
         check_tags([m["content"] for m in r["prompt"]], len(r[IMAGE_KEY]), f"verl row {i}")
         check_ground_truth(r["reward_model"]["ground_truth"], f"verl row {i}")
