@@ -9,11 +9,9 @@ import pytest
 
 from compassnav.data.prompts import raw_template, render_prompt, template_version
 
-PAPER = Path("/work/shared/paper/compassnav-paper.tex")
-for candidate in (Path(__file__).resolve().parents[1] / "paper" / "compassnav-paper.tex",
-                  Path(__file__).resolve().parents[2] / "shared" / "paper" / "compassnav-paper.tex"):
-    if candidate.is_file():
-        PAPER = candidate
+PAPER = Path(__file__).resolve().parent / "data" / "paper_prompts.tex"
+"""The paper's Appendix prompt tables, shipped with the tests (its header says where
+they came from) so this check runs in every clone instead of skipping."""
 
 CAPTIONS = {
     "objectnav": "Prompt for CompassNav in the Object Navigation Task.",
@@ -49,7 +47,6 @@ def _paper_table(caption: str) -> tuple[list[str], list[str]]:
     return _latex_words(sys_part), _latex_words(user_part)
 
 
-@pytest.mark.skipif(not PAPER.is_file(), reason="paper source not available")
 @pytest.mark.parametrize("task", sorted(CAPTIONS))
 def test_templates_match_paper(task: str) -> None:
     want_sys, want_user = _paper_table(CAPTIONS[task])

@@ -328,7 +328,7 @@ def test_bad_files_name_file_and_problem(tmp_path, scene):
 
 
 def test_episodes_on_a_real_house(tmp_path):
-    house_mod = pytest.importorskip("compassnav.sim.procedural.house")
+    import compassnav.sim.procedural.house as house_mod
     house = house_mod.generate_house(2, build_mesh=False)
     present = sorted({o.category for o in house.objects} & set(GOAL_CATEGORIES))
     eps = sample_objectnav_episodes(
