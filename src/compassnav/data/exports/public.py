@@ -10,10 +10,11 @@ open with ``load_from_disk``), with the columns
   format prompt ``<image> {{ content | trim }}`` (``examples/format_prompt/nav.jinja``)
   adds the one ``<image>``, so the rendered prompt has one image slot for one image;
 - ``solution``: ``<answer>k</answer>``, the oracle's choice (``data.answer_key=solution``;
-  their reward does not read it, ours scores against the distances);
+  their hybrid reward scores the response against the distances, not against this);
 - ``action_to_goal_dis``: a parquet **struct** of float64 fields ``"1"`` .. ``"N"``, N the
   largest candidate count of any row, which ``datasets`` hands over as a dict (their
-  loader iterates it with ``.items()``; a JSON string or an arrow map does not load);
+  loader iterates it with ``.items()``, which a JSON string cannot do, and an arrow map
+  has no ``datasets`` type to load as);
 - ``history``: ``""`` (their release builds prompts without history);
 - ``num_candidates``: n, this row's candidate count (an extra column their loader passes
   through untouched), because the struct alone cannot tell a null turn-around from
