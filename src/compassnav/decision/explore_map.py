@@ -13,7 +13,7 @@ cannot see (nothing there can be unexplored: the agent sees past it).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import cv2
 import numpy as np
@@ -44,10 +44,15 @@ class ExploredMap:
 
     explored: np.ndarray  # (H, W) bool
     origin: tuple[float, float]
-    px_per_m: float = 100.0
-    max_range: float = 2.0
-    num_columns: int = 64
-    height_tolerance: float = 0.2
+    config: ExploredMapConfig = field(default_factory=ExploredMapConfig)
+
+    @property
+    def px_per_m(self) -> float:
+        return self.config.px_per_m
+
+    @property
+    def max_range(self) -> float:
+        return self.config.max_range
 
     @classmethod
     def empty(cls, bounds: tuple[float, float, float, float], config: ExploredMapConfig | None = None) -> ExploredMap:
@@ -58,7 +63,7 @@ class ExploredMap:
             raise ValueError(f"explored-map bounds must have positive extent, got {bounds}")
         w = int(math.ceil((xmax - xmin) * cfg.px_per_m))
         h = int(math.ceil((ymax - ymin) * cfg.px_per_m))
-        return cls(np.zeros((h, w), dtype=bool), (xmin, ymin), cfg.px_per_m, cfg.max_range, cfg.num_columns, cfg.height_tolerance)
+        return cls(np.zeros((h, w), dtype=bool), (xmin, ymin), cfg)
 
     @classmethod
     def for_navgrid(cls, grid: NavigableGrid, config: ExploredMapConfig | None = None, margin: float = 1.0) -> ExploredMap:
@@ -119,8 +124,8 @@ class ExploredMap:
         d = sanitize_depth(depth)
         if d.shape != (intrinsics.height, intrinsics.width):
             raise ValueError(f"depth shape {d.shape} does not match the intrinsics {intrinsics.height}x{intrinsics.width}")
-        cols = np.unique(np.linspace(0, intrinsics.width - 1, self.num_columns).round().astype(np.int64))
-        ranges = free_range_along_columns(d, intrinsics, camera_height, cols, self.height_tolerance)
+        cols = np.unique(np.linspace(0, intrinsics.width - 1, self.config.num_columns).round().astype(np.int64))
+        ranges = free_range_along_columns(d, intrinsics, camera_height, cols, self.config.height_tolerance)
         self.mark_fan(pose, column_to_theta(cols, intrinsics), ranges)
 
     # -- drawing -------------------------------------------------------------------------

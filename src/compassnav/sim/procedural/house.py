@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy import ndimage
 
-from compassnav.sim.config import HouseConfig
+from compassnav.sim.config import HouseConfig, SimConfig
 from compassnav.sim.mesh import Material, SceneMesh
 from compassnav.sim.navgrid import NavigableGrid
 from compassnav.sim.procedural.furniture import Placed, place_furniture
@@ -37,8 +37,8 @@ from compassnav.sim.types import GOAL_CATEGORIES, SceneObject
 
 MAX_SEED = 2**63 - 1
 GRID_MARGIN = 0.5  # metres of (blocked) outside around the footprint
-CAMERA_HEIGHT = 0.88  # habitat ObjectNav camera height; view points are seen from here
-MAX_VIEW_POINTS = 200  # per object (EpisodeConfig.max_view_points_per_object)
+_SIM_DEFAULTS = SimConfig()
+"""The simulator's defaults (``sim/config.py``), the one source of the values below."""
 
 FLOORS: dict[str, tuple[int, tuple[tuple[int, int, int], ...]]] = {
     "living_room": (Material.WOOD_FLOOR, ((150, 110, 70), (175, 135, 90), (120, 85, 55))),
@@ -118,7 +118,7 @@ def _paint(grid: np.ndarray, box_xy: tuple[float, float, float, float], origin: 
         grid[i0:i1, j0:j1] = value
 
 
-def build_grids(layout: Layout, placed: list[Placed], cell: float, agent_radius: float, camera_height: float = CAMERA_HEIGHT) -> tuple[NavigableGrid, np.ndarray, np.ndarray]:
+def build_grids(layout: Layout, placed: list[Placed], cell: float, agent_radius: float, camera_height: float = _SIM_DEFAULTS.camera.height_m) -> tuple[NavigableGrid, np.ndarray, np.ndarray]:
     """(navigable grid, obstacle grid, sight grid) for a layout and its furniture."""
     fx0, fy0, fx1, fy1 = layout.footprint
     origin = (fx0 - GRID_MARGIN, fy0 - GRID_MARGIN)
@@ -192,11 +192,11 @@ def structure_mesh(layout: Layout, config: HouseConfig, rng: np.random.Generator
 def generate_house(
     seed: int,
     config: HouseConfig | None = None,
-    grid_cell: float = 0.05,
-    agent_radius: float = 0.18,
-    view_point_radius: float = 1.0,
-    max_view_points: int = MAX_VIEW_POINTS,
-    camera_height: float = CAMERA_HEIGHT,
+    grid_cell: float = _SIM_DEFAULTS.grid_cell,
+    agent_radius: float = _SIM_DEFAULTS.agent.radius,
+    view_point_radius: float = _SIM_DEFAULTS.episodes.view_point_radius,
+    max_view_points: int = _SIM_DEFAULTS.episodes.max_view_points_per_object,
+    camera_height: float = _SIM_DEFAULTS.camera.height_m,
     build_mesh: bool = True,
 ) -> House:
     """Generate house ``seed`` (0 <= seed < 2**63). Raises ValueError naming a bad input.
