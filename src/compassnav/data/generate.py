@@ -6,13 +6,13 @@ reach the writer, what the manifest records) reads in one place.
 
 from __future__ import annotations
 
-import time
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 from compassnav.data.config import GenDataConfig
 from compassnav.data.parallel import run_units
+from compassnav.data.provenance import environment
 from compassnav.data.writer import DatasetWriter, UnitResult
 
 
@@ -34,6 +34,19 @@ def check_units_fit_split(cfg: GenDataConfig, episodes: int) -> None:
             f"up to index {last_scene}, but split {cfg.split!r} has {size} scenes (0..{size - 1}); "
             f"at most {room} episodes fit: lower --episodes or scene_offset, or raise episodes_per_scene"
         )
+
+
+def run_render_info(cfg: GenDataConfig) -> dict[str, str]:
+    """The renderer the run's simulators draw with (``{"name", "driver"}``), for the
+    manifest's environment. The procedural simulator builds its renderer with
+    ``make_renderer(..., cfg.sim.renderer)``: the probe makes the same choice (``auto``
+    resolved to ``gl`` or ``ray``) on this machine. A simulator's own report replaces
+    this once the simulator protocol exposes one."""
+    if cfg.sim.backend != "procedural":
+        return {"name": cfg.sim.backend, "driver": None}  # habitat-sim draws: nothing to probe here
+    from compassnav.sim.procedural.renderer import probe_render_info  # noqa: PLC0415
+
+    return probe_render_info(cfg.sim.renderer)
 
 
 def generate_dataset(
@@ -61,6 +74,7 @@ def generate_dataset(
         raise ValueError(f"episodes must be >= 1, got {episodes}")
     if not cfg.episodes_file:
         check_units_fit_split(cfg, episodes)
+    render = run_render_info(cfg)  # LEAD: pass sim.render_info()
     writer = DatasetWriter(
         out,
         num_units=episodes,
@@ -69,19 +83,14 @@ def generate_dataset(
         kind="rft",
         units_per_shard=cfg.units_per_shard,
         resume=resume,
+        environment=environment(render),
     )
     pending = writer.pending_units()
     done = episodes - len(pending)
-    t0 = time.perf_counter()
+    writer.run.update(workers=workers, ray=bool(ray_address), units_run=len(pending))
     for result in run_units(cfg, seed, pending, workers=workers, ray_address=ray_address):
         writer.add(result)
         done += 1
         if on_unit is not None:
             on_unit(result, done, episodes)
-    writer.extra["last_run"] = {
-        "workers": workers,
-        "ray": bool(ray_address),
-        "units_run": len(pending),
-        "seconds": round(time.perf_counter() - t0, 3),
-    }
     return writer.close()

@@ -3,6 +3,10 @@ category) plus what a user needs to judge a generated set before training on it:
 steps per trajectory, candidates per step, the certainty histogram, the share of
 ambiguous decision points (where backtracking branches), filter counts, SR / SPL of the
 generated trajectories. Reads only the light columns (never decodes images).
+
+Samples, trajectories, ambiguous points and single-choice samples are counted by
+:class:`~compassnav.data.counts.Tally`, the definition the writer's manifest totals use,
+so ``data stats`` and ``manifest.json`` agree on every dataset.
 """
 
 from __future__ import annotations
@@ -16,11 +20,10 @@ from typing import Any
 import numpy as np
 import pyarrow.parquet as pq
 
-from compassnav.data.ambiguity import is_ambiguous
-from compassnav.data.config import BacktrackConfig
+from compassnav.data.counts import ROW_COLUMNS, Tally, Thresholds
 from compassnav.data.writer import read_manifest, shard_paths
 
-COLUMNS = ["episode_id", "goal", "task", "num_candidates", "certainty", "candidates", "provenance"]
+COLUMNS = sorted({"episode_id", "goal", "task", "num_candidates", *ROW_COLUMNS})
 
 
 @dataclass
@@ -29,6 +32,8 @@ class DatasetStats:
     samples: int
     episodes: int
     trajectories: int
+    ambiguous_points: int
+    single_choice: int  # samples offering only the turn-around
     samples_per_category: dict[str, int]
     episodes_per_category: dict[str, int]
     steps_per_trajectory: list[int]
@@ -63,45 +68,42 @@ def _describe(values: list[float] | list[int]) -> dict[str, float]:
 def thresholds(manifest: dict[str, Any]) -> tuple[float, float]:
     """The certainty threshold and distance tolerance the run generated with (its
     manifest's ``config.backtracking``), ``BacktrackConfig``'s defaults where absent."""
-    bt = (manifest.get("config") or {}).get("backtracking") or {}
-    fields = BacktrackConfig.model_fields
-    return (
-        float(bt.get("certainty_threshold", fields["certainty_threshold"].default)),
-        float(bt.get("distance_tolerance", fields["distance_tolerance"].default)),
-    )
+    th = Thresholds.of_config(manifest.get("config"))
+    return th.certainty_threshold, th.distance_tolerance
 
 
 def compute_stats(data_dir: str | Path) -> DatasetStats:
     manifest = read_manifest(data_dir)
-    cert_thr, tol = thresholds(manifest)
+    tally = Tally(Thresholds.of_config(manifest.get("config")))
     per_cat: Counter[str] = Counter()
-    ep_cat: dict[str, str] = {}
-    traj_len: Counter[str] = Counter()
+    ep_cat: dict[int, str] = {}
     n_cands: Counter[int] = Counter()
     certs: list[float] = []
-    ambiguous = branch_samples = samples = 0
+    branch_samples = 0
     for p in shard_paths(data_dir):
         for row in pq.read_table(p, columns=COLUMNS).to_pylist():
-            samples += 1
+            tally.add_row(row)
             per_cat[row["goal"]] += 1
-            ep_cat[row["episode_id"]] = row["goal"]
-            traj_len[f"{row['episode_id']}/{row['provenance']['branch']}"] += 1
+            ep_cat[row["provenance"]["unit"]] = row["goal"]  # the unit is the episode (counts.py)
             n_cands[int(row["num_candidates"])] += 1
             certs.append(float(row["certainty"]))
-            dist = [c["distance"] for c in row["candidates"]]
-            ambiguous += is_ambiguous(dist, float(row["certainty"]), cert_thr, tol)
             branch_samples += row["provenance"]["branch"] != "0"
+    counted = tally.counts()
+    samples = counted.samples
+    cert_thr, tol = tally.thresholds.certainty_threshold, tally.thresholds.distance_tolerance
     return DatasetStats(
         kind=manifest["kind"],
         samples=samples,
         episodes=len(ep_cat),
-        trajectories=len(traj_len),
+        trajectories=counted.trajectories,
+        ambiguous_points=counted.ambiguous_points,
+        single_choice=counted.single_choice,
         samples_per_category=dict(sorted(per_cat.items(), key=lambda kv: -kv[1])),
         episodes_per_category=dict(sorted(Counter(ep_cat.values()).items(), key=lambda kv: -kv[1])),
-        steps_per_trajectory=sorted(traj_len.values()),
+        steps_per_trajectory=sorted(tally.steps.values()),
         candidates_per_step=dict(sorted(n_cands.items())),
         certainty=certs,
-        ambiguous_share=ambiguous / samples if samples else 0.0,
+        ambiguous_share=counted.ambiguous_points / samples if samples else 0.0,
         branch_share=branch_samples / samples if samples else 0.0,
         filters=dict(manifest.get("filters", {})),
         counts=dict(manifest.get("counts", {})),
@@ -159,6 +161,10 @@ def _plots(st: DatasetStats, out: Path) -> list[str]:
     return files
 
 
+def _share(part: int, whole: int) -> float:
+    return part / whole if whole else 0.0
+
+
 def markdown(st: DatasetStats) -> str:
     steps = _describe(st.steps_per_trajectory)
     cert = _describe(st.certainty)
@@ -173,7 +179,8 @@ def markdown(st: DatasetStats) -> str:
         f"| samples on branches | {st.branch_share:.1%} |",
         f"| steps per trajectory (mean / median / max) | {steps.get('mean', 0):.1f} / {steps.get('median', 0):.0f} / {steps.get('max', 0):.0f} |",
         f"| certainty g_t (mean / median) | {cert.get('mean', 0):.3f} / {cert.get('median', 0):.3f} |",
-        f"| ambiguous points (g_t < {st.thresholds['certainty_threshold']} or ties within {st.thresholds['distance_tolerance']} m) | {st.ambiguous_share:.1%} |",
+        f"| ambiguous points (g_t < {st.thresholds['certainty_threshold']} or ties within {st.thresholds['distance_tolerance']} m) | {st.ambiguous_points} ({st.ambiguous_share:.1%}) |",
+        f"| single-choice samples (only the turn-around offered) | {st.single_choice} ({_share(st.single_choice, st.samples):.1%}) |",
         f"| generated SR / SPL (greedy trajectories) | {st.counts.get('success_rate', 0):.3f} / {st.counts.get('spl', 0):.3f} |",
         "",
         "| category | samples | episodes |",

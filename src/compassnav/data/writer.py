@@ -11,6 +11,14 @@ lists the completed units. A rerun with ``resume=True`` skips completed units; u
 unfinished shards are simply regenerated (they are deterministic). The final files are
 therefore byte-identical to an uninterrupted run with the same seed and config,
 whatever the parallelism or the number of interruptions.
+
+The manifest has three parts. The *identity* (:data:`IDENTITY_KEYS`: format, kind,
+generator version, seed, units, config and the ``environment`` that produced the bytes)
+must equal the resuming run's, or resume is refused. The *content* (shards with their
+sha256 and per-unit stats, totals, filters, status) follows from the shards. The *run*
+block (:data:`RUN_KEYS`: wall-clock time, timestamps, host, workers) describes one
+session and differs between two runs of the same data: resume and
+:func:`manifest_digest` ignore it.
 """
 
 from __future__ import annotations
@@ -19,8 +27,11 @@ import hashlib
 import io
 import json
 import os
+import socket
+import time
 from collections.abc import Iterator
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
+from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any
 
@@ -28,9 +39,15 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from compassnav.data import GENERATOR_VERSION
+from compassnav.data.counts import SampleCounts, Thresholds, count_samples
 from compassnav.data.schema import SCHEMA_VERSION, RFTSample, row_to_sample, samples_to_table
 
 MANIFEST = "manifest.json"
+IDENTITY_KEYS = ("format", "kind", "generator_version", "seed", "num_units", "units_per_shard", "config", "environment")
+"""Manifest keys a resumed run must match exactly (``environment`` only where recorded)."""
+RUN_KEYS = ("last_run",)
+"""Manifest keys describing one session (timing, host): ignored by resume and digests."""
+_SHOWN_CHARS = 200  # of a differing value in a resume error
 
 
 class OutputDirError(RuntimeError):
@@ -39,7 +56,13 @@ class OutputDirError(RuntimeError):
 
 @dataclass
 class UnitStats:
-    """What one unit (episode) produced, kept in the manifest so resume keeps the counts."""
+    """What one unit (episode) produced, kept in the manifest so resume keeps the counts.
+
+    ``samples``, ``trajectories``, ``ambiguous_points`` and ``single_choice`` are counts of
+    the unit's *written* samples as :mod:`compassnav.data.counts` defines them: the writer
+    fills them in from the samples (whatever the producer set), so the manifest and
+    ``data stats`` count the same things.
+    """
 
     unit: int
     episode_id: str = ""
@@ -48,10 +71,11 @@ class UnitStats:
     spl: float = 0.0
     primitive_steps: int = 0
     samples: int = 0
-    trajectories: int = 0  # kept (written) trajectories, root included
+    trajectories: int = 0  # distinct branches among the written samples, root included
     branches_run: int = 0
     branches_succeeded: int = 0
-    ambiguous_points: int = 0
+    ambiguous_points: int = 0  # written samples whose decision is ambiguous
+    single_choice: int = 0  # written samples offering only the turn-around
     filtered: dict[str, int] = field(default_factory=dict)
     error: str | None = None  # a unit that could not run (counted skip, never a crash)
 
@@ -91,11 +115,11 @@ def _aggregate(stats: list[dict[str, Any]]) -> tuple[dict[str, Any], dict[str, i
     counts = {
         "units": len(stats),
         "units_failed": len(stats) - n,
-        "samples": sum(s["samples"] for s in ok),
-        "trajectories": sum(s["trajectories"] for s in ok),
+        # the written-sample counts (counts.py): a trajectory never spans two units, so
+        # the per-unit counts add up to the dataset's
+        **{k: sum(int(s.get(k, 0)) for s in stats) for k in SampleCounts().as_dict()},
         "branches_run": sum(s["branches_run"] for s in ok),
         "branches_succeeded": sum(s["branches_succeeded"] for s in ok),
-        "ambiguous_points": sum(s["ambiguous_points"] for s in ok),
         "primitive_steps": sum(s["primitive_steps"] for s in ok),
         "success_rate": (sum(bool(s["success"]) for s in ok) / n) if n else 0.0,
         "spl": (sum(float(s["spl"]) for s in ok) / n) if n else 0.0,
@@ -117,7 +141,11 @@ class DatasetWriter:
         units_per_shard: int = 8,
         resume: bool = False,
         extra: dict[str, Any] | None = None,
+        environment: dict[str, Any] | None = None,
     ) -> None:
+        """``environment`` (:func:`compassnav.data.provenance.environment`) joins the
+        identity a resumed run must match; ``extra`` keys are added to the manifest
+        as given; ``run`` (the ``last_run`` block) may be updated by the caller."""
         if num_units < 1:
             raise ValueError(f"num_units must be >= 1, got {num_units}")
         if units_per_shard < 1:
@@ -136,7 +164,17 @@ class DatasetWriter:
             "units_per_shard": self.units_per_shard,
             "config": json.loads(json.dumps(config)),
         }
+        if environment is not None:
+            self._header["environment"] = json.loads(json.dumps(environment))
+        self.thresholds = Thresholds.of_config(self._header["config"])
         self.extra = dict(extra or {})
+        self.run: dict[str, Any] = {
+            "hostname": socket.gethostname() or None,
+            "started_utc": _utc_now(),
+            "finished_utc": None,
+            "seconds": None,
+        }
+        self._t0 = time.perf_counter()
         self._shards: dict[int, dict[str, Any]] = {}
         self._buffer: dict[int, UnitResult] = {}
         self._prepare(resume)
@@ -163,14 +201,7 @@ class DatasetWriter:
                 p.unlink()
         if resume and manifest_path.exists():
             old = json.loads(manifest_path.read_text())
-            for key, value in self._header.items():
-                if key == "generator_version":
-                    continue
-                if old.get(key) != value:
-                    raise OutputDirError(
-                        f"cannot resume {str(self.out)!r}: its {key} differs from this run's "
-                        f"({json.dumps(old.get(key))[:200]} vs {json.dumps(value)[:200]})"
-                    )
+            self._check_identity(old)
             for shard in old.get("shards", []):
                 path = self.out / shard["file"] if shard["file"] else None
                 if path is not None and (not path.exists() or _sha256(path) != shard["sha256"]):
@@ -180,6 +211,24 @@ class DatasetWriter:
         for p in self.out.glob(f"{self.kind}-*.parquet"):
             if p.name not in listed:  # written but never recorded: will be rewritten identically
                 p.unlink()
+
+    def _check_identity(self, old: dict[str, Any]) -> None:
+        """Refuse to resume a dataset another generator version, seed, config or
+        environment made: its shards would not be the ones this run writes."""
+        old_version, new_version = old.get("generator_version"), self._header["generator_version"]
+        if old_version != new_version:
+            raise OutputDirError(
+                f"cannot resume {str(self.out)!r}: it was made by generator version {old_version!r}, "
+                f"this is {new_version!r}; generate into an empty directory"
+            )
+        for key in IDENTITY_KEYS:
+            where = _first_difference(old.get(key), self._header.get(key), key)
+            if where is not None:
+                path, a, b = where
+                raise OutputDirError(
+                    f"cannot resume {str(self.out)!r}: its {path} differs from this run's "
+                    f"({json.dumps(a)[:_SHOWN_CHARS]} vs {json.dumps(b)[:_SHOWN_CHARS]})"
+                )
 
     @property
     def completed_units(self) -> list[int]:
@@ -208,7 +257,8 @@ class DatasetWriter:
         g = self.group_of(u)
         if g in self._shards:
             raise ValueError(f"unit {u} was already written (shard group {g})")
-        self._buffer[u] = result
+        counted = count_samples(result.samples, self.thresholds)
+        self._buffer[u] = replace(result, stats=replace(result.stats, **counted.as_dict()))
         if all(v in self._buffer for v in self._group_units(g)):
             self._write_group(g)
 
@@ -248,15 +298,18 @@ class DatasetWriter:
             "completed_units": len(self.completed_units),
             "shards": shards,
             **self.extra,
+            "last_run": dict(self.run),
         }
 
     def write_manifest(self) -> None:
-        data = json.dumps(self.manifest(), indent=1, sort_keys=True).encode()
+        data = json.dumps(self.manifest(), indent=1, sort_keys=True, allow_nan=False).encode()
         _fsync_write(self.out / MANIFEST, data)
 
     def close(self) -> dict[str, Any]:
         """Write the manifest and return it. Buffered partial groups are dropped (a
         resumed run regenerates them); call after every pending unit was added."""
+        self.run["finished_utc"] = _utc_now()
+        self.run["seconds"] = round(time.perf_counter() - self._t0, 3)
         if self._buffer:
             missing = sorted(set(self.pending_units()) - set(self._buffer))
             self._buffer.clear()
@@ -265,6 +318,30 @@ class DatasetWriter:
                 raise RuntimeError(f"writer closed with {len(missing)} units missing (first: {missing[:5]})")
         self.write_manifest()
         return self.manifest()
+
+
+def _utc_now() -> str:
+    return datetime.now(timezone.utc).isoformat(timespec="seconds")
+
+
+def _first_difference(a: Any, b: Any, path: str) -> tuple[str, Any, Any] | None:
+    """Where two JSON values first differ (``config.sim.renderer``), with both values
+    there; ``None`` when equal. Names the differing leaf, so a resume error says which
+    setting changed instead of printing two whole configs."""
+    if isinstance(a, dict) and isinstance(b, dict):
+        for key in sorted(set(a) | set(b)):
+            found = _first_difference(a.get(key), b.get(key), f"{path}.{key}")
+            if found is not None:
+                return found
+        return None
+    return None if a == b else (path, a, b)
+
+
+def manifest_digest(manifest: dict[str, Any]) -> str:
+    """sha256 of a manifest without its :data:`RUN_KEYS`: equal for two runs that made
+    the same dataset the same way, however long they took, on whichever host."""
+    kept = {k: v for k, v in manifest.items() if k not in RUN_KEYS}
+    return hashlib.sha256(json.dumps(kept, sort_keys=True, allow_nan=False).encode()).hexdigest()
 
 
 def _sha256(path: Path) -> str:

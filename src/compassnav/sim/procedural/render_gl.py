@@ -34,6 +34,13 @@ _RGB_CHANNELS = 3
 _HORIZONTAL_NZ = 0.9  # |normal z| above this: a floor or ceiling face (drawn last)
 
 
+def gl_driver(info: dict[str, object]) -> str:
+    """One line naming the OpenGL implementation behind a context (moderngl's ``ctx.info``):
+    the rasteriser (e.g. Mesa llvmpipe with its LLVM version) decides the exact pixels,
+    so a dataset records it next to the renderer's name."""
+    return f"{info.get('GL_RENDERER')}; OpenGL {info.get('GL_VERSION')}; {info.get('GL_VENDOR')}"
+
+
 class GLUnavailableError(RuntimeError):
     """No EGL/OpenGL 3.3 context could be created (missing Mesa EGL libraries)."""
 
@@ -89,7 +96,8 @@ class GLRenderer:
     (0 = no surface), ``instance`` (H, W) int32 object ids (0 = structure or nothing).
     """
 
-    backend = "gl"
+    name = "gl"
+    backend = name  # the earlier spelling of ``name``
 
     def __init__(self, mesh: SceneMesh, intrinsics: CameraIntrinsics, camera_height: float):
         try:
@@ -118,6 +126,7 @@ class GLRenderer:
 
         ctx = self._ctx
         with ctx:  # several renderers may live in one process: make ours current
+            self.driver = gl_driver(ctx.info)
             ctx.enable(moderngl.DEPTH_TEST)
             self._prog = ctx.program(vertex_shader=VERTEX_SHADER, fragment_shader=FRAGMENT_SHADER)
             self._buffers = []

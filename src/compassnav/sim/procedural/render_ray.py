@@ -167,16 +167,26 @@ def _shade(prim, tfar, bu, bv, dirs, eye, near, far, positions, normals, colors,
         instance[i] = inst_v[f0]
 
 
+def ray_driver() -> str:
+    """The ray tracer's implementation: embree (through the embreex wheel) traces and
+    numba-compiled code shades, so both versions decide the exact pixels."""
+    from importlib.metadata import version  # noqa: PLC0415
+
+    return f"embree via embreex {version('embreex')}; numba {numba.__version__}"
+
+
 class RayRenderer:
     """Ray-casts a :class:`SceneMesh` from agent poses: ``render(pose) -> (rgb, depth, instance)``,
     the same contract and picture as :class:`GLRenderer`."""
 
-    backend = "ray"
+    name = "ray"
+    backend = name  # the earlier spelling of ``name``
 
     def __init__(self, mesh: SceneMesh, intrinsics: CameraIntrinsics, camera_height: float):
         from embreex import rtcore_scene
         from embreex.mesh_construction import TriangleMesh
 
+        self.driver = ray_driver()
         self.intrinsics = intrinsics
         self.camera_height = float(camera_height)
         self._closed = False

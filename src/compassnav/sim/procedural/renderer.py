@@ -5,6 +5,11 @@ Two backends draw the same picture (same camera model, same shading from
 ``ray`` casts rays with embree and needs no system libraries (pip wheels only). ``auto``
 takes ``gl`` and falls back to ``ray`` with a warning naming why, so a machine without
 Mesa's EGL still runs everything, only slower.
+
+Because ``auto`` may resolve either way and the two backends' pixels are close but not
+bit-identical, a dataset records which renderer (and which driver under it) actually
+drew it: :func:`render_info` of a live renderer, or :func:`probe_render_info` to learn
+what ``make_renderer`` would pick on this machine.
 """
 
 from __future__ import annotations
@@ -18,12 +23,17 @@ from compassnav.sim.mesh import SceneMesh
 from compassnav.sim.types import CameraIntrinsics, Pose
 
 BACKENDS = ("auto", "gl", "ray")
+_PROBE_SIZE_PX = 8  # image side of the throw-away renderer probe_render_info builds
+_PROBE_HFOV_RAD = 1.0
+_PROBE_CAMERA_HEIGHT_M = 1.0
 
 
 @runtime_checkable
 class Renderer(Protocol):
     """Draws RGB, z-depth and instance ids of one mesh from level cameras at agent poses."""
 
+    name: str  # the backend that draws: "gl" or "ray" (never "auto")
+    driver: str  # the implementation under it (GL_RENDERER / GL_VERSION, or embree's version)
     intrinsics: CameraIntrinsics
     camera_height: float
 
@@ -61,3 +71,21 @@ def make_renderer(
     from compassnav.sim.procedural.render_ray import RayRenderer
 
     return RayRenderer(mesh, intrinsics, camera_height)
+
+
+def render_info(renderer: Renderer) -> dict[str, str]:
+    """``{"name": "gl" | "ray", "driver": ...}`` of a live renderer: what a dataset's
+    manifest records so that a rerun can tell whether its pictures come from the same code."""
+    return {"name": renderer.name, "driver": renderer.driver}
+
+
+def probe_render_info(backend: str = "auto") -> dict[str, str]:
+    """:func:`render_info` of the renderer ``make_renderer(..., backend)`` gives on this
+    machine, learnt by building (and closing) one for an empty scene: the same choice,
+    the same fallback, without loading a house."""
+    tiny = CameraIntrinsics(_PROBE_SIZE_PX, _PROBE_SIZE_PX, _PROBE_HFOV_RAD)
+    renderer = make_renderer(SceneMesh.empty(), tiny, _PROBE_CAMERA_HEIGHT_M, backend)
+    try:
+        return render_info(renderer)
+    finally:
+        renderer.close()
