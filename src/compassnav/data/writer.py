@@ -329,7 +329,7 @@ def _first_difference(a: Any, b: Any, path: str) -> tuple[str, Any, Any] | None:
     there; ``None`` when equal. Names the differing leaf, so a resume error says which
     setting changed instead of printing two whole configs."""
     if isinstance(a, dict) and isinstance(b, dict):
-        for key in sorted(set(a) | set(b)):
+        for key in [*b, *(k for k in a if k not in b)]:  # this run's order: "name" before "driver"
             found = _first_difference(a.get(key), b.get(key), f"{path}.{key}")
             if found is not None:
                 return found
