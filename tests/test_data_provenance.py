@@ -11,7 +11,13 @@ import pytest
 
 from compassnav.data import GENERATOR_VERSION
 from compassnav.data.provenance import PACKAGES, environment, house_digest, overlay_font
-from compassnav.data.writer import RUN_KEYS, DatasetWriter, OutputDirError, manifest_digest, read_manifest
+from compassnav.data.writer import (
+    RUN_KEYS,
+    DatasetWriter,
+    OutputDirError,
+    manifest_digest,
+    read_manifest,
+)
 from compassnav.sim.procedural.renderer import make_renderer, probe_render_info, render_info
 from test_data_fixtures import make_unit
 

@@ -4,7 +4,9 @@ A decision point is ambiguous where "multiple actions have nearly equal A* dista
 ... the decision certainty is below a threshold": GenData records such a state to come
 back to and take the alternative, and the dataset statistics report their share. Both
 must count the same points, so both read this function with the thresholds recorded in
-the run's configuration (``BacktrackConfig``).
+the run's configuration (``BacktrackConfig``). Counting them over a dataset's written
+samples (the manifest's ``ambiguous_points`` and ``data stats``) goes through
+:mod:`compassnav.data.counts`, which applies this test.
 """
 
 from __future__ import annotations
