@@ -46,7 +46,8 @@ def _generate(out: Path) -> dict:
     from compassnav.data.generate import generate_dataset
 
     cfg = load_config(GenDataConfig, None, SMALL)
-    return generate_dataset(cfg, episodes=PINNED_EPISODES, seed=PINNED_SEED, out=out)
+    render = probe_render_info(cfg.sim.renderer)  # what the CLI should pass (the lead: sim.render_info())
+    return generate_dataset(cfg, episodes=PINNED_EPISODES, seed=PINNED_SEED, out=out, render=render)
 
 
 @pytest.fixture(scope="module")
@@ -144,7 +145,8 @@ def test_pinned_house_digest() -> None:
     from compassnav.sim.scenes import scene_id
 
     sid = scene_id(*PINNED_SCENE)
-    actual = house_digest(build_house(sid, SimConfig()))
+    house = build_house(sid, SimConfig())
+    actual = house_digest(house.navgrid, house.mesh)
     pinned = _pins()["house"]
     assert actual == pinned, (
         f"house {sid} changed under generator version {GENERATOR_VERSION!r}: if intended, bump GENERATOR_VERSION "

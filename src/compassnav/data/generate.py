@@ -15,6 +15,9 @@ from compassnav.data.parallel import run_units
 from compassnav.data.provenance import environment
 from compassnav.data.writer import DatasetWriter, UnitResult
 
+UNKNOWN_RENDER: dict[str, str | None] = {"name": "unknown", "driver": None}
+"""What the manifest records as the renderer when the caller did not say (never "auto")."""
+
 
 class SplitTooSmallError(ValueError):
     """The requested episodes need more scenes than the split has."""
@@ -36,19 +39,6 @@ def check_units_fit_split(cfg: GenDataConfig, episodes: int) -> None:
         )
 
 
-def run_render_info(cfg: GenDataConfig) -> dict[str, str]:
-    """The renderer the run's simulators draw with (``{"name", "driver"}``), for the
-    manifest's environment. The procedural simulator builds its renderer with
-    ``make_renderer(..., cfg.sim.renderer)``: the probe makes the same choice (``auto``
-    resolved to ``gl`` or ``ray``) on this machine. A simulator's own report replaces
-    this once the simulator protocol exposes one."""
-    if cfg.sim.backend != "procedural":
-        return {"name": cfg.sim.backend, "driver": None}  # habitat-sim draws: nothing to probe here
-    from compassnav.sim.procedural.renderer import probe_render_info  # noqa: PLC0415
-
-    return probe_render_info(cfg.sim.renderer)
-
-
 def generate_dataset(
     cfg: GenDataConfig,
     *,
@@ -59,8 +49,15 @@ def generate_dataset(
     ray_address: str | None = None,
     resume: bool = False,
     on_unit: Callable[[UnitResult, int, int], None] | None = None,
+    render: dict[str, str | None] | None = None,
 ) -> dict[str, Any]:
     """Generate ``episodes`` units into ``out``; returns the final manifest.
+
+    ``render`` is the renderer the simulators draw with (``{"name": "gl" | "ray",
+    "driver": ...}``, e.g. ``compassnav.sim.procedural.renderer.probe_render_info(
+    cfg.sim.renderer)``), recorded in the manifest's environment and compared on resume.
+    data/ must not reach into a simulator backend to learn it (tests/test_layers.py), so
+    the caller passes it; without it the manifest says :data:`UNKNOWN_RENDER`.
 
     ``on_unit(result, done, total)`` is called after each unit (progress bars). With an
     episodes file, ``episodes`` is capped at the file's length; without one, the units
@@ -74,7 +71,7 @@ def generate_dataset(
         raise ValueError(f"episodes must be >= 1, got {episodes}")
     if not cfg.episodes_file:
         check_units_fit_split(cfg, episodes)
-    render = run_render_info(cfg)  # LEAD: pass sim.render_info()
+    render = render if render is not None else UNKNOWN_RENDER  # LEAD: pass sim.render_info()
     writer = DatasetWriter(
         out,
         num_units=episodes,

@@ -5,7 +5,7 @@ same software: the pixels depend on the renderer that actually drew them (``gl``
 ``ray``, and the GL driver or embree build under it), the PNG and parquet bytes on
 Pillow and pyarrow, the geodesic labels on scikit-fmm, the overlaid digits on the font
 file. :func:`environment` gathers these into the manifest block that resume compares;
-:func:`house_digest` names a procedural house's geometry so a test can pin it.
+:func:`house_digest` names a house's geometry so a test can pin it.
 """
 
 from __future__ import annotations
@@ -18,7 +18,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 if TYPE_CHECKING:
-    from compassnav.sim.procedural.house import House
+    from compassnav.sim.mesh import SceneMesh
+    from compassnav.sim.navgrid import NavigableGrid
 
 PACKAGES = ("numpy", "Pillow", "pyarrow", "scikit-fmm", "moderngl", "embreex", "numba")
 """Distributions whose versions can change a sample's bytes (images, labels, files)."""
@@ -79,14 +80,14 @@ def environment(render: dict[str, Any]) -> dict[str, Any]:
     }
 
 
-def house_digest(house: House) -> str:
-    """sha256 over a procedural house's navigable grid (free cells, origin, cell size)
-    and its mesh (``SceneMesh.digest``): equal digests mean the same floor plan and the
-    same geometry, so the same labels and pictures for the same episodes."""
-    grid = house.navgrid
+def house_digest(grid: NavigableGrid, mesh: SceneMesh) -> str:
+    """sha256 over a house's navigable grid (free cells, origin, cell size) and its mesh
+    (``SceneMesh.digest``): equal digests mean the same floor plan and the same geometry,
+    so the same labels and pictures for the same episodes. Takes the backend-neutral
+    parts (``house.navgrid, house.mesh``), as data/ does not import a backend."""
     h = hashlib.sha256()
     h.update(np.ascontiguousarray(grid.free, dtype=np.bool_).tobytes())
     h.update(np.asarray(grid.free.shape, dtype=np.int64).tobytes())
     h.update(np.asarray([*grid.origin, grid.cell_size], dtype=np.float64).tobytes())
-    h.update(house.mesh.digest().encode())
+    h.update(mesh.digest().encode())
     return h.hexdigest()
