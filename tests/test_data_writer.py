@@ -16,6 +16,7 @@ from compassnav.data.writer import (
     DatasetWriter,
     OutputDirError,
     iter_samples,
+    manifest_digest,
     read_manifest,
     shard_paths,
 )
@@ -136,6 +137,7 @@ def test_kill_and_resume_equals_uninterrupted(tmp_path: Path) -> None:
     assert [s["sha256"] for s in a["shards"]] == [s["sha256"] for s in b["shards"]]
     assert [p.read_bytes() for p in shard_paths(ref)] == [p.read_bytes() for p in shard_paths(cut, verify=True)]
     assert b["last_run"]["units_run"] < 6
+    assert manifest_digest(a) == manifest_digest(b)  # only the run block (timing, host) differs
 
 
 def test_generate_refuses_units_beyond_the_split(tmp_path: Path) -> None:
