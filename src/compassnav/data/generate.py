@@ -6,14 +6,17 @@ reach the writer, what the manifest records) reads in one place.
 
 from __future__ import annotations
 
-import time
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 from compassnav.data.config import GenDataConfig
 from compassnav.data.parallel import run_units
+from compassnav.data.provenance import environment
 from compassnav.data.writer import DatasetWriter, UnitResult
+
+UNKNOWN_RENDER: dict[str, str | None] = {"name": "unknown", "driver": None}
+"""What the manifest records as the renderer when the caller did not say (never "auto")."""
 
 
 class SplitTooSmallError(ValueError):
@@ -50,8 +53,15 @@ def generate_dataset(
     ray_address: str | None = None,
     resume: bool = False,
     on_unit: Callable[[UnitResult, int, int], None] | None = None,
+    render: dict[str, str | None] | None = None,
 ) -> dict[str, Any]:
     """Generate ``episodes`` units into ``out``; returns the final manifest.
+
+    ``render`` is the renderer the simulators draw with (``{"name": "gl" | "ray",
+    "driver": ...}``, e.g. ``compassnav.sim.procedural.renderer.probe_render_info(
+    cfg.sim.renderer)``), recorded in the manifest's environment and compared on resume.
+    data/ must not reach into a simulator backend to learn it (tests/test_layers.py), so
+    the caller passes it; without it the manifest says :data:`UNKNOWN_RENDER`.
 
     ``on_unit(result, done, total)`` is called after each unit (progress bars). With an
     episodes file, ``episodes`` is capped at the file's length; without one, the units
@@ -65,6 +75,7 @@ def generate_dataset(
         raise ValueError(f"episodes must be >= 1, got {episodes}")
     if not cfg.episodes_file:
         check_units_fit_split(cfg, episodes)
+    render = render if render is not None else UNKNOWN_RENDER  # LEAD: pass sim.render_info()
     writer = DatasetWriter(
         out,
         num_units=episodes,
@@ -73,19 +84,14 @@ def generate_dataset(
         kind="rft",
         units_per_shard=cfg.units_per_shard,
         resume=resume,
+        environment=environment(render),
     )
     pending = writer.pending_units()
     done = episodes - len(pending)
-    t0 = time.perf_counter()
+    writer.run.update(workers=workers, ray=bool(ray_address), units_run=len(pending))
     for result in run_units(cfg, seed, pending, workers=workers, ray_address=ray_address):
         writer.add(result)
         done += 1
         if on_unit is not None:
             on_unit(result, done, episodes)
-    writer.extra["last_run"] = {
-        "workers": workers,
-        "ray": bool(ray_address),
-        "units_run": len(pending),
-        "seconds": round(time.perf_counter() - t0, 3),
-    }
     return writer.close()
