@@ -24,7 +24,7 @@ def test_demo_writes_dataset_stats_exports_and_reward_analysis(tmp_path: Path) -
         manifest = json.loads((out / f"rft-{task}" / "manifest.json").read_text())
         assert manifest["status"] == "complete"
         assert manifest["counts"]["samples"] > 0
-        assert manifest["counts"]["success_rate"] >= 0.5
+        assert manifest["counts"]["rollout_sr"] >= 0.5
     assert (out / "preview.png").stat().st_size > 10_000
     decisions = sorted((out / "decide").glob("step_*.png"))
     assert decisions and decisions[0].name == "step_000.png"

@@ -109,7 +109,7 @@ def generate(
     c = manifest["counts"]
     typer.echo(
         f"{out}: {c['samples']} samples, {c['trajectories']} trajectories from {c['units']} episodes "
-        f"(SR {c['success_rate']:.3f}, SPL {c['spl']:.3f}, {c['units_failed']} failed units); filters {manifest['filters']}"
+        f"(oracle-rollout SR {c['rollout_sr']:.3f}, SPL {c['rollout_spl']:.3f}, {c['units_failed']} failed units); filters {manifest['filters']}"
     )
     if c["units_failed"]:
         _warn_first_failure(manifest)
@@ -202,4 +202,4 @@ def distill(
     c = manifest["counts"]
     if c["units_failed"]:
         _warn_first_failure(manifest)
-    typer.echo(f"{out}: {c['samples']} SFT samples from {c['success_rate']:.1%} successful teacher episodes; teacher {manifest['teacher_counts']}")
+    typer.echo(f"{out}: {c['samples']} SFT samples from {c['rollout_sr']:.1%} successful teacher episodes; teacher {manifest['teacher_counts']}")

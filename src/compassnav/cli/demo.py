@@ -82,7 +82,7 @@ def demo(
         table.add_row(
             name,
             f"{counts['samples']} samples, {counts['trajectories']} trajectories "
-            f"({counts['branches_run']} backtracking branches), oracle SR {counts['success_rate']:.0%} -> {out / path}",
+            f"({counts['branches_run']} backtracking branches), oracle-rollout SR {counts['rollout_sr']:.0%} -> {out / path}",
         )
     table.add_row("exports", ", ".join(str(out / "export" / f) for f in DEMO_EXPORTS))
     table.add_row("statistics", str(out / "stats"))

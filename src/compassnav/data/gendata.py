@@ -274,7 +274,6 @@ class GenDataAgent:
             stats.branches_run += 1
             stats.branches_succeeded += traj.success
             trajectories.append(traj)
-        stats.ambiguous_points = sum(1 for p in points if p.branch == "0")
         return self._collect(trajectories, ctx, stats)
 
     def _branch(self, ctx: EpisodeContext, oracle, bp: BranchPoint, alt: int, points: list[BranchPoint],

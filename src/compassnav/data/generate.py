@@ -15,7 +15,6 @@ from compassnav.data.parallel import run_units
 from compassnav.data.provenance import environment
 from compassnav.data.writer import DatasetWriter, UnitResult
 
-UNKNOWN_RENDER: dict[str, str | None] = {"name": "unknown", "driver": None}
 """What the manifest records as the renderer when the caller did not say (never "auto")."""
 
 
@@ -43,6 +42,21 @@ def check_units_fit_split(cfg: GenDataConfig, episodes: int) -> None:
         )
 
 
+def first_scene_render_info(cfg: GenDataConfig) -> dict[str, str | None]:
+    """``sim.render_info()`` of a simulator built from ``cfg.sim`` with the run's first
+    scene loaded (the renderer is chosen when a scene loads)."""
+    from compassnav.sim.episode_files import load_episodes  # noqa: PLC0415
+    from compassnav.sim.factory import make_simulator  # noqa: PLC0415
+
+    sim = make_simulator(cfg.sim)
+    try:
+        first = load_episodes(cfg.episodes_file)[0].scene_id if cfg.episodes_file else sim.scenes(cfg.split)[cfg.scene_offset]
+        sim.load_scene(first)
+        return dict(sim.render_info())
+    finally:
+        sim.close()
+
+
 def generate_dataset(
     cfg: GenDataConfig,
     *,
@@ -58,10 +72,9 @@ def generate_dataset(
     """Generate ``episodes`` units into ``out``; returns the final manifest.
 
     ``render`` is the renderer the simulators draw with (``{"name": "gl" | "ray",
-    "driver": ...}``, e.g. ``compassnav.sim.procedural.renderer.probe_render_info(
-    cfg.sim.renderer)``), recorded in the manifest's environment and compared on resume.
-    data/ must not reach into a simulator backend to learn it (tests/test_layers.py), so
-    the caller passes it; without it the manifest says :data:`UNKNOWN_RENDER`.
+    "driver": ...}``), recorded in the manifest's environment and compared on resume;
+    by default it is asked of a simulator built from ``cfg.sim`` with the run's first scene
+    loaded (:func:`first_scene_render_info`), the same choice and fallback the workers make.
 
     ``on_unit(result, done, total)`` is called after each unit (progress bars). With an
     episodes file, ``episodes`` is capped at the file's length; without one, the units
@@ -75,7 +88,7 @@ def generate_dataset(
         raise ValueError(f"episodes must be >= 1, got {episodes}")
     if not cfg.episodes_file:
         check_units_fit_split(cfg, episodes)
-    render = render if render is not None else UNKNOWN_RENDER  # LEAD: pass sim.render_info()
+    render = render if render is not None else first_scene_render_info(cfg)
     writer = DatasetWriter(
         out,
         num_units=episodes,

@@ -181,7 +181,7 @@ def markdown(st: DatasetStats) -> str:
         f"| certainty g_t (mean / median) | {cert.get('mean', 0):.3f} / {cert.get('median', 0):.3f} |",
         f"| ambiguous points (g_t < {st.thresholds['certainty_threshold']} or ties within {st.thresholds['distance_tolerance']} m) | {st.ambiguous_points} ({st.ambiguous_share:.1%}) |",
         f"| single-choice samples (only the turn-around offered) | {st.single_choice} ({_share(st.single_choice, st.samples):.1%}) |",
-        f"| generated SR / SPL (greedy trajectories) | {st.counts.get('success_rate', 0):.3f} / {st.counts.get('spl', 0):.3f} |",
+        f"| data rollouts' SR / SPL (oracle stop; not a benchmark SR) | {st.counts.get('rollout_sr', 0):.3f} / {st.counts.get('rollout_spl', 0):.3f} |",
         "",
         "| category | samples | episodes |",
         "|---|---|---|",

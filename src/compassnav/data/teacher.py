@@ -220,13 +220,16 @@ def distill_dataset(
 ) -> dict[str, Any]:
     """Run the teacher on ``episodes`` ObjectNav episodes; write SFT shards to ``out``."""
     from compassnav.data.distill import DistillAgent  # noqa: PLC0415
+    from compassnav.data.generate import first_scene_render_info  # noqa: PLC0415
     from compassnav.data.parallel import UnitRunner  # noqa: PLC0415
+    from compassnav.data.provenance import environment  # noqa: PLC0415
     from compassnav.data.writer import DatasetWriter  # noqa: PLC0415
 
     config = cfg.model_dump(mode="json")
     config["teacher"] = tcfg.model_dump(mode="json")
     writer = DatasetWriter(out, num_units=episodes, seed=seed, config=config, kind="sft",
-                           units_per_shard=cfg.units_per_shard, resume=resume)
+                           units_per_shard=cfg.units_per_shard, resume=resume,
+                           environment=environment(first_scene_render_info(cfg)))
     client = TeacherClient(tcfg, ResponseCache(cache_path))
     runner = UnitRunner(cfg, seed)
     agent = DistillAgent(runner.sim, cfg, seed, client, runner.fields)

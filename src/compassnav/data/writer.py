@@ -67,8 +67,8 @@ class UnitStats:
     unit: int
     episode_id: str = ""
     category: str = ""
-    success: bool = False  # the greedy (root) trajectory reached the goal
-    spl: float = 0.0
+    success: bool = False  # the root rollout (oracle-greedy or teacher, oracle's stop) succeeded
+    spl: float = 0.0  # its SPL (compassnav.rollout.measures)
     primitive_steps: int = 0
     samples: int = 0
     trajectories: int = 0  # distinct branches among the written samples, root included
@@ -121,8 +121,10 @@ def _aggregate(stats: list[dict[str, Any]]) -> tuple[dict[str, Any], dict[str, i
         "branches_run": sum(s["branches_run"] for s in ok),
         "branches_succeeded": sum(s["branches_succeeded"] for s in ok),
         "primitive_steps": sum(s["primitive_steps"] for s in ok),
-        "success_rate": (sum(bool(s["success"]) for s in ok) / n) if n else 0.0,
-        "spl": (sum(float(s["spl"]) for s in ok) / n) if n else 0.0,
+        # SR / SPL of the rollouts that made the data (oracle-greedy or teacher choices with
+        # the oracle's automatic stop): a data-quality figure, not a navigation benchmark's SR
+        "rollout_sr": (sum(bool(s["success"]) for s in ok) / n) if n else 0.0,
+        "rollout_spl": (sum(float(s["spl"]) for s in ok) / n) if n else 0.0,
     }
     return counts, filters
 

@@ -18,7 +18,7 @@ from compassnav.sim.geodesic import DistanceFieldCache
 from compassnav.sim.kinematics import Kinematics
 from compassnav.sim.navgrid import NavigableGrid
 from compassnav.sim.procedural.house import House, generate_house
-from compassnav.sim.procedural.renderer import make_renderer
+from compassnav.sim.procedural.renderer import make_renderer, render_info
 from compassnav.sim.procedural.scenes import SplitScenes, house_seed, parse_scene_id
 from compassnav.sim.types import (
     CameraIntrinsics,
@@ -116,7 +116,7 @@ class ProceduralSimulator:
     def render_info(self) -> dict[str, str]:
         if self._renderer is None:
             raise RuntimeError("no scene loaded: the renderer is chosen when the first scene loads")
-        return {"renderer": type(self._renderer).__name__}  # LEAD: name + driver after the repro merge
+        return render_info(self._renderer)
 
     def load_house(self, scene_id: str) -> House:
         """Generate (or fetch from the cache) the house behind ``scene_id``."""
