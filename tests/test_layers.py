@@ -1,17 +1,22 @@
-"""The layering the README promises, checked on the source: decision/ and data/ never
-reach into a simulator backend, and importing the core pulls in no heavy optional stack."""
+"""The layering the README promises, checked on the source: decision/, data/ and rollout/
+never reach into a simulator backend (neither directly nor through anything they import),
+nothing outside sim/ probes a simulator with getattr/hasattr, and importing the core pulls in
+no heavy optional stack."""
 
 from __future__ import annotations
 
 import ast
 import subprocess
 import sys
+from collections import deque
 from pathlib import Path
+
+import pytest
 
 import compassnav
 
 PACKAGE = Path(compassnav.__file__).parent
-BACKEND_NEUTRAL_LAYERS = ("decision", "data")
+BACKEND_NEUTRAL_LAYERS = ("decision", "data", "rollout")
 BACKEND_PREFIX = "compassnav.sim.procedural"
 HEAVY_OPTIONAL = ("torch", "ray", "transformers", "datasets", "matplotlib")
 
@@ -44,3 +49,188 @@ def test_importing_the_core_and_the_cli_loads_no_heavy_optional_stack() -> None:
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == ""
+
+
+# -- the import closure ----------------------------------------------------------------------
+# What importing a module runs: its module-level imports (also inside if/try/with and class
+# bodies, not inside functions, where compassnav.sim.factory imports the procedural backend
+# lazily, nor under ``if TYPE_CHECKING:``), the __init__ of every parent package of what it
+# imports, and the submodules a ``from package import name`` names.
+
+SIM_INIT = "compassnav.sim"
+SIM_INIT_BLOCKER = (
+    "src/compassnav/sim/__init__.py imports compassnav.sim.procedural.scenes (SPLIT_RANGES, "
+    "parse_scene_id, scene_id), so importing any compassnav.sim.* module runs "
+    "compassnav/sim/procedural/__init__.py, which imports the whole procedural backend"
+)
+
+
+def _module_path(name: str) -> Path | None:
+    if name != "compassnav" and not name.startswith("compassnav."):
+        return None
+    base = PACKAGE.joinpath(*name.split(".")[1:])
+    for path in (base / "__init__.py", base.with_suffix(".py")):
+        if path.is_file():
+            return path
+    return None
+
+
+def _is_type_checking(test: ast.expr) -> bool:
+    return (isinstance(test, ast.Name) and test.id == "TYPE_CHECKING") or (
+        isinstance(test, ast.Attribute) and test.attr == "TYPE_CHECKING")
+
+
+def _runtime_imports(name: str) -> set[str]:
+    """compassnav modules that importing ``name`` imports directly (parents included)."""
+    path = _module_path(name)
+    assert path is not None, name
+    package = name if path.name == "__init__.py" else name.rpartition(".")[0]
+    found: set[str] = set()
+
+    def add(module: str) -> None:
+        parts = module.split(".")
+        for k in range(1, len(parts) + 1):  # importing a.b.c runs a, a.b and a.b.c
+            if _module_path(".".join(parts[:k])) is not None:
+                found.add(".".join(parts[:k]))
+
+    def visit(stmts: list[ast.stmt]) -> None:
+        for node in stmts:
+            if isinstance(node, ast.Import):
+                for alias in node.names:
+                    add(alias.name)
+            elif isinstance(node, ast.ImportFrom):
+                if node.level:
+                    base = package.split(".")[: len(package.split(".")) - node.level + 1]
+                    module = ".".join(base + ([node.module] if node.module else []))
+                else:
+                    module = node.module or ""
+                add(module)
+                for alias in node.names:
+                    if _module_path(f"{module}.{alias.name}") is not None:
+                        add(f"{module}.{alias.name}")
+            elif isinstance(node, ast.If):
+                if not _is_type_checking(node.test):
+                    visit(node.body)
+                visit(node.orelse)
+            elif isinstance(node, ast.Try):
+                visit(node.body)
+                for h in node.handlers:
+                    visit(h.body)
+                visit(node.orelse)
+                visit(node.finalbody)
+            elif isinstance(node, (ast.With, ast.ClassDef)):
+                visit(node.body)
+
+    visit(ast.parse(path.read_text(), filename=str(path)).body)
+    found.discard(name)
+    return found
+
+
+def _closure(roots: list[str], leaves: frozenset[str] = frozenset()) -> dict[str, str | None]:
+    """Every compassnav module importing ``roots`` runs -> the module that imported it first
+    (breadth first, so following the parents gives a shortest chain). ``leaves`` are reached
+    but not followed."""
+    parent: dict[str, str | None] = dict.fromkeys(roots)
+    queue = deque(roots)
+    while queue:
+        name = queue.popleft()
+        if name in leaves:
+            continue
+        for dep in sorted(_runtime_imports(name)):
+            if dep not in parent:
+                parent[dep] = name
+                queue.append(dep)
+    return parent
+
+
+def _chain(parent: dict[str, str | None], name: str) -> str:
+    chain = [name]
+    while parent[chain[-1]] is not None:
+        chain.append(parent[chain[-1]])  # type: ignore[arg-type]
+    return " <- ".join(chain)
+
+
+def _layer_modules() -> list[str]:
+    mods = []
+    for layer in BACKEND_NEUTRAL_LAYERS:
+        for path in sorted((PACKAGE / layer).rglob("*.py")):
+            rel = path.relative_to(PACKAGE).with_suffix("")
+            parts = rel.parts[:-1] if rel.name == "__init__" else rel.parts
+            mods.append(".".join(("compassnav", *parts)))
+    return mods
+
+
+def _backend_offenders(parent: dict[str, str | None]) -> list[str]:
+    return [_chain(parent, m) for m in sorted(parent) if m.startswith(BACKEND_PREFIX)]
+
+
+def test_the_closure_walk_sees_what_python_imports() -> None:
+    """The AST walk finds the modules a real import loads (a walk that missed imports would
+    pass everything)."""
+    roots = ["compassnav.rollout", "compassnav.data.gendata"]
+    code = (
+        "import sys\n"
+        f"for m in {roots!r}: __import__(m)\n"
+        "print(' '.join(sorted(m for m in sys.modules if m.startswith('compassnav'))))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    loaded = set(out.stdout.split())
+    walked = set(_closure(roots))
+    assert walked <= loaded, sorted(walked - loaded)
+    # what Python loads beyond the walk comes from inside functions (lazy imports) or from
+    # __init__ files of packages Python enters on its own: nothing the walk could miss silently
+    assert "compassnav.sim.kinematics" in walked and "compassnav.decision.apm" in walked
+
+
+def test_backend_neutral_layers_reach_no_backend_beyond_the_sim_package_init() -> None:
+    """Transitively, through every compassnav module they import, decision/, data/ and
+    rollout/ never import compassnav.sim.procedural; the one path there today, the
+    re-exports of compassnav/sim/__init__.py, is the next test's."""
+    parent = _closure(_layer_modules(), leaves=frozenset({SIM_INIT}))
+    assert _backend_offenders(parent) == []
+
+
+# Strict: once compassnav/sim/__init__.py stops importing the procedural backend this test
+# passes, the xfail turns into a failure, and the marker must go.
+@pytest.mark.xfail(strict=True, reason=SIM_INIT_BLOCKER)
+def test_backend_neutral_layers_import_closure_has_no_backend() -> None:
+    """The whole import closure, package __init__ files included (AST walk), and what a
+    fresh interpreter has loaded after importing the layers."""
+    parent = _closure(_layer_modules())
+    code = (
+        "import sys\n"
+        "import compassnav.decision, compassnav.data.gendata, compassnav.data.distill, compassnav.rollout\n"
+        f"print(' '.join(sorted(m for m in sys.modules if m.startswith({BACKEND_PREFIX!r}))))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert (_backend_offenders(parent), out.stdout.split()) == ([], [])
+
+
+# -- no simulator probing ----------------------------------------------------------------------
+
+
+def _probes(path: Path, root: Path = PACKAGE) -> list[str]:
+    """getattr/hasattr calls whose object is a name or attribute mentioning ``sim``."""
+    tree = ast.parse(path.read_text(), filename=str(path))
+    hits = []
+    for node in ast.walk(tree):
+        if (isinstance(node, ast.Call) and isinstance(node.func, ast.Name)
+                and node.func.id in ("getattr", "hasattr") and node.args
+                and isinstance(node.args[0], (ast.Name, ast.Attribute))
+                and "sim" in ast.unparse(node.args[0]).lower()):
+            hits.append(f"{path.relative_to(root)}:{node.lineno}: {ast.unparse(node)}")
+    return hits
+
+
+def test_the_probe_check_catches_a_probe(tmp_path: Path) -> None:
+    src = tmp_path / "probe.py"
+    src.write_text("def f(self, sim):\n    getattr(sim, 'house', None)\n    hasattr(self.sim, 'mesh')\n"
+                   "    getattr(sample, 'id')\n")
+    hits = [h.split(": ", 1)[1] for h in _probes(src, tmp_path)]
+    assert hits == ["getattr(sim, 'house', None)", "hasattr(self.sim, 'mesh')"]
+
+
+def test_nothing_outside_sim_probes_a_simulator() -> None:
+    hits = [h for path in sorted(PACKAGE.rglob("*.py")) if "sim" not in path.relative_to(PACKAGE).parts[:1]
+            for h in _probes(path)]
+    assert hits == []
