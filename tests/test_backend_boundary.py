@@ -255,3 +255,26 @@ def test_kinematics_follow_the_agent_config() -> None:
     # the eroded grid keeps the agent's disc off the walls
     free = sim.navgrid.free_points()
     assert free[:, 0].min() >= LO + agent.radius and free[:, 0].max() <= LO + 4.0 - agent.radius
+
+
+def test_a_whole_generate_run_on_the_second_backend(tmp_path) -> None:
+    """``sim.backend="module:Factory"``: the data pipeline (unit runner, episode sampling over
+    the backend's own scene catalogue, writer, manifest) runs on a backend it has never
+    heard of, named by import path."""
+    import json
+
+    from compassnav.config import load_config
+    from compassnav.data.config import GenDataConfig
+    from compassnav.data.generate import generate_dataset
+    from compassnav.data.writer import iter_samples
+
+    cfg = load_config(GenDataConfig, None, [
+        "sim.backend=flatworld:FlatWorldSimulator", "split=val", "episodes_per_scene=2",
+        "sim.camera.width=160", "sim.camera.height=120",
+    ])
+    manifest = generate_dataset(cfg, episodes=4, seed=0, out=tmp_path / "ds")
+    assert manifest["counts"]["units_failed"] == 0 and manifest["counts"]["samples"] > 0
+    assert manifest["environment"]["render"]["renderer"] == "flatworld-raycast"
+    samples = list(iter_samples(tmp_path / "ds"))
+    assert {s.scene_id for s in samples} == {"flat/val/0", "flat/val/1"}
+    assert json.loads((tmp_path / "ds" / "manifest.json").read_text())["status"] == "complete"

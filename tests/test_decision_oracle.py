@@ -43,7 +43,7 @@ def test_matches_field_lookup_and_turn_around_is_current_position():
     field = DistanceField(grid, goals)
     pose = Pose(2.0, 3.0, 0.0)
     c = cands(pose)
-    d = annotate(c, pose, goals, field)
+    d = annotate(c, pose, field)
     pts = np.array([x.landing for x in c])
     np.testing.assert_allclose(d, field.lookup(pts))
     assert d[0] == pytest.approx(float(field.lookup([[2.0, 3.0]])[0]))
@@ -58,7 +58,7 @@ def test_unreachable_is_none():
     grid = two_rooms()
     field = DistanceField(grid, np.array([[9.5, 5.5]]))  # inside the sealed closet
     pose = Pose(2.0, 3.0, 0.0)
-    d = annotate(cands(pose), pose, np.array([[9.5, 5.5]]), field)
+    d = annotate(cands(pose), pose, field)
     assert d == [None] * 4
     assert optimal_id(cands(pose), d) is None
 
@@ -69,7 +69,7 @@ def test_partially_unreachable_and_off_grid():
     field = DistanceField(grid, goals)
     pose = Pose(2.0, 3.0, 0.0)
     c = cands(pose) + [Candidate(4, PolarAction(50.0, 0.0), (52.0, 3.0), False)]
-    d = annotate(c, pose, goals, field)
+    d = annotate(c, pose, field)
     assert d[4] is None and all(x is not None for x in d[:4])
     assert optimal_id(c, d) == int(np.argmin(d[:4]))
 
@@ -80,7 +80,7 @@ def test_optimal_id_ties_and_validation():
     assert optimal_id(c, [1.0, 0.5, 0.5, None]) == 1
     with pytest.raises(ValueError):
         optimal_id(c, [1.0])
-    assert annotate([], pose, np.zeros((1, 2)), DistanceField(two_rooms(), np.array([[1.0, 1.0]]))) == []
+    assert annotate([], pose, DistanceField(two_rooms(), np.array([[1.0, 1.0]]))) == []
 
 
 def test_reached_points_use_the_simulators_turn_and_step_sizes():

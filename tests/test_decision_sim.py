@@ -92,8 +92,8 @@ def test_greedy_reached_points_match_the_simulator_even_when_parked_at_a_wall(si
                 if yaw == -math.pi:  # the oracle's reached-point annotation: same dry run
                     goal = free[:1]
                     field = DistanceField(house.navgrid, goal)
-                    via_grid = annotate(cands, here, goal, field, reached_by=sim.kinematics)
-                    assert via_grid == annotate(cands, here, goal, field, reached_by=sim)
+                    via_grid = annotate(cands, here, field, reached_by=sim.kinematics)
+                    assert via_grid == annotate(cands, here, field, reached_by=sim)
                 for c, end in zip(cands, ends, strict=True):
                     sim.reset_to(sid, here)
                     got = execute(sim, c.action).final_pose

@@ -11,8 +11,6 @@ import sys
 from collections import deque
 from pathlib import Path
 
-import pytest
-
 import compassnav
 
 PACKAGE = Path(compassnav.__file__).parent
@@ -58,11 +56,7 @@ def test_importing_the_core_and_the_cli_loads_no_heavy_optional_stack() -> None:
 # imports, and the submodules a ``from package import name`` names.
 
 SIM_INIT = "compassnav.sim"
-SIM_INIT_BLOCKER = (
-    "src/compassnav/sim/__init__.py imports compassnav.sim.procedural.scenes (SPLIT_RANGES, "
-    "parse_scene_id, scene_id), so importing any compassnav.sim.* module runs "
-    "compassnav/sim/procedural/__init__.py, which imports the whole procedural backend"
-)
+
 
 
 def _module_path(name: str) -> Path | None:
@@ -184,15 +178,12 @@ def test_the_closure_walk_sees_what_python_imports() -> None:
 
 def test_backend_neutral_layers_reach_no_backend_beyond_the_sim_package_init() -> None:
     """Transitively, through every compassnav module they import, decision/, data/ and
-    rollout/ never import compassnav.sim.procedural; the one path there today, the
-    re-exports of compassnav/sim/__init__.py, is the next test's."""
+    rollout/ never import compassnav.sim.procedural (not following compassnav/sim/__init__.py,
+    which the next test covers)."""
     parent = _closure(_layer_modules(), leaves=frozenset({SIM_INIT}))
     assert _backend_offenders(parent) == []
 
 
-# Strict: once compassnav/sim/__init__.py stops importing the procedural backend this test
-# passes, the xfail turns into a failure, and the marker must go.
-@pytest.mark.xfail(strict=True, reason=SIM_INIT_BLOCKER)
 def test_backend_neutral_layers_import_closure_has_no_backend() -> None:
     """The whole import closure, package __init__ files included (AST walk), and what a
     fresh interpreter has loaded after importing the layers."""

@@ -38,17 +38,12 @@ def _to_optional(values: np.ndarray) -> list[float | None]:
     return [float(v) if math.isfinite(float(v)) else None for v in np.asarray(values, dtype=np.float64)]
 
 
-def distances_at(points: np.ndarray, goal_points: np.ndarray, field_or_sim: DistanceLookup | Simulator) -> np.ndarray:
-    """(N,) geodesic metres from ``points`` to the nearest of ``goal_points`` (inf if none):
-    from a distance field (``lookup``) or else the simulator's ``geodesic_distance``."""
+def distances_at(points: np.ndarray, field: DistanceLookup) -> np.ndarray:
+    """(N,) geodesic metres from ``points`` to the field's goal set (inf if unreachable)."""
     pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)
     if len(pts) == 0:
         return np.zeros(0, dtype=np.float64)
-    if isinstance(field_or_sim, DistanceLookup):
-        d = field_or_sim.lookup(pts)
-    else:
-        d = field_or_sim.geodesic_distance(pts, np.asarray(goal_points, dtype=np.float64).reshape(-1, 2))
-    d = np.asarray(d, dtype=np.float64).reshape(-1)
+    d = np.asarray(field.lookup(pts), dtype=np.float64).reshape(-1)
     if d.shape != (len(pts),):
         raise ValueError(f"distance source returned {d.shape} values for {len(pts)} points")
     return d
@@ -81,15 +76,13 @@ def reached_points(by: Simulator | Kinematics, candidates: list[Candidate], pose
 def annotate(
     candidates: list[Candidate],
     pose: Pose,
-    goal_points: np.ndarray,
-    field_or_sim: DistanceLookup | Simulator,
+    field: DistanceLookup,
     reached_by: Simulator | Kinematics | None = None,
 ) -> list[float | None]:
     """Geodesic metres from each candidate's landing point to the nearest goal point.
 
-    ``field_or_sim`` is a :class:`~compassnav.sim.geodesic.DistanceField` built for
-    ``goal_points`` (preferred: one per episode) or a simulator, whose
-    ``geodesic_distance`` is used. By default landing points are the candidates'
+    ``field`` is a :class:`~compassnav.sim.geodesic.DistanceField` built for the episode's
+    goal set (one per episode: every candidate of every step is a lookup). By default landing points are the candidates'
     ``landing`` (from the current pose, as in the paper); with ``reached_by`` they are
     the points the controller actually reaches, in that simulator or dry-run on those
     kinematics (whole turns, whole forward steps, stops at walls).
@@ -98,7 +91,7 @@ def annotate(
     if not candidates:
         return []
     pts = reached_points(reached_by, candidates, pose) if reached_by is not None else landing_points(candidates)
-    return _to_optional(distances_at(pts, goal_points, field_or_sim))
+    return _to_optional(distances_at(pts, field))
 
 
 def optimal_id(candidates: list[Candidate], distances: list[float | None]) -> int | None:
@@ -131,7 +124,7 @@ class EpisodeOracle:
 
     def distance(self, points: np.ndarray) -> np.ndarray:
         """(N,) geodesic metres (inf = unreachable)."""
-        return distances_at(points, self.goal_points, self.field)
+        return distances_at(points, self.field)
 
     def annotate(
         self,
@@ -139,7 +132,7 @@ class EpisodeOracle:
         pose: Pose,
         reached_by: Simulator | Kinematics | None = None,
     ) -> list[float | None]:
-        return annotate(candidates, pose, self.goal_points, self.field, reached_by=reached_by)
+        return annotate(candidates, pose, self.field, reached_by=reached_by)
 
     def goal_distance(self, pose: Pose) -> float:
         """min(geodesic, Euclidean) metres from ``pose`` to the nearest goal point: the

@@ -1,8 +1,9 @@
 """Worlds the agent sees and moves in.
 
-The door: the :class:`Simulator` protocol and its value types, the typed config, scene
-ids and splits, and :func:`make_simulator`, which builds the backend a config asks for
-(the embedded procedural houses by default). Geodesic distance lives in
+The door: the :class:`Simulator` protocol and its value types, the typed config, and
+:func:`make_simulator`, which builds the backend a config asks for (the embedded
+procedural houses by default, imported only then; their scene ids and splits live in
+:mod:`compassnav.sim.procedural.scenes`). Geodesic distance lives in
 :mod:`compassnav.sim.geodesic`, episodes in :mod:`compassnav.sim.episodes` and
 :mod:`compassnav.sim.procedural.episode_sets`, grid kinematics in :mod:`compassnav.sim.kinematics`.
 """
@@ -10,7 +11,6 @@ ids and splits, and :func:`make_simulator`, which builds the backend a config as
 from compassnav.sim.config import AgentConfig, CameraConfig, EpisodeConfig, HouseConfig, SimConfig
 from compassnav.sim.factory import make_simulator
 from compassnav.sim.navgrid import NavigableGrid
-from compassnav.sim.procedural.scenes import SPLIT_RANGES, parse_scene_id, scene_id
 from compassnav.sim.protocol import Simulator
 from compassnav.sim.types import (
     GOAL_CATEGORIES,
@@ -26,7 +26,6 @@ from compassnav.sim.types import (
 
 __all__ = [
     "GOAL_CATEGORIES",
-    "SPLIT_RANGES",
     "AgentConfig",
     "CameraConfig",
     "CameraIntrinsics",
@@ -42,7 +41,5 @@ __all__ = [
     "Simulator",
     "StepResult",
     "make_simulator",
-    "parse_scene_id",
-    "scene_id",
     "wrap_angle",
 ]

@@ -63,7 +63,13 @@ class EpisodeConfig(StrictModel):
 
 
 class SimConfig(StrictModel):
-    backend: Literal["procedural", "habitat"] = "procedural"
+    backend: str = Field(
+        "procedural",
+        pattern=r"^(procedural|habitat|[A-Za-z_][\w.]*:[A-Za-z_]\w*)$",
+        description="'procedural' (the embedded houses), 'habitat' (habitat-sim), or 'package.module:Factory' "
+        "for any other backend: Factory(SimConfig) returns a Simulator (an import path travels to worker "
+        "processes and Ray tasks)",
+    )
     renderer: Literal["auto", "gl", "ray"] = Field(
         "auto", description="gl = moderngl EGL; ray = embree; auto = gl, falling back to ray with a warning"
     )

@@ -1,13 +1,16 @@
-"""Build the simulator a config asks for, importing optional backends only when asked."""
+"""Build the simulator a config asks for, importing backends only when asked."""
 
 from __future__ import annotations
+
+import importlib
 
 from compassnav.sim.config import SimConfig
 from compassnav.sim.protocol import Simulator
 
 
 def make_simulator(config: SimConfig | None = None) -> Simulator:
-    """The procedural simulator by default; habitat-sim when ``config.backend == "habitat"``."""
+    """The procedural simulator by default; habitat-sim when ``config.backend == "habitat"``;
+    ``"package.module:Factory"`` imports ``Factory`` and returns ``Factory(config)``."""
     config = config or SimConfig()
     if config.backend == "procedural":
         from compassnav.sim.procedural.simulator import ProceduralSimulator
@@ -18,4 +21,9 @@ def make_simulator(config: SimConfig | None = None) -> Simulator:
             "the habitat-sim backend is not part of this release: install habitat-sim with conda on a "
             "GPU machine and use the procedural backend meanwhile"
         )
-    raise ValueError(f"unknown simulator backend {config.backend!r}")
+    module, _, name = config.backend.partition(":")
+    try:
+        factory = getattr(importlib.import_module(module), name)
+    except (ImportError, AttributeError) as exc:
+        raise ValueError(f"sim.backend {config.backend!r}: cannot import {name} from {module} ({exc})") from exc
+    return factory(config)
