@@ -89,9 +89,13 @@ class PathLength(Measure):
         self.value += state.moved
 
 
-def _shortest(state: EpisodeState) -> float:
-    """l: the episode's start-to-goal geodesic (as stored in the episode)."""
-    return float(state.episode.geodesic_distance)
+def _efficiency(state: EpisodeState, done: Mapping[str, Measure]) -> tuple[float, float]:
+    """(l, l / max(l, p)): the episode's start geodesic l and the path-length factor of SPL;
+    (l, 0) when l is unusable (no finite, positive start distance)."""
+    shortest, path = float(state.episode.geodesic_distance), done["path_length"].value
+    if not math.isfinite(shortest) or shortest <= 0.0:
+        return shortest, 0.0
+    return shortest, shortest / max(shortest, path)
 
 
 class SPL(Measure):
@@ -102,11 +106,7 @@ class SPL(Measure):
         self.value = 0.0
 
     def update(self, state: EpisodeState, done: Mapping[str, Measure]) -> None:
-        shortest, path = _shortest(state), done["path_length"].value
-        if not math.isfinite(shortest) or shortest <= 0.0:
-            self.value = 0.0
-            return
-        self.value = done["success"].value * shortest / max(shortest, path)
+        self.value = done["success"].value * _efficiency(state, done)[1]
 
 
 class SoftSPL(Measure):
@@ -117,12 +117,9 @@ class SoftSPL(Measure):
         self.value = 0.0
 
     def update(self, state: EpisodeState, done: Mapping[str, Measure]) -> None:
-        shortest, path = _shortest(state), done["path_length"].value
-        if not math.isfinite(shortest) or shortest <= 0.0:
-            self.value = 0.0
-            return
-        soft = max(0.0, 1.0 - done["distance_to_goal"].value / shortest)
-        self.value = soft * shortest / max(shortest, path)
+        shortest, factor = _efficiency(state, done)
+        soft = max(0.0, 1.0 - done["distance_to_goal"].value / shortest) if factor > 0.0 else 0.0
+        self.value = soft * factor
 
 
 def default_measures() -> list[Measure]:
