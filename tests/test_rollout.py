@@ -7,7 +7,6 @@ import math
 
 import numpy as np
 import pytest
-from flatworld import FlatWorldSimulator
 
 from compassnav.decision import Choice, PolarAction
 from compassnav.decision.oracle import EpisodeOracle
@@ -26,6 +25,7 @@ from compassnav.sim.config import SimConfig
 from compassnav.sim.episodes import sample_objectnav_episodes
 from compassnav.sim.navgrid import NavigableGrid
 from compassnav.sim.types import Episode, Pose
+from flatworld import FlatWorldSimulator
 
 CELL = 0.05
 
@@ -37,8 +37,8 @@ def open_floor() -> NavigableGrid:
 
 def episode(goal_x: float = 8.0, start_x: float = 1.0) -> Episode:
     goal = np.array([[goal_x, 2.0]])
-    l = goal_x - start_x
-    return Episode("e0", "open", "objectnav", Pose(start_x, 2.0, 0.0), "chair", (1,), goal, l, l)
+    shortest = goal_x - start_x
+    return Episode("e0", "open", "objectnav", Pose(start_x, 2.0, 0.0), "chair", (1,), goal, shortest, shortest)
 
 
 def test_measures_follow_habitat_definitions_step_by_step():
