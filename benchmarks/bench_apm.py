@@ -1,9 +1,10 @@
-"""APM, explored-map update and overlay: milliseconds per 640x480 frame.
+"""APM, explored-map update and overlay: milliseconds per frame of a view profile.
 
 Frames are rendered by the procedural simulator at random navigable poses of a few val
-houses; timing excludes rendering. Targets: APM < 5 ms, overlay < 3 ms.
+houses; timing excludes rendering. Targets: APM < 5 ms per 960x540 frame of the authors'
+view (``--res-factor 2``), overlay < 3 ms at 640x480.
 
-    .venv/bin/python benchmarks/bench_apm.py [--frames 100]
+    .venv/bin/python benchmarks/bench_apm.py [--frames 100] [--profile compassnav] [--res-factor 2]
 """
 
 from __future__ import annotations
@@ -24,9 +25,10 @@ from compassnav.sim.types import Pose
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--frames", type=int, default=100)
-    ap.add_argument("--width", type=int, default=640)
+    ap.add_argument("--profile", default="compassnav", help="view profile (sim/config.py VIEW_PROFILES)")
+    ap.add_argument("--res-factor", type=int, default=2, help="the profile's image size is divided by this")
     args = ap.parse_args()
-    cfg = SimConfig.model_validate({"camera": {"width": args.width, "height": args.width * 3 // 4}})
+    cfg = SimConfig.model_validate({"profile": args.profile, "camera": {"res_factor": args.res_factor}})
     sim = ProceduralSimulator(cfg)
     rng = np.random.default_rng(0)
     frames = []
@@ -37,16 +39,17 @@ def main() -> None:
         p = free[rng.integers(len(free))]
         obs = sim.reset_to(sid, Pose(float(p[0]), float(p[1]), float(rng.uniform(-math.pi, math.pi))))
         frames.append((obs, ExploredMap.for_navgrid(house.navgrid)))
-    k, h = sim.intrinsics, sim.camera_height
+    cam = sim.camera
+    k = cam.intrinsics
     t_apm = t_map = t_ov = 0.0
     n_cand = 0
     for obs, emap in frames:
         t0 = time.perf_counter()
-        emap.update(obs.depth, k, h, obs.pose)
+        emap.update(obs.depth, cam, obs.pose)
         t1 = time.perf_counter()
-        cands = propose(obs.depth, k, h, obs.pose, emap)
+        cands = propose(obs.depth, cam, obs.pose, emap)
         t2 = time.perf_counter()
-        draw_candidates(obs.rgb, cands, k, h, chosen_id=cands[-1].id)
+        draw_candidates(obs.rgb, cands, cam, chosen_id=cands[-1].id)
         t3 = time.perf_counter()
         t_map += t1 - t0
         t_apm += t2 - t1

@@ -39,8 +39,8 @@ def test_candidates_navigable_and_reachable_or_collision_reported(sim):
             pose = Pose(float(p[0]), float(p[1]), float(rng.uniform(-math.pi, math.pi)))
             obs = sim.reset_to(sid, pose)
             emap = ExploredMap.for_navgrid(house.navgrid)
-            emap.update(obs.depth, sim.intrinsics, sim.camera_height, pose)
-            cands = propose(obs.depth, sim.intrinsics, sim.camera_height, pose, emap)
+            emap.update(obs.depth, sim.camera, pose)
+            cands = propose(obs.depth, sim.camera, pose, emap)
             assert [c.id for c in cands] == list(range(len(cands)))
             landings = np.array([c.landing for c in cands[1:]]).reshape(-1, 2)
             nav = house.navgrid.is_navigable(landings)
@@ -86,8 +86,8 @@ def test_greedy_reached_points_match_the_simulator_even_when_parked_at_a_wall(si
                 here = Pose(sim.pose.x, sim.pose.y, float(yaw))
                 obs = sim.reset_to(sid, here)
                 emap = ExploredMap.for_navgrid(house.navgrid)
-                emap.update(obs.depth, sim.intrinsics, sim.camera_height, here)
-                cands = propose(obs.depth, sim.intrinsics, sim.camera_height, here, emap)
+                emap.update(obs.depth, sim.camera, here)
+                cands = propose(obs.depth, sim.camera, here, emap)
                 ends = reached_points(sim.kinematics, cands, here)
                 if yaw == -math.pi:  # the oracle's reached-point annotation: same dry run
                     goal = free[:1]

@@ -14,6 +14,13 @@ def _round(v: float | None, nd: int = 4) -> float | None:
     return None if v is None else round(float(v), nd)
 
 
+def _pixel(cid: int, pixels: dict, turn_around: tuple[int, int], offset: int) -> list[int] | None:
+    """``[u, v]`` of candidate ``cid``'s numbered disc in the saved image (the view moved by
+    ``offset`` px in an IIN composite); None: not drawn."""
+    uv = turn_around if cid == 0 else (pixels[cid].label if cid in pixels else None)
+    return None if uv is None else [int(uv[0]) + offset, int(uv[1]) + offset]
+
+
 @user_errors
 def decide(
     split: str = typer.Option("val", help="scene split: train, val or test"),
@@ -40,6 +47,9 @@ def decide(
         draw_candidates,
         draw_escape,
         escape_caption,
+        iin_border,
+        project_candidates,
+        turn_around_anchor,
     )
     from compassnav.rollout import OracleAgentConfig, oracle_greedy
     from compassnav.sim.episodes import sample_iin_episodes, sample_objectnav_episodes
@@ -62,13 +72,15 @@ def decide(
             goal_img = sim.render_at(ep.goal_image_pose).rgb
         out.mkdir(parents=True, exist_ok=True)
         n = 0
+        turn_around = turn_around_anchor(sim.camera.width, sim.camera.image_height)
+        offset = iin_border(sim.camera.image_height) if goal_img is not None else 0
         for rec in oracle_greedy(sim, ep, OracleAgentConfig(), cache, max_decisions=steps):
             view, choice = rec.view, rec.choice
-            img = draw_candidates(view.observation.rgb, view.candidates, sim.intrinsics, sim.camera_height,
-                                  choice.candidate_id)
+            img = draw_candidates(view.observation.rgb, view.candidates, sim.camera, choice.candidate_id)
+            pixels = project_candidates(view.candidates, sim.camera)
             escape = choice.action if choice.escape else None
             if escape is not None:
-                draw_escape(img, escape, rec.pose, sim.intrinsics, sim.camera_height)
+                draw_escape(img, escape, rec.pose, sim.camera)
             if goal_img is not None:
                 img = compose_iin(img, goal_img)
             path = out / f"step_{view.step:03d}.png"
@@ -90,6 +102,7 @@ def decide(
                             "explored": c.explored,
                             "distance": _round(d),
                             "reached_distance": _round(e),
+                            "pixel": _pixel(c.id, pixels, turn_around, offset),
                         }
                         for c, d, e in zip(view.candidates, view.distances, choice.reached or [], strict=True)
                     ],
@@ -102,6 +115,7 @@ def decide(
                     "primitives": [p.name for p in rec.execution.primitives],
                     "collisions": rec.execution.collisions,
                     "image": str(path),
+                    "image_size": [int(img.shape[1]), int(img.shape[0])],
                 }
                 typer.echo(json.dumps(obj))
         if not json_out:

@@ -196,7 +196,7 @@ class GenDataAgent:
         return self.runner.fields
 
     def image(self, obs: Observation, cands: list[Candidate], goal_rgb: np.ndarray | None) -> bytes:
-        img = draw_candidates(obs.rgb, cands, self.sim.intrinsics, self.sim.camera_height)
+        img = draw_candidates(obs.rgb, cands, self.sim.camera)
         if goal_rgb is not None:
             img = compose_iin(img, goal_rgb)
         return encode_image(img, self.cfg)

@@ -17,8 +17,9 @@ new territory (explored-map check):
 5. ids 1..n from left to right (VLMNav numbers arrows in angle order), id 0 = turn
    around always present; with no navigable action only id 0 is offered.
 
-Rays are traced only on the image columns they project to, so the whole module reads a
-few dozen depth columns: well under a millisecond per 640x480 frame.
+Rays are traced only along the image lines they project to (columns for a level camera,
+lines fanning out from the foot for the authors' pitched one), so the whole module reads
+a few hundred thousand depth pixels, not the whole image (timings: benchmarks/bench_apm.py).
 """
 
 from __future__ import annotations
@@ -32,14 +33,15 @@ from compassnav.decision.actions import Candidate, PolarAction, turn_around_cand
 from compassnav.decision.config import ActionProposalConfig
 from compassnav.decision.explore_map import ExploredMap
 from compassnav.decision.geometry import (
-    column_to_theta,
+    bottom_edge_thetas,
+    check_depth_shape,
     corridor_limit,
-    free_range_along_columns,
+    free_ranges,
     obstacle_ranges,
     sanitize_depth,
-    theta_to_column,
+    trace_rays,
 )
-from compassnav.sim.types import CameraIntrinsics, Pose
+from compassnav.sim.types import Camera, Pose
 
 
 @dataclass(frozen=True)
@@ -48,35 +50,31 @@ class RayCast:
 
     thetas: np.ndarray  # (K,) radians, left positive
     ranges: np.ndarray  # (K,) furthest navigable distance, metres (0 = blocked)
-    columns: np.ndarray  # (K,) image column each ray was traced on
+    columns: np.ndarray  # (K,) image column where each ray enters the image (its trace's first sample)
 
 
-def cast_rays(depth: np.ndarray, intrinsics: CameraIntrinsics, camera_height: float, config: ActionProposalConfig) -> RayCast:
-    """Trace ``num_rays`` floor rays and return the ones visible in the image."""
+def cast_rays(depth: np.ndarray, camera: Camera, config: ActionProposalConfig) -> RayCast:
+    """Trace ``num_rays`` floor rays along their image lines and return the ones in view
+    (at least ``edge_margin`` x width from the side edges)."""
     d = sanitize_depth(depth)
-    if d.shape != (intrinsics.height, intrinsics.width):
-        raise ValueError(f"depth shape {d.shape} does not match the intrinsics {intrinsics.height}x{intrinsics.width}")
-    half = config.ray_fov_factor * intrinsics.hfov / 2.0
+    check_depth_shape(d, camera)
+    k = camera.intrinsics
+    half = config.ray_fov_factor * k.hfov / 2.0
     thetas = np.linspace(-half, half, config.num_rays)
     thetas = thetas[np.abs(thetas) < math.pi / 2 - 1e-6]  # behind the camera plane: never visible
-    u = theta_to_column(thetas, intrinsics)
-    margin = config.edge_margin * intrinsics.width
-    visible = (u >= max(margin, 0.0)) & (u < intrinsics.width - margin)
-    thetas, u = thetas[visible], u[visible]
-    cols = np.clip(np.floor(u).astype(np.int64), 0, intrinsics.width - 1)
-    ranges = free_range_along_columns(
-        d, intrinsics, camera_height, cols, config.height_tolerance, config.window, config.min_navigable
-    )
-    if config.clearance > 0.0 and len(cols):
-        scan = np.unique(np.linspace(0, intrinsics.width - 1, config.corridor_columns).round().astype(np.int64))
-        scan_free = free_range_along_columns(
-            d, intrinsics, camera_height, scan, config.height_tolerance, config.window, config.min_navigable
+    trace = trace_rays(camera, thetas, config.edge_margin * k.width)
+    seen = trace.count >= min(config.window, k.height)  # too short a line in view: no evidence
+    thetas, trace = thetas[seen], trace.select(seen)
+    ranges, _ = free_ranges(d, camera, trace, config.height_tolerance, config.window, config.min_navigable)
+    if config.clearance > 0.0 and len(thetas):
+        scan = np.unique(np.linspace(0, k.width - 1, config.corridor_columns).round().astype(np.int64))
+        scan_thetas = bottom_edge_thetas(camera, scan)
+        scan_free, scan_entry = free_ranges(
+            d, camera, trace_rays(camera, scan_thetas), config.height_tolerance, config.window, config.min_navigable
         )
-        ranges = corridor_limit(
-            thetas, ranges, column_to_theta(scan, intrinsics), obstacle_ranges(d, intrinsics, scan, scan_free),
-            config.clearance,
-        )
-    return RayCast(thetas, ranges, cols)
+        ranges = corridor_limit(thetas, ranges, scan_thetas, obstacle_ranges(scan_free, scan_entry), config.clearance)
+    columns = trace.cols[0] if trace.rows.shape[0] else np.zeros(0, dtype=np.int64)
+    return RayCast(thetas, ranges, columns)
 
 
 def _greedy(order: np.ndarray, thetas: np.ndarray, chosen: list[int], spacing: float) -> None:
@@ -104,8 +102,7 @@ def select_actions(
 
 def propose(
     depth: np.ndarray,
-    intrinsics: CameraIntrinsics,
-    camera_height: float,
+    camera: Camera,
     pose: Pose,
     explored_map: ExploredMap | None = None,
     config: ActionProposalConfig | None = None,
@@ -118,7 +115,7 @@ def propose(
     inf, 0) are no-return pixels; a depth array of the wrong shape raises ValueError.
     """
     cfg = config or ActionProposalConfig()
-    rays = cast_rays(depth, intrinsics, camera_height, cfg)
+    rays = cast_rays(depth, camera, cfg)
     radii = np.minimum(cfg.clip_factor * rays.ranges, cfg.r_max)  # paper: r <- min(2/3 r, r_max) ...
     keep = (radii >= cfg.r_min) & (radii > 0.0)  # ... then drop r < r_min (and blocked rays)
     thetas, raw, radii = rays.thetas[keep], rays.ranges[keep], radii[keep]

@@ -6,8 +6,10 @@ exploration. Like VLMNav, the map is a top-down raster at 100 px/m in world
 coordinates, and each frame marks, for every traced floor ray, the fan from the agent
 out to the ray's free length capped at 2 m (VLMNav draws the same fan as thick lines
 per ray). Filling the fan rather than splatting floor pixels leaves no holes at low
-resolution and also covers the floor just in front of the agent that a level camera
-cannot see (nothing there can be unexplored: the agent sees past it).
+resolution and also covers the floor just in front of the agent that the camera cannot
+see (nothing there can be unexplored: the agent sees past it). The fan's rays are those
+through the bottom edge's columns, traced along their image lines (a level camera:
+the columns themselves; :mod:`compassnav.decision.geometry`).
 """
 
 from __future__ import annotations
@@ -19,9 +21,15 @@ import cv2
 import numpy as np
 
 from compassnav.decision.config import ExploredMapConfig
-from compassnav.decision.geometry import column_to_theta, free_range_along_columns, sanitize_depth
+from compassnav.decision.geometry import (
+    bottom_edge_thetas,
+    check_depth_shape,
+    free_ranges,
+    sanitize_depth,
+    trace_rays,
+)
 from compassnav.sim.navgrid import NavigableGrid
-from compassnav.sim.types import CameraIntrinsics, Pose
+from compassnav.sim.types import Camera, Pose
 
 AGENT_DOT_RADIUS_M = 0.12
 """Radius of the agent's dot in :meth:`ExploredMap.to_image`, metres (about the agent's 0.18 m
@@ -115,18 +123,18 @@ class ExploredMap:
         buf = self.explored.view(np.uint8)
         cv2.fillPoly(buf, [px.reshape(-1, 1, 2)], 1, lineType=cv2.LINE_8, shift=shift)
 
-    def update(self, depth: np.ndarray, intrinsics: CameraIntrinsics, camera_height: float, pose: Pose) -> None:
+    def update(self, depth: np.ndarray, camera: Camera, pose: Pose) -> None:
         """Mark the floor observed in this frame within ``max_range`` as explored.
 
         NaN / inf / zero depth is treated as no return (never floor). Never raises for bad
         pixel values; raises ValueError only for a depth array of the wrong shape.
         """
         d = sanitize_depth(depth)
-        if d.shape != (intrinsics.height, intrinsics.width):
-            raise ValueError(f"depth shape {d.shape} does not match the intrinsics {intrinsics.height}x{intrinsics.width}")
-        cols = np.unique(np.linspace(0, intrinsics.width - 1, self.config.num_columns).round().astype(np.int64))
-        ranges = free_range_along_columns(d, intrinsics, camera_height, cols, self.config.height_tolerance)
-        self.mark_fan(pose, column_to_theta(cols, intrinsics), ranges)
+        check_depth_shape(d, camera)
+        cols = np.unique(np.linspace(0, camera.width - 1, self.config.num_columns).round().astype(np.int64))
+        thetas = bottom_edge_thetas(camera, cols)  # the rays through the bottom edge's columns
+        ranges, _ = free_ranges(d, camera, trace_rays(camera, thetas), self.config.height_tolerance)
+        self.mark_fan(pose, thetas, ranges)
 
     # -- drawing -------------------------------------------------------------------------
     def to_image(self, pose: Pose | None = None, explored_rgb=(160, 160, 160), background_rgb=(20, 20, 20)) -> np.ndarray:

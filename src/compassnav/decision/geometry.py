@@ -1,31 +1,29 @@
 """Depth geometry shared by the Action Proposal Module and the explored map.
 
-The :class:`~compassnav.sim.protocol.Simulator` camera is level (no pitch or roll) at
-``camera_height`` above the agent's centre, as in habitat's ObjectNav agent. Then a
-ray on the floor that leaves the agent's foot at angle theta (left positive) lies in a
-vertical plane through the camera and projects to one image **column**,
-``u = cx - fx * tan(theta)``, near rows at the bottom and the horizon at ``cy``.
-VLMNav traces each ray along its projected image line (VLMNav ``_get_radial_distance``);
-for a level camera that line is the column, so tracing a ray is reading a column of the
-navigability mask bottom-up, which vectorises over all rays at once.
+The camera (:class:`~compassnav.sim.types.Camera`) sits ``height`` above the agent's
+centre, looking along the heading, tilted by ``pitch`` (the authors' view: 1.5 m, -0.45 rad).
+A floor ray leaving the agent's foot at angle theta (left positive) is a 3-D line, so it
+projects to an image **line**: it runs from the foot's projection (below the image for the
+usual views) up to its vanishing point on the horizon row, ``u(v) = u_V + (v - v_H) c``
+with ``u_V = cx - fx tan(theta) / cos(pitch)`` and ``c = -tan(theta) sin(pitch) fx / fy``.
+For a level camera ``c = 0``: the line is the column ``cx - fx tan(theta)``.
+
+VLMNav traces each ray along its projected image line (``_get_radial_distance``), one
+sample per pixel along the line's major axis. :func:`trace_rays` does the same for all
+rays at once: an (S, K) array of sample pixels, bottom-up, gathered from the depth image,
+so a frame costs a few hundred thousand lookups whatever its resolution.
 """
 
 from __future__ import annotations
 
+import math
+from dataclasses import dataclass
+
 import numpy as np
 
-from compassnav.sim.types import CameraIntrinsics
+from compassnav.sim.types import Camera
 
-
-def theta_to_column(thetas: np.ndarray, intrinsics: CameraIntrinsics) -> np.ndarray:
-    """Continuous image column (pixel-edge units) of floor rays at ``thetas`` (left > 0)."""
-    return intrinsics.cx - intrinsics.fx * np.tan(np.asarray(thetas, dtype=np.float64))
-
-
-def column_to_theta(columns: np.ndarray, intrinsics: CameraIntrinsics) -> np.ndarray:
-    """Ray angle (left > 0) of the floor ray seen in integer pixel column(s) ``columns``."""
-    u = np.asarray(columns, dtype=np.float64) + 0.5
-    return np.arctan((intrinsics.cx - u) / intrinsics.fx)
+_EPS = 1e-12  # a line slope below this is a column (level camera)
 
 
 def sanitize_depth(depth: np.ndarray) -> np.ndarray:
@@ -36,82 +34,142 @@ def sanitize_depth(depth: np.ndarray) -> np.ndarray:
     return np.where(np.isfinite(d) & (d > 0.0), d, np.float32(0.0))
 
 
-def navigable_columns(
+def check_depth_shape(depth: np.ndarray, camera: Camera) -> None:
+    """Raise ValueError unless ``depth`` is (H, W) of ``camera``'s image."""
+    k = camera.intrinsics
+    if depth.shape != (k.height, k.width):
+        raise ValueError(f"depth shape {depth.shape} does not match the camera's {k.height}x{k.width} image")
+
+
+def ray_lines(camera: Camera, thetas: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(u_V, c)`` per floor ray: its image line is ``u(v) = u_V + (v - v_H) * c``."""
+    k = camera.intrinsics
+    t = np.tan(np.asarray(thetas, dtype=np.float64))
+    return k.cx - k.fx * t / math.cos(camera.pitch), -t * math.sin(camera.pitch) * k.fx / k.fy
+
+
+def bottom_edge_thetas(camera: Camera, columns: np.ndarray) -> np.ndarray:
+    """Angle (left > 0) of the floor ray through the bottom image edge at integer pixel
+    ``columns``' centres: the rays the explored map and the agent-width check scan. For
+    a level camera this is ``atan((cx - u) / fx)``, the column's own ray."""
+    k = camera.intrinsics
+    xc = (np.asarray(columns, dtype=np.float64) + 0.5 - k.cx) / k.fx
+    up = -(k.height - k.cy) / k.fy  # the bottom edge's up-offset (negative: below the axis)
+    forward = math.cos(camera.pitch) - up * math.sin(camera.pitch)
+    return np.arctan(-xc / forward)
+
+
+@dataclass(frozen=True)
+class RayTrace:
+    """Sample pixels of K floor rays along their image lines, bottom-up.
+
+    ``rows`` / ``cols`` are (S, K) integer pixels; sample i of ray k is real when
+    ``i < count[k]`` (rays have different lengths in the image; 0 = not in view)."""
+
+    rows: np.ndarray
+    cols: np.ndarray
+    count: np.ndarray
+
+    @property
+    def valid(self) -> np.ndarray:
+        return np.arange(self.rows.shape[0])[:, None] < self.count[None, :]
+
+    def select(self, keep: np.ndarray) -> RayTrace:
+        """The trace of the rays where ``keep`` (a bool mask over K) is true."""
+        return RayTrace(self.rows[:, keep], self.cols[:, keep], self.count[keep])
+
+
+def trace_rays(camera: Camera, thetas: np.ndarray, margin: float = 0.0) -> RayTrace:
+    """Sample each floor ray's image line where it lies inside the image and at least
+    ``margin`` pixels from the left and right edges, one sample per pixel step along the
+    line's major axis (VLMNav), starting at the bottom edge (or at the foot, if in view)."""
+    k = camera.intrinsics
+    h, w = k.height, k.width
+    thetas = np.asarray(thetas, dtype=np.float64)
+    u_v, c = ray_lines(camera, thetas)
+    v_h = camera.horizon_v
+    a = u_v - v_h * c  # u(v) = a + c v
+    bottom = float(h)
+    if camera.pitch < 0.0:  # the foot's projection, when it falls inside the image
+        bottom = min(bottom, k.cy - k.fy / math.tan(camera.pitch))
+    lo_u, hi_u = max(margin, 0.0), w - margin
+    flat = np.abs(c) < _EPS
+    with np.errstate(divide="ignore", invalid="ignore"):
+        v1, v2 = (lo_u - a) / c, (hi_u - a) / c
+    inside = (a >= lo_u) & (a < hi_u)
+    v_lo = np.where(flat, np.where(inside, 0.0, np.inf), np.maximum(np.minimum(v1, v2), 0.0))
+    v_hi = np.where(flat, np.where(inside, bottom, -np.inf), np.minimum(np.maximum(v1, v2), bottom))
+    step = np.where(flat, 1.0, np.minimum(1.0, 1.0 / np.maximum(np.abs(c), _EPS)))
+    count = np.where(v_hi > v_lo, np.floor((v_hi - v_lo) / step + 1e-9), 0.0).astype(np.int64)
+    s = int(count.max()) if len(count) else 0
+    i = np.arange(s, dtype=np.float64)[:, None]
+    v = np.where(np.isfinite(v_hi), v_hi, 0.0)[None, :] - (i + 0.5) * step[None, :]
+    u = a[None, :] + c[None, :] * v
+    rows = np.clip(np.floor(v), 0, h - 1).astype(np.int64)
+    cols = np.clip(np.floor(u), 0, w - 1).astype(np.int64)
+    return RayTrace(rows, cols, count)
+
+
+def horizontal_range(camera: Camera, rows: np.ndarray, cols: np.ndarray, depth: np.ndarray) -> np.ndarray:
+    """Ground-plane distance from the agent's centre of the surfaces seen at pixel
+    centres ``(rows, cols)`` with z-depths ``depth``."""
+    p = camera.unproject(np.asarray(cols) + 0.5, np.asarray(rows) + 0.5, np.asarray(depth, dtype=np.float64))
+    return np.hypot(p[..., 0], p[..., 1])
+
+
+def free_ranges(
     depth: np.ndarray,
-    intrinsics: CameraIntrinsics,
-    camera_height: float,
-    columns: np.ndarray,
-    height_tolerance: float,
-) -> np.ndarray:
-    """(H, K) bool: pixels of ``columns`` whose surface is floor (|height| < tolerance).
-
-    A pixel at row v with z-depth D sees a point ``camera_height - D * (v + 0.5 - cy) / fy``
-    above the floor (VLMNav ``depth_to_height``); pixels without a depth return are never
-    navigable.
-    """
-    d = depth[:, columns]
-    rows = np.arange(depth.shape[0], dtype=np.float32)[:, None]
-    slope = (rows + np.float32(0.5) - np.float32(intrinsics.cy)) / np.float32(intrinsics.fy)
-    height = np.float32(camera_height) - d * slope
-    return (np.abs(height) < np.float32(height_tolerance)) & (d > 0.0)
-
-
-def free_range_along_columns(
-    depth: np.ndarray,
-    intrinsics: CameraIntrinsics,
-    camera_height: float,
-    columns: np.ndarray,
+    camera: Camera,
+    trace: RayTrace,
     height_tolerance: float,
     window: int = 4,
     min_navigable: int = 3,
-) -> np.ndarray:
-    """(K,) furthest navigable floor distance (metres, horizontal) along each column.
+) -> tuple[np.ndarray, np.ndarray]:
+    """``(free, entry)`` per traced ray, metres on the ground plane.
 
-    Follows VLMNav's trace: walk up the column from the bottom row; stop at the first
-    ``window`` of pixels with fewer than ``min_navigable`` navigable ones (so single
-    noisy pixels do not cut a ray); the ray's length is the horizontal distance of the
-    last navigable pixel before the stop, read from its depth. A column whose bottom
-    pixel is not floor has length 0 (an obstacle closer than the nearest visible floor).
+    ``free`` follows VLMNav's trace: walk the ray's samples from the bottom; a sample is
+    floor when its surface lies within ``height_tolerance`` of the floor (VLMNav
+    ``depth_to_height`` with the camera's pitch); stop at the first ``window`` of samples
+    with fewer than ``min_navigable`` floor ones (single noisy pixels do not cut a ray);
+    the length is the distance of the last floor sample before the stop. A ray whose
+    first sample is not floor (an obstacle nearer than the nearest visible floor), or
+    that has fewer than ``window`` samples in view, has length 0. ``entry`` is the
+    distance of the surface its first sample sees (0: no return, or not in view).
     ``depth`` must be sanitised (:func:`sanitize_depth`).
     """
-    columns = np.asarray(columns, dtype=np.int64)
-    k = len(columns)
-    if k == 0:
-        return np.zeros(0, dtype=np.float64)
-    h = depth.shape[0]
-    nav = navigable_columns(depth, intrinsics, camera_height, columns, height_tolerance)[::-1]  # bottom-up
-    win = min(window, h)
+    k = trace.count.shape[0]
+    if k == 0 or trace.rows.shape[0] == 0:
+        return np.zeros(k), np.zeros(k)
+    s = trace.rows.shape[0]
+    valid = trace.valid
+    d = depth[trace.rows, trace.cols]
+    height = camera.point_height(trace.rows.astype(np.float32) + np.float32(0.5), d)
+    nav = (np.abs(height) < np.float32(height_tolerance)) & (d > 0.0) & valid
+    win = min(window, s)
     csum = np.concatenate([np.zeros((1, k), dtype=np.int32), np.cumsum(nav, axis=0, dtype=np.int32)])
-    win_sum = csum[win:] - csum[:-win]  # (h - win + 1, K): window starting at each index
-    blocked = win_sum < min(min_navigable, win)
-    any_blocked = blocked.any(axis=0)
-    stop = np.where(any_blocked, np.argmax(blocked, axis=0), h - 1)
-    # Last navigable index at or before the stop (the window before the stop guarantees one
-    # exists unless the stop is at 0); without a blocked window: the topmost navigable pixel.
-    idx = np.arange(h)[:, None]
-    cand = np.where(nav & (idx <= stop[None, :]), idx, -1)
-    last = cand.max(axis=0)
-    ok = nav[0] & (last >= 0)
-    rows = (h - 1) - np.maximum(last, 0)
-    d = depth[rows, columns].astype(np.float64)
-    lateral = (columns + 0.5 - intrinsics.cx) / intrinsics.fx
-    rng = d * np.sqrt(1.0 + lateral * lateral)
-    return np.where(ok, rng, 0.0)
+    win_sum = csum[win:] - csum[:-win]  # (s - win + 1, K): window starting at each sample
+    starts = np.arange(s - win + 1)[:, None]
+    blocked = (win_sum < min(min_navigable, win)) & (starts <= (trace.count - win)[None, :])
+    stop = np.where(blocked.any(axis=0), np.argmax(blocked, axis=0), trace.count - 1)
+    idx = np.arange(s)[:, None]
+    last = np.where(nav & (idx <= stop[None, :]), idx, -1).max(axis=0)
+    ok = nav[0] & (last >= 0) & (trace.count >= win)
+    pick = np.maximum(last, 0)
+    cols = np.arange(k)
+    free = horizontal_range(camera, trace.rows[pick, cols], trace.cols[pick, cols], d[pick, cols])
+    first = horizontal_range(camera, trace.rows[0], trace.cols[0], d[0])
+    entry = np.where((trace.count > 0) & (d[0] > 0.0), first, 0.0)
+    return np.where(ok, free, 0.0), entry
 
 
-def obstacle_ranges(
-    depth: np.ndarray, intrinsics: CameraIntrinsics, columns: np.ndarray, free_ranges: np.ndarray
-) -> np.ndarray:
-    """(K,) horizontal distance to where each column's free floor ends (inf: no end seen).
+def obstacle_ranges(free: np.ndarray, entry: np.ndarray) -> np.ndarray:
+    """(K,) ground distance to where each ray's free floor ends (inf: no end seen).
 
-    A column with free floor ends at its free range; a column blocked at the bottom row ends
-    at the surface that bottom pixel sees (an obstacle nearer than the nearest visible
-    floor); a column without any depth return gives no evidence (inf).
+    A ray with free floor ends at its free range; a ray blocked at its first sample ends
+    at the surface that sample sees (an obstacle nearer than the nearest visible floor);
+    a ray without a depth return there gives no evidence (inf).
     """
-    columns = np.asarray(columns, dtype=np.int64)
-    lateral = (columns + 0.5 - intrinsics.cx) / intrinsics.fx
-    bottom = depth[-1, columns].astype(np.float64) * np.sqrt(1.0 + lateral * lateral)
-    return np.where(free_ranges > 0, free_ranges, np.where(bottom > 0, bottom, np.inf))
+    return np.where(free > 0, free, np.where(entry > 0, entry, np.inf))
 
 
 def corridor_limit(
@@ -120,7 +178,7 @@ def corridor_limit(
     """Ray lengths shortened so a disc of ``radius`` can travel them without touching an
     obstacle point seen in the image.
 
-    Each column's obstacle point (range rho, angle phi) blocks ray theta if it lies within
+    Each scan ray's obstacle point (range rho, angle phi) blocks ray theta if it lies within
     ``radius`` of the ray: lateral offset ``l = rho sin(phi - theta)``; the disc centre must
     stop ``sqrt(radius^2 - l^2)`` before the point's along-ray distance. A line-ray APM
     (VLMNav) ignores the agent's width and proposes moves that graze door frames.

@@ -3,15 +3,19 @@
 Each candidate becomes a red line from the agent's foot point to its projected landing
 point, ending in a white disc with a red rim and the candidate's number in black;
 action 0 is a disc at the left edge labelled "TURN AROUND". Sizes scale with the
-image height so the numbers stay legible from 320x240 up. The chosen action can be
+image height (VLMNav scales with height / 1080) so the numbers stay legible from
+240x135 up to the authors' 1920x1080. The chosen action can be
 highlighted (green disc, as VLMNav does). For Instance-Image-Goal the paper's prompt
 shows the current view and the goal image side by side: :func:`compose_iin`.
 
-Geometry: with the level camera of the Simulator protocol, the floor ray at angle theta
-is the image column ``cx - fx tan(theta)`` and the foot point lies below the image, so
-arrows start at the bottom centre; a landing point closer than the nearest visible
-floor (~1.4 m for habitat's 0.88 m camera, 79 deg HFOV) is drawn at the bottom of its
-own column, which keeps every arrow pointing the way the agent would turn.
+Geometry: the candidate's landing point is projected with the simulator's camera
+(:class:`~compassnav.sim.types.Camera`, pitch included); arrows start at the bottom
+centre (the foot lies below the image) and end exactly at that projection. A landing
+point nearer than the nearest visible floor (~0.35 m ahead for the authors' 1.5 m
+camera pitched 0.45 rad down, ~1.4 m for habitat's level 0.88 m one) is drawn where its
+ray enters the image at the bottom row. The numbered disc sits on the tip, moved inward
+only where it would be cut by the border; :func:`project_candidates` gives both pixels
+(``compassnav decide --json`` reports the disc's as ``pixel``).
 
 Shapes are drawn with OpenCV (fast, anti-aliased); the digits and labels are rendered
 once per size with Pillow in DejaVu Sans Bold (fonts-dejavu-core) or Pillow's default
@@ -30,13 +34,16 @@ import numpy as np
 from PIL import Image, ImageDraw, ImageFont
 
 from compassnav.decision.actions import TURN_AROUND_ID, Candidate, PolarAction
-from compassnav.sim.types import CameraIntrinsics, Pose
+from compassnav.decision.geometry import ray_lines
+from compassnav.sim.types import Camera, Pose
 
 RED = (255, 0, 0)
 WHITE = (255, 255, 255)
 BLACK = (0, 0, 0)
 GREEN = (0, 200, 0)
 ESCAPE_PROBE_ID = -1  # id of the stand-in candidate used to project an escape move
+_MIN_FORWARD_M = 1e-6
+"""A landing point must lie this far in front of the camera (along its axis) to be drawn."""
 
 _FONT_PATHS = (
     "/usr/share/fonts/truetype/dejavu/DejaVuSans-Bold.ttf",
@@ -107,30 +114,57 @@ class OverlayStyle:
         return lw, rad, rim, font, label
 
 
-def project_candidates(
-    candidates: list[Candidate], intrinsics: CameraIntrinsics, camera_height: float, style: OverlayStyle | None = None
-) -> dict[int, tuple[int, int]]:
-    """Image pixel (u, v) of each non-turn-around candidate's tip, clamped into view.
+@dataclass(frozen=True)
+class ArrowPixels:
+    """Where one candidate is drawn: the arrow's ``tip`` (the landing point's projection)
+    and its numbered disc's centre ``label`` (the tip, moved inside just enough that the
+    disc is never cut by the border)."""
 
-    The landing point ``(r cos theta, r sin theta)`` in the agent frame projects to
-    ``u = cx - fx tan(theta)``, ``v = cy + fy * camera_height / (r cos theta)``.
-    """
+    tip: tuple[int, int]
+    label: tuple[int, int]
+
+
+def landing_pixel(action: PolarAction, camera: Camera) -> tuple[float, float] | None:
+    """Continuous pixel (u, v) of a polar action's landing point ``(r cos theta, r sin
+    theta, 0)`` in the agent frame; a point nearer than the nearest visible floor (below
+    the image) is moved up its ray's image line to the bottom row, which keeps the arrow
+    pointing the way the agent turns. None if it lies behind the camera."""
+    point = np.array([[action.r * math.cos(action.theta), action.r * math.sin(action.theta), 0.0]])
+    uv, z = camera.project(point)
+    if not z[0] > _MIN_FORWARD_M:
+        return None
+    u, v = float(uv[0, 0]), float(uv[0, 1])
+    bottom = camera.image_height - 1.0
+    if v > bottom:
+        u_v, c = ray_lines(camera, np.array([action.theta]))
+        u, v = float(u_v[0] + (bottom - camera.horizon_v) * c[0]), bottom
+    return u, v
+
+
+def project_candidates(
+    candidates: list[Candidate], camera: Camera, style: OverlayStyle | None = None
+) -> dict[int, ArrowPixels]:
+    """Image pixels of each non-turn-around candidate's arrow tip and numbered disc."""
     st = style or OverlayStyle()
-    _, rad, rim, _, _ = st.sizes(intrinsics.height)
-    pad = rad + rim + int(round(st.edge_margin * intrinsics.height))
-    out: dict[int, tuple[int, int]] = {}
+    k = camera.intrinsics
+    _, rad, rim, _, _ = st.sizes(k.height)
+    pad = rad + rim + int(round(st.edge_margin * k.height))
+    out: dict[int, ArrowPixels] = {}
     for c in candidates:
         if c.id == TURN_AROUND_ID:
             continue
-        fwd = c.r * math.cos(c.theta)
-        if fwd <= 1e-6:
+        uv = landing_pixel(c.action, camera)
+        if uv is None:
             continue  # behind or beside the camera: not drawable
-        u = intrinsics.cx - intrinsics.fx * math.tan(c.theta)
-        v = intrinsics.cy + intrinsics.fy * camera_height / fwd
-        u = min(max(u, pad), intrinsics.width - 1 - pad)
-        v = min(max(v, intrinsics.cy + pad), intrinsics.height - 1 - pad)
-        out[c.id] = (int(round(u)), int(round(v)))
+        tip = (int(round(uv[0])), int(round(uv[1])))
+        label = (min(max(tip[0], pad), k.width - 1 - pad), min(max(tip[1], pad), k.height - 1 - pad))
+        out[c.id] = ArrowPixels(tip, label)
     return out
+
+
+def arrow_foot(width: int, height: int) -> tuple[int, int]:
+    """Where every arrow starts: the bottom centre (VLMNav draws from the agent's foot)."""
+    return width // 2, height - 1
 
 
 def turn_around_anchor(width: int, height: int, style: OverlayStyle | None = None) -> tuple[int, int]:
@@ -149,8 +183,7 @@ def _disc(img: np.ndarray, center: tuple[int, int], rad: int, rim: int, text: st
 def draw_candidates(
     rgb: np.ndarray,
     candidates: list[Candidate],
-    intrinsics: CameraIntrinsics,
-    camera_height: float,
+    camera: Camera,
     chosen_id: int | None = None,
     style: OverlayStyle | None = None,
 ) -> np.ndarray:
@@ -159,21 +192,31 @@ def draw_candidates(
     img = np.array(rgb, dtype=np.uint8, copy=True, order="C")
     if img.ndim != 3 or img.shape[2] != 3:
         raise ValueError(f"rgb must be (H, W, 3), got shape {img.shape}")
-    if img.shape[:2] != (intrinsics.height, intrinsics.width):
-        raise ValueError(f"rgb shape {img.shape[:2]} does not match the intrinsics {intrinsics.height}x{intrinsics.width}")
+    if img.shape[:2] != (camera.image_height, camera.width):
+        raise ValueError(f"rgb shape {img.shape[:2]} does not match the camera's {camera.image_height}x{camera.width} image")
     h, w = img.shape[:2]
     lw, rad, rim, font, label = st.sizes(h)
-    tips = project_candidates(candidates, intrinsics, camera_height, st)
-    foot = (w // 2, h - 1)
-    for cid, tip in tips.items():
-        cv2.line(img, foot, tip, RED, lw + (1 if cid == chosen_id else 0), lineType=cv2.LINE_AA)
-    for cid, tip in tips.items():
-        _disc(img, tip, rad, rim, str(cid), font, cid == chosen_id)
+    pixels = project_candidates(candidates, camera, st)
+    foot = arrow_foot(w, h)
+    for cid, px in pixels.items():
+        cv2.line(img, foot, px.tip, RED, lw + (1 if cid == chosen_id else 0), lineType=cv2.LINE_AA)
+    for cid, px in pixels.items():
+        _disc(img, px.label, rad, rim, str(cid), font, cid == chosen_id)
     if any(c.id == TURN_AROUND_ID for c in candidates):
         anchor = turn_around_anchor(w, h, st)
         _disc(img, anchor, rad, rim, "0", font, chosen_id == TURN_AROUND_ID)
         draw_text(img, "TURN AROUND", (2, anchor[1] + rad + rim + label * 0.8), label, RED, anchor="left")
     return img
+
+
+IIN_BORDER_FRACTION = 0.02
+"""White border of the IIN composite, as a fraction of the view height (about 2%)."""
+
+
+def iin_border(height: int) -> int:
+    """Border in pixels of :func:`compose_iin` for a view ``height`` pixels high: the view
+    sits at ``(border, border)`` in the composite."""
+    return max(2, int(round(IIN_BORDER_FRACTION * height)))
 
 
 def compose_iin(view: np.ndarray, goal_image: np.ndarray, border: int | None = None, label: str = "GOAL IMAGE") -> np.ndarray:
@@ -190,7 +233,7 @@ def compose_iin(view: np.ndarray, goal_image: np.ndarray, border: int | None = N
     if g.shape[0] != h:
         gw = max(1, int(round(g.shape[1] * h / g.shape[0])))
         g = cv2.resize(g, (gw, h), interpolation=cv2.INTER_AREA)
-    b = max(2, int(round(0.02 * h))) if border is None else int(border)
+    b = iin_border(h) if border is None else int(border)
     canvas = np.full((h + 2 * b, v.shape[1] + g.shape[1] + 3 * b, 3), 255, dtype=np.uint8)
     canvas[b : b + h, b : b + v.shape[1]] = v
     x0 = 2 * b + v.shape[1]
@@ -212,17 +255,17 @@ def escape_caption(r: float, theta: float) -> str:
 
 
 def draw_escape(
-    img: np.ndarray, action: PolarAction, pose: Pose, intrinsics: CameraIntrinsics, camera_height: float,
-    style: OverlayStyle | None = None,
+    img: np.ndarray, action: PolarAction, pose: Pose, camera: Camera, style: OverlayStyle | None = None,
 ) -> None:
     """Mark an escape move on an overlay image (in place): the caption at the top and, when
     the move's heading is inside the field of view, a green arrow towards its landing point.
     The candidates stay drawn, none highlighted: the agent took none of them."""
     st = style or OverlayStyle()
     lw, _, _, _, label = st.sizes(img.shape[0])
-    half_fov = math.atan2(intrinsics.width / 2, intrinsics.fx)
-    if abs(action.theta) < half_fov:
+    if abs(action.theta) < camera.intrinsics.hfov / 2:
         probe = Candidate(ESCAPE_PROBE_ID, action, action.landing(pose), False)
-        tip = project_candidates([probe], intrinsics, camera_height, st)[ESCAPE_PROBE_ID]
-        cv2.arrowedLine(img, (img.shape[1] // 2, img.shape[0] - 1), tip, GREEN, lw + 1, line_type=cv2.LINE_AA)
+        px = project_candidates([probe], camera, st).get(ESCAPE_PROBE_ID)
+        if px is not None:
+            foot = arrow_foot(img.shape[1], img.shape[0])
+            cv2.arrowedLine(img, foot, px.tip, GREEN, lw + 1, line_type=cv2.LINE_AA)
     draw_text(img, escape_caption(action.r, action.theta), (img.shape[1] / 2, label), label, GREEN)

@@ -167,8 +167,8 @@ class EpisodeRunner:
                  oracle: EpisodeOracle, steps_used: int) -> DecisionView:
         """Update the explored map with the frame, propose candidates, annotate them."""
         sim, apm = self.sim, self.config.apm.for_agent(self.sim.kinematics.config.radius)
-        explored.update(obs.depth, sim.intrinsics, sim.camera_height, pose)
-        cands = propose(obs.depth, sim.intrinsics, sim.camera_height, pose, explored, apm)
+        explored.update(obs.depth, sim.camera, pose)
+        cands = propose(obs.depth, sim.camera, pose, explored, apm)
         dists = oracle.annotate(cands, pose)
         return DecisionView(episode, step, pose, obs, explored, cands, dists, optimal_id(cands, dists), steps_used)
 

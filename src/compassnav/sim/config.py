@@ -1,36 +1,119 @@
-"""Simulator configuration. Defaults follow habitat's ObjectNav HM3D task config
-(``objectnav_hm3d.yaml``) and the paper (success distance 1 m, Appendix B)."""
+"""Simulator configuration. The camera and the agent's body come from a named view
+profile (``VIEW_PROFILES``: the authors' decision view by default, or habitat's ObjectNav
+benchmark); steps, turns and the success distance follow the paper (Appendix B)."""
 
 from __future__ import annotations
 
 import math
 from typing import Literal
 
-from pydantic import Field, model_validator
+from pydantic import BaseModel, Field, model_validator
 
 from compassnav.config import StrictModel
-from compassnav.sim.types import CameraIntrinsics
+from compassnav.sim.types import Camera, CameraIntrinsics
+
+
+VIEW_PROFILES: dict[str, dict[str, dict[str, object]]] = {
+    # The authors' decision view (their Navigation/ config, FACTS.md "The authors'
+    # navigation loop"): the model was trained and evaluated on this camera.
+    "compassnav": {
+        "camera": {"width": 1920, "height": 1080, "hfov_deg": 131.0, "height_m": 1.5, "pitch_rad": -0.45},
+        "agent": {"radius": 0.17, "allow_sliding": True},
+    },
+    # habitat-lab's ObjectNav HM3D benchmark camera (objectnav_hm3d.yaml), for comparisons.
+    "habitat-objectnav": {
+        "camera": {"width": 640, "height": 480, "hfov_deg": 79.0, "height_m": 0.88, "pitch_rad": 0.0},
+        "agent": {"radius": 0.18, "allow_sliding": False},
+    },
+}
+"""Named view profiles: the camera and agent values each one sets. Both move 0.25 m and
+turn 30 deg (the field defaults). A profile fills only the fields a config leaves out;
+``camera.width`` / ``camera.height`` come from the profile divided by ``camera.res_factor``."""
+
+DEFAULT_PROFILE = "compassnav"
+"""The decision view by default (DESIGN.md): the authors'."""
+
+ViewProfile = Literal["compassnav", "habitat-objectnav"]
+
+_DEFAULT_CAMERA = VIEW_PROFILES[DEFAULT_PROFILE]["camera"]
+_DEFAULT_AGENT = VIEW_PROFILES[DEFAULT_PROFILE]["agent"]
+
+MAX_PITCH_RAD = math.pi / 2
+"""|pitch| below straight down / up: beyond it the camera would look backwards."""
 
 
 class CameraConfig(StrictModel):
-    width: int = Field(640, ge=16, le=4096, description="image width (habitat ObjectNav: 640)")
-    height: int = Field(480, ge=16, le=4096, description="image height (habitat ObjectNav: 480)")
-    hfov_deg: float = Field(79.0, gt=10.0, lt=170.0, description="horizontal FOV (habitat ObjectNav: 79)")
-    height_m: float = Field(0.88, gt=0.05, lt=2.5, description="camera height above floor (habitat ObjectNav: 0.88)")
+    width: int = Field(_DEFAULT_CAMERA["width"], ge=16, le=4096, description="image width, px (authors: 1920 / res_factor; habitat ObjectNav: 640)")
+    height: int = Field(_DEFAULT_CAMERA["height"], ge=16, le=4096, description="image height, px (authors: 1080 / res_factor; habitat ObjectNav: 480)")
+    hfov_deg: float = Field(_DEFAULT_CAMERA["hfov_deg"], gt=10.0, lt=170.0, description="horizontal FOV, degrees (authors: 131; habitat ObjectNav: 79)")
+    height_m: float = Field(_DEFAULT_CAMERA["height_m"], gt=0.05, lt=2.5, description="camera height above the floor, metres (authors: 1.5; habitat ObjectNav: 0.88)")
+    pitch_rad: float = Field(
+        _DEFAULT_CAMERA["pitch_rad"], gt=-MAX_PITCH_RAD, lt=MAX_PITCH_RAD,
+        description="camera tilt, radians, negative = down (authors: -0.45; habitat ObjectNav: 0, level)",
+    )
+    res_factor: int = Field(
+        1, ge=1, le=64, description="the profile's image size is divided by this (authors' res_factor: 1); "
+        "explicit width/height are taken as given",
+    )
 
     def intrinsics(self) -> CameraIntrinsics:
         return CameraIntrinsics(self.width, self.height, math.radians(self.hfov_deg))
 
+    def camera(self) -> Camera:
+        """The camera value type the renderers and the decision layer share."""
+        return Camera(self.intrinsics(), self.height_m, self.pitch_rad)
+
+    @model_validator(mode="after")
+    def _floor_in_view(self) -> CameraConfig:
+        lowest = self.camera().lowest_ray_angle
+        if lowest <= 0.0:
+            raise ValueError(
+                f"pitch_rad ({self.pitch_rad}) with hfov_deg ({self.hfov_deg}) at {self.width}x{self.height} "
+                f"leaves the floor out of view: the bottom image edge looks {math.degrees(-lowest):.1f} deg "
+                "above the horizon"
+            )
+        return self
+
 
 class AgentConfig(StrictModel):
-    radius: float = Field(0.18, gt=0.0, lt=1.0, description="agent radius (habitat ObjectNav: 0.18 m)")
+    radius: float = Field(_DEFAULT_AGENT["radius"], gt=0.0, lt=1.0, description="agent radius, metres (authors: 0.17; habitat ObjectNav: 0.18)")
     forward_step: float = Field(0.25, gt=0.0, le=2.0, description="MOVE_FORWARD length (paper: 0.25 m)")
     turn_deg: float = Field(30.0, gt=0.0, le=180.0, description="TURN_LEFT/RIGHT angle (paper: 30 deg)")
     allow_sliding: bool = Field(
-        False,
-        description="slide along walls on a blocked step; habitat-sim's global default is on, "
-        "its ObjectNav benchmark turns it off (a blocked step stops at the wall)",
+        _DEFAULT_AGENT["allow_sliding"],
+        description="slide along walls on a blocked step; on in the authors' setup and habitat-sim's global "
+        "default, off in habitat's ObjectNav benchmark (a blocked step stops at the wall)",
     )
+
+
+def _section(value: object) -> dict[str, object] | None:
+    """A config section as the dict of the fields it sets explicitly (None: not a section)."""
+    if isinstance(value, BaseModel):
+        return value.model_dump(exclude_unset=True)
+    return dict(value) if isinstance(value, dict) else None
+
+
+def apply_profile(data: dict[str, object]) -> dict[str, object]:
+    """``data`` (a SimConfig's input) with its profile's camera and agent values filled in
+    under the explicit ones; image size = the profile's // ``res_factor`` unless given.
+    An unknown profile is left for field validation to refuse (naming ``profile``)."""
+    profile = data.get("profile", DEFAULT_PROFILE)
+    if not isinstance(profile, str) or profile not in VIEW_PROFILES:
+        return data
+    out = dict(data)
+    for name, values in VIEW_PROFILES[profile].items():
+        given = _section(out.get(name, {}))
+        if given is None:
+            continue  # not a mapping: field validation names it
+        merged = {**values, **given}
+        if name == "camera":
+            factor = given.get("res_factor", 1)
+            if isinstance(factor, int) and factor >= 1:
+                for key in ("width", "height"):
+                    if key not in given:
+                        merged[key] = int(values[key]) // factor
+        out[name] = merged
+    return out
 
 
 class HouseConfig(StrictModel):
@@ -63,6 +146,16 @@ class EpisodeConfig(StrictModel):
 
 
 class SimConfig(StrictModel):
+    """The simulator. ``profile`` names the view (camera + agent body, ``VIEW_PROFILES``);
+    any camera or agent field set explicitly wins over it, and ``model_dump`` gives the
+    resolved values (so a dataset manifest records the view it was made with)."""
+
+    profile: ViewProfile = Field(
+        DEFAULT_PROFILE,
+        description="view profile: 'compassnav' = the authors' decision view (1.5 m, pitch -0.45 rad, "
+        "131 deg, 1920x1080 / res_factor, radius 0.17 m, sliding on); 'habitat-objectnav' = habitat's "
+        "ObjectNav benchmark (0.88 m, level, 79 deg, 640x480, radius 0.18 m, sliding off)",
+    )
     backend: Literal["procedural", "habitat"] = "procedural"
     renderer: Literal["auto", "gl", "ray"] = Field(
         "auto", description="gl = moderngl EGL; ray = embree; auto = gl, falling back to ray with a warning"
@@ -73,3 +166,17 @@ class SimConfig(StrictModel):
     episodes: EpisodeConfig = EpisodeConfig()
     grid_cell: float = Field(0.05, gt=0.005, le=0.5, description="navigable-grid cell, metres (FACTS: 5 cm -> 0.9% FMM error)")
     success_distance: float = Field(1.0, gt=0.0, description="success radius to the nearest view point (paper: 1 m)")
+
+    @model_validator(mode="before")
+    @classmethod
+    def _resolve_profile(cls, data: object) -> object:
+        return apply_profile(data) if isinstance(data, dict) else data
+
+    @model_validator(mode="after")
+    def _camera_above_body(self) -> SimConfig:
+        if self.camera.height_m < self.agent.radius:
+            raise ValueError(
+                f"camera.height_m ({self.camera.height_m}) is below agent.radius ({self.agent.radius}): "
+                "the camera would sit inside the agent's body"
+            )
+        return self

@@ -20,7 +20,7 @@ import numpy as np
 from compassnav.sim.kinematics import Kinematics
 from compassnav.sim.navgrid import NavigableGrid
 from compassnav.sim.types import (
-    CameraIntrinsics,
+    Camera,
     Episode,
     Observation,
     Pose,
@@ -36,11 +36,9 @@ class Simulator(Protocol):
 
     # ------------------------------------------------------------------ the camera
     @property
-    def intrinsics(self) -> CameraIntrinsics: ...
-
-    @property
-    def camera_height(self) -> float:
-        """Metres of the camera above the floor."""
+    def camera(self) -> Camera:
+        """The camera frames are rendered with: intrinsics, height above the floor, pitch.
+        The decision layer projects and unprojects with it (rays, landing points, arrows)."""
 
     # ------------------------------------------------------------------ the task
     @property

@@ -93,6 +93,95 @@ class CameraIntrinsics:
         return np.array([[self.fx, 0.0, self.cx], [0.0, self.fy, self.cy], [0.0, 0.0, 1.0]])
 
 
+@dataclass(frozen=True)
+class Camera:
+    """The agent's camera: pinhole ``intrinsics``, ``height`` metres above the floor over
+    the agent's centre, looking along the agent's heading tilted by ``pitch`` radians
+    (negative = down, as habitat and VLMNav; no roll).
+
+    Frames: the **agent frame** has its origin on the floor under the agent, x forward,
+    y left, z up (a polar action (r, theta) lands at ``(r cos theta, r sin theta, 0)``);
+    the **camera frame** is OpenCV's (x right, y down, z along the optical axis). Depth
+    images hold the camera-frame z in metres. Pixel coordinates are continuous with pixel
+    (row, col)'s centre at ``(col + 0.5, row + 0.5)``.
+    """
+
+    intrinsics: CameraIntrinsics
+    height: float
+    pitch: float = 0.0
+
+    @property
+    def width(self) -> int:
+        return self.intrinsics.width
+
+    @property
+    def image_height(self) -> int:
+        return self.intrinsics.height
+
+    def axes(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Unit (right, up, forward) camera axes in the agent frame."""
+        c, s = math.cos(self.pitch), math.sin(self.pitch)
+        return np.array([0.0, -1.0, 0.0]), np.array([-s, 0.0, c]), np.array([c, 0.0, s])
+
+    def world_axes(self, pose: Pose) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Eye position and (right, up, forward) camera axes in the world frame at ``pose``."""
+        cy, sy = math.cos(pose.yaw), math.sin(pose.yaw)
+        rot = np.array([[cy, -sy, 0.0], [sy, cy, 0.0], [0.0, 0.0, 1.0]])
+        right, up, forward = (rot @ a for a in self.axes())
+        return np.array([pose.x, pose.y, self.height]), right, up, forward
+
+    def project(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(N, 3) agent-frame points -> ((N, 2) continuous pixel (u, v), (N,) camera z).
+
+        Points with z <= 0 are behind the camera: their pixels are meaningless."""
+        p = np.asarray(points, dtype=np.float64).reshape(-1, 3) - np.array([0.0, 0.0, self.height])
+        right, up, forward = self.axes()
+        x, y, z = p @ right, -(p @ up), p @ forward
+        k = self.intrinsics
+        with np.errstate(divide="ignore", invalid="ignore"):
+            uv = np.stack([k.cx + k.fx * x / z, k.cy + k.fy * y / z], axis=1)
+        return uv, z
+
+    def unproject(self, u: np.ndarray, v: np.ndarray, depth: np.ndarray) -> np.ndarray:
+        """Agent-frame points (..., 3) seen at continuous pixels (u, v) with z-depth ``depth``."""
+        d = np.asarray(depth, dtype=np.float64)
+        k = self.intrinsics
+        xc = (np.asarray(u, dtype=np.float64) - k.cx) / k.fx * d
+        yc = (np.asarray(v, dtype=np.float64) - k.cy) / k.fy * d
+        c, s = math.cos(self.pitch), math.sin(self.pitch)
+        return np.stack([d * c + yc * s, -xc, self.height + d * s - yc * c], axis=-1)
+
+    def point_height(self, v: np.ndarray, depth: np.ndarray) -> np.ndarray:
+        """Height above the floor of the surface seen at row coordinate ``v`` with z-depth
+        ``depth`` (VLMNav ``depth_to_height`` with the full camera pose; columns do not
+        matter without roll). Keeps ``depth``'s dtype (float32 images stay float32)."""
+        d = np.asarray(depth)
+        dt = d.dtype if d.dtype.kind == "f" else np.float64
+        k = self.intrinsics
+        slope = (np.asarray(v, dtype=dt) - dt.type(k.cy)) / dt.type(k.fy)
+        c, s = dt.type(math.cos(self.pitch)), dt.type(math.sin(self.pitch))
+        return dt.type(self.height) + d * (s - slope * c)
+
+    def pixel_rays(self) -> tuple[np.ndarray, np.ndarray]:
+        """Per pixel centre, the (right, up) camera-frame offsets of a ray with unit
+        component along the optical axis: direction = xc * right + yc * up + forward, so a
+        hit at parameter t has z-depth t. Both (H * W,) float64, row-major, row 0 at the top."""
+        k = self.intrinsics
+        cols, rows = np.meshgrid(np.arange(k.width) + 0.5, np.arange(k.height) + 0.5)
+        return ((cols - k.cx) / k.fx).ravel(), (-(rows - k.cy) / k.fy).ravel()
+
+    @property
+    def horizon_v(self) -> float:
+        """Image row coordinate of the horizon (where floor rays vanish)."""
+        return self.intrinsics.cy + self.intrinsics.fy * math.tan(self.pitch)
+
+    @property
+    def lowest_ray_angle(self) -> float:
+        """Angle below the horizontal of the bottom image edge's ray, radians: the floor is
+        in view only if this is positive."""
+        return self.intrinsics.vfov / 2.0 - self.pitch
+
+
 @dataclass
 class Observation:
     """One sensor reading.

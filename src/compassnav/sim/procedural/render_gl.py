@@ -27,7 +27,7 @@ from compassnav.sim.procedural.shading import (
     NEAR_M,
     VERTEX_SHADER,
 )
-from compassnav.sim.types import CameraIntrinsics, Pose
+from compassnav.sim.types import Camera, CameraIntrinsics, Pose
 
 EGL_BACKEND = "egl"  # moderngl otherwise tries X11 first and fails headless
 _RGB_CHANNELS = 3
@@ -45,21 +45,11 @@ class GLUnavailableError(RuntimeError):
     """No EGL/OpenGL 3.3 context could be created (missing Mesa EGL libraries)."""
 
 
-def camera_basis(
-    pose: Pose, camera_height: float
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Eye position and the (right, up, forward) world axes of a level camera at ``pose``."""
-    c, s = math.cos(pose.yaw), math.sin(pose.yaw)
-    eye = np.array([pose.x, pose.y, camera_height], dtype=np.float64)
-    forward = np.array([c, s, 0.0])
-    up = np.array([0.0, 0.0, 1.0])
-    right = np.array([s, -c, 0.0])  # forward x up
-    return eye, right, up, forward
-
-
-def view_projection(pose: Pose, intrinsics: CameraIntrinsics, camera_height: float) -> np.ndarray:
-    """4x4 world -> clip matrix (row-major), with clip y pointing down the image."""
-    eye, right, up, forward = camera_basis(pose, camera_height)
+def view_projection(pose: Pose, camera: Camera) -> np.ndarray:
+    """4x4 world -> clip matrix (row-major) of ``camera`` at ``pose``, clip y pointing
+    down the image (the camera's pitch is in its axes, :meth:`Camera.world_axes`)."""
+    eye, right, up, forward = camera.world_axes(pose)
+    intrinsics = camera.intrinsics
     view = np.eye(4)
     view[0, :3], view[1, :3], view[2, :3] = right, up, -forward  # OpenGL camera looks down -z
     view[:3, 3] = -view[:3, :3] @ eye
@@ -99,7 +89,11 @@ class GLRenderer:
     name = "gl"
     backend = name  # the earlier spelling of ``name``
 
-    def __init__(self, mesh: SceneMesh, intrinsics: CameraIntrinsics, camera_height: float):
+    @property
+    def intrinsics(self) -> CameraIntrinsics:
+        return self.camera.intrinsics
+
+    def __init__(self, mesh: SceneMesh, camera: Camera):
         try:
             import moderngl
         except ImportError as exc:  # pragma: no cover - moderngl is a core dependency
@@ -110,11 +104,10 @@ class GLRenderer:
             raise GLUnavailableError(
                 f"cannot create a headless EGL OpenGL 3.3 context: {exc}"
             ) from exc
-        self.intrinsics = intrinsics
-        self.camera_height = float(camera_height)
+        self.camera = camera
         self._closed = True  # until every GL object exists: __del__ must not close half an object
         try:
-            self._setup(mesh, intrinsics)
+            self._setup(mesh, camera.intrinsics)
         except Exception:
             self._ctx.release()
             raise
@@ -164,20 +157,20 @@ class GLRenderer:
     def render(self, pose: Pose) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         if self._closed:
             raise RuntimeError("GLRenderer.render called after close()")
-        eye, _, _, forward = camera_basis(pose, self.camera_height)
+        eye, _, _, forward = self.camera.world_axes(pose)
         with self._ctx:  # make this renderer's context current (restored on exit)
             return self._draw(pose, eye, forward)
 
     def _draw(
         self, pose: Pose, eye: np.ndarray, forward: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        h, w = self.intrinsics.height, self.intrinsics.width
+        h, w = self.camera.intrinsics.height, self.camera.intrinsics.width
         fbo = self._fbo
         fbo.use()
         # one clear for all attachments: 0.0 is also integer 0 and "no hit" depth
         fbo.clear(*self._clear, 0.0, depth=1.0)
         if self._vao is not None:
-            mvp = view_projection(pose, self.intrinsics, self.camera_height)
+            mvp = view_projection(pose, self.camera)
             self._prog["u_mvp"].write(mvp.T.astype(np.float32).tobytes())  # GLSL is column-major
             self._prog["u_eye"].value = tuple(eye)
             self._prog["u_forward"].value = tuple(forward)

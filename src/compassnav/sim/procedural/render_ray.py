@@ -24,7 +24,7 @@ import numpy as np
 
 from compassnav.sim.mesh import Material, SceneMesh
 from compassnav.sim.procedural import shading as sh
-from compassnav.sim.types import CameraIntrinsics, Pose
+from compassnav.sim.types import Camera, CameraIntrinsics, Pose
 
 # OpenMP costs 2-5 ms per parallel call on 2 cores; workqueue halved frame times (FACTS.md)
 _USER_THREADING = "NUMBA_THREADING_LAYER" in os.environ
@@ -83,13 +83,12 @@ def _tri(x):
 
 
 @numba.njit(cache=True)
-def _make_rays(xc, yc, eye, yaw, near, origins, dirs):
+def _make_rays(xc, yc, eye, right, up, forward, near, origins, dirs):
     """World rays through pixel centres; direction = right*xc + up*yc + forward (unit z)."""
-    c, s = math.cos(yaw), math.sin(yaw)
     for i in range(xc.shape[0]):
-        dx = xc[i] * s + c
-        dy = -xc[i] * c + s
-        dz = yc[i]
+        dx = xc[i] * right[0] + yc[i] * up[0] + forward[0]
+        dy = xc[i] * right[1] + yc[i] * up[1] + forward[1]
+        dz = xc[i] * right[2] + yc[i] * up[2] + forward[2]
         dirs[i, 0], dirs[i, 1], dirs[i, 2] = dx, dy, dz
         origins[i, 0] = eye[0] + near * dx
         origins[i, 1] = eye[1] + near * dy
@@ -182,13 +181,17 @@ class RayRenderer:
     name = "ray"
     backend = name  # the earlier spelling of ``name``
 
-    def __init__(self, mesh: SceneMesh, intrinsics: CameraIntrinsics, camera_height: float):
+    @property
+    def intrinsics(self) -> CameraIntrinsics:
+        return self.camera.intrinsics
+
+    def __init__(self, mesh: SceneMesh, camera: Camera):
         from embreex import rtcore_scene
         from embreex.mesh_construction import TriangleMesh
 
         self.driver = ray_driver()
-        self.intrinsics = intrinsics
-        self.camera_height = float(camera_height)
+        self.camera = camera
+        intrinsics = camera.intrinsics
         self._closed = False
         self._positions = np.ascontiguousarray(mesh.positions, np.float32)
         self._normals = np.ascontiguousarray(mesh.normals, np.float32)
@@ -202,9 +205,7 @@ class RayRenderer:
             TriangleMesh(self._scene, self._positions, self._faces.astype(np.int32))
         self._table = sh.pattern_table()
         w, h = intrinsics.width, intrinsics.height
-        cols, rows = np.meshgrid(np.arange(w) + 0.5, np.arange(h) + 0.5)
-        self._xc = ((cols - intrinsics.cx) / intrinsics.fx).ravel()  # right
-        self._yc = (-(rows - intrinsics.cy) / intrinsics.fy).ravel()  # up: row 0 is the top
+        self._xc, self._yc = camera.pixel_rays()  # (right, up) offsets; row 0 is the top
         self._origins = np.empty((w * h, 3), np.float32)
         self._dirs = np.empty((w * h, 3), np.float32)
 
@@ -212,8 +213,8 @@ class RayRenderer:
         if self._closed:
             raise RuntimeError("RayRenderer.render called after close()")
         h, w = self.intrinsics.height, self.intrinsics.width
-        eye = np.array([pose.x, pose.y, self.camera_height])
-        _make_rays(self._xc, self._yc, eye, float(pose.yaw), sh.NEAR_M, self._origins, self._dirs)
+        eye, right, up, forward = self.camera.world_axes(pose)
+        _make_rays(self._xc, self._yc, eye, right, up, forward, sh.NEAR_M, self._origins, self._dirs)
         n = w * h
         if self._scene is None:
             hit = {"primID": np.full(n, -1, np.int32), "tfar": np.zeros(n, np.float32)}

@@ -20,7 +20,7 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 
 from compassnav.sim.mesh import SceneMesh
-from compassnav.sim.types import CameraIntrinsics, Pose
+from compassnav.sim.types import Camera, CameraIntrinsics, Pose
 
 BACKENDS = ("auto", "gl", "ray")
 _PROBE_SIZE_PX = 8  # image side of the throw-away renderer probe_render_info builds
@@ -30,12 +30,11 @@ _PROBE_CAMERA_HEIGHT_M = 1.0
 
 @runtime_checkable
 class Renderer(Protocol):
-    """Draws RGB, z-depth and instance ids of one mesh from level cameras at agent poses."""
+    """Draws RGB, z-depth and instance ids of one mesh from a camera at agent poses."""
 
     name: str  # the backend that draws: "gl" or "ray" (never "auto")
     driver: str  # the implementation under it (GL_RENDERER / GL_VERSION, or embree's version)
-    intrinsics: CameraIntrinsics
-    camera_height: float
+    camera: Camera  # intrinsics, height above the floor and pitch
 
     def render(self, pose: Pose) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(rgb (H, W, 3) uint8, depth (H, W) float32 metres along the optical axis,
@@ -47,9 +46,9 @@ class Renderer(Protocol):
 
 
 def make_renderer(
-    mesh: SceneMesh, intrinsics: CameraIntrinsics, camera_height: float, backend: str = "auto"
+    mesh: SceneMesh, camera: Camera, backend: str = "auto"
 ) -> Renderer:
-    """A renderer of ``mesh`` for cameras ``camera_height`` metres above the floor."""
+    """A renderer of ``mesh`` seen through ``camera``."""
     if backend not in BACKENDS:
         raise ValueError(
             f"unknown renderer backend {backend!r}; expected one of {', '.join(BACKENDS)}"
@@ -58,7 +57,7 @@ def make_renderer(
         from compassnav.sim.procedural.render_gl import GLRenderer, GLUnavailableError
 
         try:
-            return GLRenderer(mesh, intrinsics, camera_height)
+            return GLRenderer(mesh, camera)
         except GLUnavailableError as exc:
             if backend == "gl":
                 raise
@@ -70,7 +69,7 @@ def make_renderer(
             )
     from compassnav.sim.procedural.render_ray import RayRenderer
 
-    return RayRenderer(mesh, intrinsics, camera_height)
+    return RayRenderer(mesh, camera)
 
 
 def render_info(renderer: Renderer) -> dict[str, str]:
@@ -84,7 +83,7 @@ def probe_render_info(backend: str = "auto") -> dict[str, str]:
     machine, learnt by building (and closing) one for an empty scene: the same choice,
     the same fallback, without loading a house."""
     tiny = CameraIntrinsics(_PROBE_SIZE_PX, _PROBE_SIZE_PX, _PROBE_HFOV_RAD)
-    renderer = make_renderer(SceneMesh.empty(), tiny, _PROBE_CAMERA_HEIGHT_M, backend)
+    renderer = make_renderer(SceneMesh.empty(), Camera(tiny, _PROBE_CAMERA_HEIGHT_M), backend)
     try:
         return render_info(renderer)
     finally:

@@ -21,7 +21,7 @@ from compassnav.sim.procedural.house import House, generate_house
 from compassnav.sim.procedural.renderer import make_renderer, render_info
 from compassnav.sim.procedural.scenes import SplitScenes, house_seed, parse_scene_id
 from compassnav.sim.types import (
-    CameraIntrinsics,
+    Camera,
     Episode,
     Observation,
     Pose,
@@ -54,7 +54,7 @@ class ProceduralSimulator:
 
     def __init__(self, config: SimConfig | None = None) -> None:
         self.config = config or SimConfig()
-        self._intrinsics = self.config.camera.intrinsics()
+        self._camera = self.config.camera.camera()
         self._houses: OrderedDict[str, House] = OrderedDict()
         self._house: House | None = None
         self._scene_id = ""
@@ -65,12 +65,8 @@ class ProceduralSimulator:
 
     # ----------------------------------------------------------------- scene state
     @property
-    def intrinsics(self) -> CameraIntrinsics:
-        return self._intrinsics
-
-    @property
-    def camera_height(self) -> float:
-        return self.config.camera.height_m
+    def camera(self) -> Camera:
+        return self._camera
 
     @property
     def scene_id(self) -> str:
@@ -136,7 +132,7 @@ class ProceduralSimulator:
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None  # a failing make_renderer must not leave a closed one behind
-        self._renderer = make_renderer(house.mesh, self._intrinsics, self.camera_height, self.config.renderer)
+        self._renderer = make_renderer(house.mesh, self._camera, self.config.renderer)
         self._kinematics = Kinematics(house.navgrid, self.config.agent)
         self._house = house
         self._scene_id = scene_id
