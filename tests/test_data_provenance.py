@@ -66,11 +66,11 @@ def _pins() -> dict:
 # ---------------------------------------------------------------- what is recorded
 def test_renderers_report_their_name_and_driver() -> None:
     from compassnav.sim.mesh import SceneMesh
-    from compassnav.sim.types import CameraIntrinsics
+    from compassnav.sim.types import Camera, CameraIntrinsics
 
-    intr = CameraIntrinsics(16, 12, 1.2)
+    camera = Camera(CameraIntrinsics(16, 12, 1.2), 1.0)
     for backend in ("auto", "ray"):
-        r = make_renderer(SceneMesh.empty(), intr, 1.0, backend)
+        r = make_renderer(SceneMesh.empty(), camera, backend)
         try:
             info = render_info(r)
         finally:

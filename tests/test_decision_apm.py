@@ -15,7 +15,7 @@ from compassnav.decision import (
     cast_rays,
     propose,
 )
-from compassnav.sim.types import CameraIntrinsics, Pose
+from compassnav.sim.types import Camera, CameraIntrinsics, Pose
 
 H_CAM = 0.88
 
@@ -52,7 +52,7 @@ R = CFG.clearance  # the default agent's radius: the config derives it from the 
 
 def test_open_floor_gives_r_max_everywhere():
     k = intr()
-    c = propose(analytic_depth(k), k, H_CAM, Pose(0, 0, 0))
+    c = propose(analytic_depth(k), Camera(k, H_CAM), Pose(0, 0, 0))
     assert c[0].id == TURN_AROUND_ID and c[0].action == PolarAction(0.0, math.pi)
     assert len(c) >= 4
     assert all(x.r == pytest.approx(CFG.r_max) for x in c[1:])
@@ -62,7 +62,7 @@ def test_open_floor_gives_r_max_everywhere():
 def test_wall_ahead_clips_radius(dist):
     """Wall perpendicular at `dist`: line ray theta reaches it at dist / cos(theta)."""
     k = intr()
-    c = propose(analytic_depth(k, [(1.0, 0.0, dist)]), k, H_CAM, Pose(0, 0, 0), config=LINE)
+    c = propose(analytic_depth(k, [(1.0, 0.0, dist)]), Camera(k, H_CAM), Pose(0, 0, 0), config=LINE)
     assert len(c) > 1
     for x in c[1:]:
         expected = min(LINE.clip_factor * dist / math.cos(x.theta), LINE.r_max)
@@ -76,7 +76,7 @@ def test_wall_ahead_with_agent_width(dist):
     """The agent's disc touches a perpendicular wall when its centre is R from it:
     along ray theta that is (dist - R) / cos(theta)."""
     k = intr()
-    c = propose(analytic_depth(k, [(1.0, 0.0, dist)]), k, H_CAM, Pose(0, 0, 0))
+    c = propose(analytic_depth(k, [(1.0, 0.0, dist)]), Camera(k, H_CAM), Pose(0, 0, 0))
     assert len(c) > 1
     for x in c[1:]:
         expected = min(CFG.clip_factor * (dist - R) / math.cos(x.theta), CFG.r_max)
@@ -85,14 +85,14 @@ def test_wall_ahead_with_agent_width(dist):
 
 def test_ray_ranges_match_geometry():
     k = intr()
-    rays = cast_rays(analytic_depth(k, [(1.0, 0.0, 3.0)]), k, H_CAM, LINE)
+    rays = cast_rays(analytic_depth(k, [(1.0, 0.0, 3.0)]), Camera(k, H_CAM), LINE)
     assert np.all(np.abs(rays.thetas) < k.hfov / 2)
     np.testing.assert_allclose(rays.ranges, 3.0 / np.cos(rays.thetas), rtol=0.02)
 
 
 def test_facing_wall_only_turn_around():
     k = intr()
-    c = propose(analytic_depth(k, [(1.0, 0.0, 0.6)]), k, H_CAM, Pose(0, 0, 0))
+    c = propose(analytic_depth(k, [(1.0, 0.0, 0.6)]), Camera(k, H_CAM), Pose(0, 0, 0))
     assert [x.id for x in c] == [TURN_AROUND_ID]
 
 
@@ -100,7 +100,7 @@ def test_short_free_space_dropped_below_r_min():
     """Wall at 1.05 m: its base is floor-height within tolerance only for the lowest rows
     (r ~ 1.05, clipped 0.70 < r_min) -> dropped."""
     k = intr()
-    c = propose(analytic_depth(k, [(1.0, 0.0, 1.05)]), k, H_CAM, Pose(0, 0, 0))
+    c = propose(analytic_depth(k, [(1.0, 0.0, 1.05)]), Camera(k, H_CAM), Pose(0, 0, 0))
     assert all(x.r >= CFG.r_min for x in c[1:])
     assert [x.id for x in c] == [TURN_AROUND_ID]
 
@@ -109,14 +109,14 @@ def test_side_wall_only_on_one_side():
     """A wall 1.2 m to the left running forward: left rays hit it, right rays are open."""
     k = intr()
     depth = analytic_depth(k, [(0.0, 1.0, 1.2)])
-    c = propose(depth, k, H_CAM, Pose(0, 0, 0), config=LINE)
+    c = propose(depth, Camera(k, H_CAM), Pose(0, 0, 0), config=LINE)
     for x in c[1:]:
         if x.theta > 0:
             assert x.r == pytest.approx(min(LINE.clip_factor * 1.2 / math.sin(x.theta), LINE.r_max), rel=0.03)
         else:
             assert x.r == pytest.approx(LINE.r_max)
     # with the agent's width, a left ray stops when the disc's edge reaches the wall
-    for x in propose(depth, k, H_CAM, Pose(0, 0, 0))[1:]:
+    for x in propose(depth, Camera(k, H_CAM), Pose(0, 0, 0))[1:]:
         if x.theta > 0.3:
             assert x.r == pytest.approx(min(CFG.clip_factor * (1.2 - R) / math.sin(x.theta), CFG.r_max), rel=0.05)
 
@@ -128,16 +128,16 @@ def test_bad_depth_no_exception(bad):
     rng = np.random.default_rng(0)
     mask = rng.random(d.shape) < 0.3
     d[mask] = bad
-    c = propose(d, k, H_CAM, Pose(1.0, 2.0, 0.5))
+    c = propose(d, Camera(k, H_CAM), Pose(1.0, 2.0, 0.5))
     assert c[0].id == 0
     allbad = np.full_like(d, bad)
-    assert [x.id for x in propose(allbad, k, H_CAM, Pose(0, 0, 0))] == [0]
+    assert [x.id for x in propose(allbad, Camera(k, H_CAM), Pose(0, 0, 0))] == [0]
 
 
 def test_bad_shape_raises():
     k = intr()
     with pytest.raises(ValueError):
-        propose(np.zeros((10, 10), np.float32), k, H_CAM, Pose(0, 0, 0))
+        propose(np.zeros((10, 10), np.float32), Camera(k, H_CAM), Pose(0, 0, 0))
 
 
 def test_ids_contiguous_left_to_right_and_spacing():
@@ -149,7 +149,7 @@ def test_ids_contiguous_left_to_right_and_spacing():
         if trial % 2:
             emap.explored[:, : emap.explored.shape[1] // 2 + 80] = True  # explore x < 0.8 m
         pose = Pose(0.0, 0.0, 0.0)
-        c = propose(analytic_depth(k, walls), k, H_CAM, pose, emap)
+        c = propose(analytic_depth(k, walls), Camera(k, H_CAM), pose, emap)
         assert [x.id for x in c] == list(range(len(c)))
         thetas = [x.theta for x in c[1:]]
         assert thetas == sorted(thetas, reverse=True)  # left (theta > 0) first
@@ -168,10 +168,10 @@ def test_explored_actions_use_larger_spacing():
     k = intr()
     depth = analytic_depth(k, [(1.0, 0.0, 4.0)])  # probes at 0.8 r stay on the 12 m map
     pose = Pose(0, 0, 0)
-    unexplored = propose(depth, k, H_CAM, pose, ExploredMap.around(pose, 12))
+    unexplored = propose(depth, Camera(k, H_CAM), pose, ExploredMap.around(pose, 12))
     full = ExploredMap.around(pose, 12)
     full.explored[:] = True
-    explored = propose(depth, k, H_CAM, pose, full)
+    explored = propose(depth, Camera(k, H_CAM), pose, full)
     assert all(not x.explored for x in unexplored[1:])
     assert all(x.explored for x in explored[1:])
     assert len(explored) < len(unexplored)  # theta_Delta (50 deg) fits fewer actions in 79 deg
@@ -182,7 +182,7 @@ def test_explored_map_marks_fan_within_two_metres():
     k = intr()
     pose = Pose(1.0, -2.0, math.pi / 2)  # facing +y
     emap = ExploredMap.around(pose, size_m=10)
-    emap.update(analytic_depth(k), k, H_CAM, pose)
+    emap.update(analytic_depth(k), Camera(k, H_CAM), pose)
     assert emap.is_explored([[1.0, -2.0 + 1.9]])[0]  # straight ahead, 1.9 m
     assert emap.is_explored([[1.0, -2.0 + 0.5]])[0]  # under the camera's blind zone
     assert not emap.is_explored([[1.0, -2.0 + 2.2]])[0]  # beyond 2 m
@@ -199,14 +199,14 @@ def test_explored_map_wall_limits_fan():
     k = intr()
     pose = Pose(0, 0, 0)
     emap = ExploredMap.around(pose, size_m=10)
-    emap.update(analytic_depth(k, [(1.0, 0.0, 1.5)]), k, H_CAM, pose)
+    emap.update(analytic_depth(k, [(1.0, 0.0, 1.5)]), Camera(k, H_CAM), pose)
     assert emap.is_explored([[1.4, 0.0]])[0]
     assert not emap.is_explored([[1.7, 0.0]])[0]
 
 
 def test_low_resolution_works():
     k = intr(160, 120)
-    c = propose(analytic_depth(k, [(1.0, 0.0, 2.0)]), k, H_CAM, Pose(0, 0, 0))
+    c = propose(analytic_depth(k, [(1.0, 0.0, 2.0)]), Camera(k, H_CAM), Pose(0, 0, 0))
     assert len(c) > 1
     for x in c[1:]:
         assert x.r == pytest.approx(min(CFG.clip_factor * (2.0 - R) / math.cos(x.theta), CFG.r_max), rel=0.05)
@@ -232,8 +232,8 @@ def test_clip_then_drop_below_r_min(dist):
     k = intr()
     cfg = ActionProposalConfig(agent_radius=0.0, r_min=LINE.r_max)
     depth = analytic_depth(k, [(1.0, 0.0, dist)])
-    got = propose(depth, k, H_CAM, Pose(0, 0, 0), config=cfg)
-    rays = cast_rays(depth, k, H_CAM, cfg)
+    got = propose(depth, Camera(k, H_CAM), Pose(0, 0, 0), config=cfg)
+    rays = cast_rays(depth, Camera(k, H_CAM), cfg)
     reach = np.minimum(cfg.clip_factor * rays.ranges, cfg.r_max) >= cfg.r_min
     assert (len(got) > 1) == bool(reach.any())
     assert all(x.r == pytest.approx(cfg.r_max) for x in got[1:])

@@ -17,7 +17,7 @@ from compassnav.decision.overlay import (
     project_candidates,
     turn_around_anchor,
 )
-from compassnav.sim.types import CameraIntrinsics, Pose
+from compassnav.sim.types import Camera, CameraIntrinsics, Pose
 
 H_CAM = 0.88
 
@@ -40,11 +40,11 @@ def test_discs_and_arrows_at_projected_points(w, h):
     far = PolarAction(3.0, 0.25)  # a far landing point projects inside the image unclamped
     c = [turn_around_candidate(pose), Candidate(1, far, far.landing(pose), False),
          Candidate(2, PolarAction(1.7, -0.3), PolarAction(1.7, -0.3).landing(pose), True)]
-    tips = project_candidates(c, k, H_CAM)
+    tips = {cid: px.label for cid, px in project_candidates(c, Camera(k, H_CAM)).items()}
     u = k.cx - k.fx * math.tan(0.25)
     v = k.cy + k.fy * H_CAM / (3.0 * math.cos(0.25))
     assert tips[1] == (round(u), round(v))
-    img = draw_candidates(rgb, c, k, H_CAM)
+    img = draw_candidates(rgb, c, Camera(k, H_CAM))
     _, rad, rim, _, _ = OverlayStyle().sizes(h)
     for _cid, (tu, tv) in tips.items():
         assert (img[tv, tu - rad // 2:tu + rad // 2] > 200).all(axis=-1).any()  # white disc (number in black)
@@ -66,8 +66,8 @@ def test_discs_and_arrows_at_projected_points(w, h):
 def test_highlight_chosen():
     k, rgb = scene(640, 480)
     pose = Pose(0, 0, 0)
-    c = propose(np.zeros((480, 640), np.float32), k, H_CAM, pose)  # only id 0
-    img = draw_candidates(rgb, c, k, H_CAM, chosen_id=0)
+    c = propose(np.zeros((480, 640), np.float32), Camera(k, H_CAM), pose)  # only id 0
+    img = draw_candidates(rgb, c, Camera(k, H_CAM), chosen_id=0)
     ax, ay = turn_around_anchor(640, 480)
     _, rad, _, _, _ = OverlayStyle().sizes(480)
     px = img[ay - rad // 2, ax]
@@ -78,7 +78,7 @@ def test_highlight_chosen():
 def test_bad_shapes_raise():
     k, rgb = scene(640, 480)
     with pytest.raises(ValueError):
-        draw_candidates(rgb[:10], [], k, H_CAM)
+        draw_candidates(rgb[:10], [], Camera(k, H_CAM))
 
 
 def test_iin_composite():

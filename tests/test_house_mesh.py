@@ -13,6 +13,7 @@ from compassnav.sim.procedural.models import BUILDERS, build_model
 from compassnav.sim.procedural.primitives import box, cone, cylinder, sphere, tri_normals
 from compassnav.sim.procedural.scenes import house_seed
 
+SMALL_RES_FACTOR = 16  # 120x67: the default view, small enough for CPU ray casting in tests
 MESH_SEEDS = [0, 1, 2, 3, 17, 99, house_seed("val", 3), house_seed("test", 7)]
 MIN_TRIANGLES, MAX_TRIANGLES = 1_000, 25_000
 
@@ -185,17 +186,19 @@ def test_same_seed_same_rendered_frame():
     pytest.importorskip("embreex")
     import math
 
+    from compassnav.sim.config import SimConfig
     from compassnav.sim.procedural.renderer import make_renderer
-    from compassnav.sim.types import CameraIntrinsics, Pose
+    from compassnav.sim.types import Pose
 
-    intr = CameraIntrinsics(96, 72, math.radians(79.0))
+    # the default view, whose camera height the house's view points were computed for
+    camera = SimConfig.model_validate({"camera": {"res_factor": SMALL_RES_FACTOR}}).camera.camera()
     frames = []
     for _ in range(2):
         h = generate_house(11)
         obj = next(o for o in h.objects if o.category in GOAL_CATEGORIES)
         vp = obj.view_points[0]
         pose = Pose(float(vp[0]), float(vp[1]), math.atan2(obj.position[1] - vp[1], obj.position[0] - vp[0]))
-        renderer = make_renderer(h.mesh, intr, 0.88, "ray")
+        renderer = make_renderer(h.mesh, camera, "ray")
         try:
             frames.append(renderer.render(pose))
         finally:
@@ -211,13 +214,15 @@ def test_goal_objects_show_up_in_frames_rendered_from_their_view_points():
     pytest.importorskip("embreex")
     import math
 
+    from compassnav.sim.config import SimConfig
     from compassnav.sim.procedural.renderer import make_renderer
-    from compassnav.sim.types import CameraIntrinsics, Pose
+    from compassnav.sim.types import Pose
 
-    intr = CameraIntrinsics(96, 72, math.radians(79.0))
+    # the default view, whose camera height the house's view points were computed for
+    camera = SimConfig.model_validate({"camera": {"res_factor": SMALL_RES_FACTOR}}).camera.camera()
     for seed in (0, 1, 2):
         h = generate_house(seed)
-        renderer = make_renderer(h.mesh, intr, 0.88, "ray")
+        renderer = make_renderer(h.mesh, camera, "ray")
         try:
             for o in h.objects:
                 if o.category not in GOAL_CATEGORIES:

@@ -18,7 +18,7 @@ from compassnav.sim.procedural import render_gl
 from compassnav.sim.procedural.render_gl import GLRenderer, GLUnavailableError
 from compassnav.sim.procedural.render_ray import RayRenderer
 from compassnav.sim.procedural.renderer import Renderer, make_renderer
-from compassnav.sim.types import CameraIntrinsics, Pose
+from compassnav.sim.types import Camera, CameraIntrinsics, Pose
 
 CAM_H = 0.88
 HFOV = math.radians(79.0)
@@ -83,7 +83,7 @@ def room() -> SceneMesh:
 
 @pytest.fixture(scope="module")
 def renderers(room, intr):
-    made = {"gl": GLRenderer(room, intr, CAM_H), "ray": RayRenderer(room, intr, CAM_H)}
+    made = {"gl": GLRenderer(room, Camera(intr, CAM_H)), "ray": RayRenderer(room, Camera(intr, CAM_H))}
     yield made
     for r in made.values():
         r.close()
@@ -151,7 +151,7 @@ def test_deterministic_frames(renderers, room, intr, backend):
     renderers[backend].render(ANALYTIC_POSE)
     b = renderers[backend].render(pose)
     cls = GLRenderer if backend == "gl" else RayRenderer
-    with cls(room, intr, CAM_H) as fresh:
+    with cls(room, Camera(intr, CAM_H)) as fresh:
         c = fresh.render(pose)
     for x, y, z in zip(a, b, c, strict=True):
         assert np.array_equal(x, y) and np.array_equal(x, z)
@@ -189,7 +189,7 @@ def test_gl_and_ray_agree_on_real_houses():
         house = generate_house(seed)
         free = house.navgrid.free_points()
         ids = {0} | {o.id for o in house.objects}
-        with GLRenderer(house.mesh, intr, CAM_H) as gl, RayRenderer(house.mesh, intr, CAM_H) as ray:
+        with GLRenderer(house.mesh, Camera(intr, CAM_H)) as gl, RayRenderer(house.mesh, Camera(intr, CAM_H)) as ray:
             agree, ddiff, seen = [], [], set()
             for x, y in free[rng.choice(len(free), 12, replace=False)]:
                 pose = Pose(float(x), float(y), float(rng.uniform(-math.pi, math.pi)))
@@ -205,14 +205,14 @@ def test_gl_and_ray_agree_on_real_houses():
 
 def test_empty_mesh_renders_nothing(intr):
     for cls in (GLRenderer, RayRenderer):
-        with cls(SceneMesh.empty(), intr, CAM_H) as r:
+        with cls(SceneMesh.empty(), Camera(intr, CAM_H)) as r:
             rgb, depth, inst = r.render(ANALYTIC_POSE)
         assert not rgb.any() and not depth.any() and not inst.any()
 
 
 def test_close_twice_and_render_after_close(room, intr):
     for cls in (GLRenderer, RayRenderer):
-        r = cls(room, intr, CAM_H)
+        r = cls(room, Camera(intr, CAM_H))
         r.close()
         r.close()
         with pytest.raises(RuntimeError, match="after close"):
@@ -221,9 +221,9 @@ def test_close_twice_and_render_after_close(room, intr):
 
 def test_make_renderer_backends(room, intr):
     with pytest.raises(ValueError, match="'vulkan'"):
-        make_renderer(room, intr, CAM_H, backend="vulkan")
+        make_renderer(room, Camera(intr, CAM_H), backend="vulkan")
     for name, cls in (("gl", GLRenderer), ("ray", RayRenderer), ("auto", GLRenderer)):
-        r = make_renderer(room, intr, CAM_H, backend=name)
+        r = make_renderer(room, Camera(intr, CAM_H), backend=name)
         assert isinstance(r, cls)
         r.close()
 
@@ -234,10 +234,80 @@ def test_auto_falls_back_to_ray_with_a_warning(room, intr, monkeypatch):
 
     monkeypatch.setattr(render_gl.GLRenderer, "__init__", no_egl)
     with pytest.warns(RuntimeWarning, match="libEGL missing"):
-        r = make_renderer(room, intr, CAM_H, backend="auto")
+        r = make_renderer(room, Camera(intr, CAM_H), backend="auto")
     assert isinstance(r, RayRenderer)
     r.close()
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         with pytest.raises(GLUnavailableError):
-            make_renderer(room, intr, CAM_H, backend="gl")
+            make_renderer(room, Camera(intr, CAM_H), backend="gl")
+
+
+# ---------------------------------------------------------------- the authors' pitched view
+AUTHORS_PITCH = -0.45  # rad, looking down (the authors' Navigation/ config)
+AUTHORS_HFOV = math.radians(131.0)
+AUTHORS_CAM_H = 1.5
+
+
+def authors_camera(width: int = 240, height: int = 135) -> Camera:
+    """The compassnav profile's camera at 1920x1080 / 8 (CPU-sized)."""
+    return Camera(CameraIntrinsics(width, height, AUTHORS_HFOV), AUTHORS_CAM_H, AUTHORS_PITCH)
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_pitched_depth_matches_geometry(room, backend):
+    """Facing the far wall 5 m ahead, the centre column sees floor, then the wall: the
+    floor pixel at row coordinate v has z-depth h / (yc cos p - sin p), a wall pixel
+    5 / (cos p + yc sin p), with yc = (v - cy) / fy and p the (negative) pitch."""
+    cam = authors_camera()
+    k = cam.intrinsics
+    cls = GLRenderer if backend == "gl" else RayRenderer
+    with cls(room, cam) as r:
+        _, depth, inst = r.render(ANALYTIC_POSE)
+    p, col = AUTHORS_PITCH, k.width // 2
+    yc = (np.arange(k.height) + 0.5 - k.cy) / k.fy
+    floor = cam.height / (yc * math.cos(p) - math.sin(p))
+    wall = (ROOM_W - ANALYTIC_POSE.x) / (math.cos(p) + yc * math.sin(p))
+    # the floor in front of the low box (x < 3.5) and the wall above the box's top
+    rows_floor = [r_ for r_ in range(k.height) if 0 < floor[r_] * (math.cos(p) + yc[r_] * math.sin(p)) < 2.0]
+    rows_wall = [r_ for r_ in range(k.height) if 0 < wall[r_] and cam.point_height(yc[r_] * k.fy + k.cy, wall[r_]) > 0.6
+                 and cam.point_height(yc[r_] * k.fy + k.cy, wall[r_]) < ROOM_H - 0.1]
+    assert len(rows_floor) > 10 and len(rows_wall) > 10
+    np.testing.assert_allclose(depth[rows_floor, col], floor[rows_floor], rtol=1e-4)
+    np.testing.assert_allclose(depth[rows_wall, col], wall[rows_wall], rtol=1e-4)
+    assert (inst[rows_floor, col] == 0).all()
+    # unprojecting the depth image gives the floor at height 0 on those pixels
+    pts = cam.unproject(col + 0.5, np.asarray(rows_floor) + 0.5, depth[rows_floor, col])
+    np.testing.assert_allclose(pts[:, 2], 0.0, atol=1e-4)
+
+
+def test_gl_and_ray_agree_at_the_authors_view(room):
+    cam = authors_camera()
+    with GLRenderer(room, cam) as gl, RayRenderer(room, cam) as ray:
+        for pose in (ANALYTIC_POSE, Pose(4.0, 3.0, -2.5), Pose(2.5, 1.0, 2.0)):
+            g, r = gl.render(pose), ray.render(pose)
+            assert (g[2] == r[2]).mean() >= 0.999
+            assert np.median(np.abs(g[1] - r[1])) < 1e-3
+            assert np.abs(g[0].astype(int) - r[0]).mean() < 1.0
+
+
+def test_gl_and_ray_agree_on_real_houses_at_the_authors_view():
+    """The issue's cross-check at pitch -0.45 rad, HFOV 131 deg: >= 99% instance ids,
+    median depth difference < 1 cm."""
+    from compassnav.sim.procedural.house import generate_house
+
+    cam = authors_camera()
+    rng = np.random.default_rng(1)
+    for seed in (3, 11):
+        house = generate_house(seed)
+        free = house.navgrid.free_points()
+        with GLRenderer(house.mesh, cam) as gl, RayRenderer(house.mesh, cam) as ray:
+            agree, ddiff = [], []
+            for x, y in free[rng.choice(len(free), 12, replace=False)]:
+                pose = Pose(float(x), float(y), float(rng.uniform(-math.pi, math.pi)))
+                g, r = gl.render(pose), ray.render(pose)
+                agree.append((g[2] == r[2]).mean())
+                ddiff.append(np.median(np.abs(g[1] - r[1])))
+                assert (g[1] > 0).all(), "a closed house has a surface behind every pixel"
+        assert min(agree) >= 0.99, (seed, agree)
+        assert max(ddiff) < 0.01, (seed, ddiff)

@@ -65,14 +65,14 @@ def cast_rays(depth: np.ndarray, camera: Camera, config: ActionProposalConfig) -
     trace = trace_rays(camera, thetas, config.edge_margin * k.width)
     seen = trace.count >= min(config.window, k.height)  # too short a line in view: no evidence
     thetas, trace = thetas[seen], trace.select(seen)
-    ranges, _ = free_ranges(d, camera, trace, config.height_tolerance, config.window, config.min_navigable)
+    ranges = free_ranges(d, camera, trace, config.height_tolerance, config.window, config.min_navigable).free
     if config.clearance > 0.0 and len(thetas):
         scan = np.unique(np.linspace(0, k.width - 1, config.corridor_columns).round().astype(np.int64))
         scan_thetas = bottom_edge_thetas(camera, scan)
-        scan_free, scan_entry = free_ranges(
+        scan = free_ranges(
             d, camera, trace_rays(camera, scan_thetas), config.height_tolerance, config.window, config.min_navigable
         )
-        ranges = corridor_limit(thetas, ranges, scan_thetas, obstacle_ranges(scan_free, scan_entry), config.clearance)
+        ranges = corridor_limit(thetas, ranges, scan_thetas, obstacle_ranges(scan), config.clearance)
     columns = trace.cols[0] if trace.rows.shape[0] else np.zeros(0, dtype=np.int64)
     return RayCast(thetas, ranges, columns)
 

@@ -133,7 +133,7 @@ class ExploredMap:
         check_depth_shape(d, camera)
         cols = np.unique(np.linspace(0, camera.width - 1, self.config.num_columns).round().astype(np.int64))
         thetas = bottom_edge_thetas(camera, cols)  # the rays through the bottom edge's columns
-        ranges, _ = free_ranges(d, camera, trace_rays(camera, thetas), self.config.height_tolerance)
+        ranges = free_ranges(d, camera, trace_rays(camera, thetas), self.config.height_tolerance).free
         self.mark_fan(pose, thetas, ranges)
 
     # -- drawing -------------------------------------------------------------------------

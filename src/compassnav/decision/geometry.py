@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -117,6 +118,17 @@ def horizontal_range(camera: Camera, rows: np.ndarray, cols: np.ndarray, depth: 
     return np.hypot(p[..., 0], p[..., 1])
 
 
+class FreeRanges(NamedTuple):
+    """Per traced ray, metres on the ground plane: ``free`` floor length, the distance of
+    the obstacle its first sample sees (``entry``; 0 = that sample sees floor, nothing, or
+    the ray is not in view), and
+    ``open`` = the floor was still free where the ray left the view (no obstacle seen)."""
+
+    free: np.ndarray
+    entry: np.ndarray
+    open: np.ndarray
+
+
 def free_ranges(
     depth: np.ndarray,
     camera: Camera,
@@ -124,8 +136,8 @@ def free_ranges(
     height_tolerance: float,
     window: int = 4,
     min_navigable: int = 3,
-) -> tuple[np.ndarray, np.ndarray]:
-    """``(free, entry)`` per traced ray, metres on the ground plane.
+) -> FreeRanges:
+    """:class:`FreeRanges` of each traced ray.
 
     ``free`` follows VLMNav's trace: walk the ray's samples from the bottom; a sample is
     floor when its surface lies within ``height_tolerance`` of the floor (VLMNav
@@ -133,13 +145,12 @@ def free_ranges(
     with fewer than ``min_navigable`` floor ones (single noisy pixels do not cut a ray);
     the length is the distance of the last floor sample before the stop. A ray whose
     first sample is not floor (an obstacle nearer than the nearest visible floor), or
-    that has fewer than ``window`` samples in view, has length 0. ``entry`` is the
-    distance of the surface its first sample sees (0: no return, or not in view).
+    that has fewer than ``window`` samples in view, has length 0.
     ``depth`` must be sanitised (:func:`sanitize_depth`).
     """
     k = trace.count.shape[0]
     if k == 0 or trace.rows.shape[0] == 0:
-        return np.zeros(k), np.zeros(k)
+        return FreeRanges(np.zeros(k), np.zeros(k), np.zeros(k, dtype=bool))
     s = trace.rows.shape[0]
     valid = trace.valid
     d = depth[trace.rows, trace.cols]
@@ -150,7 +161,8 @@ def free_ranges(
     win_sum = csum[win:] - csum[:-win]  # (s - win + 1, K): window starting at each sample
     starts = np.arange(s - win + 1)[:, None]
     blocked = (win_sum < min(min_navigable, win)) & (starts <= (trace.count - win)[None, :])
-    stop = np.where(blocked.any(axis=0), np.argmax(blocked, axis=0), trace.count - 1)
+    ended = blocked.any(axis=0)
+    stop = np.where(ended, np.argmax(blocked, axis=0), trace.count - 1)
     idx = np.arange(s)[:, None]
     last = np.where(nav & (idx <= stop[None, :]), idx, -1).max(axis=0)
     ok = nav[0] & (last >= 0) & (trace.count >= win)
@@ -158,18 +170,21 @@ def free_ranges(
     cols = np.arange(k)
     free = horizontal_range(camera, trace.rows[pick, cols], trace.cols[pick, cols], d[pick, cols])
     first = horizontal_range(camera, trace.rows[0], trace.cols[0], d[0])
-    entry = np.where((trace.count > 0) & (d[0] > 0.0), first, 0.0)
-    return np.where(ok, free, 0.0), entry
+    entry = np.where((trace.count > 0) & (d[0] > 0.0) & ~nav[0], first, 0.0)
+    return FreeRanges(np.where(ok, free, 0.0), entry, ok & ~ended)
 
 
-def obstacle_ranges(free: np.ndarray, entry: np.ndarray) -> np.ndarray:
+def obstacle_ranges(ranges: FreeRanges) -> np.ndarray:
     """(K,) ground distance to where each ray's free floor ends (inf: no end seen).
 
-    A ray with free floor ends at its free range; a ray blocked at its first sample ends
-    at the surface that sample sees (an obstacle nearer than the nearest visible floor);
-    a ray without a depth return there gives no evidence (inf).
+    A ray with free floor ends at its free range, unless it was still free where it left
+    the view (the pitched camera's wide rays leave at the image side: no evidence); a ray
+    blocked at its first sample ends at the surface that sample sees (an obstacle nearer
+    than the nearest visible floor); a ray without a depth return there gives no evidence.
     """
-    return np.where(free > 0, free, np.where(entry > 0, entry, np.inf))
+    free, entry = ranges.free, ranges.entry
+    ends = np.where(ranges.open, np.inf, free)
+    return np.where(free > 0, ends, np.where(entry > 0, entry, np.inf))
 
 
 def corridor_limit(
