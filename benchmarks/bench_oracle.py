@@ -117,9 +117,9 @@ def main() -> None:
     ap.add_argument("--ref-decisions", type=int, default=25, help="decisions per episode scoring the field against the exact reference")
     ap.add_argument("--astar-decisions", type=int, default=4, help="decisions per episode annotated (timed and scored) with per-candidate A*")
     ap.add_argument("--no-prune", action="store_true", help="A*: search every view point, no straight-line pruning")
-    ap.add_argument("--width", type=int, default=160)
+    ap.add_argument("--res-factor", type=int, default=12, help="the default view's 1920x1080 divided by this (12: 160x90)")
     args = ap.parse_args()
-    cfg = SimConfig.model_validate({"camera": {"width": args.width, "height": args.width * 3 // 4}})
+    cfg = SimConfig.model_validate({"camera": {"res_factor": args.res_factor}})
     sim = ProceduralSimulator(cfg)
     rng = np.random.default_rng(0)
     t_field = 0.0  # seconds, all candidates of all episodes

@@ -15,7 +15,7 @@ from test_data_fixtures import make_sample
 
 COUNTED = list(SampleCounts().as_dict())
 THRESHOLDS = {"backtracking": {"certainty_threshold": 0.1, "distance_tolerance": 0.25}}
-SMALL = ["sim.camera.width=160", "sim.camera.height=120", "split=val", "units_per_shard=2"]
+SMALL = ["sim.camera.res_factor=12", "split=val", "units_per_shard=2"]
 REAL_EPISODES = 4  # enough for branches, ambiguous and single-choice samples at seed 0
 
 

@@ -19,7 +19,7 @@ from compassnav.data.parallel import UnitRunner
 from compassnav.data.prompts import goal_display_name
 from compassnav.data.writer import iter_samples, shard_paths
 
-SMALL = ["sim.camera.width=160", "sim.camera.height=120", "split=val", "units_per_shard=2"]
+SMALL = ["sim.camera.res_factor=12", "split=val", "units_per_shard=2"]
 
 
 @pytest.fixture(scope="module")
@@ -40,7 +40,7 @@ def test_objectnav_units(runner: UnitRunner) -> None:
     for s in samples:
         assert s.candidates[0].id == 0 and s.candidates[s.optimal_id].distance == min(d for d in s.distances if d is not None)
         assert s.prompt_version and f"has {len(s.candidates) - 1} potential actions" in s.user_prompt
-        assert Image.open(io.BytesIO(s.image)).size == (160, 120)
+        assert Image.open(io.BytesIO(s.image)).size == (160, 90)
     for b in branches:  # lineage: the branch starts right after its parent's branch step
         assert b.provenance.parent_branch is not None and b.step > b.provenance.branch_step
         assert b.provenance.branch == f"{b.provenance.parent_branch}.{b.provenance.branch_step}"
@@ -103,7 +103,7 @@ def test_iin_composite_and_goal_image() -> None:
     samples = [s for res in results for s in res.samples]
     assert samples and all(s.task == "iin" and s.goal_image is not None for s in samples)
     w, h = Image.open(io.BytesIO(samples[0].image)).size
-    assert w > 2 * 160 and h > 120  # view + goal image on a white border
+    assert w > 2 * 160 and h > 90  # view + goal image on a white border
     goal = goal_display_name(samples[0].goal)
     assert "GOAL IMAGE" in samples[0].user_prompt and f"(the {goal})" in samples[0].user_prompt
 

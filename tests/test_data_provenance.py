@@ -21,7 +21,7 @@ from compassnav.data.writer import (
 from compassnav.sim.procedural.renderer import make_renderer, probe_render_info, render_info
 from test_data_fixtures import make_unit
 
-SMALL = ["sim.camera.width=160", "sim.camera.height=120", "split=val", "units_per_shard=2"]
+SMALL = ["sim.camera.res_factor=12", "split=val", "units_per_shard=2"]
 PINNED_EPISODES = 2  # the fixed run: SMALL, 2 episodes, seed 0 -> one shard
 PINNED_SEED = 0
 PINNED_SCENE = ("val", 0)
@@ -30,6 +30,13 @@ PINNED: dict[str, dict] = {
     # generator version -> the house digest of PINNED_SCENE (default SimConfig) and, per
     # renderer, the sha256 of the fixed run's first shard. Re-pin by copying the values
     # a failing test prints.
+    "compassnav-gendata/0.3": {  # the authors' decision view (profile compassnav) by default
+        "house": "3c38fc2a69fc2699f20b99ac6c2ff26b1535984c56b74581c32aaddf8513b0d9",
+        "shard": {
+            "gl": "170e9f8eb240ffa77f9d410e7c7c84be3e355974ffeaa13a1e801172292e8a58",
+            "ray": "eeafc5fc7dfcdf0c4107b200fdeb2d77900e21e258f4bbaf1aada27db8f9e097",
+        },
+    },
     "compassnav-gendata/0.2": {
         "house": "28097cf437a67161b4411e64f750ea459c00cbadee7eb6d66538435c24b67cca",
         "shard": {

@@ -17,7 +17,9 @@ from compassnav.data.config import GenDataConfig, TeacherConfig
 from compassnav.data.teacher import ResponseCache, TeacherClient, distill_dataset
 from compassnav.data.writer import iter_samples, read_manifest
 
-SMALL = ["sim.camera.width=160", "sim.camera.height=120", "split=val", "units_per_shard=2",
+# habitat's benchmark view: the distill test needs a first-arrow teacher to fail some episodes,
+# which it does there (under the authors' wide view it succeeded in all four)
+SMALL = ["sim.profile=habitat-objectnav", "sim.camera.width=160", "sim.camera.height=120", "split=val", "units_per_shard=2",
          "sim.episodes.min_geodesic_m=1.0", "sim.episodes.max_geodesic_m=5.0"]
 
 

@@ -23,7 +23,7 @@ from compassnav.data.writer import (
 from test_data_fixtures import make_sample, make_unit
 
 CLI = [sys.executable, "-m", "compassnav.cli.main"]
-SMALL = ["-s", "sim.camera.width=160", "-s", "sim.camera.height=120", "-s", "units_per_shard=1", "--split", "val"]
+SMALL = ["-s", "sim.camera.res_factor=12", "-s", "units_per_shard=1", "--split", "val"]
 
 
 def test_row_round_trip_and_validation() -> None:

@@ -22,7 +22,7 @@ from compassnav.sim.types import Pose, PrimitiveAction
 
 @pytest.fixture(scope="module")
 def sim():
-    s = ProceduralSimulator(SimConfig.model_validate({"camera": {"width": 160, "height": 120}}))
+    s = ProceduralSimulator(SimConfig.model_validate({"camera": {"res_factor": 12}}))
     yield s
     s.close()
 
@@ -145,7 +145,7 @@ def test_gendata_follows_the_same_greedy_policy(sim):
     from compassnav.data.config import GenDataConfig
     from compassnav.data.parallel import UnitRunner
 
-    gcfg = load_config(GenDataConfig, None, ["sim.camera.width=160", "sim.camera.height=120", "split=val",
+    gcfg = load_config(GenDataConfig, None, ["sim.camera.res_factor=12", "split=val",
                                              "episodes_per_scene=1", "backtracking.enabled=false"])
     runner = UnitRunner(gcfg, seed=0)
     cache = DistanceFieldCache()
@@ -182,7 +182,7 @@ def test_decide_cli_json_shows_escape_steps(tmp_path):
     from compassnav.cli.main import app
 
     args = ["decide", "--split", "val", "--episode", "0", "--steps", "6", "--out", str(tmp_path), "--json",
-            "-s", "camera.width=160", "-s", "camera.height=120"]
+            "-s", "camera.res_factor=12"]
     res = CliRunner().invoke(app, args)
     assert res.exit_code == 0, res.output
     rows = [json.loads(line) for line in res.output.splitlines() if line.startswith("{")]
@@ -210,7 +210,7 @@ def test_greedy_moves_and_predicts_with_the_simulators_turn_size():
     """Turn and step sizes come from the simulator: on a 15-degree simulator the agent
     executes 15-degree turns, and the point it predicted for the chosen action (its
     ``reached_distances``) is where the simulator put it."""
-    s = ProceduralSimulator(SimConfig.model_validate({"camera": {"width": 160, "height": 120},
+    s = ProceduralSimulator(SimConfig.model_validate({"camera": {"res_factor": 12},
                                                       "agent": {"turn_deg": TURN_15}}))
     try:
         sid = scene_id("val", 1)
@@ -245,7 +245,7 @@ def test_decide_cli_uses_the_simulators_turn_size(tmp_path):
     from compassnav.cli.main import app
 
     args = ["decide", "--split", "val", "--episode", "1", "--steps", "6", "--out", str(tmp_path), "--json",
-            "-s", "camera.width=160", "-s", "camera.height=120", "-s", f"agent.turn_deg={TURN_15}"]
+            "-s", "camera.res_factor=12", "-s", f"agent.turn_deg={TURN_15}"]
     res = CliRunner().invoke(app, args)
     assert res.exit_code == 0, res.output
     rows = [json.loads(line) for line in res.output.splitlines() if line.startswith("{")]

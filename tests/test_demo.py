@@ -11,7 +11,9 @@ from typer.testing import CliRunner
 
 from compassnav.cli.main import app
 
-SMALL = ["--set", "sim.camera.width=160", "--set", "sim.camera.height=120"]
+# habitat's benchmark view: under the authors' wide view (131 deg) most IIN goal images
+# fail the 2% goal-coverage filter (issue 9 follow-up), and the demo samples one IIN episode
+SMALL = ["--set", "sim.profile=habitat-objectnav", "--set", "sim.camera.width=160", "--set", "sim.camera.height=120"]
 
 
 @pytest.mark.slow

@@ -19,7 +19,7 @@ from compassnav.sim.procedural.scenes import scene_id
 from compassnav.sim.protocol import Simulator
 from compassnav.sim.types import Pose, PrimitiveAction
 
-SMALL = ["camera.width=160", "camera.height=120"]
+SMALL = ["camera.res_factor=12"]
 
 
 @pytest.fixture(scope="module")
@@ -38,8 +38,8 @@ def test_simulator_satisfies_protocol_and_observes(sim) -> None:
     pose = _start(sim)
     obs = sim.reset_to(scene_id("val", 0), pose)
     assert isinstance(sim, Simulator)
-    assert obs.rgb.shape == (120, 160, 3) and obs.rgb.dtype == np.uint8
-    assert obs.depth.shape == (120, 160) and obs.depth.dtype == np.float32
+    assert obs.rgb.shape == (90, 160, 3) and obs.rgb.dtype == np.uint8
+    assert obs.depth.shape == (90, 160) and obs.depth.dtype == np.float32
     assert obs.instance.dtype == np.int32
     assert np.all(obs.depth > 0), "a closed house returns depth everywhere"
     ids = set(np.unique(obs.instance)) - {0}
