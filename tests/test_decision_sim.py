@@ -194,6 +194,15 @@ def test_decide_cli_json_shows_escape_steps(tmp_path):
     for r in rows:
         if r["chosen_id"] != ESCAPE_ID:
             assert r["escape"] is None and 0 <= r["chosen_id"] < len(r["candidates"])
+    # each candidate's numbered disc in pixels of the saved image, whole inside it
+    from PIL import Image
+
+    for r in rows:
+        w, h = r["image_size"]
+        assert Image.open(r["image"]).size == (w, h) == (160, 90)
+        for c in r["candidates"]:
+            u, v = c["pixel"]
+            assert 0 < u < w - 1 and 0 < v < h - 1
 
 
 TURN_15 = 15.0  # not the paper's 30: a setting only the simulator's config carries

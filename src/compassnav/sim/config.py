@@ -12,7 +12,6 @@ from pydantic import BaseModel, Field, model_validator
 from compassnav.config import StrictModel
 from compassnav.sim.types import Camera, CameraIntrinsics
 
-
 VIEW_PROFILES: dict[str, dict[str, dict[str, object]]] = {
     # The authors' decision view (their Navigation/ config, FACTS.md "The authors'
     # navigation loop"): the model was trained and evaluated on this camera.

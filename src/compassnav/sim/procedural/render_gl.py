@@ -15,8 +15,6 @@ not recovered from the non-linear depth buffer.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from compassnav.sim.mesh import SceneMesh
