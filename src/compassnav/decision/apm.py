@@ -34,11 +34,10 @@ from compassnav.decision.config import ActionProposalConfig
 from compassnav.decision.explore_map import ExploredMap
 from compassnav.decision.geometry import (
     bottom_edge_thetas,
-    check_depth_shape,
     corridor_limit,
+    depth_image,
     free_ranges,
     obstacle_ranges,
-    sanitize_depth,
     trace_rays,
 )
 from compassnav.sim.types import Camera, Pose
@@ -56,8 +55,7 @@ class RayCast:
 def cast_rays(depth: np.ndarray, camera: Camera, config: ActionProposalConfig) -> RayCast:
     """Trace ``num_rays`` floor rays along their image lines and return the ones in view
     (at least ``edge_margin`` x width from the side edges)."""
-    d = sanitize_depth(depth)
-    check_depth_shape(d, camera)
+    d = depth_image(depth, camera)
     k = camera.intrinsics
     half = config.ray_fov_factor * k.hfov / 2.0
     thetas = np.linspace(-half, half, config.num_rays)

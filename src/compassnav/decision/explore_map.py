@@ -23,9 +23,8 @@ import numpy as np
 from compassnav.decision.config import ExploredMapConfig
 from compassnav.decision.geometry import (
     bottom_edge_thetas,
-    check_depth_shape,
+    depth_image,
     free_ranges,
-    sanitize_depth,
     trace_rays,
 )
 from compassnav.sim.navgrid import NavigableGrid
@@ -129,8 +128,7 @@ class ExploredMap:
         NaN / inf / zero depth is treated as no return (never floor). Never raises for bad
         pixel values; raises ValueError only for a depth array of the wrong shape.
         """
-        d = sanitize_depth(depth)
-        check_depth_shape(d, camera)
+        d = depth_image(depth, camera)
         cols = np.unique(np.linspace(0, camera.width - 1, self.config.num_columns).round().astype(np.int64))
         thetas = bottom_edge_thetas(camera, cols)  # the rays through the bottom edge's columns
         ranges = free_ranges(d, camera, trace_rays(camera, thetas), self.config.height_tolerance).free

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import lru_cache
 from typing import NamedTuple
 
 import numpy as np
@@ -35,11 +36,16 @@ def sanitize_depth(depth: np.ndarray) -> np.ndarray:
     return np.where(np.isfinite(d) & (d > 0.0), d, np.float32(0.0))
 
 
-def check_depth_shape(depth: np.ndarray, camera: Camera) -> None:
-    """Raise ValueError unless ``depth`` is (H, W) of ``camera``'s image."""
+def depth_image(depth: np.ndarray, camera: Camera) -> np.ndarray:
+    """``depth`` as float32 (no copy when it already is), or ValueError unless it is the
+    (H, W) image of ``camera``. Bad values stay: :func:`free_ranges` reads only its sample
+    pixels and treats NaN, inf, 0 and negatives there as no return (never floor), so a
+    frame costs no pass over the whole image."""
+    d = np.asarray(depth, dtype=np.float32)
     k = camera.intrinsics
-    if depth.shape != (k.height, k.width):
-        raise ValueError(f"depth shape {depth.shape} does not match the camera's {k.height}x{k.width} image")
+    if d.ndim != 2 or d.shape != (k.height, k.width):
+        raise ValueError(f"depth shape {d.shape} does not match the camera's {k.height}x{k.width} image")
+    return d
 
 
 def ray_lines(camera: Camera, thetas: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -62,31 +68,46 @@ def bottom_edge_thetas(camera: Camera, columns: np.ndarray) -> np.ndarray:
 
 @dataclass(frozen=True)
 class RayTrace:
-    """Sample pixels of K floor rays along their image lines, bottom-up.
+    """Sample pixels of K floor rays along their image lines, bottom-up, with what the
+    navigability test needs precomputed (a trace depends only on the camera and the rays,
+    so :func:`trace_rays` caches it and a frame pays only for the depth lookups).
 
-    ``rows`` / ``cols`` are (S, K) integer pixels; sample i of ray k is real when
-    ``i < count[k]`` (rays have different lengths in the image; 0 = not in view)."""
+    ``rows`` / ``cols`` are (S, K) integer pixels and ``flat`` their index into the
+    flattened image; sample i of ray k is real when ``valid[i, k]`` (``i < count[k]``:
+    rays have different lengths in the image; 0 = not in view). A sample with z-depth D
+    sees a surface ``height + D * slope`` above the floor (:meth:`Camera.height_slope`)."""
 
     rows: np.ndarray
     cols: np.ndarray
     count: np.ndarray
-
-    @property
-    def valid(self) -> np.ndarray:
-        return np.arange(self.rows.shape[0])[:, None] < self.count[None, :]
+    flat: np.ndarray
+    slope: np.ndarray
+    valid: np.ndarray
 
     def select(self, keep: np.ndarray) -> RayTrace:
         """The trace of the rays where ``keep`` (a bool mask over K) is true."""
-        return RayTrace(self.rows[:, keep], self.cols[:, keep], self.count[keep])
+        return RayTrace(*(a[:, keep] if a.ndim == 2 else a[keep] for a in (
+            self.rows, self.cols, self.count, self.flat, self.slope, self.valid)))
+
+
+TRACE_CACHE_SIZE = 16
+"""Traces kept per process: the APM's rays, its agent-width scan and the explored map's fan
+for a few cameras."""
 
 
 def trace_rays(camera: Camera, thetas: np.ndarray, margin: float = 0.0) -> RayTrace:
     """Sample each floor ray's image line where it lies inside the image and at least
     ``margin`` pixels from the left and right edges, one sample per pixel step along the
     line's major axis (VLMNav), starting at the bottom edge (or at the foot, if in view)."""
+    key = tuple(np.asarray(thetas, dtype=np.float64).tolist())
+    return _trace(camera, key, float(margin))
+
+
+@lru_cache(maxsize=TRACE_CACHE_SIZE)
+def _trace(camera: Camera, thetas_key: tuple[float, ...], margin: float) -> RayTrace:
     k = camera.intrinsics
     h, w = k.height, k.width
-    thetas = np.asarray(thetas, dtype=np.float64)
+    thetas = np.asarray(thetas_key, dtype=np.float64)
     u_v, c = ray_lines(camera, thetas)
     v_h = camera.horizon_v
     a = u_v - v_h * c  # u(v) = a + c v
@@ -108,7 +129,13 @@ def trace_rays(camera: Camera, thetas: np.ndarray, margin: float = 0.0) -> RayTr
     u = a[None, :] + c[None, :] * v
     rows = np.clip(np.floor(v), 0, h - 1).astype(np.int64)
     cols = np.clip(np.floor(u), 0, w - 1).astype(np.int64)
-    return RayTrace(rows, cols, count)
+    # camera.point_height(row + 0.5, D) = height + D * slope, in float32 as the image
+    slope = camera.height_slope(rows.astype(np.float32) + np.float32(0.5), np.float32)
+    valid = np.arange(s)[:, None] < count[None, :]
+    trace = RayTrace(rows, cols, count, rows * w + cols, slope.astype(np.float32), valid)
+    for arr in (trace.rows, trace.cols, trace.count, trace.flat, trace.slope, trace.valid):
+        arr.setflags(write=False)  # shared through the cache
+    return trace
 
 
 def horizontal_range(camera: Camera, rows: np.ndarray, cols: np.ndarray, depth: np.ndarray) -> np.ndarray:
@@ -146,25 +173,27 @@ def free_ranges(
     the length is the distance of the last floor sample before the stop. A ray whose
     first sample is not floor (an obstacle nearer than the nearest visible floor), or
     that has fewer than ``window`` samples in view, has length 0.
-    ``depth`` must be sanitised (:func:`sanitize_depth`).
+    Bad depth values (NaN, inf, 0, negative) are no return.
     """
     k = trace.count.shape[0]
     if k == 0 or trace.rows.shape[0] == 0:
         return FreeRanges(np.zeros(k), np.zeros(k), np.zeros(k, dtype=bool))
     s = trace.rows.shape[0]
-    valid = trace.valid
-    d = depth[trace.rows, trace.cols]
-    height = camera.point_height(trace.rows.astype(np.float32) + np.float32(0.5), d)
-    nav = (np.abs(height) < np.float32(height_tolerance)) & (d > 0.0) & valid
+    d = depth.reshape(-1).take(trace.flat)
+    d = np.where(np.isfinite(d) & (d > 0.0), d, np.float32(0.0))  # no return (sanitize_depth)
+    height = np.float32(camera.height) + d * trace.slope  # Camera.point_height, slope precomputed
+    nav = (np.abs(height) < np.float32(height_tolerance)) & (d > 0.0) & trace.valid
     win = min(window, s)
-    csum = np.concatenate([np.zeros((1, k), dtype=np.int32), np.cumsum(nav, axis=0, dtype=np.int32)])
-    win_sum = csum[win:] - csum[:-win]  # (s - win + 1, K): window starting at each sample
+    counts = nav.view(np.int8)
+    win_sum = counts[: s - win + 1].copy()  # (s - win + 1, K): floor samples in each window
+    for j in range(1, win):
+        win_sum += counts[j : s - win + 1 + j]
     starts = np.arange(s - win + 1)[:, None]
     blocked = (win_sum < min(min_navigable, win)) & (starts <= (trace.count - win)[None, :])
     ended = blocked.any(axis=0)
     stop = np.where(ended, np.argmax(blocked, axis=0), trace.count - 1)
-    idx = np.arange(s)[:, None]
-    last = np.where(nav & (idx <= stop[None, :]), idx, -1).max(axis=0)
+    idx = np.arange(s, dtype=np.int32)[:, None]
+    last = np.where(nav & (idx <= stop[None, :]), idx, np.int32(-1)).max(axis=0)
     ok = nav[0] & (last >= 0) & (trace.count >= win)
     pick = np.maximum(last, 0)
     cols = np.arange(k)

@@ -154,13 +154,19 @@ class Camera:
     def point_height(self, v: np.ndarray, depth: np.ndarray) -> np.ndarray:
         """Height above the floor of the surface seen at row coordinate ``v`` with z-depth
         ``depth`` (VLMNav ``depth_to_height`` with the full camera pose; columns do not
-        matter without roll). Keeps ``depth``'s dtype (float32 images stay float32)."""
+        matter without roll): ``height + depth * height_slope(v)``. Keeps ``depth``'s
+        float dtype (float32 images stay float32)."""
         d = np.asarray(depth)
-        dt = d.dtype if d.dtype.kind == "f" else np.float64
+        dt = d.dtype if d.dtype.kind == "f" else np.dtype(np.float64)
+        return dt.type(self.height) + d.astype(dt, copy=False) * self.height_slope(v, dt)
+
+    def height_slope(self, v: np.ndarray, dtype=np.float64) -> np.ndarray:
+        """Metres of height per metre of z-depth at row coordinate ``v``:
+        ``sin(pitch) - (v - cy) / fy * cos(pitch)`` (``-(v - cy) / fy`` when level)."""
+        dt = np.dtype(dtype)
         k = self.intrinsics
-        slope = (np.asarray(v, dtype=dt) - dt.type(k.cy)) / dt.type(k.fy)
-        c, s = dt.type(math.cos(self.pitch)), dt.type(math.sin(self.pitch))
-        return dt.type(self.height) + d * (s - slope * c)
+        yc = (np.asarray(v, dtype=dt) - dt.type(k.cy)) / dt.type(k.fy)
+        return dt.type(math.sin(self.pitch)) - yc * dt.type(math.cos(self.pitch))
 
     def pixel_rays(self) -> tuple[np.ndarray, np.ndarray]:
         """Per pixel centre, the (right, up) camera-frame offsets of a ray with unit
