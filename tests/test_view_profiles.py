@@ -96,3 +96,20 @@ def test_overlay_at_1920x1080_scales_and_keeps_discs_whole():
         u, v = px.label
         assert (img[v, u - rad // 2: u + rad // 2] > 200).all(axis=-1).any()
         assert img[v, u + rad, 0] > 200 and img[v, u + rad, 1] < 80
+
+
+def test_profile_is_fixed_once_built_and_sections_stay_models():
+    """The profile is resolved into camera/agent when the config is built: assigning it
+    later would silently leave the camera as it was, so it is refused; assigning another
+    field keeps the resolved sections as models."""
+    from pydantic import ValidationError
+
+    from compassnav.sim.config import CameraConfig
+
+    c = SimConfig()
+    with pytest.raises(ValidationError, match="profile"):
+        c.profile = "habitat-objectnav"
+    c.renderer = "ray"
+    assert isinstance(c.camera, CameraConfig) and c.camera.width == 1920
+    built = SimConfig(profile="habitat-objectnav", camera=CameraConfig(width=160))
+    assert (built.camera.width, built.camera.height, built.camera.hfov_deg) == (160, 480, 79.0)

@@ -92,16 +92,22 @@ def _section(value: object) -> dict[str, object] | None:
     return dict(value) if isinstance(value, dict) else None
 
 
+_SECTIONS: dict[str, type[StrictModel]] = {"camera": CameraConfig, "agent": AgentConfig}
+
+
 def apply_profile(data: dict[str, object]) -> dict[str, object]:
     """``data`` (a SimConfig's input) with its profile's camera and agent values filled in
     under the explicit ones; image size = the profile's // ``res_factor`` unless given.
-    An unknown profile is left for field validation to refuse (naming ``profile``)."""
+    A section given as a model stays a model (pydantic validates dicts, but on assignment
+    it keeps what this returns). An unknown profile is left for field validation to refuse
+    (naming ``profile``)."""
     profile = data.get("profile", DEFAULT_PROFILE)
     if not isinstance(profile, str) or profile not in VIEW_PROFILES:
         return data
     out = dict(data)
     for name, values in VIEW_PROFILES[profile].items():
-        given = _section(out.get(name, {}))
+        raw = out.get(name, {})
+        given = _section(raw)
         if given is None:
             continue  # not a mapping: field validation names it
         merged = {**values, **given}
@@ -111,7 +117,7 @@ def apply_profile(data: dict[str, object]) -> dict[str, object]:
                 for key in ("width", "height"):
                     if key not in given:
                         merged[key] = int(values[key]) // factor
-        out[name] = merged
+        out[name] = _SECTIONS[name].model_validate(merged) if isinstance(raw, BaseModel) else merged
     return out
 
 
@@ -151,6 +157,7 @@ class SimConfig(StrictModel):
 
     profile: ViewProfile = Field(
         DEFAULT_PROFILE,
+        frozen=True,  # resolved into camera/agent when the config is built: set it there
         description="view profile: 'compassnav' = the authors' decision view (1.5 m, pitch -0.45 rad, "
         "131 deg, 1920x1080 / res_factor, radius 0.17 m, sliding on); 'habitat-objectnav' = habitat's "
         "ObjectNav benchmark (0.88 m, level, 79 deg, 640x480, radius 0.18 m, sliding off)",
