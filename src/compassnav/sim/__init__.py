@@ -7,13 +7,21 @@ ids and splits, and :func:`make_simulator`, which builds the backend a config as
 :mod:`compassnav.sim.procedural.episode_sets`, grid kinematics in :mod:`compassnav.sim.kinematics`.
 """
 
-from compassnav.sim.config import AgentConfig, CameraConfig, EpisodeConfig, HouseConfig, SimConfig
+from compassnav.sim.config import (
+    VIEW_PROFILES,
+    AgentConfig,
+    CameraConfig,
+    EpisodeConfig,
+    HouseConfig,
+    SimConfig,
+)
 from compassnav.sim.factory import make_simulator
 from compassnav.sim.navgrid import NavigableGrid
 from compassnav.sim.procedural.scenes import SPLIT_RANGES, parse_scene_id, scene_id
 from compassnav.sim.protocol import Simulator
 from compassnav.sim.types import (
     GOAL_CATEGORIES,
+    Camera,
     CameraIntrinsics,
     Episode,
     Observation,
@@ -27,7 +35,9 @@ from compassnav.sim.types import (
 __all__ = [
     "GOAL_CATEGORIES",
     "SPLIT_RANGES",
+    "VIEW_PROFILES",
     "AgentConfig",
+    "Camera",
     "CameraConfig",
     "CameraIntrinsics",
     "Episode",
