@@ -40,8 +40,8 @@ from compassnav.sim.config import SimConfig
 from compassnav.sim.episodes import sample_objectnav_episodes
 from compassnav.sim.geodesic_reference import VisibilityGraph, free_region_from_grid
 from compassnav.sim.navgrid import NavigableGrid
-from compassnav.sim.procedural.simulator import ProceduralSimulator
 from compassnav.sim.procedural.scenes import scene_id
+from compassnav.sim.procedural.simulator import ProceduralSimulator
 
 MIN_REF_DISTANCE_M = 0.5
 """Relative errors are taken only where the exact distance exceeds this: a few centimetres
@@ -117,9 +117,9 @@ def main() -> None:
     ap.add_argument("--ref-decisions", type=int, default=25, help="decisions per episode scoring the field against the exact reference")
     ap.add_argument("--astar-decisions", type=int, default=4, help="decisions per episode annotated (timed and scored) with per-candidate A*")
     ap.add_argument("--no-prune", action="store_true", help="A*: search every view point, no straight-line pruning")
-    ap.add_argument("--width", type=int, default=160)
+    ap.add_argument("--res-factor", type=int, default=12, help="the default view's 1920x1080 divided by this (12: 160x90)")
     args = ap.parse_args()
-    cfg = SimConfig.model_validate({"camera": {"width": args.width, "height": args.width * 3 // 4}})
+    cfg = SimConfig.model_validate({"camera": {"res_factor": args.res_factor}})
     sim = ProceduralSimulator(cfg)
     rng = np.random.default_rng(0)
     t_field = 0.0  # seconds, all candidates of all episodes

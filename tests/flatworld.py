@@ -32,6 +32,7 @@ from compassnav.sim.geodesic import DistanceFieldCache
 from compassnav.sim.kinematics import Kinematics
 from compassnav.sim.navgrid import NavigableGrid
 from compassnav.sim.types import (
+    Camera,
     CameraIntrinsics,
     Episode,
     Observation,
@@ -280,7 +281,10 @@ class FlatWorldSimulator:
     """A :class:`~compassnav.sim.protocol.Simulator` over flat floors and occupancy maps."""
 
     def __init__(self, config: SimConfig | None = None, maps: Mapping[str, FlatMap] | None = None) -> None:
-        self.config = config or SimConfig()
+        self.config = config or SimConfig(profile="habitat-objectnav")
+        if self.config.camera.pitch_rad != 0.0:
+            raise ValueError("the flat world renders a level camera only: use profile 'habitat-objectnav' "
+                             f"or camera.pitch_rad=0 (got {self.config.camera.pitch_rad})")
         self._intrinsics = self.config.camera.intrinsics()
         self._maps = dict(maps) if maps is not None else default_maps()
         self._built: dict[str, FlatScene] = {}
@@ -291,12 +295,8 @@ class FlatWorldSimulator:
 
     # -- the camera and the task
     @property
-    def intrinsics(self) -> CameraIntrinsics:
-        return self._intrinsics
-
-    @property
-    def camera_height(self) -> float:
-        return self.config.camera.height_m
+    def camera(self) -> Camera:
+        return Camera(self._intrinsics, self.config.camera.height_m, 0.0)
 
     @property
     def success_distance(self) -> float:
@@ -363,7 +363,7 @@ class FlatWorldSimulator:
         return self.render_at(self._pose)
 
     def render_at(self, pose: Pose) -> Observation:
-        rgb, depth, instance = raycast(self._loaded(), self._intrinsics, self.camera_height, pose)
+        rgb, depth, instance = raycast(self._loaded(), self._intrinsics, self.config.camera.height_m, pose)
         self.renders += 1
         return Observation(rgb=rgb, depth=depth, instance=instance, pose=pose)
 

@@ -19,7 +19,7 @@ from compassnav.data.gendata import GenDataAgent
 from compassnav.data.schema import validate_sample
 from compassnav.decision.apm import cast_rays
 from compassnav.decision.config import ActionProposalConfig
-from compassnav.decision.geometry import column_to_theta
+from compassnav.decision.geometry import bottom_edge_thetas
 from compassnav.rollout import oracle_greedy, summarize
 from compassnav.sim.config import AgentConfig, CameraConfig, SimConfig
 from compassnav.sim.episodes import sample_objectnav_episodes
@@ -29,7 +29,7 @@ from compassnav.sim.protocol import Simulator
 from compassnav.sim.types import Observation, Pose, PrimitiveAction
 from flatworld import WALL_HEIGHT, FlatWorldSimulator, empty_room
 
-SMALL = SimConfig(camera=CameraConfig(width=160, height=120))
+SMALL = SimConfig(profile="habitat-objectnav", camera=CameraConfig(width=160, height=120))
 ROOM = 10.0  # empty_room(): inner faces at x, y = 0.2 and 10.2
 LO, HI = 0.2, 0.2 + ROOM
 
@@ -48,7 +48,7 @@ def _episodes(sim: FlatWorldSimulator, scene: str, k: int, seed: int = 0, cache=
 
 
 def _check_obs(obs: Observation, sim: FlatWorldSimulator, pose: Pose) -> None:
-    h, w = sim.intrinsics.height, sim.intrinsics.width
+    h, w = sim.camera.intrinsics.height, sim.camera.intrinsics.width
     assert obs.rgb.shape == (h, w, 3) and obs.rgb.dtype == np.uint8
     assert obs.depth.shape == (h, w) and obs.depth.dtype == np.float32
     assert obs.instance.shape == (h, w) and obs.instance.dtype == np.int32
@@ -72,8 +72,8 @@ def test_the_flat_world_imports_nothing_from_the_procedural_backend() -> None:
 def test_every_protocol_member_behaves() -> None:
     sim = FlatWorldSimulator(SMALL)
     assert sim.scene_id == "" and sim.render_info() == {"renderer": "flatworld-raycast"}
-    assert sim.success_distance == 1.0 and sim.camera_height == SMALL.camera.height_m
-    assert sim.intrinsics == SMALL.camera.intrinsics()
+    assert sim.success_distance == 1.0 and sim.camera.height == SMALL.camera.height_m
+    assert sim.camera == SMALL.camera.camera()
     assert list(sim.scenes("val")) == ["flat/val/0", "flat/val/1"] and list(sim.scenes("train")) == ["flat/train/0"]
     with pytest.raises(ValueError, match="split"):
         sim.scenes("test")
@@ -136,7 +136,7 @@ def test_instance_ids_and_colours_mark_the_goal_objects(sim: FlatWorldSimulator)
         obs = sim.render_at(Pose(float(vp[0]), float(vp[1]), yaw))
         mask = obs.instance == o.id
         assert mask.sum() > 20, o.category  # a view point sees its object, in the image centre
-        assert mask[:, sim.intrinsics.width // 2].any()
+        assert mask[:, sim.camera.intrinsics.width // 2].any()
         assert set(np.unique(obs.instance)) <= {0} | {x.id for x in sim.objects}
         colours = obs.rgb[mask].astype(int)
         assert (colours.max(axis=0) - colours.min(axis=0)).max() < 80  # one shaded category colour
@@ -159,11 +159,11 @@ def test_depth_is_analytic_z_depth_on_an_empty_floor(yaw: float) -> None:
     sim = FlatWorldSimulator(SMALL, maps={"flat/val/0": empty_room(ROOM, ROOM)})
     x, y = 7.2, 5.2
     obs = sim.reset_to("flat/val/0", Pose(x, y, yaw))
-    k = sim.intrinsics
-    hcam = sim.camera_height
+    k = sim.camera.intrinsics
+    hcam = sim.camera.height
     lat = (np.arange(k.width) + 0.5 - k.cx) / k.fx
     slope = (np.arange(k.height) + 0.5 - k.cy) / k.fy
-    theta = column_to_theta(np.arange(k.width), k)
+    theta = bottom_edge_thetas(sim.camera, np.arange(k.width))  # level camera: each column's own ray
     wall_r = _room_range(x, y, yaw + theta)  # (W,)
     with np.errstate(divide="ignore"):
         floor_r = np.where(slope[:, None] > 0, hcam * np.sqrt(1 + lat**2)[None, :] / slope[:, None], np.inf)
@@ -189,14 +189,13 @@ def test_apm_free_ranges_reach_the_wall(yaw: float) -> None:
     sim = FlatWorldSimulator(SMALL, maps={"flat/val/0": empty_room(ROOM, ROOM)})
     x, y = 7.2, 5.2
     obs = sim.reset_to("flat/val/0", Pose(x, y, yaw))
-    rays = cast_rays(obs.depth, sim.intrinsics, sim.camera_height, ActionProposalConfig(agent_radius=0.0))
+    rays = cast_rays(obs.depth, sim.camera, ActionProposalConfig(agent_radius=0.0))
     assert len(rays.thetas) > 20
-    expected = _room_range(x, y, yaw + column_to_theta(rays.columns, sim.intrinsics))
+    expected = _room_range(x, y, yaw + bottom_edge_thetas(sim.camera, rays.columns))
     np.testing.assert_allclose(rays.ranges, expected, rtol=1e-4)
-    assert np.abs(column_to_theta(rays.columns, sim.intrinsics) - rays.thetas).max() < 0.02
+    assert np.abs(bottom_edge_thetas(sim.camera, rays.columns) - rays.thetas).max() < 0.02
     # with the agent's width, rays near a side wall only get shorter, never longer
-    wide = cast_rays(obs.depth, sim.intrinsics, sim.camera_height,
-                     ActionProposalConfig(agent_radius=SMALL.agent.radius))
+    wide = cast_rays(obs.depth, sim.camera, ActionProposalConfig(agent_radius=SMALL.agent.radius))
     assert (wide.ranges <= rays.ranges + 1e-9).all()
 
 
@@ -247,7 +246,7 @@ def test_a_gendata_unit_runs_on_the_flat_world() -> None:
 
 def test_kinematics_follow_the_agent_config() -> None:
     agent = AgentConfig(turn_deg=15.0, forward_step=0.1)
-    sim = FlatWorldSimulator(SimConfig(camera=SMALL.camera, agent=agent), maps={"flat/val/0": empty_room(4.0, 4.0)})
+    sim = FlatWorldSimulator(SimConfig(profile="habitat-objectnav", camera=SMALL.camera, agent=agent), maps={"flat/val/0": empty_room(4.0, 4.0)})
     sim.reset_to("flat/val/0", Pose(2.0, 2.0, 0.0))
     assert sim.step(PrimitiveAction.TURN_LEFT).observation.pose.yaw == pytest.approx(math.radians(15.0))
     res = sim.step(PrimitiveAction.MOVE_FORWARD)
@@ -270,7 +269,7 @@ def test_a_whole_generate_run_on_the_second_backend(tmp_path) -> None:
 
     cfg = load_config(GenDataConfig, None, [
         "sim.backend=flatworld:FlatWorldSimulator", "split=val", "episodes_per_scene=2",
-        "sim.camera.width=160", "sim.camera.height=120",
+        "sim.profile=habitat-objectnav", "sim.camera.width=160", "sim.camera.height=120",
     ])
     manifest = generate_dataset(cfg, episodes=4, seed=0, out=tmp_path / "ds")
     assert manifest["counts"]["units_failed"] == 0 and manifest["counts"]["samples"] > 0

@@ -22,7 +22,7 @@ from compassnav.sim.types import Pose, PrimitiveAction
 
 @pytest.fixture(scope="module")
 def sim():
-    s = ProceduralSimulator(SimConfig.model_validate({"camera": {"width": 160, "height": 120}}))
+    s = ProceduralSimulator(SimConfig.model_validate({"camera": {"res_factor": 12}}))
     yield s
     s.close()
 
@@ -39,8 +39,8 @@ def test_candidates_navigable_and_reachable_or_collision_reported(sim):
             pose = Pose(float(p[0]), float(p[1]), float(rng.uniform(-math.pi, math.pi)))
             obs = sim.reset_to(sid, pose)
             emap = ExploredMap.for_navgrid(house.navgrid)
-            emap.update(obs.depth, sim.intrinsics, sim.camera_height, pose)
-            cands = propose(obs.depth, sim.intrinsics, sim.camera_height, pose, emap)
+            emap.update(obs.depth, sim.camera, pose)
+            cands = propose(obs.depth, sim.camera, pose, emap)
             assert [c.id for c in cands] == list(range(len(cands)))
             landings = np.array([c.landing for c in cands[1:]]).reshape(-1, 2)
             nav = house.navgrid.is_navigable(landings)
@@ -86,8 +86,8 @@ def test_greedy_reached_points_match_the_simulator_even_when_parked_at_a_wall(si
                 here = Pose(sim.pose.x, sim.pose.y, float(yaw))
                 obs = sim.reset_to(sid, here)
                 emap = ExploredMap.for_navgrid(house.navgrid)
-                emap.update(obs.depth, sim.intrinsics, sim.camera_height, here)
-                cands = propose(obs.depth, sim.intrinsics, sim.camera_height, here, emap)
+                emap.update(obs.depth, sim.camera, here)
+                cands = propose(obs.depth, sim.camera, here, emap)
                 ends = reached_points(sim.kinematics, cands, here)
                 if yaw == -math.pi:  # the oracle's reached-point annotation: same dry run
                     goal = free[:1]
@@ -145,7 +145,7 @@ def test_gendata_follows_the_same_greedy_policy(sim):
     from compassnav.data.config import GenDataConfig
     from compassnav.data.parallel import UnitRunner
 
-    gcfg = load_config(GenDataConfig, None, ["sim.camera.width=160", "sim.camera.height=120", "split=val",
+    gcfg = load_config(GenDataConfig, None, ["sim.camera.res_factor=12", "split=val",
                                              "episodes_per_scene=1", "backtracking.enabled=false"])
     runner = UnitRunner(gcfg, seed=0)
     cache = DistanceFieldCache()
@@ -182,7 +182,7 @@ def test_decide_cli_json_shows_escape_steps(tmp_path):
     from compassnav.cli.main import app
 
     args = ["decide", "--split", "val", "--episode", "0", "--steps", "6", "--out", str(tmp_path), "--json",
-            "-s", "camera.width=160", "-s", "camera.height=120"]
+            "-s", "camera.res_factor=12"]
     res = CliRunner().invoke(app, args)
     assert res.exit_code == 0, res.output
     rows = [json.loads(line) for line in res.output.splitlines() if line.startswith("{")]
@@ -194,6 +194,15 @@ def test_decide_cli_json_shows_escape_steps(tmp_path):
     for r in rows:
         if r["chosen_id"] != ESCAPE_ID:
             assert r["escape"] is None and 0 <= r["chosen_id"] < len(r["candidates"])
+    # each candidate's numbered disc in pixels of the saved image, whole inside it
+    from PIL import Image
+
+    for r in rows:
+        w, h = r["image_size"]
+        assert Image.open(r["image"]).size == (w, h) == (160, 90)
+        for c in r["candidates"]:
+            u, v = c["pixel"]
+            assert 0 < u < w - 1 and 0 < v < h - 1
 
 
 TURN_15 = 15.0  # not the paper's 30: a setting only the simulator's config carries
@@ -210,7 +219,7 @@ def test_greedy_moves_and_predicts_with_the_simulators_turn_size():
     """Turn and step sizes come from the simulator: on a 15-degree simulator the agent
     executes 15-degree turns, and the point it predicted for the chosen action (its
     ``reached_distances``) is where the simulator put it."""
-    s = ProceduralSimulator(SimConfig.model_validate({"camera": {"width": 160, "height": 120},
+    s = ProceduralSimulator(SimConfig.model_validate({"camera": {"res_factor": 12},
                                                       "agent": {"turn_deg": TURN_15}}))
     try:
         sid = scene_id("val", 1)
@@ -245,7 +254,7 @@ def test_decide_cli_uses_the_simulators_turn_size(tmp_path):
     from compassnav.cli.main import app
 
     args = ["decide", "--split", "val", "--episode", "1", "--steps", "6", "--out", str(tmp_path), "--json",
-            "-s", "camera.width=160", "-s", "camera.height=120", "-s", f"agent.turn_deg={TURN_15}"]
+            "-s", "camera.res_factor=12", "-s", f"agent.turn_deg={TURN_15}"]
     res = CliRunner().invoke(app, args)
     assert res.exit_code == 0, res.output
     rows = [json.loads(line) for line in res.output.splitlines() if line.startswith("{")]

@@ -102,7 +102,7 @@ def test_measures_check_their_dependencies_once():
 # ------------------------------------------------------------------ the runner
 @pytest.fixture(scope="module")
 def flat():
-    sim = FlatWorldSimulator(SimConfig.model_validate({"camera": {"width": 160, "height": 120}}))
+    sim = FlatWorldSimulator(SimConfig.model_validate({"profile": "habitat-objectnav", "camera": {"width": 160, "height": 120}}))
     sid = sim.scenes("val")[0]
     sim.load_scene(sid)
     eps = sample_objectnav_episodes(sid, sim.navgrid, sim.objects, 3, 0, sim.config.episodes,

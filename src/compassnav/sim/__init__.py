@@ -8,12 +8,20 @@ procedural houses by default, imported only then; their scene ids and splits liv
 :mod:`compassnav.sim.procedural.episode_sets`, grid kinematics in :mod:`compassnav.sim.kinematics`.
 """
 
-from compassnav.sim.config import AgentConfig, CameraConfig, EpisodeConfig, HouseConfig, SimConfig
+from compassnav.sim.config import (
+    VIEW_PROFILES,
+    AgentConfig,
+    CameraConfig,
+    EpisodeConfig,
+    HouseConfig,
+    SimConfig,
+)
 from compassnav.sim.factory import make_simulator
 from compassnav.sim.navgrid import NavigableGrid
 from compassnav.sim.protocol import Simulator
 from compassnav.sim.types import (
     GOAL_CATEGORIES,
+    Camera,
     CameraIntrinsics,
     Episode,
     Observation,
@@ -26,7 +34,9 @@ from compassnav.sim.types import (
 
 __all__ = [
     "GOAL_CATEGORIES",
+    "VIEW_PROFILES",
     "AgentConfig",
+    "Camera",
     "CameraConfig",
     "CameraIntrinsics",
     "Episode",
