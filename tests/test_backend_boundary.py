@@ -222,6 +222,11 @@ def test_episode_sampling_is_seeded(sim: FlatWorldSimulator) -> None:
     assert all(e.geodesic_distance >= SMALL.episodes.min_geodesic_m for e in a)
 
 
+def sim_navigable(sim: FlatWorldSimulator, scene: str, points: np.ndarray) -> np.ndarray:
+    sim.load_scene(scene)
+    return sim.navgrid.is_navigable(points)
+
+
 def test_a_gendata_unit_runs_on_the_flat_world() -> None:
     cfg = GenDataConfig(split="val", sim=SMALL)
     sim = FlatWorldSimulator(cfg.sim)
@@ -237,8 +242,12 @@ def test_a_gendata_unit_runs_on_the_flat_world() -> None:
     for s in samples:
         validate_sample(s)
         d = s.distances
-        assert all(v is not None and math.isfinite(v) for v in d), d
-        assert s.optimal_id == int(np.argmin(d)) and s.candidates[0].id == 0
+        # unreachable only where the landing point is off the floor (a default arrow into a wall)
+        landings = np.array([c.landing for c in s.candidates])
+        reachable = sim_navigable(sim, s.scene_id, landings)
+        assert [v is not None and math.isfinite(v) for v in d] == list(reachable), d
+        best = min(range(len(d)), key=lambda i: (math.inf if d[i] is None else d[i], i))
+        assert s.optimal_id == best and s.candidates[0].id == 0
         assert 0.0 <= s.certainty <= 1.0 and s.scene_id.startswith("flat/val/")
         img = Image.open(io.BytesIO(s.image))
         assert img.size == (160, 120) and np.asarray(img.convert("RGB")).std() > 5

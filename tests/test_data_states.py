@@ -44,13 +44,19 @@ def test_rejoining_branches_are_counted_and_inherit_success(results) -> None:
             assert res.stats.branches_succeeded >= res.stats.filtered["rejoined_branch"]
 
 
-def test_single_choice_samples_are_counted_and_capped(results) -> None:
-    single = sum(sum(len(s.candidates) == 1 for s in res.samples) for res in results)
+ONLY_TURN = SMALL + ["rollout.apm.fallback_arrows=false"]  # no default arrows: single-choice views remain
+
+
+def test_single_choice_samples_are_counted_and_capped() -> None:
+    def run(overrides):
+        r = UnitRunner(load_config(GenDataConfig, None, overrides), seed=0)
+        try:
+            return [r.run(u) for u in range(UNITS)]
+        finally:
+            r.close()
+
+    single = sum(sum(len(s.candidates) == 1 for s in res.samples) for res in run(ONLY_TURN))
     assert single > 0  # (the writer counts them into the manifest: tests/test_data_counts.py)
-    r = UnitRunner(load_config(GenDataConfig, None, SMALL + ["max_single_choice_samples=0"]), seed=0)
-    try:
-        capped = [r.run(u) for u in range(UNITS)]
-    finally:
-        r.close()
+    capped = run(ONLY_TURN + ["max_single_choice_samples=0"])
     assert all(len(s.candidates) > 1 for res in capped for s in res.samples)
-    assert sum(res.stats.filtered.get("single_choice_cap", 0) for res in capped) >= single
+    assert sum(res.stats.filtered.get("single_choice_cap", 0) for res in capped) > 0

@@ -47,6 +47,7 @@ def analytic_depth(k: CameraIntrinsics, walls: list[tuple[float, float, float]] 
 
 CFG = ActionProposalConfig()
 LINE = ActionProposalConfig(agent_radius=0.0)  # VLMNav's line rays, for exact ray geometry
+NO_FALLBACK = ActionProposalConfig(fallback_arrows=False)  # what the APM itself finds, no default arrows
 R = CFG.clearance  # the default agent's radius: the config derives it from the simulator
 
 
@@ -92,7 +93,7 @@ def test_ray_ranges_match_geometry():
 
 def test_facing_wall_only_turn_around():
     k = intr()
-    c = propose(analytic_depth(k, [(1.0, 0.0, 0.6)]), Camera(k, H_CAM), Pose(0, 0, 0))
+    c = propose(analytic_depth(k, [(1.0, 0.0, 0.6)]), Camera(k, H_CAM), Pose(0, 0, 0), config=NO_FALLBACK)
     assert [x.id for x in c] == [TURN_AROUND_ID]
 
 
@@ -100,7 +101,7 @@ def test_short_free_space_dropped_below_r_min():
     """Wall at 1.05 m: its base is floor-height within tolerance only for the lowest rows
     (r ~ 1.05, clipped 0.70 < r_min) -> dropped."""
     k = intr()
-    c = propose(analytic_depth(k, [(1.0, 0.0, 1.05)]), Camera(k, H_CAM), Pose(0, 0, 0))
+    c = propose(analytic_depth(k, [(1.0, 0.0, 1.05)]), Camera(k, H_CAM), Pose(0, 0, 0), config=NO_FALLBACK)
     assert all(x.r >= CFG.r_min for x in c[1:])
     assert [x.id for x in c] == [TURN_AROUND_ID]
 
@@ -131,7 +132,15 @@ def test_bad_depth_no_exception(bad):
     c = propose(d, Camera(k, H_CAM), Pose(1.0, 2.0, 0.5))
     assert c[0].id == 0
     allbad = np.full_like(d, bad)
-    assert [x.id for x in propose(allbad, Camera(k, H_CAM), Pose(0, 0, 0))] == [0]
+    only_turn = ActionProposalConfig(fallback_arrows=False)
+    assert [x.id for x in propose(allbad, Camera(k, H_CAM), Pose(0, 0, 0), config=only_turn)] == [0]
+    # the authors' rule (default): with nothing navigable, the four default arrows
+    fallback = propose(allbad, Camera(k, H_CAM), Pose(0, 0, 0))
+    half = k.hfov / 2
+    assert [x.id for x in fallback] == [0, 1, 2, 3, 4]
+    np.testing.assert_allclose([x.theta for x in fallback[1:]],
+                               [0.7 * half, math.radians(11.5), -math.radians(11.5), -0.7 * half])
+    assert all(x.r == 1.5 for x in fallback[1:])
 
 
 def test_bad_shape_raises():
@@ -142,6 +151,9 @@ def test_bad_shape_raises():
 
 def test_ids_contiguous_left_to_right_and_spacing():
     k = intr()
+    delta, big = CFG.spacing(k.hfov)
+    # VLMNav's rule: min_angle = HFOV in degrees / 360, read as radians
+    assert (delta, big) == pytest.approx((0.9 * math.degrees(k.hfov) / 360, 4 * math.degrees(k.hfov) / 360))
     rng = np.random.default_rng(1)
     for trial in range(30):
         walls = [(math.cos(a), math.sin(a), c) for a, c in zip(rng.uniform(-1.2, 1.2, 3), rng.uniform(1.3, 4.0, 3), strict=True)]
@@ -158,10 +170,10 @@ def test_ids_contiguous_left_to_right_and_spacing():
             np.testing.assert_allclose(a.landing, a.action.landing(pose))
             for b in c[1 + i + 1 :]:
                 gap = abs(a.theta - b.theta)
-                assert gap >= CFG.theta_delta - 1e-9
+                assert gap >= delta - 1e-9
                 if a.explored or b.explored:
                     # an explored action keeps theta_Delta from every other chosen action
-                    assert gap >= CFG.theta_Delta - 1e-9
+                    assert gap >= big - 1e-9
 
 
 def test_explored_actions_use_larger_spacing():
@@ -217,9 +229,11 @@ def test_config_rejects_contradicting_spacings_and_radii():
     from pydantic import ValidationError
 
     with pytest.raises(ValidationError, match="theta_Delta"):
-        ActionProposalConfig(theta_Delta=CFG.theta_delta / 2)
+        ActionProposalConfig(theta_delta=0.4, theta_Delta=0.2)
     with pytest.raises(ValidationError, match="theta_Delta"):
-        ActionProposalConfig(theta_Delta=CFG.theta_delta)
+        ActionProposalConfig(theta_delta=0.4, theta_Delta=0.4)
+    with pytest.raises(ValidationError, match="explore_bias"):
+        ActionProposalConfig(explore_bias=0.5)
     with pytest.raises(ValidationError, match="r_min"):
         ActionProposalConfig(r_min=CFG.r_max + 0.1)
     assert ActionProposalConfig(r_min=CFG.r_max).r_min == CFG.r_max
@@ -230,7 +244,7 @@ def test_clip_then_drop_below_r_min(dist):
     """Paper order: r <- min(2/3 r, r_max), then drop r < r_min. With r_min = r_max only
     actions whose clipped radius reaches r_max survive, each exactly r_max long."""
     k = intr()
-    cfg = ActionProposalConfig(agent_radius=0.0, r_min=LINE.r_max)
+    cfg = ActionProposalConfig(agent_radius=0.0, r_min=LINE.r_max, fallback_arrows=False)
     depth = analytic_depth(k, [(1.0, 0.0, dist)])
     got = propose(depth, Camera(k, H_CAM), Pose(0, 0, 0), config=cfg)
     rays = cast_rays(depth, Camera(k, H_CAM), cfg)

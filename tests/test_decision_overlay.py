@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from compassnav.decision import Candidate, PolarAction, propose, turn_around_candidate
+from compassnav.decision.config import ActionProposalConfig
 from compassnav.decision.overlay import (
     GREEN,
     RED,
@@ -66,7 +67,7 @@ def test_discs_and_arrows_at_projected_points(w, h):
 def test_highlight_chosen():
     k, rgb = scene(640, 480)
     pose = Pose(0, 0, 0)
-    c = propose(np.zeros((480, 640), np.float32), Camera(k, H_CAM), pose)  # only id 0
+    c = propose(np.zeros((480, 640), np.float32), Camera(k, H_CAM), pose, config=ActionProposalConfig(fallback_arrows=False))  # only id 0
     img = draw_candidates(rgb, c, Camera(k, H_CAM), chosen_id=0)
     ax, ay = turn_around_anchor(640, 480)
     _, rad, _, _, _ = OverlayStyle().sizes(480)

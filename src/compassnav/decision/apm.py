@@ -83,19 +83,39 @@ def _greedy(order: np.ndarray, thetas: np.ndarray, chosen: list[int], spacing: f
 
 
 def select_actions(
-    thetas: np.ndarray, radii: np.ndarray, unexplored: np.ndarray, config: ActionProposalConfig
+    thetas: np.ndarray, radii: np.ndarray, unexplored: np.ndarray, spacing: tuple[float, float]
 ) -> np.ndarray:
     """Indices of the final set A_final (paper's two greedy steps), left to right.
 
-    ``radii`` are already clipped. Greedy order is longest first (VLMNav seeds its sweep
-    with the longest unexplored action), ties broken by the smaller |theta|.
+    ``radii`` are already clipped; ``spacing`` is (theta_delta, theta_Delta)
+    (:meth:`ActionProposalConfig.spacing`). Greedy order is longest first (VLMNav seeds its
+    sweep with the longest unexplored action), ties broken by the smaller |theta|.
     """
     chosen: list[int] = []
     keys = np.lexsort((np.abs(thetas), -radii))  # primary: -r, secondary: |theta|
-    _greedy(keys[unexplored[keys]], thetas, chosen, config.theta_delta)
-    _greedy(keys[~unexplored[keys]], thetas, chosen, config.theta_Delta)
+    _greedy(keys[unexplored[keys]], thetas, chosen, spacing[0])
+    _greedy(keys[~unexplored[keys]], thetas, chosen, spacing[1])
     idx = np.asarray(chosen, dtype=np.int64)
     return idx[np.argsort(-thetas[idx], kind="stable")]
+
+
+def default_arrow_thetas(camera: Camera, config: ActionProposalConfig) -> np.ndarray:
+    """The authors' default arrows, left to right: +-``fallback_outer`` x HFOV/2 and
+    +-``fallback_inner_deg`` (offered when the APM finds nothing navigable, and by the Stop
+    Agent's first "yes")."""
+    outer = config.fallback_outer * camera.intrinsics.hfov / 2.0
+    inner = math.radians(config.fallback_inner_deg)
+    return np.array([outer, inner, -inner, -outer])
+
+
+def _unexplored(pose: Pose, thetas: np.ndarray, probe: np.ndarray, explored_map: ExploredMap | None) -> np.ndarray:
+    """e_i = 1 where the action's destination region (``probe`` metres along it) is unexplored;
+    without a map every action counts as unexplored."""
+    if explored_map is None or len(thetas) == 0:
+        return np.ones(len(thetas), dtype=bool)
+    yaw = pose.yaw + thetas
+    pts = np.stack([pose.x + probe * np.cos(yaw), pose.y + probe * np.sin(yaw)], axis=1)
+    return ~explored_map.is_explored(pts)
 
 
 def propose(
@@ -105,7 +125,8 @@ def propose(
     explored_map: ExploredMap | None = None,
     config: ActionProposalConfig | None = None,
 ) -> list[Candidate]:
-    """Candidate actions for one frame: ``[turn-around (id 0), 1, ..., n]``.
+    """Candidate actions for one frame: ``[turn-around (id 0), 1, ..., n]``; with nothing
+    navigable, the default arrows as 1..4 (``fallback_arrows``) or only id 0.
 
     ``explored_map`` is read, not written; update it with this frame first (VLMNav marks
     the frame before classifying) so that "explored" means "seen within 2 m, now or
@@ -117,15 +138,15 @@ def propose(
     radii = np.minimum(cfg.clip_factor * rays.ranges, cfg.r_max)  # paper: r <- min(2/3 r, r_max) ...
     keep = (radii >= cfg.r_min) & (radii > 0.0)  # ... then drop r < r_min (and blocked rays)
     thetas, raw, radii = rays.thetas[keep], rays.ranges[keep], radii[keep]
-    if explored_map is not None and len(thetas):
-        probe = cfg.explore_probe_factor * raw
-        yaw = pose.yaw + thetas
-        pts = np.stack([pose.x + probe * np.cos(yaw), pose.y + probe * np.sin(yaw)], axis=1)
-        unexplored = ~explored_map.is_explored(pts)
-    else:
-        unexplored = np.ones(len(thetas), dtype=bool)
+    unexplored = _unexplored(pose, thetas, cfg.explore_probe_factor * raw, explored_map)
     out = [turn_around_candidate(pose)]  # the agent's own cell: explored by definition
-    for k, i in enumerate(select_actions(thetas, radii, unexplored, cfg), start=1):
+    chosen = select_actions(thetas, radii, unexplored, cfg.spacing(camera.intrinsics.hfov))
+    if len(chosen) == 0 and cfg.fallback_arrows:
+        thetas = default_arrow_thetas(camera, cfg)
+        radii = np.full(len(thetas), cfg.fallback_r)
+        unexplored = _unexplored(pose, thetas, cfg.explore_probe_factor * radii, explored_map)
+        chosen = np.arange(len(thetas))
+    for k, i in enumerate(chosen, start=1):
         action = PolarAction(float(radii[i]), float(thetas[i]))
         out.append(Candidate(k, action, action.landing(pose), not bool(unexplored[i])))
     return out

@@ -18,12 +18,6 @@ from pydantic import Field, model_validator
 from compassnav.config import StrictModel
 from compassnav.sim.config import AgentConfig
 
-# VLMNav's angular spacing is ``fov / spacing_ratio`` with fov in degrees and the result
-# used in radians (spacing_ratio = 360, explore_bias = 4); for habitat ObjectNav's 79 deg
-# HFOV that is 79/360 = 0.2194 rad (12.6 deg) and 4x that = 0.8778 rad (50.3 deg).
-_VLMNAV_THETA_DELTA = 79.0 / 360.0
-_VLMNAV_EXPLORE_BIAS = 4.0
-
 
 class ActionProposalConfig(StrictModel):
     """APM parameters, named after the paper's symbols, defaulting to VLMNav's config."""
@@ -39,14 +33,30 @@ class ActionProposalConfig(StrictModel):
     clip_factor: float = Field(2.0 / 3.0, gt=0.0, le=1.0, description="r <- min(clip_factor r, r_max) (paper App. C.1: 2/3; VLMNav clip_frac 0.66)")
     r_max: float = Field(1.7, gt=0.0, le=10.0, description="r_max, metres (VLMNav max_action_dist: 1.7)")
     r_min: float = Field(0.75, ge=0.0, le=10.0, description="drop actions with r < r_min, metres (VLMNav filter_thresh: 0.75)")
-    theta_delta: float = Field(
-        _VLMNAV_THETA_DELTA, gt=0.0, lt=math.pi,
-        description="theta_delta: min spacing between unexplored actions, rad (VLMNav fov/spacing_ratio = 79/360 = 0.219 rad)",
+    theta_delta: float | None = Field(
+        None, gt=0.0, lt=math.pi,
+        description="theta_delta: min spacing between unexplored actions, rad; None = unexplored_spacing x "
+        "min_angle with min_angle = HFOV in degrees / spacing_ratio read as radians (VLMNav and the authors' "
+        "code: 0.9 x 131/360 = 0.33 rad at the authors' view)",
     )
-    theta_Delta: float = Field(
-        _VLMNAV_THETA_DELTA * _VLMNAV_EXPLORE_BIAS, gt=0.0, lt=math.pi,
-        description="theta_Delta > theta_delta: min spacing of explored actions, rad (VLMNav explore_bias 4 x theta_delta = 0.878 rad)",
+    theta_Delta: float | None = Field(
+        None, gt=0.0, lt=math.pi,
+        description="theta_Delta > theta_delta: min spacing of explored actions from all chosen, rad; None = "
+        "explore_bias x min_angle (VLMNav: 4 x 131/360 = 1.46 rad at the authors' view)",
     )
+    spacing_ratio: float = Field(360.0, gt=0.0, description="min_angle = HFOV (deg) / spacing_ratio, in rad (VLMNav spacing_ratio: 360)")
+    unexplored_spacing: float = Field(0.9, gt=0.0, description="theta_delta = this x min_angle (VLMNav / authors' code: 0.9)")
+    explore_bias: float = Field(4.0, gt=0.0, description="theta_Delta = this x min_angle (VLMNav explore_bias: 4)")
+    fallback_arrows: bool = Field(
+        True,
+        description="when no navigable action is proposed, offer the authors' four default arrows instead of "
+        "only the turn-around (VLMNav / authors' code)",
+    )
+    fallback_r: float = Field(1.5, gt=0.0, le=10.0, description="length of the default arrows, metres (authors: 1.5)")
+    fallback_outer: float = Field(
+        0.7, gt=0.0, lt=1.0, description="outer default arrows at +-this x HFOV/2 (authors: 0.7)",
+    )
+    fallback_inner_deg: float = Field(11.5, gt=0.0, lt=90.0, description="inner default arrows at +-this, degrees (authors: 11.5)")
     explore_probe_factor: float = Field(
         0.8, gt=0.0, le=1.0,
         description="e_i is read at this fraction of the unclipped ray length, the action's destination region (VLMNav e_i_scaling: 0.8)",
@@ -64,6 +74,16 @@ class ActionProposalConfig(StrictModel):
     window: int = Field(4, ge=1, le=64, description="ray trace stops at the first window of this many pixels ... (VLMNav: 4)")
     min_navigable: int = Field(3, ge=1, le=64, description="... with fewer than this many navigable pixels (VLMNav: <= 2 stops)")
 
+    def spacing(self, hfov: float) -> tuple[float, float]:
+        """(theta_delta, theta_Delta) for a camera of horizontal FOV ``hfov`` radians: the
+        explicit values, or VLMNav's min_angle rule."""
+        min_angle = math.degrees(hfov) / self.spacing_ratio  # VLMNav: degrees / ratio, read as radians
+        delta = self.theta_delta if self.theta_delta is not None else self.unexplored_spacing * min_angle
+        big = self.theta_Delta if self.theta_Delta is not None else self.explore_bias * min_angle
+        if not big > delta:
+            raise ValueError(f"theta_Delta ({big}) must exceed theta_delta ({delta})")
+        return delta, big
+
     def for_agent(self, radius: float) -> ActionProposalConfig:
         """This config with ``agent_radius`` resolved to the simulated agent's ``radius``
         (unless set explicitly)."""
@@ -78,8 +98,11 @@ class ActionProposalConfig(StrictModel):
     def _paper_orderings(self) -> ActionProposalConfig:
         """The paper's relations: explored actions are spaced wider than unexplored ones
         (theta_Delta > theta_delta), and an action can be kept at all (r_min <= r_max)."""
-        if not self.theta_Delta > self.theta_delta:
+        if self.theta_delta is not None and self.theta_Delta is not None and not self.theta_Delta > self.theta_delta:
             raise ValueError(f"theta_Delta ({self.theta_Delta}) must exceed theta_delta ({self.theta_delta})")
+        if self.theta_delta is None and self.theta_Delta is None and not self.explore_bias > self.unexplored_spacing:
+            raise ValueError(f"theta_Delta > theta_delta needs explore_bias ({self.explore_bias}) > "
+                             f"unexplored_spacing ({self.unexplored_spacing})")
         if self.r_min > self.r_max:
             raise ValueError(f"r_min ({self.r_min}) must not exceed r_max ({self.r_max}): every action would be dropped")
         if self.min_navigable > self.window:
