@@ -16,8 +16,8 @@ import numpy as np
 
 from compassnav.decision import ExploredMap, draw_candidates, propose
 from compassnav.sim.config import SimConfig
-from compassnav.sim.procedural.simulator import ProceduralSimulator
 from compassnav.sim.procedural.scenes import scene_id
+from compassnav.sim.procedural.simulator import ProceduralSimulator
 from compassnav.sim.types import Pose
 
 

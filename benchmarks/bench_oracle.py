@@ -40,8 +40,8 @@ from compassnav.sim.config import SimConfig
 from compassnav.sim.episodes import sample_objectnav_episodes
 from compassnav.sim.geodesic_reference import VisibilityGraph, free_region_from_grid
 from compassnav.sim.navgrid import NavigableGrid
-from compassnav.sim.procedural.simulator import ProceduralSimulator
 from compassnav.sim.procedural.scenes import scene_id
+from compassnav.sim.procedural.simulator import ProceduralSimulator
 
 MIN_REF_DISTANCE_M = 0.5
 """Relative errors are taken only where the exact distance exceeds this: a few centimetres

@@ -140,9 +140,8 @@ def test_resume_compares_the_environment_and_ignores_the_run_block(tmp_path: Pat
 
 # ---------------------------------------------------------------- pinned digests
 def test_pinned_house_digest() -> None:
-    from compassnav.sim.procedural.scenes import scene_id
-
     from compassnav.sim.config import SimConfig
+    from compassnav.sim.procedural.scenes import scene_id
     from compassnav.sim.procedural.simulator import build_house
 
     sid = scene_id(*PINNED_SCENE)

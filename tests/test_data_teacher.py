@@ -14,7 +14,12 @@ import pytest
 
 from compassnav.config import load_config
 from compassnav.data.config import GenDataConfig, TeacherConfig
-from compassnav.data.teacher import ResponseCache, TeacherClient, distill_dataset
+from compassnav.data.teacher import (
+    ResponseCache,
+    TeacherClient,
+    TeacherUnavailable,
+    distill_dataset,
+)
 from compassnav.data.writer import iter_samples, read_manifest
 
 SMALL = ["sim.camera.width=160", "sim.camera.height=120", "split=val", "units_per_shard=2",
@@ -134,8 +139,9 @@ def test_unparseable_body_is_retried_counted_once_and_not_cached(server: str, tm
     assert reply is not None and reply.choice == 1
     c = client.counters
     assert (c.bad_bodies, c.malformed, c.retries, c.gave_up, len(cache)) == (1, 0, 1, 0, 1)
-    FakeTeacher.faults = {0: "badjson"}  # never a usable body: give up, cache nothing
-    assert client.ask("s", "has 2 potential actions", png(2), 3) is None
+    FakeTeacher.faults = {0: "badjson"}  # never a usable body: give up (a failed step), cache nothing
+    with pytest.raises(TeacherUnavailable, match="not a chat completion"):
+        client.ask("s", "has 2 potential actions", png(2), 3)
     assert (c.bad_bodies, c.malformed, c.gave_up, len(cache)) == (1 + cfg.retries + 1, 0, 1, 1)
     assert len(ResponseCache(tmp_path / "c.jsonl")) == 1
 
@@ -145,7 +151,8 @@ def test_unreachable_teacher_is_counted(tmp_path: Path) -> None:
 
     cfg = TeacherConfig(url="http://127.0.0.1:9/v1", model="m", timeout_s=0.2, retries=1, backoff_s=0.0)
     client = TeacherClient(cfg, ResponseCache(tmp_path / "c.jsonl"), sleep=lambda s: None)
-    assert client.ask("s", "u", png(1), 3) is None
+    with pytest.raises(TeacherUnavailable, match="Connection refused|ConnectError"):
+        client.ask("s", "u", png(1), 3)
     assert client.counters.gave_up == 1 and client.counters.http_errors == 2
 
 
@@ -215,9 +222,18 @@ def _agent_failing_with(exc: Exception):
     return agent
 
 
-def test_distill_episode_failure_is_a_counted_skip() -> None:
-    result = _agent_failing_with(RuntimeError("navgrid exploded")).run_unit(_Runner(), 3)
-    assert result.unit == 3 and result.samples == [] and result.stats.error.startswith("RuntimeError: navgrid exploded")
+def test_distill_episode_failure_propagates_and_only_declared_skips_are_counted() -> None:
+    from compassnav.data.parallel import UnitSkipped
+
+    with pytest.raises(RuntimeError, match="navgrid exploded"):  # a bug is never hidden as a skip
+        _agent_failing_with(RuntimeError("navgrid exploded")).run_unit(_Runner(), 3)
+
+    class _Skipping:
+        def episode(self, unit: int):
+            raise UnitSkipped("scene 7: no goal reachable")
+
+    result = _agent_failing_with(RuntimeError("unused")).run_unit(_Skipping(), 3)
+    assert result.samples == [] and result.stats.error is None and result.stats.skipped == "scene 7: no goal reachable"
 
 
 def test_distill_teacher_refusal_stops_the_run() -> None:

@@ -4,6 +4,13 @@ Each layer owns one pydantic model whose defaults are the paper's values. All mo
 derive from :class:`StrictModel`, so an unknown key is an error that names the key.
 :func:`load_config` reads YAML and applies dotted command-line overrides such as
 ``render.width=320``.
+
+Config files are untrusted input: YAML aliases are refused (a 1.7 KB "alias bomb"
+expands to gigabytes), as are duplicate keys (which one would win is invisible), files
+over :data:`MAX_CONFIG_BYTES` and non-UTF-8 files; error messages show at most
+:data:`SHOWN_INPUT_CHARS` of an offending value, never a whole (expanded) document. Values
+are checked strictly (``true`` or ``2.0`` is not an integer, ``inf``/``nan`` is no
+setting), so a typo is an error instead of a silently converted value.
 """
 
 from __future__ import annotations
@@ -21,16 +28,55 @@ class ConfigError(ValueError):
     """A configuration file or override could not be turned into a valid config."""
 
 
-class StrictModel(BaseModel):
-    """Base for all config models: unknown keys are rejected, values are validated."""
+MAX_CONFIG_BYTES = 1 << 20
+"""Largest config file read (real ones are a few KB)."""
+SHOWN_INPUT_CHARS = 120
+"""Most characters of an offending value an error message shows."""
 
-    model_config = ConfigDict(extra="forbid", validate_assignment=True, frozen=False)
+
+class StrictModel(BaseModel):
+    """Base for all config models: unknown keys are rejected, values are validated with
+    strict types (no bool or float for an int, no string for a number) and must be
+    finite (the manifest that stores them is strict JSON)."""
+
+    model_config = ConfigDict(extra="forbid", validate_assignment=True, frozen=False, strict=True,
+                              allow_inf_nan=False)
+
+
+class _SafeNoAliasLoader(yaml.SafeLoader):
+    """``yaml.SafeLoader`` without aliases and duplicate keys."""
+
+    def compose_node(self, parent, index):  # noqa: ANN001, ANN201
+        if self.check_event(yaml.AliasEvent):
+            event = self.peek_event()
+            raise yaml.composer.ComposerError(None, None, "YAML aliases (*name) are not allowed in a config",
+                                              event.start_mark)
+        return super().compose_node(parent, index)
+
+    def construct_mapping(self, node, deep=False):  # noqa: ANN001, ANN201
+        seen: set[Any] = set()
+        for key_node, _ in node.value:
+            key = self.construct_object(key_node, deep=deep)
+            if key in seen:
+                raise yaml.constructor.ConstructorError(None, None, f"duplicate key {key!r}", key_node.start_mark)
+            seen.add(key)
+        return super().construct_mapping(node, deep=deep)
+
+
+def safe_yaml(text: str) -> Any:
+    """YAML text -> Python objects, refusing aliases and duplicate keys."""
+    return yaml.load(text, Loader=_SafeNoAliasLoader)  # noqa: S506  (a SafeLoader subclass)
+
+
+def _shown(value: Any) -> str:
+    text = repr(value)
+    return text if len(text) <= SHOWN_INPUT_CHARS else text[:SHOWN_INPUT_CHARS] + "..."
 
 
 def _parse_scalar(text: str) -> Any:
     """Parse an override value with YAML rules (``1`` -> int, ``true`` -> bool, ...)."""
     try:
-        return yaml.safe_load(text)
+        return safe_yaml(text)
     except yaml.YAMLError:
         return text
 
@@ -64,10 +110,18 @@ def load_config(model: type[M], path: str | Path | None = None, overrides: list[
         p = Path(path)
         if not p.is_file():
             raise ConfigError(f"config file {str(p)!r} does not exist")
+        if p.stat().st_size > MAX_CONFIG_BYTES:
+            raise ConfigError(f"config file {str(p)!r} is larger than {MAX_CONFIG_BYTES} bytes")
         try:
-            loaded = yaml.safe_load(p.read_text()) or {}
+            loaded = safe_yaml(p.read_bytes().decode("utf-8")) or {}
+        except UnicodeDecodeError as exc:
+            raise ConfigError(f"config file {str(p)!r} is not UTF-8 text (a binary file?): {exc.reason} "
+                              f"at byte {exc.start}") from None
         except yaml.YAMLError as exc:
-            raise ConfigError(f"config file {str(p)!r} is not valid YAML: {exc}") from exc
+            problem = getattr(exc, "problem", None) or type(exc).__name__
+            mark = getattr(exc, "problem_mark", None)
+            where = f" (line {mark.line + 1}, column {mark.column + 1})" if mark is not None else ""
+            raise ConfigError(f"config file {str(p)!r} is not valid YAML: {problem}{where}") from None
         if not isinstance(loaded, dict):
             raise ConfigError(f"config file {str(p)!r} must contain a mapping at the top level")
         data = loaded
@@ -77,7 +131,7 @@ def load_config(model: type[M], path: str | Path | None = None, overrides: list[
     except ValidationError as exc:
         problems = "; ".join(
             f"{'.'.join(str(x) for x in err['loc']) or '<root>'}: {err['msg']}"
-            + (f" (got {err['input']!r})" if "input" in err and not isinstance(err["input"], dict) else "")
+            + (f" (got {_shown(err['input'])})" if "input" in err and not isinstance(err["input"], dict) else "")
             for err in exc.errors()
         )
         raise ConfigError(f"invalid {model.__name__}: {problems}") from exc

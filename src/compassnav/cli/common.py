@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import errno
 import functools
 import os
+import signal
 from collections.abc import Callable
 from pathlib import Path
 from typing import NoReturn, TypeVar
@@ -31,17 +33,54 @@ backend): reported as one line, exit 2. ``COMPASSNAV_DEBUG=1`` shows the traceba
 DEBUG_ENV = "COMPASSNAV_DEBUG"
 
 
+DISK_FULL = "disk full"
+SIGINT_EXIT = 128 + signal.SIGINT  # 130: what a shell reports for Ctrl-C
+SIGTERM_EXIT = 128 + signal.SIGTERM  # 143
+
+
+class Terminated(BaseException):
+    """SIGTERM, raised in the main thread so ``finally`` blocks run (workers are
+    terminated, locks released) before the process exits with :data:`SIGTERM_EXIT`.
+    A ``BaseException``, like ``KeyboardInterrupt``: no ``except Exception`` swallows it."""
+
+
+def _raise_terminated(signum, frame) -> None:  # noqa: ANN001
+    raise Terminated(signum)
+
+
+def describe_os_error(exc: OSError) -> str:
+    """One line for an OSError; a full disk says so plainly."""
+    if exc.errno == errno.ENOSPC:
+        if exc.strerror and exc.strerror.startswith(DISK_FULL):  # the writer's own message
+            return exc.strerror
+        where = f" writing {exc.filename!r}" if exc.filename else ""
+        return f"{DISK_FULL}{where}: free space and rerun (generate/distill: with --resume)"
+    return f"{type(exc).__name__}: {exc}"
+
+
 def user_errors(command: F) -> F:
-    """Decorate a command so bad input ends in a one-line error instead of a traceback."""
+    """Decorate a command so bad input ends in a one-line error instead of a traceback;
+    Ctrl-C and SIGTERM end in one line too, with the shell's usual exit codes."""
 
     @functools.wraps(command)
     def run(*args, **kwargs):
+        previous = signal.signal(signal.SIGTERM, _raise_terminated)
         try:
             return command(*args, **kwargs)
         except USER_ERRORS as exc:
             if os.environ.get(DEBUG_ENV):
                 raise
+            if isinstance(exc, OSError):
+                fail(describe_os_error(exc))
             fail(f"{exc}" if isinstance(exc, ValueError) else f"{type(exc).__name__}: {exc}")
+        except KeyboardInterrupt:
+            fail("interrupted (Ctrl-C); what was completed is kept (generate/distill: rerun with --resume)",
+                 code=SIGINT_EXIT)
+        except Terminated:
+            fail("terminated (SIGTERM); what was completed is kept (generate/distill: rerun with --resume)",
+                 code=SIGTERM_EXIT)
+        finally:
+            signal.signal(signal.SIGTERM, previous)
 
     return run  # type: ignore[return-value]
 

@@ -2,7 +2,12 @@
 
 Heavy modules (simulator, pyarrow writers, matplotlib, httpx) are imported inside the
 commands so ``compassnav --help`` stays fast. Bad input exits with status 2 and a
-one-line message; a run that wrote nothing usable exits with status 1.
+one-line message (:func:`~compassnav.cli.common.user_errors`, as ``sim`` and ``decide``);
+a run that wrote nothing usable, or has failed units left, exits with status 1 and says
+so; Ctrl-C and SIGTERM exit 130 / 143 with one line.
+
+Precedence of settings, for every command: defaults < ``--config`` file < options given
+on the command line < ``--set``. An option left at its default never overrides the file.
 """
 
 from __future__ import annotations
@@ -11,7 +16,7 @@ from pathlib import Path
 
 import typer
 
-from compassnav.cli.common import fail
+from compassnav.cli.common import fail, user_errors
 
 app = typer.Typer(no_args_is_help=True, add_completion=False)
 
@@ -19,15 +24,35 @@ ConfigOpt = typer.Option(None, "--config", help="YAML GenDataConfig file")
 SetOpt = typer.Option([], "--set", "-s", help="dotted override, e.g. sim.camera.width=320 (repeatable)")
 
 
-def _gen_config(config: Path | None, overrides: list[str], **fields):
+def _typed(ctx: typer.Context, name: str) -> bool:
+    """Whether option ``name`` was given on the command line (not left at its default).
+    Compared by name: typer may bring its own copy of click's ParameterSource enum."""
+    return getattr(ctx.get_parameter_source(name), "name", None) == "COMMANDLINE"
+
+
+def _gen_config(ctx: typer.Context, config: Path | None, overrides: list[str], **fields):
+    """The run's GenDataConfig: defaults < config file < the given ``fields`` options that
+    were typed on the command line < ``--set``."""
     from compassnav.config import ConfigError, load_config  # noqa: PLC0415
     from compassnav.data.config import GenDataConfig  # noqa: PLC0415
 
-    extra = [f"{k}={v}" for k, v in fields.items() if v is not None]
+    explicit = [f"{k}={v}" for k, v in fields.items() if _typed(ctx, k)]
     try:
-        return load_config(GenDataConfig, config, list(overrides) + extra)
+        return load_config(GenDataConfig, config, explicit + list(overrides))
     except ConfigError as exc:
         fail(str(exc))
+
+
+def _finish(out: Path, manifest: dict) -> None:
+    """Failed units or an unfinished run: a summary and exit 1 (nothing hidden as success)."""
+    c = manifest["counts"]
+    if c["units_failed"]:
+        _warn_first_failure(manifest)
+    if manifest["status"] != "complete":
+        why = manifest.get("last_run", {}).get("stopped")
+        left = manifest["num_units"] - manifest["completed_units"]
+        fail(f"{out}: run not complete: {c['units_failed']} failed unit(s), {left} unit(s) not run"
+             f"{f' (stopped: {why})' if why else ''}; rerun with --resume to retry them", code=1)
 
 
 TEACHER_OPTIONS = {"url": "--teacher-url", "model": "--model", "timeout_s": "--timeout", "retries": "--retries"}
@@ -64,7 +89,9 @@ def _progress():
 
 
 @app.command()
+@user_errors
 def generate(
+    ctx: typer.Context,
     out: Path = typer.Option(Path("data/rft"), "--out", help="output directory (must be empty unless --resume)"),
     task: str = typer.Option("objectnav", "--task", help="objectnav | iin"),
     split: str = typer.Option("train", "--split", help="train | val | test scenes"),
@@ -78,10 +105,13 @@ def generate(
     overrides: list[str] = SetOpt,
 ) -> None:
     """Generate Compass-Data-RFT: dense candidate distances with backtracking branches."""
-    cfg = _gen_config(config, overrides, task=task, split=split)
-    from compassnav.data.generate import SplitTooSmallError, generate_dataset  # noqa: PLC0415
+    cfg = _gen_config(ctx, config, overrides, task=task, split=split)
+    from compassnav.data.generate import SplitTooSmallError, check_run_arguments, generate_dataset  # noqa: PLC0415
+    from compassnav.data.lock import DirectoryLocked  # noqa: PLC0415
     from compassnav.data.parallel import WorkerDied  # noqa: PLC0415
     from compassnav.data.writer import OutputDirError  # noqa: PLC0415
+
+    check_run_arguments(seed, workers, ray_address)  # before the progress bar starts
 
     samples = 0
     progress = None if quiet else _progress()
@@ -99,7 +129,7 @@ def generate(
     try:
         manifest = generate_dataset(cfg, episodes=episodes, seed=seed, out=out, workers=workers,
                                     ray_address=ray_address, resume=resume, on_unit=on_unit)
-    except (OutputDirError, SplitTooSmallError) as exc:
+    except (OutputDirError, SplitTooSmallError, DirectoryLocked) as exc:
         fail(str(exc))
     except WorkerDied as exc:
         fail(str(exc), code=1)
@@ -111,51 +141,61 @@ def generate(
         f"{out}: {c['samples']} samples, {c['trajectories']} trajectories from {c['units']} episodes "
         f"(oracle-rollout SR {c['rollout_sr']:.3f}, SPL {c['rollout_spl']:.3f}, {c['units_failed']} failed units); filters {manifest['filters']}"
     )
-    if c["units_failed"]:
-        _warn_first_failure(manifest)
+    _finish(out, manifest)
     if c["samples"] == 0:
         fail("no samples were generated", code=1)
 
 
 @app.command()
+@user_errors
 def export(
     data_dir: Path = typer.Argument(..., help="a Compass-Data directory (manifest.json + shards)"),
     fmt: str = typer.Option(..., "--format", help="hf | llamafactory | easyr1 | verl | compassnav-public"),
     out: Path = typer.Option(..., "--out", help="export directory"),
-    overwrite: bool = typer.Option(False, "--overwrite", help="replace a non-empty export directory"),
+    overwrite: bool = typer.Option(False, "--overwrite", help="replace a previous export (never a dataset or other files)"),
+    no_verify: bool = typer.Option(False, "--no-verify", help="skip checking each shard's sha256 against the manifest"),
 ) -> None:
     """Export to a training framework's format and check it loads as that framework loads it."""
     from compassnav.data.exports import ExportError  # noqa: PLC0415
     from compassnav.data.exports import export as do_export  # noqa: PLC0415
+    from compassnav.data.lock import DirectoryLocked  # noqa: PLC0415
 
     try:
-        report = do_export(data_dir, fmt, out, overwrite=overwrite)
-    except (ExportError, FileNotFoundError) as exc:
+        report = do_export(data_dir, fmt, out, overwrite=overwrite, verify=not no_verify)
+    except (ExportError, FileNotFoundError, DirectoryLocked) as exc:
         fail(str(exc))
     typer.echo(f"{report.out}: {report.rows} rows as {report.format} ({', '.join(report.files[:4])}{'...' if len(report.files) > 4 else ''})")
 
 
 @app.command()
+@user_errors
 def stats(
     data_dir: Path = typer.Argument(..., help="a Compass-Data directory"),
     out: Path = typer.Option(..., "--out", help="directory for stats.md, stats.json and PNG plots"),
+    no_verify: bool = typer.Option(False, "--no-verify", help="skip checking each shard's sha256 against the manifest"),
 ) -> None:
     """Dataset statistics: categories (Figure 8), steps, candidates, certainty, filters."""
     from compassnav.data.stats import write_stats  # noqa: PLC0415
 
     try:
-        st, files = write_stats(data_dir, out)
+        st, files = write_stats(data_dir, out, verify=not no_verify)
     except FileNotFoundError as exc:
         fail(str(exc))
+    if st.status != "complete":
+        typer.secho(f"warning: {data_dir} is an unfinished run ({st.status}): these statistics cover only "
+                    "its completed shards", fg=typer.colors.YELLOW, err=True)
     typer.echo(f"{out}: {st.samples} samples, {st.trajectories} trajectories; wrote {', '.join(files)}")
 
 
 @app.command()
+@user_errors
 def distill(
+    ctx: typer.Context,
     teacher_url: str = typer.Option(..., "--teacher-url", help="OpenAI-compatible base URL, e.g. http://host:8000/v1"),
     model: str = typer.Option(..., "--model", help="served model name, e.g. Qwen/QVQ-72B-Preview"),
     out: Path = typer.Option(Path("data/sft"), "--out", help="output directory"),
-    split: str = typer.Option("train", "--split"),
+    task: str = typer.Option("objectnav", "--task", help="objectnav | iin (the teacher sees IIN's composite view)"),
+    split: str = typer.Option("train", "--split", help="train | val | test scenes"),
     episodes: int = typer.Option(50, "--episodes", min=1),
     seed: int = typer.Option(0, "--seed", min=0),
     cache: Path = typer.Option(None, "--cache", help="response cache (JSONL); default OUT/../<out>.teacher-cache.jsonl"),
@@ -166,13 +206,14 @@ def distill(
     config: Path = ConfigOpt,
     overrides: list[str] = SetOpt,
 ) -> None:
-    """Compass-Data-SFT: the teacher acts as the ObjectNav policy; steps of its successful
-    episodes become `<think>...</think><answer>k</answer>` samples."""
-    cfg = _gen_config(config, overrides, task="objectnav", split=split)
+    """Compass-Data-SFT: the teacher acts as the ObjectNav (or IIN) policy; steps of its
+    successful episodes become `<think>...</think><answer>k</answer>` samples."""
+    cfg = _gen_config(ctx, config, overrides, task=task, split=split)
     from pydantic import ValidationError  # noqa: PLC0415
 
     from compassnav.data.config import TeacherConfig  # noqa: PLC0415
-    from compassnav.data.teacher import TeacherError, distill_dataset  # noqa: PLC0415
+    from compassnav.data.lock import DirectoryLocked  # noqa: PLC0415
+    from compassnav.data.teacher import ResponseCache, TeacherClient, TeacherError, distill_dataset  # noqa: PLC0415
     from compassnav.data.writer import OutputDirError  # noqa: PLC0415
 
     try:
@@ -180,6 +221,7 @@ def distill(
     except ValidationError as exc:
         fail(_option_errors(exc, TEACHER_OPTIONS))
     cache_path = cache or out.parent / f"{out.name}.teacher-cache.jsonl"
+    client = TeacherClient(tcfg, ResponseCache(cache_path))  # URL, model and cache checked before any work
     progress = None if quiet else _progress()
     bar = progress.add_task("distill", total=episodes, info="") if progress else None
     if progress:
@@ -191,8 +233,8 @@ def distill(
 
     try:
         manifest = distill_dataset(cfg, tcfg, episodes=episodes, seed=seed, out=out, cache_path=cache_path,
-                                   resume=resume, on_unit=on_unit)
-    except OutputDirError as exc:
+                                   resume=resume, on_unit=on_unit, client=client)
+    except (OutputDirError, DirectoryLocked) as exc:
         fail(str(exc))
     except TeacherError as exc:  # e.g. HTTP 401 / 404: wrong key, URL or model name
         fail(f"{exc} (check --teacher-url, --model and the API key)")
@@ -200,6 +242,5 @@ def distill(
         if progress:
             progress.stop()
     c = manifest["counts"]
-    if c["units_failed"]:
-        _warn_first_failure(manifest)
     typer.echo(f"{out}: {c['samples']} SFT samples from {c['rollout_sr']:.1%} successful teacher episodes; teacher {manifest['teacher_counts']}")
+    _finish(out, manifest)

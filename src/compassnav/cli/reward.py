@@ -46,10 +46,11 @@ def score(
         parse_distances,
         score_response,
     )
+    from compassnav.reward.distances import check_metres
 
     cfg = _reward_config(config, override)
     try:
-        vec = parse_distances(distances, zero_is_last_key=cfg.zero_is_last_key)
+        vec = check_metres(parse_distances(distances, zero_is_last_key=cfg.zero_is_last_key))
     except DistanceFormatError as exc:
         fail(str(exc))
     parsed = parse_answer(response)

@@ -36,8 +36,17 @@ def preview(
     from compassnav.sim.procedural.preview import render_preview
 
     sim_config = _procedural_config(config, override)
-    path = render_preview(split, seed, out, sim_config)
+    path = render_preview(split, seed, preview_path(out, split, seed), sim_config)
     typer.echo(f"wrote {path}")
+
+
+def preview_path(out: Path, split: str, seed: int) -> Path:
+    """Where the panel really goes: into ``out`` when it is a directory, with ``.png``
+    added when ``out`` has no suffix (matplotlib would add it silently and the message
+    would name a file that does not exist)."""
+    if out.is_dir():
+        return out / f"preview-{split}-{seed}.png"
+    return out if out.suffix else out.with_suffix(".png")
 
 
 @app.command("episodes")

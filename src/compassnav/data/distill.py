@@ -6,23 +6,32 @@ GenData sample, so SFT and RFT samples have the same input side; only the decisi
 from the teacher instead of the oracle. Success is the GenData criterion (within the
 success distance of a goal view point: the oracle's stop): the paper's Stop Agent is a
 separate model, so stopping is not part of what the navigation policy learns.
+
+IIN: the teacher sees the composite view the paper's IIN prompt describes (the goal
+image beside the overlaid observation), built by the same sample rendering as GenData's
+from the episode's goal image; an episode whose goal image the filter rejects is a
+counted skip, as in GenData.
+
+Failures: a step with no reply (:class:`TeacherUnavailable`) ends the episode and
+records the unit as *failed* (``error``), which ``--resume`` retries; an expected skip
+(:class:`~compassnav.data.parallel.UnitSkipped`) is counted; anything else propagates.
 """
 
 from __future__ import annotations
 
-import traceback
 from dataclasses import fields
 
 from compassnav.data.gendata import EpisodeContext, GenDataAgent, Trajectory
+from compassnav.data.parallel import UnitSkipped, skipped_unit
 from compassnav.data.schema import RFTSample, SFTSample
-from compassnav.data.teacher import TeacherClient, TeacherError
+from compassnav.data.teacher import TeacherClient, TeacherUnavailable
 from compassnav.data.writer import UnitResult, UnitStats
 from compassnav.decision.choice import Choice, DecisionStep, DecisionView
 from compassnav.reward.functions import certainty
 from compassnav.sim.types import Episode
 
 ERROR_CHARS = 2000
-"""How much of a failed unit's message and traceback its stats keep (as GenData's)."""
+"""How much of a failed unit's message its stats keep."""
 
 
 def to_sft(sample: RFTSample, response: str, model: str) -> SFTSample:
@@ -38,12 +47,17 @@ class TeacherChooser:
         self.traj = Trajectory("0", None, None)
         self.samples: list[SFTSample] = []
         self.failed = False
+        self.failure: str | None = None  # why the teacher gave no reply (TeacherUnavailable)
 
     def choose(self, view: DecisionView) -> Choice | None:
         if view.optimal_id is None:  # nothing reachable: the episode cannot succeed
             return None
         rft = self.agent.sample(self.ctx, self.traj, view, certainty(view.distances))
-        reply = self.client.ask(rft.system_prompt, rft.user_prompt, rft.image, len(view.candidates))
+        try:
+            reply = self.client.ask(rft.system_prompt, rft.user_prompt, rft.image, len(view.candidates))
+        except TeacherUnavailable as exc:  # no reply at all: the unit failed (transient), not the teacher
+            self.failure = str(exc)
+            reply = None
         if reply is None:  # the teacher failed on this step: the episode cannot succeed
             self.failed = True
             return None
@@ -62,21 +76,28 @@ class DistillAgent(GenDataAgent):
         self.client = client
 
     def run_unit(self, runner, unit: int) -> UnitResult:
-        """One episode; a failure in it is a counted skip with its reason, like GenData's
-        units. A :class:`TeacherError` (the endpoint refuses every request) stops the run."""
+        """One episode. An expected skip (:class:`UnitSkipped`) is counted, like GenData's;
+        everything else, a :class:`~compassnav.data.teacher.TeacherError` (the endpoint
+        refuses every request) included, propagates and stops the run."""
         try:
             ep = runner.episode(unit)
-            return self.run_teacher_episode(ep, unit)
-        except TeacherError:
-            raise
-        except Exception as exc:
-            msg = f"{type(exc).__name__}: {exc}\n{traceback.format_exc(limit=3)}"
-            return UnitResult(unit, [], UnitStats(unit=unit, error=msg[-ERROR_CHARS:]))
+        except UnitSkipped as exc:
+            return skipped_unit(unit, exc)
+        return self.run_teacher_episode(ep, unit)
 
     def run_teacher_episode(self, ep: Episode, unit: int) -> UnitResult:
         stats = UnitStats(unit=unit, episode_id=ep.episode_id, category=ep.goal_category)
-        chooser = TeacherChooser(self, EpisodeContext(ep, unit, None, None), self.client)
+        goal_rgb = goal_png = None
+        if ep.task == "iin":  # the composite view: the goal image beside the observation
+            goal = self.goal_image(ep, stats)
+            if goal is None:  # the goal-image filter rejected it (counted in stats.filtered)
+                return UnitResult(unit, [], stats)
+            goal_rgb, goal_png = goal
+        chooser = TeacherChooser(self, EpisodeContext(ep, unit, goal_rgb, goal_png), self.client)
         rollout = self.runner.rollout(ep, chooser).run()
+        if chooser.failure is not None:
+            stats.error = f"TeacherUnavailable: {chooser.failure}"[-ERROR_CHARS:]
+            return UnitResult(unit, [], stats)
         if chooser.failed:
             stats.filtered["teacher_failed"] = 1
         stats.success = bool(rollout.measures["success"])

@@ -6,16 +6,21 @@ reach the writer, what the manifest records) reads in one place.
 
 from __future__ import annotations
 
+import os
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 from compassnav.data.config import GenDataConfig
-from compassnav.data.parallel import run_units
+from compassnav.data.lock import exclusive
+from compassnav.data.parallel import check_ray_address, episodes_from_file, run_units
 from compassnav.data.provenance import environment
 from compassnav.data.writer import DatasetWriter, UnitResult
 
-"""What the manifest records as the renderer when the caller did not say (never "auto")."""
+MAX_SEED = 2**63 - 1
+"""Seeds are stored as int64 in every sample's provenance: a larger one cannot be written."""
+MAX_WORKERS_PER_CPU = 4
+"""More local worker processes than this per core only costs memory (~300 MB each)."""
 
 
 class SplitTooSmallError(ValueError):
@@ -42,15 +47,27 @@ def check_units_fit_split(cfg: GenDataConfig, episodes: int) -> None:
         )
 
 
+def check_run_arguments(seed: int, workers: int = 1, ray_address: str | None = None) -> None:
+    """Refuse what would fail only after generating (a seed int64 cannot hold), what
+    would exhaust the machine (thousands of worker processes), and an unreachable Ray
+    cluster: up front, before the output directory is touched."""
+    if not 0 <= seed <= MAX_SEED:
+        raise ValueError(f"--seed must be in 0..{MAX_SEED} (2**63 - 1: it is stored as int64), got {seed}")
+    limit = MAX_WORKERS_PER_CPU * (os.cpu_count() or 1)
+    if workers < 1 or (workers > limit and not ray_address):
+        raise ValueError(f"--workers must be in 1..{limit} ({MAX_WORKERS_PER_CPU} per CPU core), got {workers}")
+    if ray_address:
+        check_ray_address(ray_address)
+
+
 def first_scene_render_info(cfg: GenDataConfig) -> dict[str, str | None]:
     """``sim.render_info()`` of a simulator built from ``cfg.sim`` with the run's first
     scene loaded (the renderer is chosen when a scene loads)."""
-    from compassnav.sim.episode_files import load_episodes  # noqa: PLC0415
     from compassnav.sim.factory import make_simulator  # noqa: PLC0415
 
     sim = make_simulator(cfg.sim)
     try:
-        first = load_episodes(cfg.episodes_file)[0].scene_id if cfg.episodes_file else sim.scenes(cfg.split)[cfg.scene_offset]
+        first = episodes_from_file(cfg.episodes_file)[0].scene_id if cfg.episodes_file else sim.scenes(cfg.split)[cfg.scene_offset]
         sim.load_scene(first)
         return dict(sim.render_info())
     finally:
@@ -79,11 +96,18 @@ def generate_dataset(
     ``on_unit(result, done, total)`` is called after each unit (progress bars). With an
     episodes file, ``episodes`` is capped at the file's length; without one, the units
     must fit the split's scenes (:func:`check_units_fit_split`, a ``ValueError``).
+    ``out`` is locked for the run (:mod:`compassnav.data.lock`).
     """
-    if cfg.episodes_file:
-        from compassnav.sim.episode_files import load_episodes  # noqa: PLC0415
+    check_run_arguments(seed, workers, ray_address)
+    with exclusive(out, "run"):
+        return _generate_locked(cfg, episodes, seed, out, workers, ray_address, resume, on_unit, render)
 
-        episodes = min(episodes, len(load_episodes(cfg.episodes_file)))
+
+def _generate_locked(cfg: GenDataConfig, episodes: int, seed: int, out: str | Path, workers: int,
+                     ray_address: str | None, resume: bool, on_unit: Callable[[UnitResult, int, int], None] | None,
+                     render: dict[str, str | None] | None) -> dict[str, Any]:
+    if cfg.episodes_file:
+        episodes = min(episodes, len(episodes_from_file(cfg.episodes_file)))
     if episodes < 1:
         raise ValueError(f"episodes must be >= 1, got {episodes}")
     if not cfg.episodes_file:
@@ -101,6 +125,7 @@ def generate_dataset(
     )
     pending = writer.pending_units()
     done = episodes - len(pending)
+    workers = max(1, min(workers, len(pending)))  # a process per pending unit at most
     writer.run.update(workers=workers, ray=bool(ray_address), units_run=len(pending))
     for result in run_units(cfg, seed, pending, workers=workers, ray_address=ray_address):
         writer.add(result)

@@ -4,29 +4,60 @@ A unit (episode index) is a pure function of (config, seed, unit), so the three 
 produce the same results; the writer puts them in unit order. Each worker process (or
 Ray worker) builds its own simulator once and reuses it (houses and distance fields
 stay cached per worker). Processes start with ``spawn``: EGL contexts and numba
-threads do not survive ``fork``. A unit that raises becomes a counted skip (its error
-is kept in the manifest); a worker process that dies raises :class:`WorkerDied`,
-after which a ``--resume`` rerun continues from the last written shard.
+threads do not survive ``fork``. Only a declared, deterministic reason to skip a unit
+(:class:`UnitSkipped`: the scene has no episode to sample, an episode lacks what its task
+needs) becomes a counted skip with its reason in the manifest; any other exception is a
+bug or an environment failure and propagates, so it is never hidden among the skips. A
+worker process that dies raises :class:`WorkerDied`; an interrupted run (Ctrl-C,
+SIGTERM, an error) terminates its workers before it exits. Either way a ``--resume``
+rerun continues from the last written shard.
 """
 
 from __future__ import annotations
 
 import multiprocessing as mp
 import os
-import traceback
+import signal
+import socket
 from collections.abc import Callable, Iterator
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 
 from compassnav.data.config import GenDataConfig
 from compassnav.data.writer import UnitResult, UnitStats
-from compassnav.sim.episode_files import load_episodes
+from compassnav.sim.episode_files import EpisodeFileError, load_episodes
 from compassnav.sim.episodes import sample_iin_episodes, sample_objectnav_episodes
 from compassnav.sim.types import Episode
 
 
 class WorkerDied(RuntimeError):
     """A worker process exited abnormally (killed, out of memory, crashed renderer)."""
+
+
+class UnitSkipped(Exception):
+    """The declared family of expected skips: a unit that deterministically cannot run
+    (rerunning gives the same answer), counted in the manifest instead of failing the run."""
+
+
+class RayUnreachable(ValueError):
+    """``--ray-address`` names a cluster that does not answer."""
+
+
+WORKER_JOIN_S = 5.0
+"""How long a terminated worker may take to exit before it is killed."""
+RAY_CONNECT_TIMEOUT_S = 3.0
+"""How long the up-front TCP probe of a Ray address waits (ray.init would wait ~20 s)."""
+RAY_LOCAL_ADDRESSES = ("local", "auto")
+RAY_DEFAULT_PORT = 6379
+
+
+def episodes_from_file(path: str) -> list[Episode]:
+    """The episodes of ``episodes_file``; every problem is one :class:`EpisodeFileError`
+    naming the file (an empty list included: every unit would fail)."""
+    episodes = load_episodes(path)
+    if not episodes:
+        raise EpisodeFileError(f"episode file {path!r} holds no episodes")
+    return episodes
 
 
 class UnitRunner:
@@ -51,29 +82,38 @@ class UnitRunner:
         cfg = self.cfg
         if cfg.episodes_file:
             if self._episodes_file is None:
-                self._episodes_file = load_episodes(cfg.episodes_file)
-            return self._episodes_file[unit]
+                self._episodes_file = episodes_from_file(cfg.episodes_file)
+            ep = self._episodes_file[unit]
+            if ep.task == "iin" and ep.goal_image_pose is None:
+                raise UnitSkipped(f"IIN episode {ep.episode_id} has no goal_image_pose")
+            return ep
         k = cfg.episodes_per_scene
         sid = self.sim.scenes(cfg.split)[cfg.scene_offset + unit // k]
         if sid not in self._scene_cache:
             self.sim.load_scene(sid)
             sample = sample_iin_episodes if cfg.task == "iin" else sample_objectnav_episodes
-            eps = sample(sid, self.sim.navgrid, self.sim.objects, k, self.seed, cfg.sim.episodes, cache=self.fields,
-                         success_distance=self.sim.success_distance)
+            try:
+                eps = sample(sid, self.sim.navgrid, self.sim.objects, k, self.seed, cfg.sim.episodes,
+                             cache=self.fields, success_distance=self.sim.success_distance)
+            except ValueError as exc:  # the sampler's "no navigable cell / no reachable goal"
+                raise UnitSkipped(f"scene {sid}: {exc}") from exc
             self._scene_cache = {sid: eps}  # one scene at a time: units arrive roughly in order
         return self._scene_cache[sid][unit % k]
 
     def run(self, unit: int) -> UnitResult:
         try:
             ep = self.episode(unit)
-            return self.agent.run_episode(ep, unit)
-        except Exception as exc:  # a counted skip, with the reason kept
-            msg = f"{type(exc).__name__}: {exc}"
-            tb = traceback.format_exc(limit=3)
-            return UnitResult(unit, [], UnitStats(unit=unit, error=f"{msg}\n{tb}"[-2000:]))
+        except UnitSkipped as exc:
+            return skipped_unit(unit, exc)
+        return self.agent.run_episode(ep, unit)
 
     def close(self) -> None:
         self.sim.close()
+
+
+def skipped_unit(unit: int, exc: UnitSkipped) -> UnitResult:
+    """The result of an expected skip: no samples, the reason kept and counted."""
+    return UnitResult(unit, [], UnitStats(unit=unit, skipped=str(exc), filtered={"unit_skipped": 1}))
 
 
 # ---------------------------------------------------------------- process workers
@@ -94,6 +134,7 @@ def _pin_render_threads(threads: int) -> None:
 
 def _init_worker(cfg_json: str, seed: int, render_threads: int) -> None:
     global _RUNNER
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle: one message, not N
     _pin_render_threads(render_threads)
     _RUNNER = UnitRunner(GenDataConfig.model_validate_json(cfg_json), seed)
 
@@ -148,6 +189,22 @@ def run_units(
             yield from _windowed(submit, units, 2 * workers)
         except BrokenProcessPool as exc:
             raise WorkerDied(f"a worker process died ({exc}); rerun with --resume to continue") from exc
+        except BaseException:  # interrupted, terminated, or the consumer failed: no orphans
+            _terminate(pool)
+            raise
+
+
+def _terminate(pool: ProcessPoolExecutor) -> None:
+    """Stop every worker now (``shutdown`` alone would let them finish their units)."""
+    procs = list((getattr(pool, "_processes", None) or {}).values())
+    pool.shutdown(wait=False, cancel_futures=True)
+    for p in procs:
+        p.terminate()
+    for p in procs:
+        p.join(WORKER_JOIN_S)
+        if p.is_alive():
+            p.kill()
+            p.join()
 
 
 # ---------------------------------------------------------------- ray
@@ -164,11 +221,29 @@ def _ray_unit(cfg_json: str, seed: int, unit: int) -> UnitResult:
     return _RAY_RUNNERS[key].run(unit)
 
 
-def _run_ray(cfg: GenDataConfig, seed: int, units: list[int], workers: int, address: str) -> Iterator[UnitResult]:
+def check_ray_address(address: str) -> None:
+    """Fail fast (seconds, before any output is touched) when Ray is missing or the
+    cluster at ``address`` does not accept a TCP connection."""
     try:
-        import ray  # noqa: PLC0415
+        import ray  # noqa: F401, PLC0415
     except ImportError as exc:
-        raise RuntimeError("--ray-address needs Ray: pip install 'compassnav[ray]'") from exc
+        raise RayUnreachable("--ray-address needs Ray: pip install 'compassnav[ray]'") from exc
+    if address in RAY_LOCAL_ADDRESSES:
+        return
+    hostport = address.split("://", 1)[-1].rstrip("/")
+    host, _, port = hostport.rpartition(":")
+    if not host:
+        host, port = hostport, str(RAY_DEFAULT_PORT)
+    try:
+        with socket.create_connection((host.strip("[]"), int(port)), timeout=RAY_CONNECT_TIMEOUT_S):
+            pass
+    except (OSError, ValueError) as exc:
+        raise RayUnreachable(f"cannot reach the Ray cluster at --ray-address {address!r}: {exc}") from None
+
+
+def _run_ray(cfg: GenDataConfig, seed: int, units: list[int], workers: int, address: str) -> Iterator[UnitResult]:
+    check_ray_address(address)
+    import ray  # noqa: PLC0415
     started = False
     if not ray.is_initialized():
         if address == "local":

@@ -12,16 +12,16 @@ so ``data stats`` and ``manifest.json`` agree on every dataset.
 from __future__ import annotations
 
 import json
+import os
 from collections import Counter
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-import pyarrow.parquet as pq
 
 from compassnav.data.counts import ROW_COLUMNS, Tally, Thresholds
-from compassnav.data.writer import read_manifest, shard_paths
+from compassnav.data.manifest import DatasetError, read_manifest, read_shard, shard_paths
 
 COLUMNS = sorted({"episode_id", "goal", "task", "num_candidates", *ROW_COLUMNS})
 
@@ -44,6 +44,7 @@ class DatasetStats:
     filters: dict[str, int]
     counts: dict[str, Any]
     thresholds: dict[str, float] = field(default_factory=dict)
+    status: str = "complete"  # the manifest's: an in-progress run's statistics are partial
 
     def summary(self) -> dict[str, Any]:
         out = asdict(self)
@@ -72,7 +73,8 @@ def thresholds(manifest: dict[str, Any]) -> tuple[float, float]:
     return th.certainty_threshold, th.distance_tolerance
 
 
-def compute_stats(data_dir: str | Path) -> DatasetStats:
+def compute_stats(data_dir: str | Path, verify: bool = False) -> DatasetStats:
+    """Statistics of ``data_dir``; ``verify`` checks every shard's sha256 first."""
     manifest = read_manifest(data_dir)
     tally = Tally(Thresholds.of_config(manifest.get("config")))
     per_cat: Counter[str] = Counter()
@@ -80,8 +82,8 @@ def compute_stats(data_dir: str | Path) -> DatasetStats:
     n_cands: Counter[int] = Counter()
     certs: list[float] = []
     branch_samples = 0
-    for p in shard_paths(data_dir):
-        for row in pq.read_table(p, columns=COLUMNS).to_pylist():
+    for p in shard_paths(data_dir, verify=verify):
+        for row in read_shard(p, columns=COLUMNS).to_pylist():
             tally.add_row(row)
             per_cat[row["goal"]] += 1
             ep_cat[row["provenance"]["unit"]] = row["goal"]  # the unit is the episode (counts.py)
@@ -108,6 +110,7 @@ def compute_stats(data_dir: str | Path) -> DatasetStats:
         filters=dict(manifest.get("filters", {})),
         counts=dict(manifest.get("counts", {})),
         thresholds={"certainty_threshold": cert_thr, "distance_tolerance": tol},
+        status=manifest["status"],
     )
 
 
@@ -194,11 +197,20 @@ def markdown(st: DatasetStats) -> str:
     return "\n".join(lines) + "\n"
 
 
-def write_stats(data_dir: str | Path, out: str | Path) -> tuple[DatasetStats, list[str]]:
-    """Compute the statistics and write ``stats.md``, ``stats.json`` and PNG plots."""
+def write_stats(data_dir: str | Path, out: str | Path, verify: bool = True) -> tuple[DatasetStats, list[str]]:
+    """Compute the statistics and write ``stats.md``, ``stats.json`` and PNG plots. The
+    shards are verified against the manifest unless ``verify`` is False; ``out`` is
+    checked before any work."""
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    st = compute_stats(data_dir)
+    if out.exists() and not out.is_dir():
+        raise DatasetError(f"stats --out {str(out)!r} exists and is not a directory")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise DatasetError(f"cannot create stats --out {str(out)!r}: {exc.strerror or exc}") from None
+    if not os.access(out, os.W_OK):
+        raise DatasetError(f"stats --out {str(out)!r} is not writable")
+    st = compute_stats(data_dir, verify=verify)
     files = _plots(st, out)
     (out / "stats.md").write_text(markdown(st))
     (out / "stats.json").write_text(json.dumps(st.summary(), indent=1, default=str))

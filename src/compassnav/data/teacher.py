@@ -7,11 +7,15 @@ recorded with the teacher's full ``<think>...</think><answer>k</answer>`` text (
 the oracle's distances, so SFT rows carry the same ground truth as RFT rows); only
 steps of episodes that reach the goal become SFT samples, as in the paper.
 
-Reliability: timeouts, connection errors, 429, 5xx and response bodies that are not a
-chat completion are retried with backoff (``retries``);
-answers that are not one valid ``<answer>k</answer>`` are counted as malformed and
-re-asked; every response is cached on disk (JSONL keyed by a hash of the request) and
-the writer is resumable, so a rerun after a crash repeats no request.
+Reliability (:mod:`compassnav.data.teacher_http`): timeouts, connection errors, 429,
+5xx and bodies that are not a chat completion are retried with a capped backoff
+(``Retry-After`` honoured up to the cap); each request has a total deadline and a size
+limit, each step a time budget. A step that still gets no reply raises
+:class:`TeacherUnavailable`, and its unit is recorded as *failed*: ``--resume`` retries
+it, and the run exits non-zero until none is left. Answers that are not one valid
+``<answer>k</answer>`` are counted as malformed and re-asked. Only answers that parse to
+a valid choice are cached (JSONL keyed by endpoint URL, model and request), so a rerun
+repeats no useful request and never replays an outage's garbage.
 """
 
 from __future__ import annotations
@@ -21,29 +25,40 @@ import hashlib
 import json
 import os
 import time
+import urllib.parse
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
 from compassnav.data.config import GenDataConfig, TeacherConfig
+from compassnav.data.teacher_http import (  # noqa: F401  (re-exported)
+    DEFAULT_STEP_BUDGET_S,
+    MAX_BACKOFF_S,
+    MAX_RESPONSE_BYTES,
+    TeacherCounters,
+    TeacherError,
+    TeacherUnavailable,
+    Transport,
+)
 from compassnav.reward.answer import parse_answer
 
-
-class TeacherError(RuntimeError):
-    """The teacher endpoint refused the request for a reason retrying cannot fix."""
+URL_SCHEMES = ("http", "https")
 
 
-@dataclass
-class TeacherCounters:
-    requests: int = 0
-    cache_hits: int = 0
-    timeouts: int = 0
-    http_errors: int = 0
-    retries: int = 0
-    bad_bodies: int = 0  # HTTP 200 whose body is not a chat completion (retried, never cached)
-    malformed: int = 0  # answers that are not one valid <answer>k</answer> (re-asked)
-    gave_up: int = 0
+class TeacherSetupError(ValueError):
+    """The teacher options cannot work (bad URL, empty model, unusable cache): refused
+    before any episode runs."""
+
+
+def validate_teacher(cfg: TeacherConfig) -> None:
+    """Refuse up front what would fail every request: a URL without http(s) scheme and
+    host, an empty model name (the timeout's finiteness is the config's own check)."""
+    url = urllib.parse.urlsplit(cfg.url)
+    if url.scheme not in URL_SCHEMES or not url.hostname:
+        raise TeacherSetupError(f"--teacher-url {cfg.url!r} is not an http(s) URL with a host, e.g. http://host:8000/v1")
+    if not cfg.model.strip():
+        raise TeacherSetupError("--model is empty: name the model the endpoint serves")
 
 
 @dataclass(frozen=True)
@@ -61,9 +76,16 @@ class ResponseCache:
 
     def __init__(self, path: str | Path) -> None:
         self.path = Path(path)
-        self.path.parent.mkdir(parents=True, exist_ok=True)
+        if self.path.is_dir():
+            raise TeacherSetupError(f"--cache {str(self.path)!r} is a directory; name a file (JSONL)")
+        try:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            with open(self.path, "ab"):  # writable now, not after the first paid request
+                pass
+        except OSError as exc:
+            raise TeacherSetupError(f"--cache {str(self.path)!r} cannot be written: {exc.strerror or exc}") from None
         self._data: dict[str, str] = {}
-        if self.path.exists():
+        if self.path.stat().st_size:
             self._load()
 
     @staticmethod
@@ -110,16 +132,20 @@ class ResponseCache:
 
 
 class TeacherClient:
-    """Chat-completions client with retries, malformed-answer accounting and a disk cache."""
+    """Chat-completions client with retries, malformed-answer accounting and a disk cache.
 
-    def __init__(self, cfg: TeacherConfig, cache: ResponseCache, sleep: Callable[[float], None] = time.sleep) -> None:
+    ``step_budget_s`` bounds one :meth:`ask` (every request, retry and wait); it is at
+    least one request's timeout."""
+
+    def __init__(self, cfg: TeacherConfig, cache: ResponseCache, sleep: Callable[[float], None] = time.sleep,
+                 step_budget_s: float = DEFAULT_STEP_BUDGET_S, max_bytes: int = MAX_RESPONSE_BYTES) -> None:
         import httpx  # noqa: PLC0415
 
+        validate_teacher(cfg)
         self.cfg = cfg
         self.cache = cache
         self.counters = TeacherCounters()
-        self._sleep = sleep
-        self._httpx = httpx
+        self.step_budget_s = max(step_budget_s, cfg.timeout_s)
         headers = {"Content-Type": "application/json"}
         key = os.environ.get(cfg.api_key_env)
         if key:
@@ -127,6 +153,8 @@ class TeacherClient:
         self._client = httpx.Client(timeout=cfg.timeout_s, headers=headers)
         base = cfg.url.rstrip("/")
         self.endpoint = base if base.endswith("/chat/completions") else base + "/chat/completions"
+        self.transport = Transport(self._client, self.endpoint, cfg.timeout_s, cfg.retries, cfg.backoff_s,
+                                   self.counters, sleep, max_bytes)
 
     def close(self) -> None:
         self._client.close()
@@ -150,61 +178,39 @@ class TeacherClient:
             body["seed"] = attempt
         return body
 
-    @staticmethod
-    def key(body: dict[str, Any]) -> str:
-        return hashlib.sha256(json.dumps(body, sort_keys=True).encode()).hexdigest()
+    def key(self, body: dict[str, Any]) -> str:
+        """Cache key: the endpoint URL and the whole request (model included), so answers
+        of one server are never served for another."""
+        return hashlib.sha256(json.dumps({"url": self.endpoint, "request": body}, sort_keys=True).encode()).hexdigest()
 
-    def _post(self, body: dict[str, Any]) -> str | None:
-        """The response text, or None after exhausting retries. A body that does not
-        parse as a chat completion is counted once in ``bad_bodies`` and retried."""
-        httpx = self._httpx
-        delay = self.cfg.backoff_s
-        for attempt in range(self.cfg.retries + 1):
-            if attempt:
-                self.counters.retries += 1
-                self._sleep(delay)
-                delay *= 2
-            self.counters.requests += 1
-            try:
-                resp = self._client.post(self.endpoint, json=body)
-            except httpx.TimeoutException:
-                self.counters.timeouts += 1
-                continue
-            except httpx.TransportError:
-                self.counters.http_errors += 1
-                continue
-            if resp.status_code == 429 or resp.status_code >= 500:
-                self.counters.http_errors += 1
-                continue
-            if resp.status_code >= 400:
-                raise TeacherError(f"teacher answered HTTP {resp.status_code}: {resp.text[:300]}")
-            try:
-                return str(resp.json()["choices"][0]["message"]["content"] or "")
-            except (ValueError, KeyError, IndexError, TypeError):
-                self.counters.bad_bodies += 1
-                continue
-        self.counters.gave_up += 1
-        return None
+    @staticmethod
+    def _valid(text: str, num_actions: int) -> int | None:
+        parsed = parse_answer(text)
+        ok = parsed.layout_ok and parsed.choice is not None and 0 <= parsed.choice < num_actions
+        return parsed.choice if ok else None
 
     def ask(self, system: str, user: str, image: bytes, num_actions: int) -> TeacherReply | None:
-        """The teacher's reply with a valid choice in ``0..num_actions-1``, or None."""
+        """The teacher's reply with a valid choice in ``0..num_actions-1``; None when every
+        answer was malformed; :class:`TeacherUnavailable` when no reply came at all."""
+        deadline = time.monotonic() + self.step_budget_s
+        step_key = self.key(self.body(system, user, image, 0))
+        cached = self.cache.get(step_key)
+        if cached is not None and self._valid(cached, num_actions) is not None:
+            self.counters.cache_hits += 1
+            return TeacherReply(cached, self._valid(cached, num_actions), True)
         for attempt in range(self.cfg.malformed_retries + 1):
-            body = self.body(system, user, image, attempt)
-            key = self.key(body)
-            text = self.cache.get(key)
-            cached = text is not None
-            if cached:
-                self.counters.cache_hits += 1
-            else:
-                text = self._post(body)
-                if text is None:  # nothing usable came back: nothing to cache
-                    return None
-                self.cache.put(key, text)
-            parsed = parse_answer(text)
-            if parsed.layout_ok and parsed.choice is not None and 0 <= parsed.choice < num_actions:
-                return TeacherReply(text, parsed.choice, cached)
+            text = self.transport.post(self.body(system, user, image, attempt), deadline)
+            choice = self._valid(text, num_actions)
+            if choice is not None:  # kept under the step's first request: a rerun asks nothing
+                self.cache.put(step_key, text)
+                return TeacherReply(text, choice, False)
             self.counters.malformed += 1
         return None
+
+
+MAX_CONSECUTIVE_FAILED_UNITS = 3
+"""A run stops after this many units in a row failed (the teacher is down): the rest
+would only fail too, each after its full retries. ``--resume`` continues."""
 
 
 def distill_dataset(
@@ -217,8 +223,35 @@ def distill_dataset(
     cache_path: str | Path,
     resume: bool = False,
     on_unit: Callable[[Any, int, int], None] | None = None,
+    client: TeacherClient | None = None,
 ) -> dict[str, Any]:
-    """Run the teacher on ``episodes`` ObjectNav episodes; write SFT shards to ``out``."""
+    """Run the teacher on ``episodes`` episodes of ``cfg.task``; write SFT shards to ``out``.
+
+    Everything that can be checked is checked before the output is touched (teacher
+    options, the cache, the seed, the episodes); ``out`` is locked for the run. Units
+    whose steps got no reply are recorded as failed; after
+    :data:`MAX_CONSECUTIVE_FAILED_UNITS` in a row the run stops, its manifest
+    ``in_progress``, for ``--resume`` to continue."""
+    from compassnav.data.generate import check_run_arguments, check_units_fit_split  # noqa: PLC0415
+    from compassnav.data.lock import exclusive  # noqa: PLC0415
+    from compassnav.data.parallel import episodes_from_file  # noqa: PLC0415
+
+    validate_teacher(tcfg)
+    check_run_arguments(seed)
+    if cfg.episodes_file:
+        episodes = min(episodes, len(episodes_from_file(cfg.episodes_file)))
+    else:
+        check_units_fit_split(cfg, episodes)
+    client = client or TeacherClient(tcfg, ResponseCache(cache_path))
+    try:
+        with exclusive(out, "run"):
+            return _distill_locked(cfg, tcfg, client, episodes, seed, out, resume, on_unit)
+    finally:
+        client.close()
+
+
+def _distill_locked(cfg: GenDataConfig, tcfg: TeacherConfig, client: TeacherClient, episodes: int, seed: int,
+                    out: str | Path, resume: bool, on_unit: Callable[[Any, int, int], None] | None) -> dict[str, Any]:
     from compassnav.data.distill import DistillAgent  # noqa: PLC0415
     from compassnav.data.generate import first_scene_render_info  # noqa: PLC0415
     from compassnav.data.parallel import UnitRunner  # noqa: PLC0415
@@ -230,21 +263,23 @@ def distill_dataset(
     writer = DatasetWriter(out, num_units=episodes, seed=seed, config=config, kind="sft",
                            units_per_shard=cfg.units_per_shard, resume=resume,
                            environment=environment(first_scene_render_info(cfg)))
-    client = TeacherClient(tcfg, ResponseCache(cache_path))
     runner = UnitRunner(cfg, seed)
     agent = DistillAgent(runner.sim, cfg, seed, client, runner.fields)
-    done = episodes - len(writer.pending_units())
+    pending = writer.pending_units()
+    done, streak = episodes - len(pending), 0
     try:
-        for unit in writer.pending_units():
+        for unit in pending:
             result = agent.run_unit(runner, unit)
             writer.add(result)
             done += 1
             if on_unit is not None:
                 on_unit(result, done, episodes)
+            streak = streak + 1 if result.stats.error else 0
+            if streak >= MAX_CONSECUTIVE_FAILED_UNITS:
+                writer.run["stopped"] = f"{streak} units in a row failed: {result.stats.error}"
+                break
     finally:
-        client.close()
         runner.close()
         writer.extra["teacher_counts"] = asdict(client.counters)
         writer.write_manifest()
-    writer.extra["teacher_counts"] = asdict(client.counters)
-    return writer.close()
+    return writer.close(allow_missing=streak >= MAX_CONSECUTIVE_FAILED_UNITS)

@@ -12,6 +12,13 @@ unfinished shards are simply regenerated (they are deterministic). The final fil
 therefore byte-identical to an uninterrupted run with the same seed and config,
 whatever the parallelism or the number of interruptions.
 
+What a run may touch: the manifest (written, ``in_progress``, before the first shard, so a
+run killed or out of disk during its first shard can be resumed), the shards its manifest
+lists, and its own temp files (:data:`TEMP_FILE`). Anything else in the directory, such
+as a user's backup copy of a shard, is left alone. A unit that *failed* (``error``: a
+transient cause such as a teacher outage) keeps its shard from counting as done:
+``--resume`` runs that shard again, and the run is not ``complete`` until none fails.
+
 The manifest has three parts. The *identity* (:data:`IDENTITY_KEYS`: format, kind,
 generator version, seed, units, config and the ``environment`` that produced the bytes)
 must equal the resuming run's, or resume is refused. The *content* (shards with their
@@ -23,31 +30,44 @@ session and differs between two runs of the same data: resume and
 
 from __future__ import annotations
 
+import errno
 import hashlib
 import io
 import json
 import os
+import re
 import socket
 import time
-from collections.abc import Iterator
 from dataclasses import asdict, dataclass, field, replace
 from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any
 
-import pyarrow as pa
 import pyarrow.parquet as pq
 
 from compassnav.data import GENERATOR_VERSION
 from compassnav.data.counts import SampleCounts, Thresholds, count_samples
-from compassnav.data.schema import SCHEMA_VERSION, RFTSample, row_to_sample, samples_to_table
+from compassnav.data.manifest import (  # noqa: F401  (re-exported: the readers' historical home)
+    MANIFEST,
+    DatasetError,
+    iter_samples,
+    load_table,
+    read_manifest,
+    sha256_file,
+    shard_paths,
+    verify_shards,
+)
+from compassnav.data.schema import SCHEMA_VERSION, RFTSample, samples_to_table
 
-MANIFEST = "manifest.json"
 IDENTITY_KEYS = ("format", "kind", "generator_version", "seed", "num_units", "units_per_shard", "config", "environment")
 """Manifest keys a resumed run must match exactly (``environment`` only where recorded)."""
 RUN_KEYS = ("last_run",)
 """Manifest keys describing one session (timing, host): ignored by resume and digests."""
 _SHOWN_CHARS = 200  # of a differing value in a resume error
+_SHOWN_KEYS = 8  # differing keys named in a resume error
+TEMP_FILE = re.compile(r"\.(manifest\.json|(rft|sft)-\d{5}-of-\d{5}\.parquet)\.\d+\.tmp")
+"""The temp files :func:`_fsync_write` makes (``.<final name>.<pid>.tmp``): the only
+files besides the manifest and its shards a run deletes."""
 
 
 class OutputDirError(RuntimeError):
@@ -77,7 +97,8 @@ class UnitStats:
     ambiguous_points: int = 0  # written samples whose decision is ambiguous
     single_choice: int = 0  # written samples offering only the turn-around
     filtered: dict[str, int] = field(default_factory=dict)
-    error: str | None = None  # a unit that could not run (counted skip, never a crash)
+    error: str | None = None  # a unit that failed (transient: retried by --resume, run not complete)
+    skipped: str | None = None  # an expected, deterministic skip (parallel.UnitSkipped), with its reason
 
 
 @dataclass
@@ -87,14 +108,26 @@ class UnitResult:
     stats: UnitStats
 
 
+class DiskFullError(OSError):
+    """The disk filled while writing; what is on disk is still a resumable run."""
+
+
 def _fsync_write(path: Path, data: bytes) -> None:
-    """Write ``data`` to ``path`` atomically (temp in the same dir, fsync, replace)."""
+    """Write ``data`` to ``path`` atomically (temp in the same dir, fsync, replace); on
+    failure the temp file is removed, so a full disk leaves the previous state intact."""
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    with open(tmp, "wb") as fh:
-        fh.write(data)
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.replace(tmp, path)
+    try:
+        with open(tmp, "wb") as fh:
+            fh.write(data)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except OSError as exc:
+        tmp.unlink(missing_ok=True)
+        if exc.errno == errno.ENOSPC:
+            raise DiskFullError(errno.ENOSPC, f"disk full while writing {str(path)!r}; free space and rerun "
+                                "with --resume (every completed shard is kept)") from exc
+        raise
     try:
         dfd = os.open(path.parent, os.O_RDONLY)
     except OSError:
@@ -106,7 +139,7 @@ def _fsync_write(path: Path, data: bytes) -> None:
 
 
 def _aggregate(stats: list[dict[str, Any]]) -> tuple[dict[str, Any], dict[str, int]]:
-    ok = [s for s in stats if s.get("error") is None]
+    ok = [s for s in stats if s.get("error") is None and s.get("skipped") is None]
     filters: dict[str, int] = {}
     for s in stats:
         for k, v in s.get("filtered", {}).items():
@@ -114,7 +147,8 @@ def _aggregate(stats: list[dict[str, Any]]) -> tuple[dict[str, Any], dict[str, i
     n = len(ok)
     counts = {
         "units": len(stats),
-        "units_failed": len(stats) - n,
+        "units_failed": sum(s.get("error") is not None for s in stats),
+        "units_skipped": sum(s.get("error") is None and s.get("skipped") is not None for s in stats),
         # the written-sample counts (counts.py): a trajectory never spans two units, so
         # the per-unit counts add up to the dataset's
         **{k: sum(int(s.get(k, 0)) for s in stats) for k in SampleCounts().as_dict()},
@@ -179,6 +213,7 @@ class DatasetWriter:
         self._t0 = time.perf_counter()
         self._shards: dict[int, dict[str, Any]] = {}
         self._buffer: dict[int, UnitResult] = {}
+        self._owned: set[str] = set()  # shard files the resumed manifest lists: ours to replace or delete
         self._prepare(resume)
 
     # ------------------------------------------------------------ setup / resume
@@ -189,7 +224,10 @@ class DatasetWriter:
             raise OutputDirError(f"cannot create output directory {str(self.out)!r}: {exc}") from exc
         if not os.access(self.out, os.W_OK):
             raise OutputDirError(f"output directory {str(self.out)!r} is not writable")
-        entries = [p for p in self.out.iterdir()]
+        for p in self.out.iterdir():  # temp files of a killed run: ours by their pattern only
+            if TEMP_FILE.fullmatch(p.name) and p.is_file():
+                p.unlink()
+        entries = list(self.out.iterdir())
         manifest_path = self.out / MANIFEST
         if entries and not resume:
             raise OutputDirError(
@@ -198,21 +236,19 @@ class DatasetWriter:
             )
         if resume and entries and not manifest_path.exists():
             raise OutputDirError(f"cannot resume: {str(self.out)!r} is not empty but has no {MANIFEST}")
-        for p in entries:  # temp files of a killed run
-            if p.name.startswith(".") and p.name.endswith(".tmp"):
-                p.unlink()
         if resume and manifest_path.exists():
-            old = json.loads(manifest_path.read_text())
+            old = read_manifest(self.out)  # strict JSON, every key resume relies on
             self._check_identity(old)
-            for shard in old.get("shards", []):
-                path = self.out / shard["file"] if shard["file"] else None
-                if path is not None and (not path.exists() or _sha256(path) != shard["sha256"]):
+            for shard in old["shards"]:
+                if shard.get("file"):
+                    self._owned.add(shard["file"])
+                if any(st.get("error") for st in shard["unit_stats"]):
+                    continue  # a failed unit: run the shard again
+                path = self.out / shard["file"] if shard.get("file") else None
+                if path is not None and (not path.is_file() or sha256_file(path) != shard["sha256"]):
                     continue  # missing or damaged: regenerate that group
                 self._shards[int(shard["group"])] = shard
-        listed = {s["file"] for s in self._shards.values() if s["file"]}
-        for p in self.out.glob(f"{self.kind}-*.parquet"):
-            if p.name not in listed:  # written but never recorded: will be rewritten identically
-                p.unlink()
+        self.write_manifest()  # before the first shard: a run killed during it can resume
 
     def _check_identity(self, old: dict[str, Any]) -> None:
         """Refuse to resume a dataset another generator version, seed, config or
@@ -223,14 +259,15 @@ class DatasetWriter:
                 f"cannot resume {str(self.out)!r}: it was made by generator version {old_version!r}, "
                 f"this is {new_version!r}; generate into an empty directory"
             )
-        for key in IDENTITY_KEYS:
-            where = _first_difference(old.get(key), self._header.get(key), key)
-            if where is not None:
-                path, a, b = where
-                raise OutputDirError(
-                    f"cannot resume {str(self.out)!r}: its {path} differs from this run's "
-                    f"({json.dumps(a)[:_SHOWN_CHARS]} vs {json.dumps(b)[:_SHOWN_CHARS]})"
-                )
+        found = [d for key in IDENTITY_KEYS for d in _differences(old.get(key), self._header.get(key), key)]
+        if found:
+            path, a, b = found[0]
+            others = [p for p, _, _ in found[1:_SHOWN_KEYS]] + (["..."] if len(found) > _SHOWN_KEYS else [])
+            raise OutputDirError(
+                f"cannot resume {str(self.out)!r}: its {path} differs from this run's "
+                f"({json.dumps(a)[:_SHOWN_CHARS]} vs {json.dumps(b)[:_SHOWN_CHARS]})"
+                + (f"; also differing: {', '.join(others)}" if others else "")
+            )
 
     @property
     def completed_units(self) -> list[int]:
@@ -285,6 +322,8 @@ class DatasetWriter:
             _fsync_write(self.out / name, data)
             entry["file"] = name
             entry["sha256"] = hashlib.sha256(data).hexdigest()
+        elif name in self._owned:  # an earlier attempt's shard of this group, now empty
+            (self.out / name).unlink(missing_ok=True)
         self._shards[g] = entry
         self.write_manifest()
 
@@ -292,9 +331,10 @@ class DatasetWriter:
         shards = [self._shards[g] for g in sorted(self._shards)]
         stats = [s for sh in shards for s in sh["unit_stats"]]
         counts, filters = _aggregate(stats)
+        complete = len(self._shards) == self.num_shards and not counts["units_failed"]
         return {
             **self._header,
-            "status": "complete" if len(self._shards) == self.num_shards else "in_progress",
+            "status": "complete" if complete else "in_progress",
             "counts": counts,
             "filters": filters,
             "completed_units": len(self.completed_units),
@@ -307,15 +347,16 @@ class DatasetWriter:
         data = json.dumps(self.manifest(), indent=1, sort_keys=True, allow_nan=False).encode()
         _fsync_write(self.out / MANIFEST, data)
 
-    def close(self) -> dict[str, Any]:
+    def close(self, allow_missing: bool = False) -> dict[str, Any]:
         """Write the manifest and return it. Buffered partial groups are dropped (a
-        resumed run regenerates them); call after every pending unit was added."""
+        resumed run regenerates them); call after every pending unit was added, or with
+        ``allow_missing`` after a run stopped early (its manifest stays ``in_progress``)."""
         self.run["finished_utc"] = _utc_now()
         self.run["seconds"] = round(time.perf_counter() - self._t0, 3)
-        if self._buffer:
+        if self._buffer or allow_missing:
             missing = sorted(set(self.pending_units()) - set(self._buffer))
             self._buffer.clear()
-            if missing:
+            if missing and not allow_missing:
                 self.write_manifest()
                 raise RuntimeError(f"writer closed with {len(missing)} units missing (first: {missing[:5]})")
         self.write_manifest()
@@ -326,17 +367,16 @@ def _utc_now() -> str:
     return datetime.now(timezone.utc).isoformat(timespec="seconds")
 
 
-def _first_difference(a: Any, b: Any, path: str) -> tuple[str, Any, Any] | None:
-    """Where two JSON values first differ (``config.sim.renderer``), with both values
-    there; ``None`` when equal. Names the differing leaf, so a resume error says which
-    setting changed instead of printing two whole configs."""
+def _differences(a: Any, b: Any, path: str) -> list[tuple[str, Any, Any]]:
+    """Every leaf where two JSON values differ (``config.sim.renderer``), with both values
+    there. Names the differing settings, so a resume error says which ones changed
+    instead of printing two whole configs."""
     if isinstance(a, dict) and isinstance(b, dict):
+        out: list[tuple[str, Any, Any]] = []
         for key in [*b, *(k for k in a if k not in b)]:  # this run's order: "name" before "driver"
-            found = _first_difference(a.get(key), b.get(key), f"{path}.{key}")
-            if found is not None:
-                return found
-        return None
-    return None if a == b else (path, a, b)
+            out.extend(_differences(a.get(key), b.get(key), f"{path}.{key}"))
+        return out
+    return [] if a == b else [(path, a, b)]
 
 
 def manifest_digest(manifest: dict[str, Any]) -> str:
@@ -344,52 +384,3 @@ def manifest_digest(manifest: dict[str, Any]) -> str:
     the same dataset the same way, however long they took, on whichever host."""
     kept = {k: v for k, v in manifest.items() if k not in RUN_KEYS}
     return hashlib.sha256(json.dumps(kept, sort_keys=True, allow_nan=False).encode()).hexdigest()
-
-
-def _sha256(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as fh:
-        for chunk in iter(lambda: fh.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
-
-
-# ---------------------------------------------------------------- reading
-def read_manifest(data_dir: str | Path) -> dict[str, Any]:
-    path = Path(data_dir) / MANIFEST
-    if not path.is_file():
-        raise FileNotFoundError(f"{str(data_dir)!r} is not a Compass-Data directory (no {MANIFEST})")
-    return json.loads(path.read_text())
-
-
-def shard_paths(data_dir: str | Path, verify: bool = False) -> list[Path]:
-    """The dataset's shard files in unit order (what to pass as ``data_files``)."""
-    manifest = read_manifest(data_dir)
-    paths = []
-    for shard in sorted(manifest["shards"], key=lambda s: s["group"]):
-        if not shard["file"]:
-            continue
-        p = Path(data_dir) / shard["file"]
-        if verify and _sha256(p) != shard["sha256"]:
-            raise OutputDirError(f"shard {str(p)!r} does not match its sha256 in the manifest")
-        paths.append(p)
-    return paths
-
-
-def load_table(data_dir: str | Path) -> pa.Table:
-    paths = shard_paths(data_dir)
-    if not paths:
-        kind = read_manifest(data_dir)["kind"]
-        from compassnav.data.schema import arrow_schema
-
-        return arrow_schema(kind).empty_table()
-    return pa.concat_tables([pq.read_table(p) for p in paths])
-
-
-def iter_samples(data_dir: str | Path) -> Iterator[RFTSample]:
-    """Every sample of a dataset directory, in unit order, validated."""
-    for p in shard_paths(data_dir):
-        pf = pq.ParquetFile(p)
-        for batch in pf.iter_batches(batch_size=256):
-            for row in batch.to_pylist():
-                yield row_to_sample(row)

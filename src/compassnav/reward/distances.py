@@ -10,7 +10,11 @@ rewards drop such candidates from the softmax and give 0 when one is chosen.
 Malformed distances are a dataset bug, not policy output, so they raise
 :class:`DistanceFormatError` with the offending entry instead of silently scoring 0. That
 includes JSON nested too deeply for the parser and more than :data:`MAX_WRAPPER_DEPTH`
-wrappers: no input reaches the trainer or the CLI as a ``RecursionError``.
+wrappers: no input reaches the trainer or the CLI as a ``RecursionError``. JSON text with
+a key given twice is refused (which value wins would be invisible). Where distances come
+from a dataset (``reward score``, exports), :func:`check_metres` also refuses an empty
+vector and negative distances: metres to a goal are >= 0. The rewards themselves never
+raise on what a *policy* writes.
 """
 
 from __future__ import annotations
@@ -109,6 +113,15 @@ def _to_distance(value: Any, key: Any) -> float:
     return d if math.isfinite(d) else math.nan
 
 
+def _refuse_duplicate_keys(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for key, value in pairs:
+        if key in out:
+            raise DistanceFormatError(f"candidate id {key!r} appears twice in the distances JSON")
+        out[key] = value
+    return out
+
+
 def _decode(obj: Any) -> Any:
     """Bytes and JSON text -> Python objects; anything else as it is."""
     if isinstance(obj, (bytes, bytearray)):
@@ -119,7 +132,9 @@ def _decode(obj: Any) -> Any:
     if not isinstance(obj, str):
         return obj
     try:
-        return json.loads(obj)
+        return json.loads(obj, object_pairs_hook=_refuse_duplicate_keys)
+    except DistanceFormatError:
+        raise
     except RecursionError:
         raise DistanceFormatError("distances are nested too deeply to be read as JSON") from None
     except ValueError as exc:  # JSONDecodeError, and ints past Python's digit limit
@@ -171,6 +186,17 @@ def parse_distances(obj: Any, *, zero_is_last_key: bool = False) -> DistanceVect
         pairs = [(TURN_AROUND_ID if i == last else i, d) for i, d in pairs]
     pairs.sort(key=lambda p: p[0])
     return DistanceVector(tuple(i for i, _ in pairs), tuple(d for _, d in pairs))
+
+
+def check_metres(vec: DistanceVector) -> DistanceVector:
+    """A dataset's distance vector: at least one candidate, every feasible distance >= 0
+    metres (a negative one is a labelling bug the rewards would silently rank)."""
+    if not vec.ids:
+        raise DistanceFormatError("distances are empty: a decision has at least one candidate")
+    for i, d in zip(vec.ids, vec.distances, strict=True):
+        if d < 0:
+            raise DistanceFormatError(f"distance of candidate {i} is negative ({d:g} m); distances are metres >= 0")
+    return vec
 
 
 def encode_ground_truth(distances: Any, optimal_id: int | None = None) -> str:

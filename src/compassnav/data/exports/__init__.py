@@ -19,8 +19,10 @@ from pathlib import Path
 from types import ModuleType
 
 from compassnav.data.exports import easyr1, hf, llamafactory, public, verl
-from compassnav.data.exports.common import ExportError, ExportReport, prepare_out
-from compassnav.data.writer import read_manifest
+from compassnav.data.exports.common import ExportError, ExportReport
+from compassnav.data.exports.staging import OutDirError, check_overlap, resolve_target, staged
+from compassnav.data.lock import exclusive
+from compassnav.data.manifest import read_manifest, verify_shards
 
 WRITERS: dict[str, ModuleType] = {
     "hf": hf,
@@ -38,22 +40,42 @@ def _module(fmt: str) -> ModuleType:
     return WRITERS[fmt]
 
 
-def export(data_dir: str | Path, fmt: str, out: str | Path, overwrite: bool = False) -> ExportReport:
+def export(data_dir: str | Path, fmt: str, out: str | Path, overwrite: bool = False,
+           verify: bool = True) -> ExportReport:
     """Write ``data_dir`` as ``fmt`` under ``out`` and check it loads; returns what was written.
 
-    Refuses unfinished runs (a partial export would look complete), an ``out`` that
-    overlaps the dataset, and a non-empty ``out`` unless ``overwrite``.
+    Refuses unfinished runs and empty datasets (a partial export would look complete),
+    shards that do not match the manifest's sha256 (unless ``verify`` is False), an
+    ``out`` that overlaps the dataset, and an ``out`` that is neither empty nor a previous
+    export (:mod:`.staging`; a previous one only with ``overwrite``). ``out`` is locked
+    for the export; it appears only once the export loads, so a failure leaves nothing
+    that looks like a valid export.
     """
     module = _module(fmt)
     data_dir, out = Path(data_dir), Path(out)
-    manifest = read_manifest(data_dir)
-    if manifest.get("status") != "complete":
-        raise ExportError(f"{str(data_dir)!r} is an unfinished run ({manifest.get('status')}); resume it first")
-    prepare_out(out, overwrite, data_dir)
-    files = module.write(data_dir, out)
-    rows = module.check(out)
-    if rows != manifest["counts"]["samples"]:
-        raise ExportError(f"export has {rows} rows but the dataset has {manifest['counts']['samples']}")
+    try:
+        check_overlap(out, data_dir)  # before the lock: its file must not land in the dataset
+    except OutDirError as exc:
+        raise ExportError(str(exc)) from None
+    with exclusive(out, "export"):
+        manifest = read_manifest(data_dir)
+        if manifest.get("status") != "complete":
+            raise ExportError(f"{str(data_dir)!r} is an unfinished run ({manifest.get('status')}); resume it first")
+        samples = manifest["counts"].get("samples")
+        if not samples:
+            raise ExportError(f"{str(data_dir)!r} has no samples: nothing to export")
+        try:
+            target = resolve_target(out, data_dir, overwrite)
+        except OutDirError as exc:
+            raise ExportError(str(exc)) from None
+        if verify:
+            verify_shards(data_dir)
+        info = {"format": fmt, "source": str(data_dir.resolve()), "rows": samples}
+        with staged(target, info) as staging:
+            files = module.write(data_dir, staging)
+            rows = module.check(staging)
+            if rows != samples:
+                raise ExportError(f"export has {rows} rows but the dataset has {samples}")
     return ExportReport(fmt, out, rows, files)
 
 

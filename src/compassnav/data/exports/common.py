@@ -8,7 +8,6 @@ as the framework's layout and nothing else.
 from __future__ import annotations
 
 import json
-import shutil
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -20,7 +19,12 @@ import pyarrow.parquet as pq
 
 from compassnav.data.schema import RFTSample, SFTSample, image_format
 from compassnav.data.writer import iter_samples
-from compassnav.reward.distances import DistanceFormatError, encode_ground_truth, parse_distances
+from compassnav.reward.distances import (
+    DistanceFormatError,
+    check_metres,
+    encode_ground_truth,
+    parse_distances,
+)
 
 IMAGE_TAG = "<image>"
 """The image placeholder LLaMA-Factory, EasyR1 and verl split prompts on: one per image."""
@@ -87,26 +91,6 @@ def safe_name(sample_id: str) -> str:
 
 
 # ---------------------------------------------------------------- files
-def prepare_out(out: Path, overwrite: bool, data_dir: Path) -> None:
-    """Make ``out`` an empty directory; never one that holds or lies inside ``data_dir``
-    (``--overwrite`` would delete the dataset being exported)."""
-    src, dst = data_dir.resolve(), out.resolve()
-    if dst == src or dst.is_relative_to(src) or src.is_relative_to(dst):
-        raise ExportError(
-            f"export directory {str(out)!r} overlaps the dataset {str(data_dir)!r}; choose a separate --out"
-        )
-    if out.exists() and not out.is_dir():
-        raise ExportError(f"export path {str(out)!r} exists and is not a directory")
-    if out.exists() and any(out.iterdir()):
-        if not overwrite:
-            raise ExportError(f"export directory {str(out)!r} is not empty (pass --overwrite)")
-        shutil.rmtree(out)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:  # e.g. a parent that is a file, or no permission
-        raise ExportError(f"cannot create export directory {str(out)!r}: {exc}") from exc
-
-
 def batches(data_dir: Path, size: int = ROW_BATCH) -> Iterator[list[RFTSample]]:
     """The dataset's samples in unit order, ``size`` at a time."""
     batch: list[RFTSample] = []
@@ -194,7 +178,7 @@ def check_tags(texts: list[str], n_images: int, where: str) -> None:
 def check_ground_truth(text: str, where: str) -> None:
     """The reward must read the distance vector back, and the answer must be its argmin."""
     try:
-        vec = parse_distances(text)
+        vec = check_metres(parse_distances(text))
         answer = json.loads(text)["answer"]
     except (DistanceFormatError, KeyError, ValueError) as exc:
         raise ExportError(f"{where}: ground truth does not parse as a distance vector: {exc}") from exc

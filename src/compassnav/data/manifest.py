@@ -1,0 +1,162 @@
+"""Reading a Compass-Data directory safely: a strict manifest, verified shards.
+
+Why a module of its own: every reader (``export``, ``stats``, ``--resume``) must refuse a
+damaged dataset the same way, with one line naming the file and the problem, instead of
+exporting garbage or crashing with a ``KeyError``. So the manifest is parsed as strict
+JSON (no duplicate keys, no ``NaN``/``Infinity``), its structure is checked before any
+value is used, shard entries must be plain file names inside the dataset (listed once),
+and :func:`verify_shards` streams every shard through sha256 before a reader decodes it.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import re
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from compassnav.data.schema import RFTSample, row_to_sample
+
+MANIFEST = "manifest.json"
+HASH_CHUNK_BYTES = 1 << 20
+"""Read size of the streaming sha256 (memory stays bounded whatever the shard size)."""
+SHA256_HEX = re.compile(r"[0-9a-f]{64}")
+REQUIRED_KEYS = {"kind": str, "status": str, "num_units": int, "shards": list, "counts": dict}
+"""Top-level manifest keys every reader relies on, with their JSON types."""
+SHARD_KEYS = {"group": int, "units": list, "rows": int, "unit_stats": list}
+READ_BATCH_ROWS = 256
+
+
+class DatasetError(ValueError):
+    """A dataset directory is damaged or not a Compass-Data directory (one-line message)."""
+
+
+def _refuse_duplicates(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for key, value in pairs:
+        if key in out:
+            raise ValueError(f"duplicate key {key!r}")
+        out[key] = value
+    return out
+
+
+def _refuse_constant(name: str) -> Any:
+    raise ValueError(f"non-standard JSON constant {name}")
+
+
+def strict_json(text: str | bytes) -> Any:
+    """``json.loads`` that refuses duplicate keys and ``NaN``/``Infinity`` (RFC 8259 JSON:
+    what another tool reading the file would accept)."""
+    return json.loads(text, object_pairs_hook=_refuse_duplicates, parse_constant=_refuse_constant)
+
+
+def is_plain_name(name: str) -> bool:
+    """A file name that stays inside its directory: no separators, not ``.``/``..``."""
+    return bool(name) and name not in (".", "..") and "/" not in name and "\\" not in name and "\0" not in name
+
+
+def validate_manifest(manifest: Any, where: str) -> dict[str, Any]:
+    """Check the structure readers rely on; raise :class:`DatasetError` naming the problem."""
+    if not isinstance(manifest, dict):
+        raise DatasetError(f"{where}: the manifest is not a JSON object")
+    for key, typ in REQUIRED_KEYS.items():
+        if key not in manifest:
+            raise DatasetError(f"{where}: the manifest has no {key!r} (incomplete or not a Compass-Data manifest)")
+        if not isinstance(manifest[key], typ) or isinstance(manifest[key], bool):
+            raise DatasetError(f"{where}: manifest {key!r} must be a JSON {typ.__name__}")
+    files: set[str] = set()
+    groups: set[int] = set()
+    for n, shard in enumerate(manifest["shards"]):
+        if not isinstance(shard, dict) or any(not isinstance(shard.get(k), t) for k, t in SHARD_KEYS.items()):
+            raise DatasetError(f"{where}: shard entry {n} lacks one of {sorted(SHARD_KEYS)}")
+        if shard["group"] in groups:
+            raise DatasetError(f"{where}: shard group {shard['group']} is listed twice")
+        groups.add(shard["group"])
+        name = shard.get("file")
+        if name is None:
+            continue
+        if not isinstance(name, str) or not is_plain_name(name):
+            raise DatasetError(f"{where}: shard entry {n} names {name!r}, not a plain file name inside the dataset")
+        if name in files:
+            raise DatasetError(f"{where}: shard {name!r} is listed twice")
+        if not isinstance(shard.get("sha256"), str) or not SHA256_HEX.fullmatch(shard["sha256"]):
+            raise DatasetError(f"{where}: shard {name!r} has no valid sha256 in the manifest")
+        files.add(name)
+    return manifest
+
+
+def read_manifest(data_dir: str | Path) -> dict[str, Any]:
+    """The validated manifest of ``data_dir`` (:class:`DatasetError` when damaged)."""
+    path = Path(data_dir) / MANIFEST
+    if not path.is_file():
+        raise FileNotFoundError(f"{str(data_dir)!r} is not a Compass-Data directory (no {MANIFEST})")
+    try:
+        manifest = strict_json(path.read_bytes())
+    except (ValueError, RecursionError) as exc:  # JSONDecodeError, duplicates, NaN, bad UTF-8
+        raise DatasetError(f"{str(path)!r} is not valid strict JSON: {exc}") from None
+    return validate_manifest(manifest, repr(str(path)))
+
+
+def sha256_file(path: Path) -> str:
+    """sha256 of a file, read in :data:`HASH_CHUNK_BYTES` chunks."""
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for chunk in iter(lambda: fh.read(HASH_CHUNK_BYTES), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+def shard_paths(data_dir: str | Path, verify: bool = False) -> list[Path]:
+    """The dataset's shard files in unit order; ``verify`` checks each sha256 first."""
+    manifest = read_manifest(data_dir)
+    paths = []
+    for shard in sorted(manifest["shards"], key=lambda s: s["group"]):
+        if not shard.get("file"):
+            continue
+        p = Path(data_dir) / shard["file"]
+        if not p.is_file():
+            raise DatasetError(f"shard {str(p)!r} listed in the manifest is missing")
+        if verify and sha256_file(p) != shard["sha256"]:
+            raise DatasetError(f"shard {str(p)!r} does not match its sha256 in the manifest (damaged or modified)")
+        paths.append(p)
+    return paths
+
+
+def verify_shards(data_dir: str | Path) -> list[Path]:
+    """Every shard checked against the manifest (streaming sha256): what readers call
+    before decoding, so a flipped byte is refused instead of exported."""
+    return shard_paths(data_dir, verify=True)
+
+
+def read_shard(path: Path, columns: list[str] | None = None) -> pa.Table:
+    """One shard as a table; an unreadable file is a :class:`DatasetError` naming it."""
+    try:
+        return pq.read_table(path, columns=columns)
+    except (pa.ArrowException, OSError) as exc:
+        raise DatasetError(f"shard {str(path)!r} is not readable parquet: {exc}") from None
+
+
+def load_table(data_dir: str | Path) -> pa.Table:
+    paths = shard_paths(data_dir)
+    if not paths:
+        from compassnav.data.schema import arrow_schema  # noqa: PLC0415
+
+        return arrow_schema(read_manifest(data_dir)["kind"]).empty_table()
+    return pa.concat_tables([read_shard(p) for p in paths])
+
+
+def iter_samples(data_dir: str | Path) -> Iterator[RFTSample]:
+    """Every sample of a dataset directory, in unit order, validated."""
+    for p in shard_paths(data_dir):
+        try:
+            pf = pq.ParquetFile(p)
+            for batch in pf.iter_batches(batch_size=READ_BATCH_ROWS):
+                for row in batch.to_pylist():
+                    yield row_to_sample(row)
+        except (pa.ArrowException, OSError) as exc:
+            raise DatasetError(f"shard {str(p)!r} is not readable parquet: {exc}") from None
