@@ -20,7 +20,7 @@ from compassnav.data.exports.common import (
     hf_datasets,
     load_parquet,
 )
-from compassnav.data.writer import read_manifest, shard_paths
+from compassnav.data.manifest import read_manifest, read_shard, shard_paths
 
 DATA_DIR = "data"
 CARD = "README.md"
@@ -35,7 +35,7 @@ def write(data_dir: Path, out: Path) -> list[str]:
     paths = shard_paths(data_dir)
     files = []
     for i, p in enumerate(paths):
-        table = pq.read_table(p)
+        table = read_shard(p)
         dist = [[c["distance"] for c in row] for row in table.column("candidates").to_pylist()]
         table = table.append_column("distances", pa.array(dist, type=pa.list_(pa.float64())))
         name = f"{DATA_DIR}/train-{i:05d}-of-{len(paths):05d}.parquet"

@@ -45,7 +45,6 @@ from pathlib import Path
 from typing import Any
 
 import pyarrow as pa
-import pyarrow.parquet as pq
 
 from compassnav.data.exports.common import (
     IMAGE_TAG,
@@ -59,8 +58,8 @@ from compassnav.data.exports.common import (
     plain_prompt,
     write_parquet_stream,
 )
+from compassnav.data.manifest import read_shard, shard_paths
 from compassnav.data.schema import HF_METADATA, RFTSample
-from compassnav.data.writer import shard_paths
 from compassnav.reward.distances import TURN_AROUND_ID
 
 FILE = "train.parquet"
@@ -115,7 +114,7 @@ def render_authors_prompt(problem: str) -> str:
 
 
 def _width(data_dir: Path) -> int:
-    counts = [max(pq.read_table(p, columns=["num_candidates"]).column(0).to_pylist(), default=0)
+    counts = [max(read_shard(p, columns=["num_candidates"]).column(0).to_pylist(), default=0)
               for p in shard_paths(data_dir)]
     return max(counts, default=0)
 
