@@ -19,9 +19,11 @@ import multiprocessing as mp
 import os
 import signal
 import socket
+import threading
 from collections.abc import Callable, Iterator
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
+from contextlib import contextmanager
 
 from compassnav.data.config import GenDataConfig
 from compassnav.data.writer import UnitResult, UnitStats
@@ -144,8 +146,26 @@ def _run_in_worker(unit: int) -> UnitResult:
     return _RUNNER.run(unit)
 
 
-def _windowed(submit: Callable[[int], Future], units: list[int], window: int) -> Iterator[UnitResult]:
-    pending: set[Future] = set()
+@contextmanager
+def _workers_ignore_sigint() -> Iterator[None]:
+    """Start worker processes with SIGINT ignored (a spawned child inherits the ignore
+    from its first instruction on, before the initializer could set it): a terminal's
+    Ctrl-C reaches the whole process group, and only the parent should answer it."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+def _windowed(submit: Callable[[int], Future], units: list[int], window: int,
+              pending: set[Future] | None = None) -> Iterator[UnitResult]:
+    """Results as they complete, at most ``window`` units in flight; ``pending`` holds
+    futures already submitted for the first of ``units``."""
+    pending = set(pending or ())
     todo = list(units)
     while todo or pending:
         while todo and len(pending) < window:
@@ -178,15 +198,20 @@ def run_units(
             runner.close()
         return
     ctx = mp.get_context("spawn")
-    with ProcessPoolExecutor(workers, mp_context=ctx, initializer=_init_worker,
-                             initargs=(cfg.model_dump_json(), int(seed), (os.cpu_count() or 1) // workers)) as pool:
+    window = 2 * workers
+    with _workers_ignore_sigint():  # the pool spawns its processes on the first submits
+        pool = ProcessPoolExecutor(workers, mp_context=ctx, initializer=_init_worker,
+                                   initargs=(cfg.model_dump_json(), int(seed), (os.cpu_count() or 1) // workers))
+
         def submit(u: int) -> Future:
             fut = pool.submit(_run_in_worker, u)
             fut.unit = u  # type: ignore[attr-defined]
             return fut
 
+        first = {submit(u) for u in units[:window]}
+    with pool:
         try:
-            yield from _windowed(submit, units, 2 * workers)
+            yield from _windowed(submit, units[window:], window, first)
         except BrokenProcessPool as exc:
             raise WorkerDied(f"a worker process died ({exc}); rerun with --resume to continue") from exc
         except BaseException:  # interrupted, terminated, or the consumer failed: no orphans
