@@ -103,13 +103,13 @@ def _client(url: str, tmp_path: Path, sleeps: list | None = None, **kw) -> Teach
 def test_teacher_outage_fails_units_exit_1_and_resume_retries_them(teacher, tmp_path: Path) -> None:
     handler, url = teacher
     handler.mode = "down"
-    args = ["data", "distill", "--teacher-url", url, "--model", "m", "--out", tmp_path / "sft", "--episodes", "2",
+    args = ["data", "distill", "--teacher-url", url, "--model", "m", "--out", tmp_path / "sft", "--episodes", "4",
             "--retries", "0", "--quiet", *SMALL]
     res = cli(*args)
     line = assert_one_line_error(res, "failed unit", "--resume", code=1)
-    assert "HTTP 503" in res.stderr and "2 failed" in line
-    m = read_manifest(tmp_path / "sft")
-    assert m["status"] == "in_progress" and m["counts"]["units_failed"] == 2
+    assert "HTTP 503" in res.stderr and "3 failed unit(s), 1 unit(s) not run" in line and "3 units in a row" in line
+    m = read_manifest(tmp_path / "sft")  # stopped after MAX_CONSECUTIVE_FAILED_UNITS, not after every unit
+    assert m["status"] == "in_progress" and m["counts"]["units_failed"] == 3
     handler.mode = "ok"
     res = cli(*args, "--resume")
     assert res.returncode == 0, res.stderr

@@ -30,6 +30,8 @@ REQUIRED_KEYS = {"kind": str, "status": str, "num_units": int, "shards": list, "
 """Top-level manifest keys every reader relies on, with their JSON types."""
 SHARD_KEYS = {"group": int, "units": list, "rows": int, "unit_stats": list}
 READ_BATCH_ROWS = 256
+RUN_KEYS = ("last_run",)
+"""Manifest keys describing one session (timing, host): ignored by resume and digests."""
 
 
 class DatasetError(ValueError):
@@ -160,3 +162,22 @@ def iter_samples(data_dir: str | Path) -> Iterator[RFTSample]:
                     yield row_to_sample(row)
         except (pa.ArrowException, OSError) as exc:
             raise DatasetError(f"shard {str(p)!r} is not readable parquet: {exc}") from None
+
+
+def differences(a: Any, b: Any, path: str) -> list[tuple[str, Any, Any]]:
+    """Every leaf where two JSON values differ (``config.sim.renderer``), with both values
+    there. Names the differing settings, so a resume error says which ones changed
+    instead of printing two whole configs."""
+    if isinstance(a, dict) and isinstance(b, dict):
+        out: list[tuple[str, Any, Any]] = []
+        for key in [*b, *(k for k in a if k not in b)]:  # this run's order: "name" before "driver"
+            out.extend(differences(a.get(key), b.get(key), f"{path}.{key}"))
+        return out
+    return [] if a == b else [(path, a, b)]
+
+
+def manifest_digest(manifest: dict[str, Any]) -> str:
+    """sha256 of a manifest without its :data:`RUN_KEYS`: equal for two runs that made
+    the same dataset the same way, however long they took, on whichever host."""
+    kept = {k: v for k, v in manifest.items() if k not in RUN_KEYS}
+    return hashlib.sha256(json.dumps(kept, sort_keys=True, allow_nan=False).encode()).hexdigest()

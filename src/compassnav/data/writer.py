@@ -30,7 +30,6 @@ session and differs between two runs of the same data: resume and
 
 from __future__ import annotations
 
-import errno
 import hashlib
 import io
 import json
@@ -38,7 +37,7 @@ import os
 import re
 import socket
 import time
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import asdict, replace
 from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any
@@ -46,121 +45,35 @@ from typing import Any
 import pyarrow.parquet as pq
 
 from compassnav.data import GENERATOR_VERSION
-from compassnav.data.counts import SampleCounts, Thresholds, count_samples
+from compassnav.data.atomic import DiskFullError, fsync_write  # noqa: F401  (re-exported)
+from compassnav.data.counts import Thresholds, count_samples
 from compassnav.data.manifest import (  # noqa: F401  (re-exported: the readers' historical home)
     MANIFEST,
+    RUN_KEYS,
     DatasetError,
+    differences,
     iter_samples,
     load_table,
+    manifest_digest,
     read_manifest,
     sha256_file,
     shard_paths,
     verify_shards,
 )
-from compassnav.data.schema import SCHEMA_VERSION, RFTSample, samples_to_table
+from compassnav.data.schema import SCHEMA_VERSION, samples_to_table
+from compassnav.data.units import UnitResult, UnitStats, aggregate  # noqa: F401  (re-exported)
 
 IDENTITY_KEYS = ("format", "kind", "generator_version", "seed", "num_units", "units_per_shard", "config", "environment")
 """Manifest keys a resumed run must match exactly (``environment`` only where recorded)."""
-RUN_KEYS = ("last_run",)
-"""Manifest keys describing one session (timing, host): ignored by resume and digests."""
 _SHOWN_CHARS = 200  # of a differing value in a resume error
 _SHOWN_KEYS = 8  # differing keys named in a resume error
 TEMP_FILE = re.compile(r"\.(manifest\.json|(rft|sft)-\d{5}-of-\d{5}\.parquet)\.\d+\.tmp")
-"""The temp files :func:`_fsync_write` makes (``.<final name>.<pid>.tmp``): the only
+"""The temp files :func:`~compassnav.data.atomic.fsync_write` makes (``.<final name>.<pid>.tmp``): the only
 files besides the manifest and its shards a run deletes."""
 
 
 class OutputDirError(RuntimeError):
     """The output directory cannot be used (non-empty without resume, unwritable, mismatched)."""
-
-
-@dataclass
-class UnitStats:
-    """What one unit (episode) produced, kept in the manifest so resume keeps the counts.
-
-    ``samples``, ``trajectories``, ``ambiguous_points`` and ``single_choice`` are counts of
-    the unit's *written* samples as :mod:`compassnav.data.counts` defines them: the writer
-    fills them in from the samples (whatever the producer set), so the manifest and
-    ``data stats`` count the same things.
-    """
-
-    unit: int
-    episode_id: str = ""
-    category: str = ""
-    success: bool = False  # the root rollout (oracle-greedy or teacher, oracle's stop) succeeded
-    spl: float = 0.0  # its SPL (compassnav.rollout.measures)
-    primitive_steps: int = 0
-    samples: int = 0
-    trajectories: int = 0  # distinct branches among the written samples, root included
-    branches_run: int = 0
-    branches_succeeded: int = 0
-    ambiguous_points: int = 0  # written samples whose decision is ambiguous
-    single_choice: int = 0  # written samples offering only the turn-around
-    filtered: dict[str, int] = field(default_factory=dict)
-    error: str | None = None  # a unit that failed (transient: retried by --resume, run not complete)
-    skipped: str | None = None  # an expected, deterministic skip (parallel.UnitSkipped), with its reason
-
-
-@dataclass
-class UnitResult:
-    unit: int
-    samples: list[RFTSample]
-    stats: UnitStats
-
-
-class DiskFullError(OSError):
-    """The disk filled while writing; what is on disk is still a resumable run."""
-
-
-def _fsync_write(path: Path, data: bytes) -> None:
-    """Write ``data`` to ``path`` atomically (temp in the same dir, fsync, replace); on
-    failure the temp file is removed, so a full disk leaves the previous state intact."""
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    try:
-        with open(tmp, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except OSError as exc:
-        tmp.unlink(missing_ok=True)
-        if exc.errno == errno.ENOSPC:
-            raise DiskFullError(errno.ENOSPC, f"disk full while writing {str(path)!r}; free space and rerun "
-                                "with --resume (every completed shard is kept)") from exc
-        raise
-    try:
-        dfd = os.open(path.parent, os.O_RDONLY)
-    except OSError:
-        return
-    try:
-        os.fsync(dfd)
-    finally:
-        os.close(dfd)
-
-
-def _aggregate(stats: list[dict[str, Any]]) -> tuple[dict[str, Any], dict[str, int]]:
-    ok = [s for s in stats if s.get("error") is None and s.get("skipped") is None]
-    filters: dict[str, int] = {}
-    for s in stats:
-        for k, v in s.get("filtered", {}).items():
-            filters[k] = filters.get(k, 0) + int(v)
-    n = len(ok)
-    counts = {
-        "units": len(stats),
-        "units_failed": sum(s.get("error") is not None for s in stats),
-        "units_skipped": sum(s.get("error") is None and s.get("skipped") is not None for s in stats),
-        # the written-sample counts (counts.py): a trajectory never spans two units, so
-        # the per-unit counts add up to the dataset's
-        **{k: sum(int(s.get(k, 0)) for s in stats) for k in SampleCounts().as_dict()},
-        "branches_run": sum(s["branches_run"] for s in ok),
-        "branches_succeeded": sum(s["branches_succeeded"] for s in ok),
-        "primitive_steps": sum(s["primitive_steps"] for s in ok),
-        # SR / SPL of the rollouts that made the data (oracle-greedy or teacher choices with
-        # the oracle's automatic stop): a data-quality figure, not a navigation benchmark's SR
-        "rollout_sr": (sum(bool(s["success"]) for s in ok) / n) if n else 0.0,
-        "rollout_spl": (sum(float(s["spl"]) for s in ok) / n) if n else 0.0,
-    }
-    return counts, filters
 
 
 class DatasetWriter:
@@ -259,7 +172,7 @@ class DatasetWriter:
                 f"cannot resume {str(self.out)!r}: it was made by generator version {old_version!r}, "
                 f"this is {new_version!r}; generate into an empty directory"
             )
-        found = [d for key in IDENTITY_KEYS for d in _differences(old.get(key), self._header.get(key), key)]
+        found = [d for key in IDENTITY_KEYS for d in differences(old.get(key), self._header.get(key), key)]
         if found:
             path, a, b = found[0]
             others = [p for p, _, _ in found[1:_SHOWN_KEYS]] + (["..."] if len(found) > _SHOWN_KEYS else [])
@@ -319,7 +232,7 @@ class DatasetWriter:
             sink = io.BytesIO()
             pq.write_table(table, sink, compression="zstd", row_group_size=256)
             data = sink.getvalue()
-            _fsync_write(self.out / name, data)
+            fsync_write(self.out / name, data)
             entry["file"] = name
             entry["sha256"] = hashlib.sha256(data).hexdigest()
         elif name in self._owned:  # an earlier attempt's shard of this group, now empty
@@ -330,7 +243,7 @@ class DatasetWriter:
     def manifest(self) -> dict[str, Any]:
         shards = [self._shards[g] for g in sorted(self._shards)]
         stats = [s for sh in shards for s in sh["unit_stats"]]
-        counts, filters = _aggregate(stats)
+        counts, filters = aggregate(stats)
         complete = len(self._shards) == self.num_shards and not counts["units_failed"]
         return {
             **self._header,
@@ -345,7 +258,7 @@ class DatasetWriter:
 
     def write_manifest(self) -> None:
         data = json.dumps(self.manifest(), indent=1, sort_keys=True, allow_nan=False).encode()
-        _fsync_write(self.out / MANIFEST, data)
+        fsync_write(self.out / MANIFEST, data)
 
     def close(self, allow_missing: bool = False) -> dict[str, Any]:
         """Write the manifest and return it. Buffered partial groups are dropped (a
@@ -365,22 +278,3 @@ class DatasetWriter:
 
 def _utc_now() -> str:
     return datetime.now(timezone.utc).isoformat(timespec="seconds")
-
-
-def _differences(a: Any, b: Any, path: str) -> list[tuple[str, Any, Any]]:
-    """Every leaf where two JSON values differ (``config.sim.renderer``), with both values
-    there. Names the differing settings, so a resume error says which ones changed
-    instead of printing two whole configs."""
-    if isinstance(a, dict) and isinstance(b, dict):
-        out: list[tuple[str, Any, Any]] = []
-        for key in [*b, *(k for k in a if k not in b)]:  # this run's order: "name" before "driver"
-            out.extend(_differences(a.get(key), b.get(key), f"{path}.{key}"))
-        return out
-    return [] if a == b else [(path, a, b)]
-
-
-def manifest_digest(manifest: dict[str, Any]) -> str:
-    """sha256 of a manifest without its :data:`RUN_KEYS`: equal for two runs that made
-    the same dataset the same way, however long they took, on whichever host."""
-    kept = {k: v for k, v in manifest.items() if k not in RUN_KEYS}
-    return hashlib.sha256(json.dumps(kept, sort_keys=True, allow_nan=False).encode()).hexdigest()
