@@ -75,17 +75,17 @@ def test_yaml_alias_bomb_is_refused_fast_without_echo(tmp_path: Path) -> None:
     assert time.monotonic() - t0 < 5 and len(line) < 400
 
 
-@pytest.mark.parametrize(("content", "needle"), [
-    (b"\x89PNG\r\n\x1a\n\x00\x00\x00\rIHDR\xff\xfe", "not UTF-8 text"),
-    (b"units_per_shard: 1\nunits_per_shard: 2\n", "duplicate key"),
-    (b"units_per_shard: true\n", "units_per_shard"),
-    (b"units_per_shard: 2.0\n", "units_per_shard"),
+@pytest.mark.parametrize(("content", "needles"), [
+    (b"\x89PNG\r\n\x1a\n\x00\x00\x00\rIHDR\xff\xfe", ("run.yaml", "not UTF-8 text")),
+    (b"units_per_shard: 1\nunits_per_shard: 2\n", ("run.yaml", "duplicate key")),
+    (b"units_per_shard: true\n", ("units_per_shard", "valid integer")),
+    (b"units_per_shard: 2.0\n", ("units_per_shard", "valid integer")),
 ])
-def test_config_file_garbage_is_one_line_naming_the_file(tmp_path: Path, content: bytes, needle: str) -> None:
+def test_config_file_garbage_is_one_line(tmp_path: Path, content: bytes, needles: tuple[str, ...]) -> None:
     cfg = tmp_path / "run.yaml"
     cfg.write_bytes(content)
-    assert_one_line_error(invoke("data", "generate", "--config", cfg, "--out", tmp_path / "o"), needle, "run.yaml"
-                          if needle in ("not UTF-8 text", "duplicate key") else needle)
+    assert_one_line_error(invoke("data", "generate", "--config", cfg, "--out", tmp_path / "o"), *needles)
+    assert not (tmp_path / "o").exists()
 
 
 @pytest.mark.parametrize("value", ["true", "2.0", "'8'"])

@@ -4,7 +4,6 @@ processes on real files."""
 
 from __future__ import annotations
 
-import json
 import os
 import subprocess
 import sys
@@ -133,7 +132,7 @@ def test_overwrite_replaces_only_a_previous_export(synthetic: Path, tmp_path: Pa
     link.symlink_to(out)  # a symlink to a previous export: the target is replaced, the link stays
     res = invoke("data", "export", synthetic, "--format", "verl", "--out", link, "--overwrite")
     assert res.returncode == 0, res.stderr
-    assert link.is_symlink() and (link / "train.parquet").exists() or any(link.iterdir())
+    assert link.is_symlink() and (link / "train.parquet").is_file()
 
 
 def test_a_failed_export_leaves_nothing_that_looks_valid(synthetic: Path, tmp_path: Path, monkeypatch) -> None:
@@ -216,6 +215,6 @@ def test_manifest_never_holds_infinity(tmp_path: Path) -> None:
     res = invoke("data", "generate", "--out", tmp_path / "d", "--quiet", "-s", "backtracking.distance_tolerance=.inf")
     assert_one_line_error(res, "distance_tolerance", "finite")
     assert not (tmp_path / "d" / "manifest.json").exists()
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match="Out of range float"):  # the writer itself writes strict JSON only
         DatasetWriter(tmp_path / "e", num_units=1, seed=0, config={"x": float("inf")})
-    assert json.loads((tmp_path / "e" / "manifest.json").read_text()) if (tmp_path / "e" / "manifest.json").exists() else True
+    assert not (tmp_path / "e" / "manifest.json").exists()
