@@ -20,6 +20,7 @@ from reliab_helpers import SMALL, assert_one_line_error, generate, invoke, popen
 BOMB = "a: &a [x, x, x, x, x, x, x, x, x]\n" + "".join(
     f"{chr(98 + i)}: &{chr(98 + i)} [{', '.join(['*' + chr(97 + i)] * 9)}]\n" for i in range(8))
 SPAWN_WAIT_S = 90
+WORKERS_BUSY_S = 1.0  # let the workers start their units before the signal
 
 
 def _children(pid: int) -> list[int]:
@@ -49,10 +50,11 @@ def test_signal_stops_workers_and_exits_with_the_usual_code(tmp_path: Path, sig:
     proc = popen("data", "generate", "--out", tmp_path / "rft", "--episodes", "8", "--workers", "2", "--quiet",
                  *SMALL, start_new_session=True)
     deadline = time.monotonic() + SPAWN_WAIT_S
-    while len(kids := _children(proc.pid)) < 3:  # two workers and the resource tracker
+    while len(_children(proc.pid)) < 2:  # the two workers (the resource tracker may come too)
         assert time.monotonic() < deadline and proc.poll() is None, proc.communicate()
         time.sleep(0.1)
-    time.sleep(1.0)
+    time.sleep(WORKERS_BUSY_S)
+    kids = _children(proc.pid)
     if sig == signal.SIGINT:
         os.killpg(proc.pid, sig)  # what a terminal's Ctrl-C does: the whole group
     else:
