@@ -100,6 +100,7 @@ def _client(url: str, tmp_path: Path, sleeps: list | None = None, **kw) -> Teach
 
 
 # ---------------------------------------------------------------- 3. failed units
+@pytest.mark.slow  # two real distill runs
 def test_teacher_outage_fails_units_exit_1_and_resume_retries_them(teacher, tmp_path: Path) -> None:
     handler, url = teacher
     handler.mode = "down"
@@ -117,6 +118,7 @@ def test_teacher_outage_fails_units_exit_1_and_resume_retries_them(teacher, tmp_
     assert m["status"] == "complete" and m["counts"]["units_failed"] == 0 and m["teacher_counts"]["requests"] > 0
 
 
+@pytest.mark.slow  # two real generate runs
 def test_generate_resume_retries_failed_units(tmp_path: Path) -> None:
     out = tmp_path / "rft"
     assert generate(out).returncode == 0
