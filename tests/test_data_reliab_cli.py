@@ -218,7 +218,8 @@ def test_iin_distillation_shows_the_teacher_the_composite_view(tmp_path: Path) -
 
     httpd, handler, url = _serve()
     try:
-        cfg = load_config(GenDataConfig, None, ["task=iin", "split=val", "sim.camera.width=160", "sim.camera.height=120"])
+        cfg = load_config(GenDataConfig, None, ["task=iin", "split=val", "sim.profile=habitat-objectnav",
+                                                    "sim.camera.width=160", "sim.camera.height=120"])
         m = distill_dataset(cfg, TeacherConfig(url=url, model="m", retries=0), episodes=1, seed=0,
                             out=tmp_path / "sft", cache_path=tmp_path / "c.jsonl")
     finally:
