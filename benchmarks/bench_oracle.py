@@ -1,26 +1,37 @@
-"""Oracle annotation: one distance field per episode vs per-candidate A*, both measured.
+"""Oracle annotation: one distance field per episode vs per-candidate A*, all measured.
 
 For each val episode the oracle-greedy agent is run and every candidate landing point it
 was offered is collected, grouped by decision. The episode's candidates are annotated
 
-* with one fast-marching distance field for the goal set + one vectorised lookup
-  (:class:`compassnav.decision.oracle.EpisodeOracle`), timed on *all* candidates; and
-* with per-candidate A* from pyastar2d (``pip install pyastar2d``, benchmark-only
-  baseline), 8-connected on the navigable grid. A candidate's oracle label is the
-  distance to the *nearest goal view point*, and a single-goal A* library answers that
-  with one search per (candidate, view point) pair, keeping the minimum. The baseline is
-  given the one pruning that keeps the minimum exact: view points are deduplicated per
-  grid cell and searched nearest-first (straight line), stopping once the straight-line
-  distance to the next one is no shorter than the best path found (a path is never
-  shorter than the straight line). ``--no-prune`` searches every view point. Path length
-  = Euclidean length of the returned cells (pyastar2d's own cost counts a diagonal as 1,
-  FACTS.md). A* is slow, so it runs on ``--astar-decisions`` decisions per episode (all
-  of their candidates); its per-episode time is the measured mean time per candidate
-  times the episode's candidate count.
+* with one distance field for the goal set + one vectorised lookup
+  (:class:`compassnav.decision.oracle.EpisodeOracle`), timed on *all* candidates, built
+  cold (the grid's corner visibility graph is built too, as for the first goal set of a
+  scene) and warm (a further goal set of the same scene: that graph is cached);
+* with the fast-marching field alone, as the oracle read it before exact lookups
+  (``DistanceField.fmm_lookup``; its time is the fmm march + bilinear reads): the "before";
+* with per-candidate A*, 8-connected, diagonal sqrt(2), no corner cutting
+  (:func:`compassnav.sim.geodesic_reference.astar_8connected`, numba): the planner the paper
+  runs per candidate. A candidate's label is the distance to the *nearest goal view point*,
+  which a single-goal planner answers with one search per (candidate, view point) pair,
+  keeping the minimum; the baseline gets the one pruning that keeps the minimum exact: view
+  points deduplicated per cell and searched nearest-first (straight line), stopping once the
+  straight line to the next one is no shorter than the best path found. ``--no-prune``
+  searches every view point;
+* with a stronger A* that needs one search per candidate: all goal cells as targets, the
+  exact Euclidean distance transform to them as heuristic
+  (:class:`~compassnav.sim.geodesic_reference.NearestGoalAStar`; same lengths);
+* with pyastar2d per (candidate, view point), if installed (``pip install pyastar2d``): a
+  speed reference only, its diagonal costs 1 and it cuts corners (FACTS.md).
 
-Both are scored against the exact shortest path (visibility graph on the grid's free
-polygon, :mod:`compassnav.sim.geodesic_reference`): mean relative error, and top-1
-agreement (same argmin over each decision's candidates). The field is scored on
+A* is slow, so it runs on ``--astar-decisions`` decisions per episode (all of their
+candidates); its per-episode time is the measured mean time per candidate times the
+episode's candidate count.
+
+Everything is scored against the exact shortest path through the grid's free cells (the
+visibility graph of :mod:`compassnav.sim.geodesic_reference`, one-cell corridors and pinch
+points included): mean relative error, signed mean (the bias), max relative error, max
+absolute error (all candidates, also those within ``MIN_REF_DISTANCE_M`` of a view point),
+and top-1 agreement (same argmin over each decision's candidates). Fields are scored on
 ``--ref-decisions`` decisions per episode, A* on the decisions it ran on.
 
     .venv/bin/python benchmarks/bench_oracle.py [--episodes 24] [--ref-decisions 25] [--astar-decisions 4] [--no-prune]
@@ -29,44 +40,57 @@ agreement (same argmin over each decision's candidates). The field is scored on
 from __future__ import annotations
 
 import argparse
+import os
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from compassnav.decision.greedy import run_oracle_greedy
 from compassnav.decision.oracle import EpisodeOracle
+from compassnav.sim import geodesic
 from compassnav.sim.config import SimConfig
 from compassnav.sim.episodes import sample_objectnav_episodes
-from compassnav.sim.geodesic_reference import VisibilityGraph, free_region_from_grid
+from compassnav.sim.geodesic_reference import (
+    NearestGoalAStar,
+    VisibilityGraph,
+    astar_8connected,
+    free_region_from_grid,
+)
 from compassnav.sim.navgrid import NavigableGrid
 from compassnav.sim.procedural.simulator import ProceduralSimulator
 from compassnav.sim.scenes import scene_id
 
 MIN_REF_DISTANCE_M = 0.5
 """Relative errors are taken only where the exact distance exceeds this: a few centimetres
-of grid discretisation near a view point would otherwise dominate the mean."""
+near a view point would otherwise dominate the mean (absolute errors cover them)."""
 
 MAX_DECISIONS = 60
 """Decisions collected per episode (the agent usually succeeds earlier)."""
+
+TIMING_REPEATS = 3
+"""The field timings are the best of this many runs: the machine is shared, and the minimum is
+the least disturbed measurement of the same deterministic work."""
 
 
 @dataclass
 class AStarResult:
     lengths: np.ndarray  # (N,) metres, inf = no path
-    searches: int  # pyastar2d calls made
+    searches: int  # single-goal searches made
 
 
-def astar_nearest_goal(grid: NavigableGrid, points: np.ndarray, goals: np.ndarray, prune: bool = True) -> AStarResult:
-    """Per-candidate A* distance to the nearest goal view point: one single-goal pyastar2d
-    search per (candidate, view point cell), minimum taken (see module docstring)."""
-    import pyastar2d
-
-    weights = np.where(grid.free, 1.0, np.inf).astype(np.float32)
+def _goal_cells(grid: NavigableGrid, goals: np.ndarray) -> np.ndarray:
     h, w = grid.shape
-    gcells = np.unique(grid.world_to_cell(goals), axis=0)
-    gcells = gcells[(gcells[:, 0] >= 0) & (gcells[:, 0] < h) & (gcells[:, 1] >= 0) & (gcells[:, 1] < w)]
-    gcells = gcells[grid.free[gcells[:, 0], gcells[:, 1]]]
+    cells = np.unique(grid.world_to_cell(goals), axis=0)
+    cells = cells[(cells[:, 0] >= 0) & (cells[:, 0] < h) & (cells[:, 1] >= 0) & (cells[:, 1] < w)]
+    return cells[grid.free[cells[:, 0], cells[:, 1]]]
+
+
+def astar_per_view_point(grid: NavigableGrid, points: np.ndarray, goals: np.ndarray, search, prune: bool = True) -> AStarResult:
+    """Per-candidate distance to the nearest goal view point: one single-goal ``search(start_cell,
+    goal_cell) -> metres`` per (candidate, view point cell), minimum taken (module docstring)."""
+    h, w = grid.shape
+    gcells = _goal_cells(grid, goals)
     out = np.full(len(points), np.inf)
     searches = 0
     for k, (r, c) in enumerate(grid.world_to_cell(points)):
@@ -77,56 +101,108 @@ def astar_nearest_goal(grid: NavigableGrid, points: np.ndarray, goals: np.ndarra
         for j in np.argsort(straight, kind="stable"):
             if prune and straight[j] >= best:
                 break
-            path = pyastar2d.astar_path(weights, (int(r), int(c)), (int(gcells[j, 0]), int(gcells[j, 1])), allow_diagonal=True)
+            best = min(best, search((int(r), int(c)), (int(gcells[j, 0]), int(gcells[j, 1]))))
             searches += 1
-            if path is None:
-                continue
-            steps = np.diff(path.astype(np.float64), axis=0)
-            best = min(best, float(np.hypot(steps[:, 0], steps[:, 1]).sum()) * grid.cell_size)
         out[k] = best
     return AStarResult(out, searches)
 
 
+def correct_astar_search(grid: NavigableGrid):
+    """Single-goal search with correct costs (numba, 8-connected, no corner cutting)."""
+    centres = grid.cell_to_world
+
+    def search(start: tuple[int, int], goal: tuple[int, int]) -> float:
+        return astar_8connected(grid, centres(np.array([start]))[0], centres(np.array([goal]))[0])
+
+    return search
+
+
+def pyastar2d_search(grid: NavigableGrid):
+    """pyastar2d single-goal search, its polyline measured (its own cost counts a diagonal as 1)."""
+    import pyastar2d
+
+    weights = np.where(grid.free, 1.0, np.inf).astype(np.float32)
+
+    def search(start: tuple[int, int], goal: tuple[int, int]) -> float:
+        path = pyastar2d.astar_path(weights, start, goal, allow_diagonal=True)
+        if path is None:
+            return np.inf
+        steps = np.diff(path.astype(np.float64), axis=0)
+        return float(np.hypot(steps[:, 0], steps[:, 1]).sum()) * grid.cell_size
+
+    return search
+
+
 @dataclass
 class Scores:
-    """Relative errors and top-1 hits of one method against the exact reference."""
+    """Errors and top-1 hits of one method against the exact reference."""
 
-    errors: list[float]
+    rel: list[float] = field(default_factory=list)  # signed relative errors, ref > MIN_REF_DISTANCE_M
+    abs_m: list[float] = field(default_factory=list)  # absolute errors, every finite reference
     top_hits: int = 0
     top_n: int = 0
 
     def add(self, est: np.ndarray, ref: np.ndarray) -> None:
-        ok = np.isfinite(ref) & (ref > MIN_REF_DISTANCE_M) & np.isfinite(est)
-        self.errors += list(np.abs(est[ok] - ref[ok]) / ref[ok])
+        fin = np.isfinite(ref) & np.isfinite(est)
+        ok = fin & (ref > MIN_REF_DISTANCE_M)
+        self.rel += list((est[ok] - ref[ok]) / ref[ok])
+        self.abs_m += list(np.abs(est[fin] - ref[fin]))
         # Only candidates the reference can evaluate: points a wall-stop leaves just outside
-        # its cell-centre polygon (often the agent's own position) are inf there.
+        # the free-cell polygon (often the agent's own position) are inf there.
         fin = np.isfinite(ref)
         if fin.sum() >= 2:
             self.top_n += 1
             self.top_hits += int(np.argmin(np.where(fin, est, np.inf)) == np.argmin(np.where(fin, ref, np.inf)))
 
     def line(self) -> str:
-        mean = 100 * float(np.mean(self.errors)) if self.errors else float("nan")
+        r = np.asarray(self.rel) if self.rel else np.full(1, np.nan)
+        a = np.asarray(self.abs_m) if self.abs_m else np.full(1, np.nan)
         top = 100 * self.top_hits / max(self.top_n, 1)
-        return f"mean rel. error {mean:5.2f}% ({len(self.errors)} candidates), top-1 agreement {top:5.1f}% ({self.top_n} decisions)"
+        return (
+            f"mean {100 * np.mean(np.abs(r)):6.3f}%  signed {100 * np.mean(r):+7.3f}%  "
+            f"too long {100 * np.mean(r > 1e-9):5.1f}%  max {100 * np.max(np.abs(r)):6.2f}%  "
+            f"max abs {100 * np.max(a):5.1f} cm ({len(r)} candidates)  "
+            f"top-1 {top:5.1f}% ({self.top_hits}/{self.top_n} decisions)"
+        )
+
+
+def best_of(fn, repeats: int = TIMING_REPEATS) -> tuple[float, object]:
+    best, out = np.inf, None
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        out = fn()
+        best = min(best, time.perf_counter() - t0)
+    return best, out
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--episodes", type=int, default=24, help="val episodes (houses 0..N-1); 24 give >= 150 scored decisions")
-    ap.add_argument("--ref-decisions", type=int, default=25, help="decisions per episode scoring the field against the exact reference")
+    ap.add_argument("--ref-decisions", type=int, default=25, help="decisions per episode scoring the fields against the exact reference")
     ap.add_argument("--astar-decisions", type=int, default=4, help="decisions per episode annotated (timed and scored) with per-candidate A*")
-    ap.add_argument("--no-prune", action="store_true", help="A*: search every view point, no straight-line pruning")
+    ap.add_argument("--no-prune", action="store_true", help="per-view-point A*: search every view point, no straight-line pruning")
     ap.add_argument("--width", type=int, default=160)
     args = ap.parse_args()
+    try:
+        import pyastar2d  # noqa: F401
+
+        have_pyastar = True
+    except ImportError:
+        have_pyastar = False
     cfg = SimConfig.model_validate({"camera": {"width": args.width, "height": args.width * 3 // 4}})
     sim = ProceduralSimulator(cfg)
     rng = np.random.default_rng(0)
-    t_field = 0.0  # seconds, all candidates of all episodes
-    t_astar = 0.0  # seconds, the A*-annotated candidates only
-    n_cands = n_astar = n_search = n_goals = 0
-    astar_episode_s: list[float] = []  # per-episode A* time from the measured per-candidate time
-    field_scores, field_on_astar, astar_scores = Scores([]), Scores([]), Scores([])
+    t_cold = t_warm = t_fmm = 0.0  # seconds per episode summed, all candidates
+    n_cands = n_goals = 0
+    astar_names = ["A* per view point (correct costs)", "A* nearest goal, one search (correct costs)"]
+    if have_pyastar:
+        astar_names.append("pyastar2d per view point (wrong diagonal costs)")
+    astar_time = {k: 0.0 for k in astar_names}  # seconds on the A*-annotated candidates
+    astar_searches = {k: 0 for k in astar_names}
+    n_astar = 0
+    astar_episode_s: dict[str, list[float]] = {k: [] for k in astar_names}
+    exact, before, exact_on_astar = Scores(), Scores(), Scores()
+    astar_scores = {k: Scores() for k in astar_names}
     for i in range(args.episodes):
         sid = scene_id("val", i)
         house = sim.load_house(sid)
@@ -138,9 +214,18 @@ def main() -> None:
         pts = np.concatenate(decisions)
         offsets = np.cumsum([0] + [len(d) for d in decisions])
         goals = ep.goal_view_points
-        t0 = time.perf_counter()
-        d_field = EpisodeOracle(grid, goals).distance(pts)  # one field per goal set, built fresh
-        t_field += time.perf_counter() - t0
+
+        def cold(goals=goals, grid=grid, pts=pts):
+            geodesic._GEOMETRY.clear()  # as for a scene's first goal set
+            return EpisodeOracle(grid, goals).distance(pts)
+
+        t, d_exact = best_of(cold)
+        t_cold += t
+        t, _ = best_of(lambda goals=goals, grid=grid, pts=pts: EpisodeOracle(grid, goals).distance(pts))
+        t_warm += t
+        f = EpisodeOracle(grid, goals).field
+        t, d_fmm = best_of(lambda f=f, pts=pts: (f._march(), f.fmm_lookup(pts))[1])
+        t_fmm += t
         n_cands += len(pts)
         n_goals += len(goals)
 
@@ -150,42 +235,64 @@ def main() -> None:
         astar_pick = order[: args.astar_decisions]  # a subset of the reference decisions
         refs = {int(j): np.array([graph.distance(p, goals) for p in pts[offsets[j] : offsets[j + 1]]]) for j in ref_pick}
         for j in ref_pick:
-            field_scores.add(d_field[offsets[j] : offsets[j + 1]], refs[int(j)])
-        ep_t = 0.0
+            sl = slice(offsets[j], offsets[j + 1])
+            exact.add(d_exact[sl], refs[int(j)])
+            before.add(d_fmm[sl], refs[int(j)])
+        searches = {
+            astar_names[0]: correct_astar_search(grid),
+            **({astar_names[2]: pyastar2d_search(grid)} if have_pyastar else {}),
+        }
+        nearest = NearestGoalAStar(grid, goals)
+        ep_t = {k: 0.0 for k in astar_names}
         ep_n = 0
         for j in astar_pick:
             sl = slice(offsets[j], offsets[j + 1])
-            t0 = time.perf_counter()
-            res = astar_nearest_goal(grid, pts[sl], goals, prune=not args.no_prune)
-            ep_t += time.perf_counter() - t0
+            for name in astar_names:
+                t0 = time.perf_counter()
+                if name == astar_names[1]:
+                    lengths = np.array([nearest.distance(p) for p in pts[sl]])
+                    astar_searches[name] += len(pts[sl])
+                else:
+                    res = astar_per_view_point(grid, pts[sl], goals, searches[name], prune=not args.no_prune)
+                    lengths = res.lengths
+                    astar_searches[name] += res.searches
+                ep_t[name] += time.perf_counter() - t0
+                astar_scores[name].add(lengths, refs[int(j)])
             ep_n += len(pts[sl])
-            n_search += res.searches
-            astar_scores.add(res.lengths, refs[int(j)])
-            field_on_astar.add(d_field[sl], refs[int(j)])
-        t_astar += ep_t
+            exact_on_astar.add(d_exact[sl], refs[int(j)])
         n_astar += ep_n
-        astar_episode_s.append(ep_t / max(ep_n, 1) * len(pts))
+        for name in astar_names:
+            astar_time[name] += ep_t[name]
+            astar_episode_s[name].append(ep_t[name] / max(ep_n, 1) * len(pts))
         print(
             f"episode {i}: {len(decisions)} decisions, {len(pts)} candidates, {len(goals)} view points; "
-            f"A* {1e3 * ep_t / max(ep_n, 1):.0f} ms/candidate over {ep_n} candidates",
+            f"A* per view point {1e3 * ep_t[astar_names[0]] / max(ep_n, 1):.0f} ms/candidate over {ep_n} candidates",
             flush=True,
         )
     sim.close()
-    field_ep = t_field / args.episodes
-    astar_ep = float(np.mean(astar_episode_s))
+    ne = args.episodes
     prune = "no pruning" if args.no_prune else "nearest-first, straight-line pruning"
     print()
-    print(f"== Oracle annotation, {args.episodes} val episodes, {n_cands} candidates, {n_goals / args.episodes:.0f} view points per goal set ==")
-    print(f"distance field (build + lookup, all candidates):  {1e3 * field_ep:8.1f} ms per episode")
-    print(f"per-candidate A* (pyastar2d, {prune}):")
-    print(f"  measured on {n_astar} candidates: {1e3 * t_astar / max(n_astar, 1):.1f} ms per candidate, "
-          f"{n_search / max(n_astar, 1):.1f} searches per candidate, {1e3 * t_astar / max(n_search, 1):.2f} ms per search")
-    print(f"  per episode (measured ms/candidate x candidates): {1e3 * astar_ep:8.1f} ms per episode")
-    print(f"speed-up, measured: {astar_ep / max(field_ep, 1e-9):.0f}x (target >= 100x)")
-    print("accuracy against the exact shortest path (visibility graph):")
-    print(f"  distance field:   {field_scores.line()}  (targets: <= 1.5%, >= 99%)")
-    print(f"  per-candidate A*: {astar_scores.line()}")
-    print(f"  field, same decisions as A*: {field_on_astar.line()}")
+    print(f"== Oracle annotation, {ne} val episodes, {n_cands} candidates, {n_goals / ne:.0f} view points per goal set ==")
+    print(f"load average {os.getloadavg()[0]:.2f}; field times best of {TIMING_REPEATS}")
+    print(f"exact field (ours), cold (incl. the grid's corner graph): {1e3 * t_cold / ne:8.1f} ms per episode")
+    print(f"exact field (ours), warm (corner graph cached):           {1e3 * t_warm / ne:8.1f} ms per episode")
+    print(f"fmm field only (before: march + bilinear reads):          {1e3 * t_fmm / ne:8.1f} ms per episode")
+    print(f"per-candidate A* ({prune}), measured on {n_astar} candidates:")
+    for name in astar_names:
+        per_ep = float(np.mean(astar_episode_s[name]))
+        print(
+            f"  {name:48s} {1e3 * astar_time[name] / max(n_astar, 1):8.2f} ms per candidate, "
+            f"{astar_searches[name] / max(n_astar, 1):6.1f} searches each, {1e3 * per_ep:9.1f} ms per episode, "
+            f"speed-up of the exact field (cold): {per_ep / max(t_cold / ne, 1e-9):6.0f}x"
+        )
+    print("accuracy against the exact shortest path through the free cells (visibility graph):")
+    print(f"  exact field (ours):        {exact.line()}")
+    print(f"  fmm field only (before):   {before.line()}")
+    for name in astar_names:
+        print(f"  {name:48s} {astar_scores[name].line()}")
+    print(f"  exact field, same decisions as A*: {exact_on_astar.line()}")
+    print("targets: mean <= 0.5%, top-1 >= 99.5%, speed-up vs correct per-candidate A* >= 100x")
 
 
 if __name__ == "__main__":

@@ -1,7 +1,9 @@
 """Exact Euclidean shortest paths among polygonal obstacles: the yardstick for geodesic.py.
 
-Not used at run time. Tests and ``benchmarks/bench_geodesic.py`` measure the fast-marching
-fields of :mod:`compassnav.sim.geodesic` against it.
+Not used at run time. Tests and ``benchmarks/bench_geodesic.py`` / ``bench_oracle.py``
+measure the distance fields of :mod:`compassnav.sim.geodesic` against it. The module also
+holds the per-query grid A* baseline those benchmarks time (8-connected, correct diagonal
+costs, no corner cutting), which is *not* exact.
 
 Why a visibility graph: in a polygonal free region the shortest path between two points
 is a polyline that bends only at reflex vertices of the region (convex corners of the
@@ -13,8 +15,13 @@ a path that grazes a corner or runs along a wall still counts as inside.
 
 from __future__ import annotations
 
+import heapq
+import math
+
+import numba
 import numpy as np
 import shapely
+from scipy.ndimage import distance_transform_edt
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import shortest_path
 from shapely.geometry import MultiPolygon, Polygon, box
@@ -29,18 +36,45 @@ rounding error of segment/boundary intersection, so corner-grazing paths stay vi
 _REFLEX_EPS = 1e-12  # cross products below this are collinear vertices, not corners
 
 
-def free_region_from_grid(grid: NavigableGrid) -> Polygon | MultiPolygon:
-    """The polygon through the free cell centres of ``grid`` (the domain fmm sees).
+def free_region_from_grid(grid: NavigableGrid, corridors: bool = True):
+    """The free-cell geometry of ``grid`` (the domain fmm sees and geodesic lookups are exact on).
 
     Union of the free cell squares, shrunk by half a cell with mitred corners, so the
-    boundary passes through the outermost free cell centres. Corridors one cell wide
-    collapse to lines and are dropped: build test grids wider than that.
+    boundary passes through the outermost free cell centres (the union of the squares spanned
+    by 2x2 blocks of free centres). Corridors one cell wide collapse under that shrink, yet
+    fmm marches along them and the agent fits through them: with ``corridors`` the segments
+    joining 4-adjacent free centres that the polygon does not cover are added back as lines
+    (the result is then a GeometryCollection). Generated houses have a few dozen of them, and
+    one can be a shortcut several cells shorter than the way round.
     """
     cell = grid.cell_size
-    squares = _raster_union(np.asarray(grid.free, dtype=bool), grid.origin, cell)
+    free = np.asarray(grid.free, dtype=bool)
+    squares = _raster_union(free, grid.origin, cell)
     if squares.is_empty:
         return Polygon()
-    return squares.buffer(-cell / 2.0, join_style="mitre")
+    region = squares.buffer(-cell / 2.0, join_style="mitre")
+    if not corridors:
+        return region
+    # An edge between 4-adjacent free centres is in the shrunk polygon iff one of the two 2x2
+    # blocks of cells beside it is all free; the others are the one-cell-wide corridors.
+    block = np.pad(free[:-1, :-1] & free[1:, :-1] & free[:-1, 1:] & free[1:, 1:], 1)
+    horiz = free[:, :-1] & free[:, 1:] & ~(block[:-1, 1:-1] | block[1:, 1:-1])
+    vert = free[:-1] & free[1:] & ~(block[1:-1, :-1] | block[1:-1, 1:])
+    a = np.concatenate([np.argwhere(horiz), np.argwhere(vert)])
+    b = np.concatenate([np.argwhere(horiz) + (0, 1), np.argwhere(vert) + (1, 0)])
+    if len(a) == 0:
+        return region
+    loose = shapely.linestrings(np.stack([grid.cell_to_world(a), grid.cell_to_world(b)], axis=1))
+    return shapely.GeometryCollection([*_parts(region), *loose])
+
+
+def _parts(region) -> list:
+    """The polygons and lines of a region, flattened."""
+    if region.is_empty:
+        return []
+    if hasattr(region, "geoms"):
+        return [p for g in region.geoms for p in _parts(g)]
+    return [region]
 
 
 def _raster_union(mask: np.ndarray, origin: tuple[float, float], cell: float):
@@ -98,6 +132,27 @@ def free_region_from_obstacles(
     )
 
 
+def _bend_vertices(region) -> np.ndarray:
+    """Every point where a shortest path through ``region`` can bend: the reflex vertices of
+    its polygons, the points where polygons (or a ring) touch themselves, and the vertices of
+    its lines. Extra vertices would only cost time; a missing one makes paths too long."""
+    parts = _parts(region)
+    polys = [p for p in parts if isinstance(p, Polygon)]
+    lines = [p for p in parts if not isinstance(p, Polygon)]
+    out = [_reflex_vertices(MultiPolygon(polys))] if polys else []
+    ring_vertices = [
+        np.asarray(ring.coords)[:-1] for p in polys for ring in [p.exterior, *p.interiors]
+    ]
+    if ring_vertices:
+        allv = np.round(np.concatenate(ring_vertices), 9)
+        uniq, counts = np.unique(allv, axis=0, return_counts=True)
+        out.append(uniq[counts > 1])  # pinch points
+    out += [np.asarray(line.coords) for line in lines]
+    if not out:
+        return np.zeros((0, 2))
+    return np.unique(np.round(np.concatenate(out), 9), axis=0)
+
+
 def _reflex_vertices(region: Polygon | MultiPolygon) -> np.ndarray:
     polys = list(region.geoms) if isinstance(region, MultiPolygon) else [region]
     out = []
@@ -123,12 +178,12 @@ class VisibilityGraph:
     query point.
     """
 
-    def __init__(self, region: Polygon | MultiPolygon) -> None:
+    def __init__(self, region) -> None:
         self.region = region
         self._vis_region = region.buffer(VISIBILITY_TOLERANCE_M, join_style="mitre")
         shapely.prepare(self._vis_region)
         shapely.prepare(region)
-        self.corners = _reflex_vertices(region)
+        self.corners = _bend_vertices(region)
         v = len(self.corners)
         if v:
             ii, jj = np.triu_indices(v, k=1)
@@ -205,3 +260,101 @@ def exact_geodesic(
         region = free_region_from_grid(region)
     graph = region if isinstance(region, VisibilityGraph) else VisibilityGraph(region)
     return graph.distance(start, goals)
+
+
+# -- per-query grid A* (the paper's planner; a benchmark baseline, not exact) -----------------
+
+_OCTILE_STEPS = np.array(
+    [(-1, -1), (-1, 0), (-1, 1), (0, -1), (0, 1), (1, -1), (1, 0), (1, 1)], dtype=np.int64
+)
+"""The eight grid moves (row, col); a diagonal costs sqrt(2) cells."""
+
+
+@numba.njit(cache=True)
+def _astar(free, sr, sc, goal_mask, gr, gc, hgrid, steps):
+    """A* on the 8-connected free grid, diagonals sqrt(2), no corner cutting (a diagonal move
+    needs both side cells free). Single goal (gr, gc >= 0, octile heuristic) or the nearest
+    cell of ``goal_mask`` (gr < 0, heuristic ``hgrid``). Path cost in cells, inf if none."""
+    h, w = free.shape
+    if not free[sr, sc]:
+        return math.inf, 0
+    root2 = math.sqrt(2.0)
+    gcost = np.full((h, w), math.inf)
+    closed = np.zeros((h, w), dtype=np.bool_)
+    gcost[sr, sc] = 0.0
+    heap = [(0.0, sr * w + sc)]
+    expanded = 0
+    while heap:
+        _, node = heapq.heappop(heap)
+        r, c = node // w, node % w
+        if closed[r, c]:
+            continue
+        closed[r, c] = True
+        expanded += 1
+        if (gr >= 0 and r == gr and c == gc) or (gr < 0 and goal_mask[r, c]):
+            return gcost[r, c], expanded
+        for k in range(8):
+            dr, dc = steps[k, 0], steps[k, 1]
+            nr, nc = r + dr, c + dc
+            if nr < 0 or nr >= h or nc < 0 or nc >= w or not free[nr, nc] or closed[nr, nc]:
+                continue
+            if dr != 0 and dc != 0:
+                if not (free[r + dr, c] and free[r, c + dc]):
+                    continue  # no corner cutting
+                ng = gcost[r, c] + root2
+            else:
+                ng = gcost[r, c] + 1.0
+            if ng < gcost[nr, nc]:
+                gcost[nr, nc] = ng
+                if gr >= 0:
+                    ar, ac = abs(nr - gr), abs(nc - gc)
+                    hh = max(ar, ac) + (root2 - 1.0) * min(ar, ac)
+                else:
+                    hh = hgrid[nr, nc]
+                heapq.heappush(heap, (ng + hh, nr * w + nc))
+    return math.inf, expanded
+
+
+def astar_8connected(grid: NavigableGrid, start: np.ndarray, goal: np.ndarray) -> float:
+    """Metres of the 8-connected grid path (diagonal sqrt(2), no corner cutting) from the cell of
+    ``start`` to the cell of ``goal``: the per-query planner the paper runs per candidate. Its
+    step directions make it ~5% long (FACTS.md); it is a speed and error baseline."""
+    (sr, sc), (gr, gc) = grid.world_to_cell(np.stack([np.ravel(start), np.ravel(goal)]))
+    h, w = grid.shape
+    if not (0 <= sr < h and 0 <= sc < w and 0 <= gr < h and 0 <= gc < w) or not grid.free[gr, gc]:
+        return math.inf
+    free = np.ascontiguousarray(grid.free, dtype=np.bool_)
+    dummy = np.zeros((1, 1), dtype=np.bool_)
+    cost, _ = _astar(free, sr, sc, dummy, gr, gc, np.zeros((1, 1)), _OCTILE_STEPS)
+    return cost * grid.cell_size
+
+
+class NearestGoalAStar:
+    """Per-query A* to the *nearest* of a goal set in one search: goal cells as a mask, and the
+    Euclidean distance to the nearest goal cell (an exact distance transform, admissible and
+    consistent for sqrt(2) diagonals) as the heuristic. Same paths as one single-goal search
+    per goal point with the minimum kept, without the repeated searches."""
+
+    def __init__(self, grid: NavigableGrid, goals: np.ndarray) -> None:
+        self.grid = grid
+        self.free = np.ascontiguousarray(grid.free, dtype=np.bool_)
+        h, w = grid.shape
+        cells = grid.world_to_cell(np.asarray(goals, dtype=np.float64).reshape(-1, 2))
+        ok = (cells[:, 0] >= 0) & (cells[:, 0] < h) & (cells[:, 1] >= 0) & (cells[:, 1] < w)
+        cells = cells[ok]
+        self.goal_mask = np.zeros((h, w), dtype=np.bool_)
+        self.goal_mask[cells[:, 0], cells[:, 1]] = True
+        self.goal_mask &= self.free
+        self.heuristic = (
+            distance_transform_edt(~self.goal_mask) if self.goal_mask.any() else np.zeros((h, w))
+        )
+        self.expanded = 0
+
+    def distance(self, point: np.ndarray) -> float:
+        (r, c), = self.grid.world_to_cell(np.ravel(point))
+        h, w = self.grid.shape
+        if not (0 <= r < h and 0 <= c < w) or not self.goal_mask.any():
+            return math.inf
+        cost, n = _astar(self.free, r, c, self.goal_mask, -1, -1, self.heuristic, _OCTILE_STEPS)
+        self.expanded += n
+        return cost * self.grid.cell_size
