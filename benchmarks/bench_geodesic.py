@@ -1,15 +1,20 @@
-"""Geodesic distance: fast-marching fields vs the exact reference and per-query A*.
+"""Geodesic distance: distance fields vs the exact reference and per-query A*.
 
 Prints, for a 25 m x 25 m floor at 5 cm (500 x 500 cells) with walls, door gaps and furniture:
 
-* field build time (one goal point, and a realistic goal set of ~1,000 view points),
-* vectorised lookups per second,
-* mean / max relative error against the exact visibility-graph shortest path
-  (:mod:`compassnav.sim.geodesic_reference`) on random start/goal pairs,
-* per-query A* (pyastar2d, a benchmark-only dependency: ``pip install pyastar2d``) queries per
-  second and error, and the speed ratio fields/A* for one episode's worth of queries,
+* field build time (one goal point, and a realistic goal set of ~1,000 view points), and the
+  once-per-grid corner visibility graph the exact lookups use,
+* vectorised lookups per second: exact (``DistanceField.lookup``) and the fmm field alone
+  (``fmm_lookup``, what lookups were before),
+* relative error (mean, signed mean = bias, max) of both against the exact visibility-graph
+  shortest path (:mod:`compassnav.sim.geodesic_reference`) on random start/goal pairs, in the
+  free-cell geometry the grid describes (the domain lookups are exact on) and in the
+  continuous C-space the grid was rasterised from (adds the grid's own discretisation),
+* per-query A*, 8-connected with sqrt(2) diagonals and no corner cutting (numba), queries per
+  second and error, pyastar2d too if installed (wrong diagonal costs, speed only), and the
+  speed ratio field/A* for one episode's worth of queries,
 * the same error measure on generated procedural houses (reference: the C-space of the
-  house's obstacle raster, and the polygon through the navigable grid's cell centres).
+  house's obstacle raster, and the free-cell geometry of the navigable grid).
 
 Run: ``.venv/bin/python benchmarks/bench_geodesic.py [--pairs 300] [--houses 3]``.
 FACTS.md anchors: fmm field ~30 ms, mean error 0.9%, pyastar2d 451 queries/s.
@@ -18,15 +23,18 @@ FACTS.md anchors: fmm field ~30 ms, mean error 0.9%, pyastar2d 451 queries/s.
 from __future__ import annotations
 
 import argparse
+import os
 import time
 
 import numpy as np
 import shapely
 from shapely.geometry import box
 
+from compassnav.sim import geodesic
 from compassnav.sim.geodesic import DistanceField
 from compassnav.sim.geodesic_reference import (
     VisibilityGraph,
+    astar_8connected,
     free_region_from_grid,
     free_region_from_obstacle_grid,
     free_region_from_obstacles,
@@ -43,6 +51,8 @@ GOAL_SET_SIZE = 1000  # FACTS.md: a realistic goal set has ~1,000 view points
 EPISODE_QUERIES = 2500  # FACTS.md: ~2,500 candidate queries per episode
 MIN_PAIR_M = 1.0  # relative error is ill-conditioned on very short pairs
 ARC_SEGMENTS = 4  # quarter-circle segments of the grown obstacles (reference polygon)
+EXACT_LOOKUPS = 20_000  # exact lookups timed (each is a few visibility walks, ~10 us)
+FMM_LOOKUPS = 1_000_000  # fmm-only lookups timed (bilinear reads, ~1 us)
 
 
 def synthetic_world(rng: np.random.Generator):
@@ -93,7 +103,7 @@ def sample_pairs(rng, grid: NavigableGrid, graph: VisibilityGraph, n: int):
     return pts[ok][:n]
 
 
-def astar_length(weights: np.ndarray, grid: NavigableGrid, s: np.ndarray, g: np.ndarray) -> float:
+def pyastar2d_length(weights: np.ndarray, grid: NavigableGrid, s: np.ndarray, g: np.ndarray) -> float:
     import pyastar2d
 
     (si, sj), (gi, gj) = grid.world_to_cell(np.stack([s, g]))
@@ -102,71 +112,105 @@ def astar_length(weights: np.ndarray, grid: NavigableGrid, s: np.ndarray, g: np.
     )
     if path is None:
         return float("inf")
-    # Generous to A*: measure its polyline, not its (wrong, diagonal = 1) internal cost.
+    # Generous to pyastar2d: measure its polyline, not its (wrong, diagonal = 1) internal cost.
     return float(np.sum(np.hypot(*np.diff(path, axis=0).T)) * grid.cell_size)
 
 
 def rel_errors(approx, exact):
+    """Signed relative errors on pairs at least MIN_PAIR_M apart."""
     a, e = np.asarray(approx), np.asarray(exact)
     ok = np.isfinite(e) & (e >= MIN_PAIR_M)
-    return np.abs(a[ok] - e[ok]) / e[ok]
+    return (a[ok] - e[ok]) / e[ok]
+
+
+def fmt(err: np.ndarray) -> str:
+    return (
+        f"mean {np.abs(err).mean():.3%}  signed {err.mean():+.3%}  max {np.abs(err).max():.3%}"
+        f" ({len(err)} pairs)"
+    )
 
 
 def bench_synthetic(n_pairs: int, rng) -> None:
     region, grid = synthetic_world(rng)
     t = time.perf_counter()
     graph = VisibilityGraph(region)
+    cells = VisibilityGraph(free_region_from_grid(grid))
+    geodesic._GEOMETRY.clear()
+    t_geo = time.perf_counter()
+    geodesic.grid_geometry(grid)
+    t_geo = time.perf_counter() - t_geo
     print(
         f"grid {grid.shape[0]}x{grid.shape[1]} @ {CELL_M * 100:.0f} cm, free {grid.free.mean():.0%}; "
-        f"reference graph {len(graph.corners)} corners ({time.perf_counter() - t:.1f} s)"
+        f"reference graphs {len(graph.corners)} / {len(cells.corners)} corners "
+        f"({time.perf_counter() - t:.1f} s); load average {os.getloadavg()[0]:.2f}"
     )
     pairs = sample_pairs(rng, grid, graph, n_pairs)
+    pairs = pairs[cells.contains(pairs[:, 0]) & cells.contains(pairs[:, 1])]
 
-    build, approx, exact = [], [], []
+    build, new, old, exact, exact_cells = [], [], [], [], []
     for s, g in pairs:
         t = time.perf_counter()
         field = DistanceField(grid, g[None])
         build.append(time.perf_counter() - t)
-        approx.append(field.lookup(s[None])[0])
+        new.append(field.lookup(s[None])[0])
+        old.append(field.fmm_lookup(s[None])[0])
         exact.append(graph.distance(s, g[None]))
-    err = rel_errors(approx, exact)
+        exact_cells.append(cells.distance(s, g[None]))
 
     fp = grid.free_points()
     goals = fp[rng.integers(len(fp), size=GOAL_SET_SIZE)]
     t = time.perf_counter()
     big = DistanceField(grid, goals)
     t_big = time.perf_counter() - t
-    q = fp[rng.integers(len(fp), size=1_000_000)] + rng.uniform(
-        -CELL_M / 2, CELL_M / 2, (1_000_000, 2)
+    q = fp[rng.integers(len(fp), size=FMM_LOOKUPS)] + rng.uniform(
+        -CELL_M / 2, CELL_M / 2, (FMM_LOOKUPS, 2)
     )
     big.lookup(q[:1000])
     t = time.perf_counter()
-    big.lookup(q)
-    lps = len(q) / (time.perf_counter() - t)
+    big.fmm_lookup(q)
+    lps_fmm = len(q) / (time.perf_counter() - t)
     t = time.perf_counter()
-    big.lookup(q[:EPISODE_QUERIES])
+    big.lookup(q[:EXACT_LOOKUPS])
+    lps = EXACT_LOOKUPS / (time.perf_counter() - t)
+    t = time.perf_counter()
+    big.lookup(q[EXACT_LOOKUPS : EXACT_LOOKUPS + EPISODE_QUERIES])
     t_episode = t_big + time.perf_counter() - t
 
-    weights = np.where(grid.free, 1.0, np.inf).astype(np.float32)
     n_astar = min(len(pairs), 200)
+    astar_8connected(grid, pairs[0, 0], pairs[0, 1])  # compile outside the timing
     t = time.perf_counter()
-    astar = [astar_length(weights, grid, s, g) for s, g in pairs[:n_astar]]
+    astar = [astar_8connected(grid, s, g) for s, g in pairs[:n_astar]]
     qps = n_astar / (time.perf_counter() - t)
-    err_astar = rel_errors(astar, exact[:n_astar])
 
+    print(f"field, 1 goal point:            {np.median(build) * 1e3:7.1f} ms (median of {len(build)})")
+    print(f"field, {GOAL_SET_SIZE} goal points:        {t_big * 1e3:7.1f} ms")
+    print(f"corner visibility graph (once per grid): {t_geo * 1e3:7.1f} ms")
+    print(f"lookups: exact {lps:9.3g} /s, fmm only {lps_fmm:9.3g} /s")
+    print("vs the exact path in the free-cell geometry (what lookups are exact on):")
+    print(f"  exact lookups:   {fmt(rel_errors(new, exact_cells))}")
+    print(f"  fmm only (before): {fmt(rel_errors(old, exact_cells))}")
+    print("vs the exact path in the continuous C-space (adds the grid's discretisation):")
+    print(f"  exact lookups:   {fmt(rel_errors(new, exact))}")
+    print(f"  fmm only (before): {fmt(rel_errors(old, exact))}")
     print(
-        f"fmm field, 1 goal point:        {np.median(build) * 1e3:7.1f} ms (median of {len(build)})"
+        f"A* 8-connected, correct costs, {n_astar} queries: {qps:7.0f} queries/s, "
+        f"vs free cells {fmt(rel_errors(astar, exact_cells[:n_astar]))}"
     )
-    print(f"fmm field, {GOAL_SET_SIZE} goal points:    {t_big * 1e3:7.1f} ms")
-    print(f"vectorised lookups:              {lps:9.3g} /s")
-    print(f"fmm vs exact, {len(err)} pairs:      mean {err.mean():.2%}  max {err.max():.2%}")
-    print(
-        f"pyastar2d, {n_astar} queries:         {qps:7.0f} queries/s, mean {err_astar.mean():.2%}  max {err_astar.max():.2%}"
-    )
+    try:
+        weights = np.where(grid.free, 1.0, np.inf).astype(np.float32)
+        t = time.perf_counter()
+        py = [pyastar2d_length(weights, grid, s, g) for s, g in pairs[:n_astar]]
+        qps_py = n_astar / (time.perf_counter() - t)
+        print(
+            f"pyastar2d, {n_astar} queries: {qps_py:7.0f} queries/s, "
+            f"vs free cells {fmt(rel_errors(py, exact_cells[:n_astar]))}"
+        )
+    except ImportError:
+        print("pyastar2d not installed (pip install pyastar2d): skipped")
     t_astar_episode = EPISODE_QUERIES / qps
     print(
-        f"one episode ({EPISODE_QUERIES} queries): fmm {t_episode * 1e3:.0f} ms vs A* {t_astar_episode:.1f} s "
-        f"-> fmm {t_astar_episode / t_episode:.0f}x faster"
+        f"one episode ({EPISODE_QUERIES} queries): field {t_episode * 1e3:.0f} ms vs A* {t_astar_episode:.1f} s "
+        f"-> field {t_astar_episode / t_episode:.0f}x faster"
     )
 
 
@@ -180,19 +224,18 @@ def bench_houses(n_houses: int, n_pairs: int, rng) -> None:
             "obstacle C-space": free_region_from_obstacle_grid(
                 house.obstacles, grid.origin, grid.cell_size, AGENT_RADIUS_M, ARC_SEGMENTS
             ),
-            "grid-centre polygon": free_region_from_grid(grid),
+            "free cells": free_region_from_grid(grid),
         }
         fp = grid.free_points()
         pairs = fp[rng.integers(len(fp), size=(n_pairs, 2))]
         fields = [DistanceField(grid, g[None]) for g in pairs[:, 1]]
-        approx = [f.lookup(s[None])[0] for f, s in zip(fields, pairs[:, 0], strict=True)]
-        line = f"house {seed}: {grid.shape[0]}x{grid.shape[1]}"
+        new = [f.lookup(s[None])[0] for f, s in zip(fields, pairs[:, 0], strict=True)]
+        old = [f.fmm_lookup(s[None])[0] for f, s in zip(fields, pairs[:, 0], strict=True)]
+        print(f"house {seed}: {grid.shape[0]}x{grid.shape[1]}")
         for name, region in refs.items():
             graph = VisibilityGraph(region)
             exact = [graph.distance(s, g[None]) for s, g in pairs]
-            err = rel_errors(approx, exact)
-            line += f" | vs {name}: mean {err.mean():.2%} max {err.max():.2%} ({len(err)} pairs)"
-        print(line)
+            print(f"  vs {name:16s} exact lookups {fmt(rel_errors(new, exact))} | fmm only {fmt(rel_errors(old, exact))}")
 
 
 def main() -> None:

@@ -22,10 +22,16 @@ from compassnav.sim.geodesic_reference import (
     free_region_from_obstacles,
 )
 from compassnav.sim.navgrid import NavigableGrid
+from compassnav.sim.procedural.house import GOAL_CATEGORIES, generate_house
 
 CELL = 0.05
 RADIUS = 0.18
 MEAN_REL_ERROR_TARGET = 0.015  # issue 2 / FACTS.md: fmm order 2 at 5 cm measures ~0.9%
+EXACT_TOLERANCE_M = 1e-6
+"""Lookups are exact on the free-cell geometry: what is left is floating point (~1e-15 m)."""
+FMM_BIAS_FLOOR = 1e-3
+"""The fmm field alone runs long by ~+0.2-0.5% on these houses; the bias test first checks it can
+see that bias (signed mean above this), then that exact lookups do not have it."""
 
 
 def grid_from_region(region, size: float, cell: float = CELL) -> NavigableGrid:
@@ -183,8 +189,7 @@ def test_reference_on_known_geometry():
 def test_real_house_accuracy_and_connectivity():
     """On a generated house: the field reaches the whole (connected) floor and stays within
     the error target against the exact geodesic through the grid's free cell centres."""
-    house_mod = pytest.importorskip("compassnav.sim.procedural.house")
-    house = house_mod.generate_house(1, build_mesh=False)
+    house = generate_house(1, build_mesh=False)
     grid = house.navgrid
     graph = VisibilityGraph(free_region_from_grid(grid))
     rng = np.random.default_rng(4)
@@ -198,3 +203,72 @@ def test_real_house_accuracy_and_connectivity():
             errors.append(abs(DistanceField(grid, g[None]).lookup(s[None])[0] - exact) / exact)
     assert len(errors) >= 15
     assert np.mean(errors) <= MEAN_REL_ERROR_TARGET
+
+
+@pytest.mark.parametrize("seed", [1, 2])
+def test_no_long_bias_on_real_houses(seed):
+    """Real goal sets (every view point of a category) on generated houses: lookups at random
+    continuous points agree with the exact shortest path through the free cells, so the signed
+    error (the bias the fmm field alone has) is zero, near goals too."""
+    house = generate_house(seed, build_mesh=False)
+    grid = house.navgrid
+    category = sorted({o.category for o in house.objects} & set(GOAL_CATEGORIES))[0]
+    goals = house.goal_view_points(category)
+    graph = VisibilityGraph(free_region_from_grid(grid))
+    rng = np.random.default_rng(seed)
+    fp = grid.free_points()
+    # Half anywhere, half within 0.5 m of a view point (where bilinear reads overshot most).
+    near = goals[rng.integers(len(goals), size=40)] + rng.uniform(-0.5, 0.5, (40, 2))
+    anywhere = fp[rng.integers(len(fp), size=40)] + rng.uniform(-CELL / 2, CELL / 2, (40, 2))
+    q = np.concatenate([anywhere, near])
+    q = q[graph.contains(q)]
+    ref = np.array([graph.distance(p, goals) for p in q])
+    ok = np.isfinite(ref) & (ref > 0)
+    assert ok.sum() >= 60
+    field = DistanceField(grid, goals)
+    exact = field.lookup(q[ok])
+    fmm = field.fmm_lookup(q[ok])
+    assert np.mean((fmm - ref[ok]) / ref[ok]) > FMM_BIAS_FLOOR  # the bias is there to see
+    np.testing.assert_allclose(exact, ref[ok], rtol=0, atol=EXACT_TOLERANCE_M)
+    assert abs(np.mean((exact - ref[ok]) / ref[ok])) < EXACT_TOLERANCE_M
+
+
+def test_one_cell_corridor_and_pinch_point_are_passable():
+    """fmm marches through one-cell-wide corridors and pinch points (two free blocks that share
+    one cell centre); lookups and the reference both take those shortcuts, exactly."""
+    free = np.zeros((20, 30), dtype=bool)
+    free[2:18, 2:10] = True
+    free[2:18, 20:28] = True
+    free[5, 10:20] = True  # a one-cell corridor joins the rooms at row 5
+    grid = NavigableGrid(free=free, origin=(0.0, 0.0), cell_size=1.0)
+    s, g = np.array([3.5, 15.5]), np.array([25.5, 15.5])
+    # To the corridor mouth (the room's last centre), along it, then to the goal.
+    expected = math.dist(s, (9.5, 5.5)) + 11.0 + math.dist((20.5, 5.5), g)
+    assert DistanceField(grid, g[None]).lookup(s[None])[0] == pytest.approx(expected, abs=1e-9)
+    assert exact_geodesic(grid, s, g[None]) == pytest.approx(expected, abs=1e-9)
+
+    free = np.zeros((10, 10), dtype=bool)
+    free[1:5, 1:5] = True
+    free[4:8, 4:8] = True  # the two blocks share cell (4, 4): their polygons touch at its centre
+    grid = NavigableGrid(free=free, origin=(0.0, 0.0), cell_size=1.0)
+    s, g = np.array([1.5, 3.5]), np.array([7.5, 5.5])
+    expected = math.dist(s, (4.5, 4.5)) + math.dist((4.5, 4.5), g)
+    assert DistanceField(grid, g[None]).lookup(s[None])[0] == pytest.approx(expected, abs=1e-9)
+    assert exact_geodesic(grid, s, g[None]) == pytest.approx(expected, abs=1e-9)
+
+
+def test_lookups_are_path_lengths_never_shorter_than_exact(world):
+    """Every lookup is the length of a real path (first leg straight to a visible anchor), so
+    even off the reference's domain it is never below the exact distance."""
+    region, grid, _ = world
+    cells = VisibilityGraph(free_region_from_grid(grid))
+    rng = np.random.default_rng(5)
+    goals = sample_inside(rng, region, grid, 3)
+    q = sample_inside(rng, region, grid, 200)
+    q = q[cells.contains(q)]
+    ref = np.array([cells.distance(p, goals) for p in q])
+    d = DistanceField(grid, goals).lookup(q)
+    fin = np.isfinite(ref)
+    assert fin.sum() >= 150
+    assert np.all(d[fin] >= ref[fin] - EXACT_TOLERANCE_M)
+    np.testing.assert_allclose(d[fin], ref[fin], rtol=0, atol=EXACT_TOLERANCE_M)

@@ -33,6 +33,8 @@ VISIBILITY_TOLERANCE_M = 1e-7
 """Growth of the region for visibility tests, metres: far below any cell (5 cm) but above the
 rounding error of segment/boundary intersection, so corner-grazing paths stay visible."""
 
+_GOAL_CHUNK = 256  # goals per vectorised corner-goal visibility call (bounds memory)
+
 _REFLEX_EPS = 1e-12  # cross products below this are collinear vertices, not corners
 
 
@@ -183,6 +185,8 @@ class VisibilityGraph:
         self._vis_region = region.buffer(VISIBILITY_TOLERANCE_M, join_style="mitre")
         shapely.prepare(self._vis_region)
         shapely.prepare(region)
+        self._goal_key: bytes | None = None
+        self._goal_cost = np.zeros(0)
         self.corners = _bend_vertices(region)
         v = len(self.corners)
         if v:
@@ -228,20 +232,29 @@ class VisibilityGraph:
         ds = np.full(len(self.corners), np.inf)
         vis_s = self._visible(s, self.corners)
         ds[vis_s] = np.hypot(*(self.corners[vis_s] - s).T)
-        # Distance from start to every corner: first hop to a visible corner, then the graph.
+        # First hop to a visible corner, then the corner's shortest way on to a goal.
         seen = np.nonzero(vis_s)[0]
         if len(seen) == 0:
             return best
-        dc = np.min(ds[seen][:, None] + self.apsp[seen], axis=0)
-        for goal in g:
-            # A goal farther (straight line) than the best so far cannot improve it.
-            if np.hypot(*(goal - s)) >= best:
-                continue
-            vis_g = self._visible(goal, self.corners)
-            if vis_g.any():
-                cand = dc[vis_g] + np.hypot(*(self.corners[vis_g] - goal).T)
-                best = min(best, float(np.min(cand)))
-        return best
+        return min(best, float(np.min(ds[seen] + self._corner_to_goals(g)[seen])))
+
+    def _corner_to_goals(self, goals: np.ndarray) -> np.ndarray:
+        """(V,) shortest path from each corner to the nearest of ``goals`` (its last leg straight
+        from a corner that sees the goal); cached for the last goal set, which many queries share."""
+        key = goals.tobytes()
+        if self._goal_key == key:
+            return self._goal_cost
+        v = len(self.corners)
+        last = np.full(v, np.inf)  # straight line from each corner to the nearest goal it sees
+        for start in range(0, len(goals), _GOAL_CHUNK):
+            chunk = goals[start : start + _GOAL_CHUNK]
+            a = np.repeat(self.corners, len(chunk), axis=0)
+            b = np.tile(chunk, (v, 1))
+            vis = shapely.covers(self._vis_region, shapely.linestrings(np.stack([a, b], axis=1)))
+            d = np.where(vis, np.hypot(*(a - b).T), np.inf).reshape(v, len(chunk))
+            np.minimum(last, d.min(axis=1), out=last)
+        self._goal_key, self._goal_cost = key, np.min(self.apsp + last[None, :], axis=1)
+        return self._goal_cost
 
 
 def exact_geodesic(
