@@ -20,19 +20,23 @@ sub-cell precision; the radius is then added back to the marched distance. Outsi
 narrow seed band only the sign of ``phi`` matters to fmm, so it is set to a constant.
 
 Why the field is only a guide: fast marching runs long. Against the exact shortest path
-through the free cells its values are ~1% too long on average (most candidates too long,
-up to ~2.5% on house-sized paths), bilinear reads overshoot the cone tips around goal
-points and obstacle corners, and that bias flipped the oracle's optimal candidate in ~1%
-of decisions. So lookups are *exact* on the free-cell geometry:
+through the free cells its values were biased long (an outside check of the oracle's
+labels: +1.3% on average, 83% of candidates too long, 12-17% just outside the near-goal
+zone, 2 of 243 optimal labels flipped), because bilinear reads overshoot the cone tips
+around goal points and obstacle corners and the front's error grows past each corner. So
+lookups are *exact* on the free-cell geometry:
 
 * The domain is the polygon through the free cell centres (the one
   :func:`compassnav.sim.geodesic_reference.free_region_from_grid` builds): the union of the
-  closed squares spanned by 2x2 blocks of free cell centres ("full dual squares").
-* In a polygon the shortest path from a point is a straight segment to its first *anchor*
-  (a goal point, or a reflex corner of the polygon, where every bend lies), then the
-  shortest path from that anchor. So ``d(q) = min over anchors a visible from q of
-  |q - a| + D(a)``: the first visible anchor in ascending order of ``|q - a| + D(a)`` is
-  exact. Visibility is an exact walk over the dual squares a segment crosses (numba).
+  closed squares spanned by 2x2 blocks of free cell centres ("full squares"), plus the
+  segments joining 4-adjacent free centres beside no full square (one-cell-wide
+  corridors, which fmm also marches along).
+* In such a domain the shortest path from a point is a straight segment to its first
+  *anchor* (a goal point, or a place where paths bend: reflex corners, pinch points where
+  two full squares touch only at a centre, corridor centres), then the shortest path from
+  that anchor. So ``d(q) = min over anchors a visible from q of |q - a| + D(a)``: the
+  first visible anchor in ascending order of ``|q - a| + D(a)`` is exact. Visibility is an
+  exact walk over the lattice squares a segment crosses (numba).
 * Anchor distances ``D`` are exact too: goal points have 0, corners get a Dijkstra over the
   corner visibility graph (built once per grid and cached), started from the goals each
   corner sees.
@@ -41,8 +45,8 @@ of decisions. So lookups are *exact* on the free-cell geometry:
   ``GUIDE_REL_MARGIN`` / ``GUIDE_ABS_MARGIN_CELLS`` of ``F`` are tested. That keeps a field
   plus ~2,500 lookups in the tens of milliseconds. Every answer is the length of a real
   path, so a guide that is off by more than the margin can only make it longer, never
-  shorter; points the exact step cannot place (one-cell-wide corridors, no anchor in the
-  band) keep the fmm value.
+  shorter; points the exact step cannot place (no domain point within
+  ``SNAP_NEIGHBOURHOOD_CELLS``, or no visible anchor in the band) keep the fmm value.
 """
 
 from __future__ import annotations
