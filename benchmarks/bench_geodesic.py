@@ -135,6 +135,8 @@ def bench_synthetic(n_pairs: int, rng) -> None:
     t = time.perf_counter()
     graph = VisibilityGraph(region)
     cells = VisibilityGraph(free_region_from_grid(grid))
+    tiny = NavigableGrid(free=np.ones((8, 8), dtype=bool), origin=(0.0, 0.0), cell_size=CELL_M)
+    DistanceField(tiny, tiny.free_points()[:1]).lookup(tiny.free_points())  # numba compile
     geodesic._GEOMETRY.clear()
     t_geo = time.perf_counter()
     geodesic.grid_geometry(grid)
