@@ -108,3 +108,39 @@ def test_reached_points_use_the_simulators_turn_and_step_sizes():
     heading = math.atan2(by_sim[1] - pose.y, by_sim[0] - pose.x)
     assert math.isclose(math.remainder(heading - pose.yaw, 2 * math.pi), math.radians(45), abs_tol=1e-6)
     assert not np.allclose(default_grid, by_sim)
+
+
+def test_labels_match_the_exact_reference_on_a_real_house():
+    """Candidates fanned out from random poses in a generated house, labelled for a real goal
+    set: every label equals the exact shortest path through the free cells, so the optimal
+    candidate is the exact one in every decision (fmm labels ran long and flipped ~1%)."""
+    from compassnav.sim.geodesic_reference import VisibilityGraph, free_region_from_grid
+    from compassnav.sim.procedural.house import generate_house
+
+    house = generate_house(4, build_mesh=False)
+    grid = house.navgrid
+    goals = np.concatenate([o.view_points for o in house.objects if o.category == house.objects[0].category])
+    oracle = EpisodeOracle(grid, goals)
+    graph = VisibilityGraph(free_region_from_grid(grid))
+    rng = np.random.default_rng(7)
+    fp = grid.free_points()
+    decisions = 0
+    for x, y in fp[rng.integers(len(fp), size=12)]:
+        pose = Pose(float(x), float(y), float(rng.uniform(-math.pi, math.pi)))
+        c = []
+        for k, th in enumerate(np.linspace(-1.0, 1.0, 5), start=1):
+            a = PolarAction(float(rng.uniform(0.8, 1.7)), float(th))
+            c.append(Candidate(k, a, a.landing(pose), False))
+        pts = np.array([x.landing for x in c])
+        inside = graph.contains(pts)
+        if inside.sum() < 2:
+            continue
+        c = [x for x, ok in zip(c, inside, strict=True) if ok]
+        d = oracle.annotate(c, pose)
+        ref = [graph.distance(np.array(x.landing), goals) for x in c]
+        ref = [r if math.isfinite(r) else None for r in ref]
+        assert [v is None for v in d] == [r is None for r in ref]
+        np.testing.assert_allclose([v for v in d if v is not None], [r for r in ref if r is not None], atol=1e-6)
+        assert optimal_id(c, d) == optimal_id(c, ref)
+        decisions += 1
+    assert decisions >= 8
