@@ -457,7 +457,10 @@ class DistanceField:
         empty = np.zeros(0, dtype=np.float64)
         if len(self.goal_points) == 0:
             return empty, empty, empty
-        gx, gy = self._lattice(np.unique(self.goal_points, axis=0))
+        goals = self.goal_points[np.isfinite(self.goal_points).all(axis=1)]
+        if len(goals) == 0:
+            return empty, empty, empty
+        gx, gy = self._lattice(np.unique(goals, axis=0))
         gx, gy, gd = _snap_into(
             geo.full, geo.free, gx, gy, SNAP_NEIGHBOURHOOD_CELLS, VISIBILITY_TOLERANCE_CELLS
         )
