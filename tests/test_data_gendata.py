@@ -76,9 +76,10 @@ def test_gendata_turns_by_the_simulators_turn_size() -> None:
     assert any(round(k) % 2 for k in steps)
 
 
-def test_loop_filter_sees_one_record_per_decision(runner: UnitRunner, monkeypatch: pytest.MonkeyPatch) -> None:
+def test_loop_filter_sees_one_record_per_decision(monkeypatch: pytest.MonkeyPatch) -> None:
     """``loop_check`` reads N positions and N moves, one per executed decision, escape
-    decisions (which record no sample) included."""
+    decisions (which record no sample) included (habitat's level view without default
+    arrows, where the oracle escapes often; the authors' view rarely needs to)."""
     import compassnav.data.gendata as gendata
 
     seen: list[tuple[int, int]] = []
@@ -89,7 +90,13 @@ def test_loop_filter_sees_one_record_per_decision(runner: UnitRunner, monkeypatc
 
     real = gendata.loop_check
     monkeypatch.setattr(gendata, "loop_check", spy)
-    results = [runner.run(u) for u in range(4)]
+    habitat = ["sim.profile=habitat-objectnav", "sim.camera.width=160", "sim.camera.height=120",
+               "rollout.apm.fallback_arrows=false", "split=val"]
+    runner = UnitRunner(load_config(GenDataConfig, None, habitat), seed=0)
+    try:
+        results = [runner.run(u) for u in range(4)]
+    finally:
+        runner.close()
     assert sum(r.stats.filtered.get("escape_decision", 0) for r in results) > 0, "no escape in 4 episodes"
     assert seen and all(n_pos == n_moved for n_pos, n_moved in seen), seen
 

@@ -30,11 +30,11 @@ PINNED: dict[str, dict] = {
     # generator version -> the house digest of PINNED_SCENE (default SimConfig) and, per
     # renderer, the sha256 of the fixed run's first shard. Re-pin by copying the values
     # a failing test prints.
-    "compassnav-gendata/0.3": {  # the authors' decision view (profile compassnav) by default
+    "compassnav-gendata/0.3": {  # the authors' view by default, exact labels, each state once, default arrows
         "house": "3c38fc2a69fc2699f20b99ac6c2ff26b1535984c56b74581c32aaddf8513b0d9",
         "shard": {
-            "gl": "170e9f8eb240ffa77f9d410e7c7c84be3e355974ffeaa13a1e801172292e8a58",
-            "ray": "eeafc5fc7dfcdf0c4107b200fdeb2d77900e21e258f4bbaf1aada27db8f9e097",
+            "gl": "a9f6540b508520019bbbebbee2dc57297f59c0624da95ad1a6e0a330e3ee3b78",
+            "ray": "eb7d3127bce82dac906711af272ec22df4563084601d280b077d2ff91012493a",
         },
     },
     "compassnav-gendata/0.2": {

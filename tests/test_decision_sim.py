@@ -137,16 +137,22 @@ def test_oracle_greedy_success_rate_on_held_out_houses(sim):
     assert ok / n >= 0.95
 
 
-def test_gendata_follows_the_same_greedy_policy(sim):
+def test_gendata_follows_the_same_greedy_policy():
     """One oracle-greedy policy: GenData's root trajectory makes exactly the decisions
     ``run_oracle_greedy`` (``compassnav decide``) makes, and records a sample at each of
-    them except the escape moves (which are no candidate, so they carry no label)."""
+    them except the escape moves (which are no candidate, so they carry no label). On
+    habitat's level view without default arrows, where the oracle often needs escapes."""
     from compassnav.config import load_config
     from compassnav.data.config import GenDataConfig
     from compassnav.data.parallel import UnitRunner
+    from compassnav.decision import ActionProposalConfig
+    from compassnav.rollout import RolloutConfig
 
-    gcfg = load_config(GenDataConfig, None, ["sim.camera.res_factor=12", "split=val",
-                                             "episodes_per_scene=1", "backtracking.enabled=false"])
+    view = ["profile=habitat-objectnav", "camera.width=160", "camera.height=120"]
+    gcfg = load_config(GenDataConfig, None, [f"sim.{v}" for v in view] + [
+        "split=val", "episodes_per_scene=1", "backtracking.enabled=false", "rollout.apm.fallback_arrows=false"])
+    agent = OracleAgentConfig(rollout=RolloutConfig(apm=ActionProposalConfig(fallback_arrows=False)))
+    sim = ProceduralSimulator(gcfg.sim)
     runner = UnitRunner(gcfg, seed=0)
     cache = DistanceFieldCache()
     n_escapes = 0
@@ -155,7 +161,7 @@ def test_gendata_follows_the_same_greedy_policy(sim):
             sid = scene_id("val", i)
             house = sim.load_house(sid)
             ep = sample_objectnav_episodes(sid, house.navgrid, house.objects, 1, seed=0, config=sim.config.episodes, cache=cache)[0]
-            steps = list(oracle_greedy(sim, ep, OracleAgentConfig(), cache))
+            steps = list(oracle_greedy(sim, ep, agent, cache))
             res = runner.run(i)
             assert res.stats.error is None and res.stats.success
             expect, seen = [], set()
@@ -169,6 +175,7 @@ def test_gendata_follows_the_same_greedy_policy(sim):
             n_escapes += escapes
     finally:
         runner.close()
+        sim.close()
     assert n_escapes > 0
 
 
@@ -182,7 +189,7 @@ def test_decide_cli_json_shows_escape_steps(tmp_path):
     from compassnav.cli.main import app
 
     args = ["decide", "--split", "val", "--episode", "0", "--steps", "6", "--out", str(tmp_path), "--json",
-            "-s", "camera.res_factor=12"]
+            "-s", "profile=habitat-objectnav", "-s", "camera.width=160", "-s", "camera.height=120"]
     res = CliRunner().invoke(app, args)
     assert res.exit_code == 0, res.output
     rows = [json.loads(line) for line in res.output.splitlines() if line.startswith("{")]
@@ -199,7 +206,7 @@ def test_decide_cli_json_shows_escape_steps(tmp_path):
 
     for r in rows:
         w, h = r["image_size"]
-        assert Image.open(r["image"]).size == (w, h) == (160, 90)
+        assert Image.open(r["image"]).size == (w, h) == (160, 120)
         for c in r["candidates"]:
             u, v = c["pixel"]
             assert 0 < u < w - 1 and 0 < v < h - 1
