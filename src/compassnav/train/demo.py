@@ -1,0 +1,90 @@
+"""The CPU training path of ``make demo``: tiny model, action-only SFT, a few GRPO steps,
+and an offline decision evaluation of base / SFT / RFT side by side.
+
+The settings are the recipe's with the sizes and learning rates shrunk so a CPU finishes
+in about a minute (a tiny model from scratch needs a large learning rate to learn the
+answer format in a few steps); the figures show the pipeline runs end to end, not what
+the 7B recipe reaches.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+import time
+from pathlib import Path
+from typing import Any
+
+from compassnav.config import load_config
+from compassnav.train.config import RFTConfig, SFTConfig
+
+DEMO_SUMMARY = "training_demo.json"
+DEMO_SAMPLES = 24
+DEMO_EVAL_SAMPLES = 24
+SFT_OVERRIDES = [
+    "target=action-only", "lora.enabled=false", "learning_rate=2e-2", "max_steps=16",
+    "per_device_train_batch_size=4", "gradient_accumulation_steps=1", "save_steps=8", "progress_bar=false",
+]
+RFT_OVERRIDES = [
+    "reward.kind=gap_aware", "max_steps=4", "global_batch_size=2", "per_device_train_batch_size=10",
+    "max_completion_length=8", "learning_rate=2e-2", "lora.r=8", "lora.alpha=16", "save_steps=4",
+    "progress_bar=false",
+]
+
+
+def run_training_demo(rft_dataset: Path, out: Path) -> dict[str, Any]:
+    """Train tiny SFT then RFT on ``rft_dataset`` under ``out``; returns the summary.
+
+    A finished demo in ``out`` is returned as is; an unfinished one is redone.
+    """
+    from compassnav.train.evaluate import evaluate_models
+    from compassnav.train.rft import run_rft
+    from compassnav.train.sft import run_sft
+    from compassnav.train.tiny import build_tiny_model
+
+    out = Path(out)
+    done = out / DEMO_SUMMARY
+    if done.is_file():
+        return json.loads(done.read_text())
+    for sub in ("tiny", "sft", "rft"):
+        shutil.rmtree(out / sub, ignore_errors=True)
+    out.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    timings: dict[str, float] = {}
+    base = build_tiny_model(out / "tiny", seed=0)
+    timings["tiny_model_s"] = time.perf_counter() - t0
+
+    t = time.perf_counter()
+    sft_cfg = load_config(SFTConfig, None, [*SFT_OVERRIDES, f"max_samples={DEMO_SAMPLES}"])
+    sft = run_sft(sft_cfg, rft_dataset, base, out / "sft")
+    timings["sft_s"] = time.perf_counter() - t
+
+    t = time.perf_counter()
+    rft_cfg = load_config(RFTConfig, None, [*RFT_OVERRIDES, f"max_samples={DEMO_SAMPLES}"])
+    rft = run_rft(rft_cfg, rft_dataset, Path(sft["merged"]), out / "rft")
+    timings["rft_s"] = time.perf_counter() - t
+
+    t = time.perf_counter()
+    models = {"base": base, "sft": Path(sft["merged"]), "rft": Path(rft["merged"])}
+    evaluation = evaluate_models(models, rft_dataset, max_samples=DEMO_EVAL_SAMPLES, max_new_tokens=12)
+    timings["evaluate_s"] = time.perf_counter() - t
+    timings["total_s"] = time.perf_counter() - t0
+
+    rows = [json.loads(line) for line in (out / "rft" / "metrics.jsonl").read_text().splitlines()]
+    summary = {
+        "evaluation": evaluation,
+        "sft_loss": [r.get("loss") for r in (json.loads(x) for x in (out / "sft" / "metrics.jsonl").read_text().splitlines())],
+        "rft_reward": [r.get("reward") for r in rows],
+        "timings": {k: round(v, 1) for k, v in timings.items()},
+        "runs": {"base": str(base), "sft": str(out / "sft"), "rft": str(out / "rft")},
+    }
+    done.write_text(json.dumps(summary, indent=2))
+    return summary
+
+
+def format_table(summary: dict[str, Any]) -> str:
+    """Plain-text side-by-side table of the evaluation."""
+    lines = [f"{'model':<6} {'top-1':>7} {'reward':>7} {'invalid':>8}"]
+    for name, m in summary["evaluation"].items():
+        lines.append(f"{name:<6} {m['top1_agreement']:>7.2f} {m['mean_reward']:>7.3f} {m['invalid_rate']:>8.2f}")
+    return "\n".join(lines)

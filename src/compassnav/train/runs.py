@@ -1,0 +1,86 @@
+"""Run directories shared by SFT and RFT: config snapshot, checkpoints, resume, summary."""
+
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from compassnav.train.config import RunSettings
+
+CHECKPOINTS = "checkpoints"
+CONFIG_FILE = "config.yaml"
+SUMMARY = "summary.json"
+_CKPT = re.compile(r"^checkpoint-(\d+)$")
+
+
+class RunDirError(ValueError):
+    """An output directory holds another run, or ``--resume`` has nothing to resume."""
+
+
+def checkpoints(out: Path) -> list[Path]:
+    root = Path(out) / CHECKPOINTS
+    if not root.is_dir():
+        return []
+    found = [p for p in root.iterdir() if p.is_dir() and _CKPT.match(p.name)]
+    return sorted(found, key=lambda p: int(_CKPT.match(p.name).group(1)))  # type: ignore[union-attr]
+
+
+def checkpoint_to_resume(out: Path) -> str | None:
+    """The newest complete checkpoint (``trainer_state.json`` written last), or None."""
+    done = [p for p in checkpoints(out) if (p / "trainer_state.json").is_file()]
+    return str(done[-1]) if done else None
+
+
+def prepare_run(out: Path, cfg: RunSettings, resume: bool) -> None:
+    """Create ``out``; refuse to mix runs: a used directory needs ``--resume`` with the
+    same config, and ``--resume`` needs a directory holding this run."""
+    out = Path(out)
+    snapshot = cfg.model_dump(mode="json")
+    cfg_path = out / CONFIG_FILE
+    if resume:
+        if not cfg_path.is_file():
+            raise RunDirError(f"--resume: {str(out)!r} holds no run to resume (no {CONFIG_FILE})")
+        old = yaml.safe_load(cfg_path.read_text()) or {}
+        keys = sorted(k for k in set(old) | set(snapshot) if k != "max_steps" and old.get(k) != snapshot.get(k))
+        if keys:
+            raise RunDirError(f"--resume: the config differs from the run's in {', '.join(keys)}")
+    elif out.exists() and any(out.iterdir()):
+        raise RunDirError(f"{str(out)!r} is not empty: pass --resume to continue that run, or another --out")
+    out.mkdir(parents=True, exist_ok=True)
+    cfg_path.write_text(yaml.safe_dump(snapshot, sort_keys=False))
+
+
+def common_args(cfg: RunSettings, out: Path) -> dict[str, Any]:
+    """TrainingArguments both stages share (TRL config classes subclass them)."""
+    return dict(
+        output_dir=str(Path(out) / CHECKPOINTS),
+        seed=cfg.seed,
+        data_seed=cfg.seed,
+        max_steps=cfg.max_steps,
+        logging_steps=cfg.logging_steps,
+        save_strategy="steps",
+        save_steps=cfg.save_steps,
+        save_total_limit=cfg.save_total_limit,
+        report_to="none",
+        disable_tqdm=not cfg.progress_bar,
+        dataloader_num_workers=cfg.dataloader_num_workers,
+        bf16=cfg.bf16,
+        remove_unused_columns=False,
+    )
+
+
+def write_summary(out: Path, stage: str, trainer, result, files: dict[str, str]) -> dict[str, Any]:
+    summary = {
+        "stage": stage,
+        "global_step": trainer.state.global_step,
+        "train_runtime_s": result.metrics.get("train_runtime"),
+        "train_loss": result.metrics.get("train_loss"),
+        "metrics": str(Path(out) / "metrics.jsonl"),
+        **files,
+    }
+    (Path(out) / SUMMARY).write_text(json.dumps(summary, indent=2))
+    return summary

@@ -1,0 +1,70 @@
+"""Stage 1, SFT: TRL ``SFTTrainer`` + PEFT LoRA on Compass-Data (paper Appendix, SFT).
+
+The loss covers the assistant's completion only (prompt-completion rows, see
+:mod:`compassnav.train.datasets`). ``target: action-only`` trains ``<answer>k</answer>``
+(the paper's action-only ablation; from an RFT set it is the oracle's optimal id, so no
+teacher is needed). Layout of ``OUT``: ``checkpoints/`` (every ``save_steps``, what
+``resume`` continues from), ``adapter/`` (LoRA), ``merged/`` (the full checkpoint RFT
+starts from), ``metrics.jsonl``, ``config.yaml``.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from compassnav.train.config import SFTConfig
+from compassnav.train.datasets import sft_dataset
+from compassnav.train.models import check_model_dir, load_model, merge_adapter, peft_config
+from compassnav.train.runs import checkpoint_to_resume, common_args, prepare_run, write_summary
+
+
+def build_sft_trainer(cfg: SFTConfig, data: Path, model_dir: Path, out: Path, *, resume: bool = False):
+    """Validate everything, then return ``(trainer, processor)`` ready to ``train()``."""
+    from trl import SFTConfig as TrlSFTConfig
+    from trl import SFTTrainer
+
+    from compassnav.train.metrics import MetricsCallback
+
+    check_model_dir(model_dir)
+    dataset = sft_dataset(data, cfg.target, cfg.max_samples)  # refuses a set without answers
+    prepare_run(out, cfg, resume)
+    model, processor = load_model(model_dir, cfg.max_pixels)
+    lora = peft_config(model, cfg.lora) if cfg.lora.enabled else None  # refuses vision targets
+    args = TrlSFTConfig(
+        **common_args(cfg, out),
+        learning_rate=cfg.learning_rate,
+        lr_scheduler_type=cfg.lr_scheduler_type,
+        warmup_steps=cfg.warmup_ratio,  # a float in [0, 1) is a ratio of the total steps
+        weight_decay=cfg.weight_decay,
+        num_train_epochs=cfg.num_train_epochs,
+        per_device_train_batch_size=cfg.per_device_train_batch_size,
+        gradient_accumulation_steps=cfg.gradient_accumulation_steps,
+        max_length=cfg.max_length,
+        completion_only_loss=True,
+        gradient_checkpointing=cfg.gradient_checkpointing,
+    )
+    trainer = SFTTrainer(
+        model=model,
+        args=args,
+        train_dataset=dataset,
+        processing_class=processor,
+        peft_config=lora,
+        callbacks=[MetricsCallback(out)],
+    )
+    return trainer, processor
+
+
+def run_sft(cfg: SFTConfig, data: Path, model_dir: Path, out: Path, *, resume: bool = False) -> dict[str, Any]:
+    """Train, save the adapter and (``cfg.merge``) the merged checkpoint; returns a summary."""
+    out = Path(out)
+    trainer, processor = build_sft_trainer(cfg, data, model_dir, out, resume=resume)
+    result = trainer.train(resume_from_checkpoint=checkpoint_to_resume(out) if resume else None)
+    model = trainer.model
+    files: dict[str, str] = {}
+    if cfg.lora.enabled:
+        trainer.save_model(str(out / "adapter"))
+        files["adapter"] = str(out / "adapter")
+    if cfg.merge or not cfg.lora.enabled:
+        files["merged"] = str(merge_adapter(model, processor, out / "merged"))
+    return write_summary(out, "sft", trainer, result, files)
