@@ -22,7 +22,7 @@ from typing import Any
 import yaml
 
 from compassnav.reward.adapters import adapter_path
-from compassnav.train.config import SFTConfig, ExportSettings, RFTConfig
+from compassnav.train.config import ExportSettings, RFTConfig, SFTConfig
 
 STACKS = ("easyr1", "llamafactory")
 FORMAT_TEMPLATE = "{{ content | trim }}\n"
