@@ -4,6 +4,7 @@ PY ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
+TORCH_VERSION ?= 2.13.0
 APT_PKGS := libegl1 libegl-mesa0 libgl1-mesa-dri libgbm1 fonts-dejavu-core
 
 export NUMBA_THREADING_LAYER ?= workqueue
@@ -20,7 +21,8 @@ $(STAMP): pyproject.toml
 	@$(MAKE) --no-print-directory system-deps
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
 	$(BIN)/pip install -q --upgrade pip
-	$(BIN)/pip install -q -e ".[dev]"
+	$(BIN)/pip install -q torch==$(TORCH_VERSION)  # pinned CPU wheel first: an unpinned torch pulls a CUDA build
+	$(BIN)/pip install -q -e ".[dev,train]"
 	touch $(STAMP)
 
 demo: $(STAMP)

@@ -209,3 +209,22 @@ def test_export_llamafactory_config_uses_its_keys(tmp_path: Path, toy: Path) -> 
     assert info[cfg["dataset"]]["formatting"] == "sharegpt"
     assert check_export(cfg["dataset_dir"], "llamafactory") == 4
     assert Path(cfg["deepspeed"]).is_file()
+
+
+def test_metrics_names_and_the_plot_of_several_runs(tmp_path: Path) -> None:
+    from compassnav.train.metrics import normalise
+
+    row = normalise({"rewards/compassnav_gap_aware_accuracy/mean": 0.5, "learning_rate": 1e-6,
+                     "completions/mean_length": 7.0, "reward": 0.4, "kl": 0.01})
+    assert (row["reward_accuracy_mean"], row["lr"], row["completion_length"], row["reward"]) == (0.5, 1e-6, 7.0, 0.4)
+    runs = []
+    for name, slope in (("gap_aware", 0.05), ("binary", 0.02)):
+        run = tmp_path / name
+        run.mkdir()
+        (run / "metrics.jsonl").write_text("".join(json.dumps({"step": s, "reward": 0.2 + slope * s}) + "\n" for s in range(1, 11)))
+        runs.append(str(run))
+    res = CliRunner().invoke(app, ["train", "plot", *runs, "--out", str(tmp_path / "curves.png"), "--smooth", "3"])
+    assert res.exit_code == 0, res.output
+    assert (tmp_path / "curves.png").read_bytes()[:4] == b"\x89PNG"
+    res = CliRunner().invoke(app, ["train", "plot", runs[0], "--key", "loss", "--out", str(tmp_path / "x.png")])
+    assert res.exit_code == 2 and "logged no 'loss'" in res.output

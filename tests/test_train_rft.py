@@ -70,14 +70,20 @@ def test_distances_reach_the_reward_from_the_dataset_column(tmp_path: Path, sft_
 
 @pytest.mark.slow
 def test_grpo_mean_reward_rises_on_a_fixed_toy_set(tmp_path: Path, sft_model: Path, best1: Path) -> None:
+    """Full fine-tune (KL against a frozen copy of the SFT model): the training reward
+    rises, and the policy learns the nearest candidate (masked greedy decoding)."""
+    from compassnav.train.evaluate import evaluate_models
     from compassnav.train.metrics import read_metrics
     from compassnav.train.rft import run_rft
 
-    cfg = load_config(RFTConfig, None, [*GRPO, "max_steps=10", "learning_rate=2e-2"])
-    run_rft(cfg, best1, sft_model, tmp_path / "run", merge=False)
+    cfg = load_config(RFTConfig, None, [*GRPO, "max_steps=12", "learning_rate=1e-3", "lora.enabled=false"])
+    summary = run_rft(cfg, best1, sft_model, tmp_path / "run")
     rows = read_metrics(tmp_path / "run")
     rewards = [r["reward"] for r in rows]
-    assert len(rewards) == 10
+    assert len(rewards) == 12
     assert {"reward_accuracy_mean", "reward_accuracy_std", "reward_format_mean", "reward_format_std"} <= set(rows[0])
-    first, last = sum(rewards[:3]) / 3, sum(rewards[-3:]) / 3
-    assert last > first + 0.1, rewards
+    first, last = sum(rewards[:4]) / 4, sum(rewards[-4:]) / 4
+    assert last > first + 0.05, rewards
+    ev = evaluate_models({"sft": sft_model, "rft": Path(summary["merged"])}, best1, max_new_tokens=8, masked=True)
+    assert ev["rft"]["top1_agreement"] > ev["sft"]["top1_agreement"] + 0.3, ev
+    assert ev["rft"]["mean_reward"] > ev["sft"]["mean_reward"], ev

@@ -42,10 +42,10 @@ def test_sft_loss_falls_and_the_answer_format_is_learnt(tmp_path: Path, tiny: Pa
     from compassnav.train.metrics import read_metrics
     from compassnav.train.sft import run_sft
 
-    cfg = load_config(SFTConfig, None, [*FAST, "max_steps=24", "save_steps=100"])
+    cfg = load_config(SFTConfig, None, [*FAST, "max_steps=40", "save_steps=100"])
     summary = run_sft(cfg, toy, tiny, tmp_path / "run")
     losses = [r["loss"] for r in read_metrics(tmp_path / "run")]
-    assert len(losses) == 24 and summary["global_step"] == 24
+    assert len(losses) == 40 and summary["global_step"] == 40
     assert sum(losses[-4:]) / 4 < 0.25 * sum(losses[:4]) / 4, losses
     ev = evaluate_models({"base": tiny, "sft": Path(summary["merged"])}, toy, max_new_tokens=10)
     assert ev["base"]["format_rate"] == 0.0

@@ -151,4 +151,5 @@ class ExportSettings(StrictModel):
 
 
 def matches_vision_tower(name: str) -> bool:
-    return any(part in name.split(".") or part in name for part in VISION_MARKERS)
+    """Whether a module name lies in the vision tower (``model.visual.blocks.0.mlp...``)."""
+    return any(marker in name for marker in VISION_MARKERS)

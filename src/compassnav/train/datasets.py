@@ -128,10 +128,7 @@ def to_dataset(rows: list[dict[str, Any]]):
     """Rows -> ``datasets.Dataset`` with decoded PIL images in ``images``."""
     import datasets
 
-    data = [dict(r, images=[_pil(b) for b in r["images"]]) for r in rows]
-    features = None
-    ds = datasets.Dataset.from_list(data, features=features)
-    return ds
+    return datasets.Dataset.from_list([dict(r, images=[_pil(b) for b in r["images"]]) for r in rows])
 
 
 def sft_dataset(data_dir: Path, target: str = "full", max_samples: int | None = None):

@@ -20,14 +20,14 @@ from compassnav.train.config import RFTConfig, SFTConfig
 
 DEMO_SUMMARY = "training_demo.json"
 DEMO_SAMPLES = 24
-DEMO_EVAL_SAMPLES = 24
+DEMO_EVAL_SAMPLES = 16
 SFT_OVERRIDES = [
-    "target=action-only", "lora.enabled=false", "learning_rate=2e-2", "max_steps=16",
+    "target=action-only", "lora.enabled=false", "learning_rate=2e-2", "max_steps=30",
     "per_device_train_batch_size=4", "gradient_accumulation_steps=1", "save_steps=8", "progress_bar=false",
 ]
 RFT_OVERRIDES = [
-    "reward.kind=gap_aware", "max_steps=4", "global_batch_size=2", "per_device_train_batch_size=10",
-    "max_completion_length=8", "learning_rate=2e-2", "lora.r=8", "lora.alpha=16", "save_steps=4",
+    "reward.kind=gap_aware", "max_steps=6", "global_batch_size=2", "per_device_train_batch_size=10",
+    "max_completion_length=8", "learning_rate=1e-3", "lora.enabled=false", "save_steps=6",
     "progress_bar=false",
 ]
 
@@ -67,6 +67,10 @@ def run_training_demo(rft_dataset: Path, out: Path) -> dict[str, Any]:
     t = time.perf_counter()
     models = {"base": base, "sft": Path(sft["merged"]), "rft": Path(rft["merged"])}
     evaluation = evaluate_models(models, rft_dataset, max_samples=DEMO_EVAL_SAMPLES, max_new_tokens=12)
+    masked = evaluate_models(models, rft_dataset, max_samples=DEMO_EVAL_SAMPLES, max_new_tokens=12, masked=True)
+    for name, m in masked.items():
+        evaluation[name]["top1_agreement_masked"] = m["top1_agreement"]
+        evaluation[name]["mean_reward_masked"] = m["mean_reward"]
     timings["evaluate_s"] = time.perf_counter() - t
     timings["total_s"] = time.perf_counter() - t0
 
@@ -84,7 +88,8 @@ def run_training_demo(rft_dataset: Path, out: Path) -> dict[str, Any]:
 
 def format_table(summary: dict[str, Any]) -> str:
     """Plain-text side-by-side table of the evaluation."""
-    lines = [f"{'model':<6} {'top-1':>7} {'reward':>7} {'invalid':>8}"]
+    lines = [f"{'model':<6} {'top-1':>7} {'reward':>7} {'invalid':>8} {'top-1 masked':>13}"]
     for name, m in summary["evaluation"].items():
-        lines.append(f"{name:<6} {m['top1_agreement']:>7.2f} {m['mean_reward']:>7.3f} {m['invalid_rate']:>8.2f}")
+        lines.append(f"{name:<6} {m['top1_agreement']:>7.2f} {m['mean_reward']:>7.3f} {m['invalid_rate']:>8.2f}"
+                     f" {m['top1_agreement_masked']:>13.2f}")
     return "\n".join(lines)
