@@ -67,6 +67,10 @@ class RunSettings(StrictModel):
         None, ge=1, description="image resolution cap for the processor (None: the model's own)"
     )
     bf16: bool = False
+    cpu_threads: int | None = Field(
+        1, ge=1, description="torch threads when training on CPU (small models run fastest on one; "
+        "two threads on two busy cores were 14-20x slower); null: torch's default",
+    )
 
 
 class SFTConfig(RunSettings):

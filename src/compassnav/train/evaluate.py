@@ -78,10 +78,12 @@ def decision_metrics(texts: list[str], rows: list[dict[str, Any]], reward: Rewar
 
 def evaluate_models(models: dict[str, Path], data: Path, *, max_samples: int | None = None,
                     max_new_tokens: int = 32, masked: bool = False, max_pixels: int | None = None,
-                    reward: RewardConfig | None = None) -> dict[str, dict[str, float]]:
+                    reward: RewardConfig | None = None, cpu_threads: int | None = 1) -> dict[str, dict[str, float]]:
     """``{name: metrics}`` for each checkpoint directory, side by side on the same samples."""
     from compassnav.train.models import load_model
+    from compassnav.train.runs import use_cpu_threads
 
+    use_cpu_threads(cpu_threads)
     rows = rft_rows(Path(data), max_samples)
     results = {}
     for name, path in models.items():

@@ -21,7 +21,13 @@ from compassnav.reward.adapters.trl import make_trl_reward_func
 from compassnav.train.config import RFTConfig
 from compassnav.train.datasets import rft_dataset
 from compassnav.train.models import check_model_dir, load_model, merge_adapter, peft_config
-from compassnav.train.runs import checkpoint_to_resume, common_args, prepare_run, write_summary
+from compassnav.train.runs import (
+    checkpoint_to_resume,
+    common_args,
+    prepare_run,
+    use_cpu_threads,
+    write_summary,
+)
 
 
 def reward_functions(cfg: RFTConfig) -> tuple[list[Any], list[float]]:
@@ -46,6 +52,7 @@ def build_rft_trainer(cfg: RFTConfig, data: Path, model_dir: Path, out: Path, *,
     check_model_dir(model_dir)
     dataset = rft_dataset(data, cfg.max_samples)  # refuses a set without distances
     prepare_run(out, cfg, resume)
+    use_cpu_threads(cfg.cpu_threads)
     model, processor = load_model(model_dir, cfg.max_pixels)
     lora = peft_config(model, cfg.lora) if cfg.lora.enabled else None
     funcs, weights = reward_functions(cfg)

@@ -54,6 +54,14 @@ def prepare_run(out: Path, cfg: RunSettings, resume: bool) -> None:
     cfg_path.write_text(yaml.safe_dump(snapshot, sort_keys=False))
 
 
+def use_cpu_threads(threads: int | None) -> None:
+    """On a CPU-only machine, run torch with ``threads`` intra-op threads (None: leave it)."""
+    import torch
+
+    if threads is not None and not torch.cuda.is_available():
+        torch.set_num_threads(threads)
+
+
 def common_args(cfg: RunSettings, out: Path) -> dict[str, Any]:
     """TrainingArguments both stages share (TRL config classes subclass them)."""
     return dict(

@@ -16,7 +16,13 @@ from typing import Any
 from compassnav.train.config import SFTConfig
 from compassnav.train.datasets import sft_dataset
 from compassnav.train.models import check_model_dir, load_model, merge_adapter, peft_config
-from compassnav.train.runs import checkpoint_to_resume, common_args, prepare_run, write_summary
+from compassnav.train.runs import (
+    checkpoint_to_resume,
+    common_args,
+    prepare_run,
+    use_cpu_threads,
+    write_summary,
+)
 
 
 def build_sft_trainer(cfg: SFTConfig, data: Path, model_dir: Path, out: Path, *, resume: bool = False):
@@ -29,6 +35,7 @@ def build_sft_trainer(cfg: SFTConfig, data: Path, model_dir: Path, out: Path, *,
     check_model_dir(model_dir)
     dataset = sft_dataset(data, cfg.target, cfg.max_samples)  # refuses a set without answers
     prepare_run(out, cfg, resume)
+    use_cpu_threads(cfg.cpu_threads)
     model, processor = load_model(model_dir, cfg.max_pixels)
     lora = peft_config(model, cfg.lora) if cfg.lora.enabled else None  # refuses vision targets
     args = TrlSFTConfig(
