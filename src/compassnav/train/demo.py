@@ -22,20 +22,22 @@ DEMO_SUMMARY = "training_demo.json"
 DEMO_SAMPLES = 24
 DEMO_EVAL_SAMPLES = 16
 SFT_OVERRIDES = [
-    "target=action-only", "lora.enabled=false", "learning_rate=2e-2", "max_steps=30",
-    "per_device_train_batch_size=4", "gradient_accumulation_steps=1", "save_steps=8", "progress_bar=false",
+    "target=action-only", "lora.enabled=false", "learning_rate=2e-2", "max_steps=60",
+    "per_device_train_batch_size=4", "gradient_accumulation_steps=1", "save_steps=30", "progress_bar=false",
 ]
 RFT_OVERRIDES = [
-    "reward.kind=gap_aware", "max_steps=6", "global_batch_size=2", "per_device_train_batch_size=10",
-    "max_completion_length=8", "learning_rate=1e-3", "lora.enabled=false", "save_steps=6",
+    "reward.kind=gap_aware", "max_steps=8", "global_batch_size=2", "per_device_train_batch_size=10",
+    "max_completion_length=8", "learning_rate=5e-4", "lora.enabled=false", "save_steps=8",
     "progress_bar=false",
 ]
 
 
-def run_training_demo(rft_dataset: Path, out: Path) -> dict[str, Any]:
+def run_training_demo(rft_dataset: Path, out: Path, *, sft_overrides: list[str] | None = None,
+                      rft_overrides: list[str] | None = None) -> dict[str, Any]:
     """Train tiny SFT then RFT on ``rft_dataset`` under ``out``; returns the summary.
 
     A finished demo in ``out`` is returned as is; an unfinished one is redone.
+    ``sft_overrides`` / ``rft_overrides`` are ``--set`` style overrides on top of the demo's.
     """
     from compassnav.train.evaluate import evaluate_models
     from compassnav.train.rft import run_rft
@@ -55,12 +57,12 @@ def run_training_demo(rft_dataset: Path, out: Path) -> dict[str, Any]:
     timings["tiny_model_s"] = time.perf_counter() - t0
 
     t = time.perf_counter()
-    sft_cfg = load_config(SFTConfig, None, [*SFT_OVERRIDES, f"max_samples={DEMO_SAMPLES}"])
+    sft_cfg = load_config(SFTConfig, None, [*SFT_OVERRIDES, f"max_samples={DEMO_SAMPLES}", *(sft_overrides or [])])
     sft = run_sft(sft_cfg, rft_dataset, base, out / "sft")
     timings["sft_s"] = time.perf_counter() - t
 
     t = time.perf_counter()
-    rft_cfg = load_config(RFTConfig, None, [*RFT_OVERRIDES, f"max_samples={DEMO_SAMPLES}"])
+    rft_cfg = load_config(RFTConfig, None, [*RFT_OVERRIDES, f"max_samples={DEMO_SAMPLES}", *(rft_overrides or [])])
     rft = run_rft(rft_cfg, rft_dataset, Path(sft["merged"]), out / "rft")
     timings["rft_s"] = time.perf_counter() - t
 
