@@ -1,0 +1,29 @@
+"""The training demo hook ``make demo`` calls: tiny SFT, a few GRPO steps, side-by-side
+evaluation, and a rerun that returns the finished summary."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+pytest.importorskip("trl")
+pytest.importorskip("peft")
+
+
+@pytest.mark.slow
+def test_training_demo_runs_and_reports_base_sft_rft(tmp_path: Path) -> None:
+    from compassnav.train.demo import format_table, run_training_demo
+    from compassnav.train.toy import write_toy_rft_set
+
+    data = write_toy_rft_set(tmp_path / "rft", samples=12, best=None)
+    out = tmp_path / "demo"
+    summary = run_training_demo(data, out, sft_overrides=["max_steps=20"], rft_overrides=["max_steps=2"])
+    assert set(summary["evaluation"]) == {"base", "sft", "rft"}
+    for m in summary["evaluation"].values():
+        assert {"top1_agreement", "mean_reward", "invalid_rate", "top1_agreement_masked"} <= set(m)
+    assert len(summary["sft_loss"]) == 20 and len(summary["rft_reward"]) == 2
+    assert summary["sft_loss"][-1] < summary["sft_loss"][0]
+    assert summary["evaluation"]["base"]["invalid_rate"] == 1.0
+    assert "top-1 masked" in format_table(summary)
+    assert run_training_demo(data, out) == summary  # finished: returned, not retrained
