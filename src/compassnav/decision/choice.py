@@ -23,6 +23,10 @@ ESCAPE_ID = -1
 STOP_ID = -2
 """``Choice.candidate_id`` of STOP: the episode ends where the agent stands."""
 
+DEFAULT_MOVE_ID = -3
+"""``Choice.candidate_id`` of the authors' default move, executed when a model's answer names
+no offered candidate (their navigation loop: a 0.2 m forward move, counted as invalid)."""
+
 
 @dataclass
 class DecisionView:

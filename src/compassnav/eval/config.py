@@ -1,0 +1,66 @@
+"""Configuration of an evaluation run (what ``compassnav eval run`` resolves and records).
+
+Parallelism (workers, Ray) and ``resume`` are not part of it: they never change the
+per-episode results. The policy and Stop Agent are given as spec strings
+(:mod:`compassnav.policy.spec`); the endpoint settings under ``openai:`` apply to both
+when they are endpoints.
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+from pydantic import Field, field_validator
+
+from compassnav.config import StrictModel
+from compassnav.decision.config import GreedyPolicyConfig
+from compassnav.eval.rules import EpisodeRules
+from compassnav.policy.history import HISTORY_TEMPLATE_VERSION, HistoryConfig
+from compassnav.policy.local import LocalConfig
+from compassnav.policy.openai import OpenAIConfig
+from compassnav.policy.spec import POLICY_KINDS, STOP_KINDS, parse_spec
+from compassnav.policy.stop import MIN_GOAL_PIXELS
+from compassnav.rollout.runner import RolloutConfig
+from compassnav.sim.config import SimConfig
+
+
+class ArtifactConfig(StrictModel):
+    frames: bool = Field(True, description="write each decision's raw and annotated frames (JPEG), as the authors' step logs")
+    frame_max_width: int = Field(960, ge=64, le=4096, description="frames wider than this are downscaled when written")
+    jpeg_quality: int = Field(90, ge=1, le=100)
+    video: bool = Field(True, description="an animated GIF of the episode's annotated frames")
+    video_width: int = Field(320, ge=64, le=1920, description="GIF frame width")
+    video_fps: float = Field(2.0, gt=0.0, le=30.0)
+    trajectory_map: bool = Field(True, description="a top-down map of the path, decisions, goals and outcome")
+
+
+class EvalConfig(StrictModel):
+    task: Literal["objectnav", "iin"] = "objectnav"
+    split: Literal["train", "val", "test"] = "val"
+    episodes_per_scene: int = Field(2, ge=1, le=1000, description="episode u is episode u % k of scene u // k")
+    scene_offset: int = Field(0, ge=0, description="first scene index of the split")
+    episodes_file: str | None = Field(None, description="habitat-style json.gz episodes (their scenes must be in `split`)")
+    seed: int = Field(0, ge=0, description="episode sampling and random-policy seed")
+    policy: str = Field("oracle", description="oracle | random | forward | openai:URL[#MODEL] | local:DIR")
+    stop: str = Field("oracle", description="oracle | never | openai:URL[#MODEL] | local:DIR")
+    openai: OpenAIConfig = OpenAIConfig()
+    local: LocalConfig | None = Field(None, description="local checkpoint settings (path comes from the spec)")
+    min_goal_pixels: int = Field(MIN_GOAL_PIXELS, ge=1, description="oracle stop: goal pixels that make it visible")
+    history: HistoryConfig = HistoryConfig()
+    history_template_version: str = HISTORY_TEMPLATE_VERSION
+    rules: EpisodeRules = EpisodeRules()
+    sim: SimConfig = SimConfig()
+    rollout: RolloutConfig = RolloutConfig()
+    greedy: GreedyPolicyConfig = Field(
+        GreedyPolicyConfig(), description="the oracle policy's step rule on live episodes (decision.greedy, as GenData)")
+    artifacts: ArtifactConfig = ArtifactConfig()
+
+    @field_validator("policy")
+    @classmethod
+    def _policy_spec(cls, v: str) -> str:
+        return str(parse_spec(v, POLICY_KINDS))
+
+    @field_validator("stop")
+    @classmethod
+    def _stop_spec(cls, v: str) -> str:
+        return str(parse_spec(v, STOP_KINDS))

@@ -1,0 +1,74 @@
+"""Aggregates: ``results.json`` and the markdown table in the paper's layout.
+
+``overall`` and each ``per_category`` entry hold ``sr``, ``spl``, ``soft_spl`` (fractions in
+[0, 1]), ``episodes`` and the mean decisions, primitive steps, invalid-answer rate and
+Stop Agent calls; ``outcomes`` counts the outcome labels. The table follows the paper's
+Tables 1-2 (SR / SPL in percent per task, with episode counts), then one row per category.
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+from typing import Any
+
+from compassnav.eval.measures import OUTCOME_LABELS
+
+PERCENT = 100.0
+
+
+def _mean(rows: list[dict[str, Any]], key: str) -> float:
+    return sum(float(r[key]) for r in rows) / len(rows) if rows else 0.0
+
+
+def summarize(rows: list[dict[str, Any]]) -> dict[str, Any]:
+    n = len(rows)
+    decisions = sum(r["decisions"] for r in rows)
+    return {
+        "episodes": n,
+        "sr": _mean(rows, "success"),
+        "spl": _mean(rows, "spl"),
+        "soft_spl": _mean(rows, "soft_spl"),
+        "distance_to_goal": _mean(rows, "distance_to_goal"),
+        "path_length": _mean(rows, "path_length"),
+        "decisions": _mean(rows, "decisions"),
+        "primitive_steps": _mean(rows, "primitive_steps"),
+        "invalid_rate": sum(r["invalid"] for r in rows) / decisions if decisions else 0.0,
+        "stop_calls": _mean(rows, "stop_calls"),
+    }
+
+
+def aggregate(rows: list[dict[str, Any]], config: dict[str, Any]) -> dict[str, Any]:
+    cats = sorted({r["category"] for r in rows})
+    outcomes = Counter(r["outcome"] for r in rows)
+    return {
+        "overall": summarize(rows),
+        "per_category": {c: summarize([r for r in rows if r["category"] == c]) for c in cats},
+        "outcomes": {k: int(outcomes.get(k, 0)) for k in OUTCOME_LABELS},
+        "config": config,
+    }
+
+
+def _pct(x: float) -> str:
+    return f"{PERCENT * x:.1f}"
+
+
+def markdown_table(results: dict[str, Any]) -> str:
+    cfg, o = results["config"], results["overall"]
+    task = {"objectnav": "ObjectNav", "iin": "IIN"}.get(cfg.get("task", ""), cfg.get("task", "?"))
+    lines = [
+        f"Policy `{cfg.get('policy')}`, Stop Agent `{cfg.get('stop')}`, split `{cfg.get('split')}`"
+        + (" (lenient scoring)" if cfg.get("rules", {}).get("lenient") else ""),
+        "",
+        f"| Method | {task} SR (%) | {task} SPL (%) | Soft SPL (%) | Episodes |",
+        "|---|---|---|---|---|",
+        f"| {cfg.get('policy')} + {cfg.get('stop')} stop | {_pct(o['sr'])} | {_pct(o['spl'])} | "
+        f"{_pct(o['soft_spl'])} | {o['episodes']} |",
+        "",
+        "| Category | SR (%) | SPL (%) | Soft SPL (%) | Episodes |",
+        "|---|---|---|---|---|",
+    ]
+    for cat, s in results["per_category"].items():
+        lines.append(f"| {cat} | {_pct(s['sr'])} | {_pct(s['spl'])} | {_pct(s['soft_spl'])} | {s['episodes']} |")
+    lines += ["", "| Outcome | Episodes |", "|---|---|"]
+    lines += [f"| {k} | {v} |" for k, v in results["outcomes"].items()]
+    return "\n".join(lines) + "\n"

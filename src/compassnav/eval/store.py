@@ -1,0 +1,100 @@
+"""``RUN_DIR/episodes.jsonl``: one result line per finished episode, appended atomically.
+
+Each line is written with a single ``write`` on an ``O_APPEND`` descriptor and fsynced
+before the next episode counts as done, so a kill leaves at most one torn last line. On
+``--resume`` the file is read back, a torn tail is cut off, and the episodes already
+there are skipped; a line per episode index (the first wins if a crash ever wrote one
+twice). The run's config is kept beside it (``config.json``) and a resumed run must
+present the same one (``episodes`` may grow).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+from typing import Any
+
+EPISODES_FILE = "episodes.jsonl"
+CONFIG_FILE = "config.json"
+GROWABLE_KEYS = ("episodes",)
+
+
+class RunDirError(ValueError):
+    """The run directory cannot be used as asked (exists without --resume, config differs)."""
+
+
+def _fsync_write(path: Path, data: bytes) -> None:
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    with open(tmp, "wb") as fh:
+        fh.write(data)
+        fh.flush()
+        os.fsync(fh.fileno())
+    os.replace(tmp, path)
+
+
+class EpisodeStore:
+    def __init__(self, out: Path, config: dict[str, Any], resume: bool) -> None:
+        self.out = Path(out)
+        self.path = self.out / EPISODES_FILE
+        cfg_path = self.out / CONFIG_FILE
+        self.results: dict[int, dict[str, Any]] = {}
+        if cfg_path.exists() or self.path.exists():
+            if not resume:
+                raise RunDirError(f"{self.out} already holds a run: pass --resume to continue it, or use another --out")
+            if cfg_path.exists():
+                old = json.loads(cfg_path.read_text(encoding="utf-8"))
+                diff = _first_difference({k: v for k, v in old.items() if k not in GROWABLE_KEYS},
+                                         {k: v for k, v in config.items() if k not in GROWABLE_KEYS})
+                if diff:
+                    raise RunDirError(f"--resume with a different config: {diff} (use another --out)")
+            self._load()
+        self.out.mkdir(parents=True, exist_ok=True)
+        _fsync_write(cfg_path, json.dumps(config, indent=2, sort_keys=True).encode())
+
+    def _load(self) -> None:
+        if not self.path.exists():
+            return
+        raw = self.path.read_bytes()
+        *lines, tail = raw.split(b"\n")
+        for line in lines:
+            if line.strip():
+                rec = json.loads(line)
+                self.results.setdefault(int(rec["index"]), rec)
+        if tail:  # killed mid-write: drop the fragment (its episode reruns)
+            with open(self.path, "r+b") as fh:
+                fh.truncate(len(raw) - len(tail))
+                fh.flush()
+                os.fsync(fh.fileno())
+
+    def done(self) -> set[int]:
+        return set(self.results)
+
+    def append(self, result: dict[str, Any]) -> None:
+        line = (json.dumps(result, ensure_ascii=False, sort_keys=True) + "\n").encode()
+        fd = os.open(self.path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
+        try:
+            written = os.write(fd, line)
+            if written != len(line):
+                raise OSError(f"short write to {self.path} ({written} of {len(line)} bytes): disk full?")
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+        self.results.setdefault(int(result["index"]), result)
+
+    def ordered(self) -> list[dict[str, Any]]:
+        return [self.results[i] for i in sorted(self.results)]
+
+
+def _first_difference(a: Any, b: Any, path: str = "") -> str | None:
+    if isinstance(a, dict) and isinstance(b, dict):
+        for k in sorted(set(a) | set(b)):
+            d = _first_difference(a.get(k), b.get(k), f"{path}.{k}" if path else k)
+            if d:
+                return d
+        return None
+    return None if a == b else f"{path}: {a!r} -> {b!r}"
+
+
+def write_json(path: Path, obj: Any) -> None:
+    _fsync_write(path, (json.dumps(obj, indent=2, sort_keys=True) + "\n").encode())

@@ -1,0 +1,102 @@
+"""The Stop Agent (paper §4, Appendix stop prompts): is the agent at its goal?
+
+Asked at every decision on the raw RGB (IIN: the view | goal-image composite, as its
+prompt describes) with the Appendix stop prompt; answer 1 = stop, 0 = continue. Which
+protocol turns answers into STOP (the authors' two calls, or one) is the evaluation's
+rule (:mod:`compassnav.eval.chooser`). Implementations:
+
+* :class:`ModelStop`: a model behind a :class:`~compassnav.policy.model.Generator`; an
+  unparsable answer (or none at all) counts as "continue" and is flagged for the log
+  (the authors' parser crashes there);
+* :class:`OracleStop`: stop when within the success distance *and* a goal instance is
+  visible in the instance mask (at least ``min_goal_pixels`` pixels) - for ablations;
+* :class:`NeverStop`: always continue (the episode ends by the budget).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+from compassnav.policy.base import Prompt, parse_choice
+from compassnav.policy.model import Generator
+
+STOP_ANSWER = 1
+CONTINUE_ANSWER = 0
+STOP_IDS = [CONTINUE_ANSWER, STOP_ANSWER]
+MIN_GOAL_PIXELS = 1
+"""Oracle stop: a goal instance counts as visible from this many pixels of the mask on."""
+
+
+@dataclass(frozen=True)
+class StopInput:
+    image: np.ndarray  # raw RGB (IIN: raw view | goal composite)
+    prompt: Prompt
+    goal_image: np.ndarray | None = None
+    goal_distance: float = float("inf")  # oracle: min(geodesic, Euclidean) to the nearest view point
+    success_distance: float = 1.0
+    instance: np.ndarray | None = None  # oracle: per-pixel object ids
+    goal_object_ids: tuple[int, ...] = ()
+
+
+@dataclass(frozen=True)
+class StopAnswer:
+    text: str
+    stop: bool
+    parsed: bool = True  # False: unparsable, counted as continue
+
+
+class StopAgent(Protocol):
+    name: str
+
+    def ask(self, inp: StopInput) -> StopAnswer: ...
+
+    def close(self) -> None: ...
+
+
+class NeverStop:
+    name = "never"
+
+    def ask(self, inp: StopInput) -> StopAnswer:
+        return StopAnswer("", False)
+
+    def close(self) -> None:
+        pass
+
+
+class OracleStop:
+    name = "oracle"
+
+    def __init__(self, min_goal_pixels: int = MIN_GOAL_PIXELS) -> None:
+        self.min_goal_pixels = int(min_goal_pixels)
+
+    def visible(self, inp: StopInput) -> bool:
+        if inp.instance is None or not inp.goal_object_ids:
+            raise ValueError("the oracle stop needs the instance mask and the goal object ids")
+        hits = np.isin(inp.instance, np.asarray(inp.goal_object_ids, dtype=inp.instance.dtype))
+        return int(np.count_nonzero(hits)) >= self.min_goal_pixels
+
+    def ask(self, inp: StopInput) -> StopAnswer:
+        stop = inp.goal_distance < inp.success_distance and self.visible(inp)
+        return StopAnswer(f"<answer>{STOP_ANSWER if stop else CONTINUE_ANSWER}</answer>", stop)
+
+    def close(self) -> None:
+        pass
+
+
+class ModelStop:
+    def __init__(self, generator: Generator) -> None:
+        self.generator = generator
+        self.name = generator.name
+
+    def ask(self, inp: StopInput) -> StopAnswer:
+        text = self.generator.generate(inp.prompt, [inp.image], STOP_IDS)
+        choice = parse_choice(text, STOP_IDS) if text is not None else None
+        if choice is None:
+            return StopAnswer(text or "", False, parsed=False)
+        return StopAnswer(text, choice == STOP_ANSWER)
+
+    def close(self) -> None:
+        self.generator.close()
