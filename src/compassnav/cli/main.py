@@ -8,6 +8,7 @@ import typer
 from compassnav.cli import data as data_cli
 from compassnav.cli import decide as decide_cli
 from compassnav.cli import demo as demo_cli
+from compassnav.cli import eval as eval_cli
 from compassnav.cli import reward as reward_cli
 from compassnav.cli import sim as sim_cli
 
@@ -20,6 +21,7 @@ app = typer.Typer(
 app.add_typer(sim_cli.app, name="sim", help="The embedded simulator: previews and episode sets.")
 app.add_typer(reward_cli.app, name="reward", help="The gap-aware hybrid reward: scoring and analysis.")
 app.add_typer(data_cli.app, name="data", help="Compass-Data: generate, distill, export, stats.")
+app.add_typer(eval_cli.app, name="eval", help="Evaluation: policies over episodes (SR/SPL), offline decisions, the report.")
 app.command("decide", help="Run the oracle-greedy agent and dump each decision.")(decide_cli.decide)
 app.command("demo", help="The main job on the embedded default, end to end.")(demo_cli.demo)
 

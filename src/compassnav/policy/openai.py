@@ -49,6 +49,8 @@ class OpenAIConfig(StrictModel):
     temperature: float = Field(0.0, ge=0.0, le=2.0, description="sampling temperature (evaluation: greedy)")
     max_tokens: int = Field(2048, ge=16, description="response budget (authors' RL max response: 2,024 tokens)")
     jpeg_quality: int = Field(95, ge=1, le=100, description="JPEG quality of the images sent")
+    cache: bool = Field(True, description="reuse the answer of an identical earlier request (a rerun repeats no call); "
+                        "off for sampled answers, or where an agent that stands still must be asked anew")
     masking: Literal["structured_outputs", "guided_regex", "none"] = Field(
         "structured_outputs", description="how the answer is restricted to the offered ids (vLLM's request fields)")
 
@@ -97,12 +99,12 @@ class OpenAIGenerator:
     def generate(self, prompt: Prompt, images: list[np.ndarray], valid_ids: list[int]) -> str | None:
         body = self.body(prompt, images, valid_ids)
         key = self.client.key(body)
-        text = self.client.cache.get(key)
+        text = self.client.cache.get(key) if self.cfg.cache else None
         if text is not None:
             self.client.counters.cache_hits += 1
             return text
         text = self.client._post(body)  # the teacher's retry loop; None after the last retry
-        if text is not None:
+        if text is not None and self.cfg.cache:
             self.client.cache.put(key, text)
         return text
 

@@ -1,0 +1,85 @@
+"""`compassnav eval`: run a policy over episodes, score decisions offline, write the report."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+
+from compassnav.cli.common import ConfigOption, OverrideOption, fail, user_errors
+
+app = typer.Typer(no_args_is_help=True, add_completion=False)
+
+
+def _config(config: Path | None, overrides: list[str]):
+    from compassnav.config import ConfigError, load_config
+    from compassnav.eval.config import EvalConfig
+
+    try:
+        return load_config(EvalConfig, config, overrides)
+    except ConfigError as exc:
+        fail(str(exc))
+
+
+@app.command("run")
+@user_errors
+def run(
+    task: str = typer.Option("objectnav", help="objectnav or iin"),
+    split: str = typer.Option("val", help="scene split: train, val or test"),
+    episodes: int = typer.Option(20, min=1, help="episodes to evaluate"),
+    policy: str = typer.Option("oracle", help="oracle | random | forward | openai:URL[#MODEL] | local:DIR"),
+    stop: str = typer.Option("oracle", help="Stop Agent: oracle | never | openai:URL[#MODEL] | local:DIR"),
+    out: Path = typer.Option(..., "--out", help="run directory (episodes.jsonl, results.json, per-episode logs)"),  # noqa: B008
+    workers: int = typer.Option(1, min=1, help="worker processes (or Ray CPUs with --ray-address local)"),
+    ray_address: str | None = typer.Option(None, "--ray-address", help="run episodes as Ray tasks ('local' or a cluster)"),
+    resume: bool = typer.Option(False, "--resume", help="continue a killed run in --out"),
+    seed: int = typer.Option(0, min=0, help="episode sampling and random-policy seed"),
+    lenient: bool = typer.Option(False, "--lenient", help="also score episodes ended by the budget (authors' code)"),
+    progress: bool = typer.Option(True, "--progress/--no-progress", help="progress bar with ETA"),
+    config: Path | None = ConfigOption,
+    override: list[str] = OverrideOption,
+) -> None:
+    """Evaluate a policy and a Stop Agent on ObjectNav / IIN episodes: SR, SPL, soft SPL,
+    outcomes; writes RUN_DIR/results.json, results.md and episodes.jsonl."""
+    from compassnav.eval.run import RESULTS_FILE, TABLE_FILE, run_eval
+
+    sets = [f"task={task}", f"split={split}", f"policy={policy}", f"stop={stop}", f"seed={seed}"]
+    if lenient:
+        sets.append("rules.lenient=true")
+    cfg = _config(config, [*override, *sets])
+    results = run_eval(cfg, episodes, out, workers=workers, ray_address=ray_address, resume=resume, progress=progress)
+    o = results["overall"]
+    typer.echo((out / TABLE_FILE).read_text(encoding="utf-8"))
+    typer.echo(f"SR {o['sr']:.3f}  SPL {o['spl']:.3f}  soft SPL {o['soft_spl']:.3f}  over {o['episodes']} episodes "
+               f"-> {out / RESULTS_FILE}")
+
+
+@app.command("decisions")
+@user_errors
+def decisions(
+    dataset: Path = typer.Argument(..., help="a Compass-Data RFT dataset directory (compassnav data generate)"),  # noqa: B008
+    policy: str = typer.Option("oracle", help="oracle | random | forward | openai:URL[#MODEL] | local:DIR"),
+    out: Path = typer.Option(..., "--out", help="folder for decisions.json and decisions.jsonl"),  # noqa: B008
+    limit: int | None = typer.Option(None, min=1, help="score only the first N samples"),
+    seed: int = typer.Option(0, min=0, help="random-policy seed"),
+    config: Path | None = ConfigOption,
+    override: list[str] = OverrideOption,
+) -> None:
+    """Offline decision evaluation: top-1 agreement with the oracle, mean gap-aware reward,
+    mean regret (metres), invalid rate; overall, by category and by certainty bucket."""
+    from compassnav.eval.decisions import evaluate_decisions
+
+    cfg = _config(config, [*override, f"policy={policy}", f"seed={seed}"])
+    summary = evaluate_decisions(dataset, cfg, out, limit=limit)
+    o = summary["overall"]
+    typer.echo(f"{o['samples']} samples: top-1 {o['top1']:.3f}  reward {o['reward']:.3f}  regret {o['regret_m']:.3f} m  "
+               f"invalid {o['invalid_rate']:.3f} -> {out / 'decisions.json'}")
+
+
+@app.command("report")
+@user_errors
+def report(run_dir: Path = typer.Argument(..., help="a run directory of `compassnav eval run`")) -> None:  # noqa: B008
+    """Write RUN_DIR/report/index.html: tables, per-category bars, outcomes, gallery, step viewer."""
+    from compassnav.eval.report import write_report
+
+    typer.echo(f"wrote {write_report(run_dir)}")

@@ -1,0 +1,150 @@
+"""``compassnav eval report RUN_DIR`` -> ``RUN_DIR/report/index.html``: one self-contained page.
+
+Everything is inside the file (images as data URIs, charts as inline SVG, a few lines of
+plain JavaScript, no network): the results table in the paper's layout, per-category SR /
+SPL bars, the outcome breakdown, a gallery of trajectory maps and episode GIFs, and a step
+viewer (annotated frame, prompt, response, chosen action, Stop Agent answer) per episode.
+The page holds at most ``max_episodes`` episodes (the first ones, in episode order).
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+import io
+import json
+from pathlib import Path
+from typing import Any
+
+from PIL import Image
+
+from compassnav.eval.run import RESULTS_FILE, TABLE_FILE
+from compassnav.eval.store import EPISODES_FILE
+
+REPORT_DIR = "report"
+MAX_EPISODES = 48
+THUMB_WIDTH = 480
+BAR_W, BAR_H, BAR_GAP = 28, 160, 14
+COLORS = {"sr": "#2a9d8f", "spl": "#e9c46a", "success": "#2a9d8f", "false_positive_stop": "#e76f51",
+          "budget_exhausted": "#f4a261", "decision_cap": "#8d99ae", "gave_up": "#6c757d"}
+
+CSS = """body{font-family:system-ui,sans-serif;margin:24px;color:#222;max-width:1200px}
+table{border-collapse:collapse;margin:8px 0 16px}td,th{border:1px solid #ccc;padding:4px 10px;text-align:right}
+th:first-child,td:first-child{text-align:left}.cards{display:flex;flex-wrap:wrap;gap:12px}
+.card{border:1px solid #ddd;padding:8px;width:340px}.card img{width:100%}pre{white-space:pre-wrap;background:#f6f6f6;
+padding:6px;max-height:220px;overflow:auto;font-size:12px}#viewer img{max-width:640px;width:100%}"""
+
+JS = """const data=JSON.parse(document.getElementById('steps-data').textContent);
+const sel=document.getElementById('ep'),sl=document.getElementById('step');
+function show(){const ep=data[sel.value];if(!ep||!ep.steps.length){return;}
+sl.max=ep.steps.length-1;const s=ep.steps[Math.min(sl.value,ep.steps.length-1)];
+document.getElementById('frame').src=s.frame;document.getElementById('info').textContent=
+'step '+s.step+' | chosen '+s.chosen_id+(s.invalid?' (invalid: default move)':'')+' | stop answer: '+
+(s.stop?'STOP':'continue')+(s.stop_parsed?'':' (unparsable)')+' | goal distance '+s.goal_distance+' m';
+document.getElementById('response').textContent=s.response===null?'(no navigation call: STOP)':s.response;
+document.getElementById('stop').textContent=s.stop_response;document.getElementById('prompt').textContent=s.prompt;}
+Object.keys(data).forEach(k=>{const o=document.createElement('option');o.value=k;o.textContent=k;sel.appendChild(o);});
+sel.addEventListener('change',()=>{sl.value=0;show();});sl.addEventListener('input',show);show();"""
+
+
+def _data_uri(path: Path, width: int | None = None) -> str:
+    if path.suffix == ".gif" or width is None:
+        mime = {".gif": "image/gif", ".png": "image/png", ".jpg": "image/jpeg"}[path.suffix]
+        return f"data:{mime};base64,{base64.b64encode(path.read_bytes()).decode()}"
+    img = Image.open(path).convert("RGB")
+    if img.width > width:
+        img = img.resize((width, round(img.height * width / img.width)))
+    buf = io.BytesIO()
+    img.save(buf, format="JPEG", quality=85)
+    return f"data:image/jpeg;base64,{base64.b64encode(buf.getvalue()).decode()}"
+
+
+def _bars(per_category: dict[str, Any]) -> str:
+    cats = list(per_category)
+    w = len(cats) * (2 * BAR_W + BAR_GAP) + BAR_GAP
+    parts = [f'<svg width="{w}" height="{BAR_H + 40}" role="img" aria-label="SR and SPL per category">']
+    for i, c in enumerate(cats):
+        x = BAR_GAP + i * (2 * BAR_W + BAR_GAP)
+        for j, key in enumerate(("sr", "spl")):
+            h = BAR_H * float(per_category[c][key])
+            parts.append(f'<rect x="{x + j * BAR_W}" y="{BAR_H - h:.1f}" width="{BAR_W - 2}" height="{h:.1f}" '
+                         f'fill="{COLORS[key]}"><title>{html.escape(c)} {key.upper()} {100 * per_category[c][key]:.1f}%</title></rect>')
+        parts.append(f'<text x="{x}" y="{BAR_H + 14}" font-size="10">{html.escape(c[:12])}</text>')
+    parts.append(f'<text x="4" y="{BAR_H + 34}" font-size="11" fill="{COLORS["sr"]}">SR</text>'
+                 f'<text x="30" y="{BAR_H + 34}" font-size="11" fill="#b08900">SPL</text></svg>')
+    return "".join(parts)
+
+
+def _outcomes(outcomes: dict[str, int]) -> str:
+    total = max(1, sum(outcomes.values()))
+    rows = "".join(f'<tr><td>{html.escape(k)}</td><td>{v}</td><td><svg width="220" height="12"><rect width="{220 * v / total:.1f}" '
+                   f'height="12" fill="{COLORS.get(k, "#999")}"/></svg></td></tr>' for k, v in outcomes.items())
+    return f"<table><tr><th>Outcome</th><th>Episodes</th><th></th></tr>{rows}</table>"
+
+
+def _table(results: dict[str, Any]) -> str:
+    def row(name: str, s: dict[str, Any]) -> str:
+        return (f"<tr><td>{html.escape(name)}</td><td>{100 * s['sr']:.1f}</td><td>{100 * s['spl']:.1f}</td>"
+                f"<td>{100 * s['soft_spl']:.1f}</td><td>{s['decisions']:.1f}</td><td>{100 * s['invalid_rate']:.1f}</td>"
+                f"<td>{s['episodes']}</td></tr>")
+
+    head = ("<tr><th></th><th>SR (%)</th><th>SPL (%)</th><th>Soft SPL (%)</th><th>Decisions</th>"
+            "<th>Invalid (%)</th><th>Episodes</th></tr>")
+    body = row("overall", results["overall"]) + "".join(row(c, s) for c, s in results["per_category"].items())
+    return f"<table>{head}{body}</table>"
+
+
+def _episode(run: Path, ep: dict[str, Any]) -> tuple[str, list[dict[str, Any]]]:
+    files = ep.get("files", {})
+    media = "".join(f'<img alt="{k} of episode {ep["index"]}" src="{_data_uri(run / files[k])}">'
+                    for k in ("map", "video") if k in files and (run / files[k]).is_file())
+    card = (f'<div class="card"><b>#{ep["index"]} {html.escape(ep["episode_id"])}</b> ({html.escape(ep["category"])})<br>'
+            f'{html.escape(ep["outcome"])} - SPL {ep["spl"]:.2f}, {ep["decisions"]} decisions{media}</div>')
+    steps = []
+    path = run / files.get("steps", "")
+    if files.get("steps") and path.is_file():
+        folder = path.parent
+        for line in path.read_text(encoding="utf-8").splitlines():
+            s = json.loads(line)
+            frame = folder / s["frame_annotated"] if s.get("frame_annotated") else None
+            steps.append({k: s.get(k) for k in ("step", "chosen_id", "invalid", "stop", "stop_parsed", "goal_distance",
+                                                 "response", "stop_response", "prompt")}
+                         | {"frame": _data_uri(frame, THUMB_WIDTH) if frame is not None and frame.is_file() else ""})
+    return card, steps
+
+
+def write_report(run_dir: str | Path, max_episodes: int = MAX_EPISODES) -> Path:
+    run = Path(run_dir)
+    if not (run / RESULTS_FILE).is_file():
+        raise ValueError(f"{run} has no {RESULTS_FILE}: run `compassnav eval run --out {run}` first")
+    results = json.loads((run / RESULTS_FILE).read_text(encoding="utf-8"))
+    eps = [json.loads(line) for line in (run / EPISODES_FILE).read_text(encoding="utf-8").splitlines() if line.strip()]
+    eps = sorted(eps, key=lambda e: e["index"])[:max_episodes]
+    cards, viewer = [], {}
+    for ep in eps:
+        card, steps = _episode(run, ep)
+        cards.append(card)
+        viewer[f'#{ep["index"]} {ep["episode_id"]}'] = {"steps": steps}
+    cfg = results["config"]
+    table_md = (run / TABLE_FILE).read_text(encoding="utf-8") if (run / TABLE_FILE).is_file() else ""
+    steps_json = json.dumps(viewer).replace("</", "<\\/")  # no "</script>" inside the data block
+    page = f"""<!DOCTYPE html><html lang="en"><head><meta charset="utf-8"><title>CompassNav evaluation</title>
+<link rel="icon" href="data:,"><style>{CSS}</style></head><body>
+<h1>CompassNav evaluation</h1>
+<p>Task <b>{html.escape(str(cfg.get("task")))}</b>, split <b>{html.escape(str(cfg.get("split")))}</b>, policy
+<code>{html.escape(str(cfg.get("policy")))}</code>, Stop Agent <code>{html.escape(str(cfg.get("stop")))}</code>,
+{results["overall"]["episodes"]} episodes{" (lenient scoring)" if cfg.get("rules", {}).get("lenient") else ""}.</p>
+<h2>Results</h2>{_table(results)}
+<details><summary>Markdown table (paper layout)</summary><pre>{html.escape(table_md)}</pre></details>
+<h2>Per category</h2>{_bars(results["per_category"])}
+<h2>Outcomes</h2>{_outcomes(results["outcomes"])}
+<h2>Episodes</h2><div class="cards">{"".join(cards)}</div>
+<h2>Step viewer</h2><div id="viewer"><select id="ep"></select> <input id="step" type="range" min="0" value="0">
+<p id="info"></p><img id="frame" alt="annotated frame"><h3>Response</h3><pre id="response"></pre>
+<h3>Stop Agent</h3><pre id="stop"></pre><details><summary>Prompt</summary><pre id="prompt"></pre></details></div>
+<script type="application/json" id="steps-data">{steps_json}</script>
+<script>{JS}</script></body></html>"""
+    out = run / REPORT_DIR
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "index.html").write_text(page, encoding="utf-8")
+    return out / "index.html"
