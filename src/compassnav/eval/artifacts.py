@@ -21,7 +21,7 @@ from compassnav.sim.types import Episode, SceneObject
 MAP_FILE = "map.png"
 VIDEO_FILE = "episode.gif"
 MAP_DPI = 100
-MAP_INCHES = 5.0
+MAP_INCHES = (6.5, 5.0)
 MAP_MARGIN_M = 1.0  # metres of floor shown around the path and goals
 
 
@@ -48,7 +48,7 @@ def write_map(path: Path, grid: NavigableGrid, episode: Episode, objects: list[S
     lo, hi = pts.min(axis=0) - MAP_MARGIN_M, pts.max(axis=0) + MAP_MARGIN_M
     h, w = grid.free.shape
     extent = (grid.origin[0], grid.origin[0] + w * grid.cell_size, grid.origin[1], grid.origin[1] + h * grid.cell_size)
-    fig, ax = plt.subplots(figsize=(MAP_INCHES, MAP_INCHES), dpi=MAP_DPI)
+    fig, ax = plt.subplots(figsize=MAP_INCHES, dpi=MAP_DPI)
     try:
         ax.imshow(grid.free, origin="lower", extent=extent, cmap="Greys_r", vmin=-0.6, vmax=1.2, interpolation="nearest")
         ax.scatter(vp[:, 0], vp[:, 1], s=2, c="#f4a261", alpha=0.5, label="view points")
@@ -66,7 +66,7 @@ def write_map(path: Path, grid: NavigableGrid, episode: Episode, objects: list[S
         ax.set_ylim(lo[1], hi[1])
         ax.set_aspect("equal")
         ax.set_title(f"{episode.episode_id} ({episode.goal_category}): {outcome}", fontsize=9)
-        ax.legend(loc="upper right", fontsize=6, framealpha=0.8)
+        ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=7, framealpha=0.8)
         fig.tight_layout()
         fig.savefig(path)
     finally:

@@ -24,7 +24,7 @@ from compassnav.decision.oracle import EpisodeOracle, optimal_id
 from compassnav.decision.overlay import compose_iin, draw_candidates
 from compassnav.eval.logs import StepLog
 from compassnav.eval.measures import EvalTally
-from compassnav.eval.rules import EpisodeRules, default_arrows, offered
+from compassnav.eval.rules import EpisodeRules, default_arrows, offered, single_call
 from compassnav.policy.base import Policy, PolicyInput, PolicyOutput, Prompt, answer_text
 from compassnav.policy.history import History, PastStep
 from compassnav.policy.stop import NeverStop, OracleStop, StopAgent, StopAnswer, StopInput
@@ -52,6 +52,7 @@ class EvalChooser:
         self._frame: np.ndarray | None = None
         model_stop = not isinstance(stop, (OracleStop, NeverStop))
         self._pool = ThreadPoolExecutor(1) if (model_stop and rules.concurrent_stop) else None
+        self.single_call = single_call(rules.stop_protocol, model_stop)
         s = render_prompt(STOP_TASK[episode.task], episode.goal_category)
         self.stop_prompt = Prompt(s.system, s.user)
         policy.begin_episode(episode.episode_id)
@@ -95,7 +96,7 @@ class EvalChooser:
         self._count_stop(ans)
         default_step = False
         if ans.stop:
-            if self.rules.stop_protocol == "single_call" or self.last_stop_yes:
+            if self.single_call or self.last_stop_yes:
                 self.last_stop_yes = True
                 self._log_step(view, nav, None, ans, Choice.stop_here(ans.text), default_step)
                 return Choice.stop_here(ans.text)

@@ -48,7 +48,7 @@ def aggregate(rows: list[dict[str, Any]], config: dict[str, Any]) -> dict[str, A
     }
 
 
-def _pct(x: float) -> str:
+def pct(x: float) -> str:
     return f"{PERCENT * x:.1f}"
 
 
@@ -61,14 +61,14 @@ def markdown_table(results: dict[str, Any]) -> str:
         "",
         f"| Method | {task} SR (%) | {task} SPL (%) | Soft SPL (%) | Episodes |",
         "|---|---|---|---|---|",
-        f"| {cfg.get('policy')} + {cfg.get('stop')} stop | {_pct(o['sr'])} | {_pct(o['spl'])} | "
-        f"{_pct(o['soft_spl'])} | {o['episodes']} |",
+        f"| {cfg.get('policy')} + {cfg.get('stop')} stop | {pct(o['sr'])} | {pct(o['spl'])} | "
+        f"{pct(o['soft_spl'])} | {o['episodes']} |",
         "",
         "| Category | SR (%) | SPL (%) | Soft SPL (%) | Episodes |",
         "|---|---|---|---|---|",
     ]
     for cat, s in results["per_category"].items():
-        lines.append(f"| {cat} | {_pct(s['sr'])} | {_pct(s['spl'])} | {_pct(s['soft_spl'])} | {s['episodes']} |")
+        lines.append(f"| {cat} | {pct(s['sr'])} | {pct(s['spl'])} | {pct(s['soft_spl'])} | {s['episodes']} |")
     lines += ["", "| Outcome | Episodes |", "|---|---|"]
     lines += [f"| {k} | {v} |" for k, v in results["outcomes"].items()]
     return "\n".join(lines) + "\n"
