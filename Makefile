@@ -4,7 +4,7 @@ PY ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
-APT_PKGS := libegl1 libegl-mesa0 libgl1-mesa-dri libgbm1 fonts-dejavu-core
+APT_PKGS := libegl1 libegl-mesa0 libgl1-mesa-dri libgbm1 fonts-dejavu-core chromium chromium-driver
 
 export NUMBA_THREADING_LAYER ?= workqueue
 

@@ -95,12 +95,12 @@ def test_straight_corridor_of_default_moves(tmp_path: Path, lenient: bool) -> No
     assert [round(p.x, 4) for p in poses] == [round(1.0 + FORWARD * (k + 1), 4) for k in range(8)]
     assert (m["decisions"], m["primitive_steps"], m["invalid_rate"], m["stop_calls"]) == (8, 8, 1.0, 8)
     assert rollout.outcome is Outcome.DECISION_CAP and rollout.steps_used == 8
-    l, p, d = 2.9, 8 * FORWARD, 0.9  # start geodesic, path, final distance to (3.9, 0.9) from x = 3.0
+    shortest, p, d = 2.9, 8 * FORWARD, 0.9  # start geodesic, path, final distance to (3.9, 0.9) from x = 3.0
     assert m["path_length"] == pytest.approx(p)
     assert m["distance_to_goal"] == pytest.approx(d, abs=TOL)
-    assert m["soft_spl"] == pytest.approx((1 - d / l) * l / max(l, p), abs=TOL)
+    assert m["soft_spl"] == pytest.approx((1 - d / shortest) * shortest / max(shortest, p), abs=TOL)
     if lenient:  # the authors' code scores the episode by where it ended
-        assert (m["success"], label) == (1.0, "success") and m["spl"] == pytest.approx(l / max(l, p))
+        assert (m["success"], label) == (1.0, "success") and m["spl"] == pytest.approx(shortest / max(shortest, p))
     else:  # no STOP: no success
         assert (m["success"], m["spl"], label) == (0.0, 0.0, "decision_cap")
 
@@ -124,12 +124,12 @@ def test_detour_turn_around_cooldown_and_stop(tmp_path: Path) -> None:
     steps = 2 * turns + 3 + 10 + math.ceil(math.radians(11.5) / TURN) + math.ceil(1.5 / FORWARD)
     assert m["primitive_steps"] == steps == rollout.steps_used
     assert m["path_length"] == pytest.approx(13 * FORWARD + ran, abs=1e-6)
-    l = GOAL[0] - start.x
+    shortest = GOAL[0] - start.x
     d = m["distance_to_goal"]  # from where the default arrow ended
     assert d == pytest.approx(math.hypot(GOAL[0] - default.x, GOAL[1] - default.y), abs=TOL)
     assert d < 1.0 and label == "success" and m["success"] == 1.0
-    assert m["spl"] == pytest.approx(l / max(l, m["path_length"]))
-    assert m["soft_spl"] == pytest.approx((1 - d / l) * l / max(l, m["path_length"]), abs=TOL)
+    assert m["spl"] == pytest.approx(shortest / max(shortest, m["path_length"]))
+    assert m["soft_spl"] == pytest.approx((1 - d / shortest) * shortest / max(shortest, m["path_length"]), abs=TOL)
     # the same walk stopped right after the turn-around: a false-positive stop
     m2, _, _, label2 = run(tmp_path, start, Scripted(script), StopAt(1), None, False, protocol="single_call")
     assert (label2, m2["success"], m2["spl"], m2["decisions"], m2["stop_calls"]) == ("false_positive_stop", 0.0, 0.0, 0, 1)

@@ -18,7 +18,13 @@ import numpy as np
 
 from compassnav.data.prompts import render_prompt
 from compassnav.decision.actions import TURN_AROUND_ID, Candidate, PolarAction
-from compassnav.decision.choice import DEFAULT_MOVE_ID, ESCAPE_ID, Choice, DecisionStep, DecisionView
+from compassnav.decision.choice import (
+    DEFAULT_MOVE_ID,
+    ESCAPE_ID,
+    Choice,
+    DecisionStep,
+    DecisionView,
+)
 from compassnav.decision.greedy import GreedyPolicy
 from compassnav.decision.oracle import EpisodeOracle, optimal_id
 from compassnav.decision.overlay import compose_iin, draw_candidates

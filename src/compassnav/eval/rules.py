@@ -24,7 +24,12 @@ from typing import Literal
 from pydantic import Field
 
 from compassnav.config import StrictModel
-from compassnav.decision.actions import TURN_AROUND_ID, Candidate, PolarAction, turn_around_candidate
+from compassnav.decision.actions import (
+    TURN_AROUND_ID,
+    Candidate,
+    PolarAction,
+    turn_around_candidate,
+)
 from compassnav.sim.types import Pose
 
 
