@@ -149,3 +149,18 @@ def test_an_endpoint_that_never_answers_is_counted_not_fatal(server: str, tmp_pa
     assert res["outcomes"]["decision_cap"] == 2 and res["overall"]["invalid_rate"] == 1.0
     rows = [json.loads(line) for line in (tmp_path / "run" / "episodes.jsonl").read_text().splitlines()]
     assert all(r["calls"]["policy"]["timeouts"] == 2 and r["stop_unparsed"] == 2 for r in rows)
+
+
+def test_an_unreachable_endpoint_stops_the_run_with_one_line(tmp_path: Path) -> None:
+    import os
+    import subprocess
+    import sys
+
+    src = Path(__file__).resolve().parents[1] / "src"
+    sets = [x for s in SMALL for x in ("-s", s)]
+    proc = subprocess.run([sys.executable, "-m", "compassnav.cli.main", "eval", "run", "--episodes", "1", "--no-progress",
+                           "--policy", "openai:http://127.0.0.1:9/v1", "--stop", "never", "--out", str(tmp_path / "r"),
+                           *sets, "-s", "openai.retries=0", "-s", "openai.max_failures_in_a_row=2"],
+                          env={**os.environ, "PYTHONPATH": str(src)}, capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2 and "gave no answer to 2 requests in a row" in proc.stderr
+    assert len(proc.stderr.strip().splitlines()) == 1

@@ -158,9 +158,10 @@ class EvalChooser:
                   choice: Choice, default_step: bool) -> None:
         k = view.step
         chosen = choice.candidate_id
-        shown = draw_candidates(view.observation.rgb, nav.candidates, self.sim.intrinsics, self.sim.camera_height,
-                                chosen if chosen >= 0 else None)
-        self.log.video_frame(self._composite(shown))
+        if self.log.cfg.video:  # the video shows the chosen arrow in green
+            shown = draw_candidates(view.observation.rgb, nav.candidates, self.sim.intrinsics, self.sim.camera_height,
+                                    chosen if chosen >= 0 else None)
+            self.log.video_frame(self._composite(shown))
         rec = {
             "step": k,
             "pose": [round(v, 4) for v in view.pose.to_list()],

@@ -51,8 +51,15 @@ class OpenAIConfig(StrictModel):
     jpeg_quality: int = Field(95, ge=1, le=100, description="JPEG quality of the images sent")
     cache: bool = Field(True, description="reuse the answer of an identical earlier request (a rerun repeats no call); "
                         "off for sampled answers, or where an agent that stands still must be asked anew")
+    max_failures_in_a_row: int = Field(
+        8, ge=1, description="requests in a row that get no answer (after their retries) before the run stops with "
+        "an error: an unreachable endpoint ends the run instead of filling it with default moves")
     masking: Literal["structured_outputs", "guided_regex", "none"] = Field(
         "structured_outputs", description="how the answer is restricted to the offered ids (vLLM's request fields)")
+
+
+class EndpointUnavailable(ConnectionError):
+    """The endpoint answered none of the last ``max_failures_in_a_row`` requests."""
 
 
 def jpeg_bytes(rgb: np.ndarray, quality: int) -> bytes:
@@ -74,6 +81,7 @@ class OpenAIGenerator:
                                   retries=cfg.retries, backoff_s=cfg.backoff_s, malformed_retries=0,
                                   temperature=cfg.temperature, max_tokens=cfg.max_tokens)
         self.client = TeacherClient(transport, ResponseCache(cache_path))
+        self.failures_in_a_row = 0
 
     def body(self, prompt: Prompt, images: list[np.ndarray], valid_ids: list[int]) -> dict[str, Any]:
         import base64  # noqa: PLC0415
@@ -104,7 +112,14 @@ class OpenAIGenerator:
             self.client.counters.cache_hits += 1
             return text
         text = self.client._post(body)  # the teacher's retry loop; None after the last retry
-        if text is not None and self.cfg.cache:
+        if text is None:
+            self.failures_in_a_row += 1
+            if self.failures_in_a_row >= self.cfg.max_failures_in_a_row:
+                raise EndpointUnavailable(f"{self.client.endpoint} gave no answer to {self.failures_in_a_row} requests "
+                                          f"in a row ({self.stats()}); is the server up?")
+            return None
+        self.failures_in_a_row = 0
+        if self.cfg.cache:
             self.client.cache.put(key, text)
         return text
 
