@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import resource
 import tempfile
 import time
 from collections import defaultdict
@@ -26,11 +27,19 @@ from compassnav.eval.config import EvalConfig  # noqa: E402
 from compassnav.eval.run import run_eval  # noqa: E402
 
 
-def throughput(cfg: EvalConfig, episodes: int, workers: int) -> tuple[float, dict]:
+def _cpu() -> float:
+    """CPU seconds of this process and its finished children (worker processes)."""
+    me, kids = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return me.ru_utime + me.ru_stime + kids.ru_utime + kids.ru_stime
+
+
+def throughput(cfg: EvalConfig, episodes: int, workers: int) -> tuple[float, float, dict]:
+    """(wall seconds, CPU seconds, overall results): on a shared machine the CPU seconds
+    per episode show whether the work parallelises when the wall clock cannot."""
     with tempfile.TemporaryDirectory() as d:
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), _cpu()
         res = run_eval(cfg, episodes, f"{d}/run", workers=workers, progress=False)
-        return time.perf_counter() - t0, res["overall"]
+        return time.perf_counter() - t0, _cpu() - c0, res["overall"]
 
 
 def _timed(fn, bucket: dict, key: str):
@@ -87,12 +96,13 @@ def main() -> None:
     print(f"oracle policy + oracle stop, {args.episodes} val episodes at {args.width}x{args.height}, cores={os.cpu_count()}")
     base = None
     for w in args.workers:
-        dt, o = throughput(cfg, args.episodes, w)
+        dt, cpu, o = throughput(cfg, args.episodes, w)
         rate = 60.0 * args.episodes / dt
         base = base or rate
         load = os.getloadavg()[0]  # shared machines skew the figures
-        print(f"workers={w}: {args.episodes} episodes in {dt:.1f} s = {rate:.1f} episodes/min, speed-up x{rate / base:.2f} "
-              f"(SR {o['sr']:.2f}, SPL {o['spl']:.2f}, {o['decisions']:.1f} decisions/episode), load average {load:.2f}")
+        print(f"workers={w}: {args.episodes} episodes in {dt:.1f} s = {rate:.1f} episodes/min, speed-up x{rate / base:.2f}, "
+              f"{cpu / args.episodes:.2f} CPU s/episode (SR {o['sr']:.2f}, SPL {o['spl']:.2f}, "
+              f"{o['decisions']:.1f} decisions/episode), load average {load:.2f}")
     big = load_config(EvalConfig, None, ["sim.camera.width=1920", "sim.camera.height=1080",
                                          "artifacts.frames=false", "artifacts.video=false", "artifacts.trajectory_map=false"])
     n, parts = overhead(big, args.overhead_episodes)

@@ -23,7 +23,8 @@ from compassnav.eval.store import EPISODES_FILE
 
 REPORT_DIR = "report"
 MAX_EPISODES = 48
-THUMB_WIDTH = 480
+THUMB_WIDTH = 400  # step-viewer frames: small enough that a 48-episode page stays a few tens of MB
+THUMB_QUALITY = 80
 BAR_W, BAR_H, BAR_GAP = 28, 160, 14
 COLORS = {"sr": "#2a9d8f", "spl": "#e9c46a", "success": "#2a9d8f", "false_positive_stop": "#e76f51",
           "budget_exhausted": "#f4a261", "decision_cap": "#8d99ae", "gave_up": "#6c757d"}
@@ -55,7 +56,7 @@ def _data_uri(path: Path, width: int | None = None) -> str:
     if img.width > width:
         img = img.resize((width, round(img.height * width / img.width)))
     buf = io.BytesIO()
-    img.save(buf, format="JPEG", quality=85)
+    img.save(buf, format="JPEG", quality=THUMB_QUALITY)
     return f"data:image/jpeg;base64,{base64.b64encode(buf.getvalue()).decode()}"
 
 

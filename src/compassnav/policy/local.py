@@ -19,7 +19,8 @@ from compassnav.policy.base import Prompt
 
 
 class LocalConfig(StrictModel):
-    path: str = Field(..., description="checkpoint directory (model + processor, saved with save_pretrained)")
+    path: str = Field("", description="checkpoint directory (model + processor, saved with save_pretrained); "
+                      "filled in from the spec local:DIR")
     max_new_tokens: int = Field(2048, ge=1, description="response budget (authors' RL max response: 2,024 tokens)")
     masked: bool = Field(True, description="restrict the answer to the offered ids (LogitsProcessor)")
 
