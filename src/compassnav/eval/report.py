@@ -32,7 +32,7 @@ COLORS = {"sr": "#2a9d8f", "spl": "#e9c46a", "success": "#2a9d8f", "false_positi
 CSS = """body{font-family:system-ui,sans-serif;margin:24px;color:#222;max-width:1200px}
 table{border-collapse:collapse;margin:8px 0 16px}td,th{border:1px solid #ccc;padding:4px 10px;text-align:right}
 th:first-child,td:first-child{text-align:left}.cards{display:flex;flex-wrap:wrap;gap:12px}
-.card{border:1px solid #ddd;padding:8px;width:340px}.card img{width:100%}pre{white-space:pre-wrap;background:#f6f6f6;
+.card{border:1px solid #ddd;padding:8px;width:340px;word-break:break-all}.card img{width:100%}pre{white-space:pre-wrap;background:#f6f6f6;
 padding:6px;max-height:220px;overflow:auto;font-size:12px}#viewer img{max-width:640px;width:100%}"""
 
 JS = """const data=JSON.parse(document.getElementById('steps-data').textContent);
