@@ -118,7 +118,9 @@ def run_eval(cfg: EvalConfig, episodes: int, out: str | Path, *, workers: int = 
     config = {**cfg.model_dump(mode="json"), "episodes": int(episodes)}
     store = EpisodeStore(out, config, resume)
     todo = [i for i in range(episodes) if i not in store.done()]
-    if ray_address:
+    if not todo:  # a resumed run that had finished: only the aggregates are rebuilt
+        stream: Iterator[dict[str, Any]] = iter(())
+    elif ray_address:
         stream = _ray(cfg, out, todo, workers, ray_address)
     elif workers > 1 and len(todo) > 1:
         stream = _processes(cfg, out, todo, min(workers, len(todo)))
