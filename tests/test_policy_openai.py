@@ -45,7 +45,8 @@ class FakeVLM(BaseHTTPRequestHandler):
             assert head == "data:image/jpeg;base64" and base64.b64decode(data)[:3] == b"\xff\xd8\xff"
         assert parts[-1]["type"] == "text"
         kind = "stop" if "should stop" in body["messages"][0]["content"] else "nav"
-        ids = [int(i) for i in ANSWER_IDS.search(body["structured_outputs"]["regex"]).group(1).split("|")]
+        regex = body["structured_outputs"]["regex"] if "structured_outputs" in body else body.get("guided_regex")
+        ids = [int(i) for i in ANSWER_IDS.search(regex).group(1).split("|")] if regex else []
         with self.lock:
             self.calls.append({"kind": kind, "ids": ids, "body": body})
             n = sum(c["kind"] == kind for c in self.calls)
@@ -60,11 +61,14 @@ class FakeVLM(BaseHTTPRequestHandler):
         out = json.dumps({"id": "x", "object": "chat.completion", "model": body["model"],
                           "choices": [{"index": 0, "message": {"role": "assistant", "content": reply},
                                        "finish_reason": "stop"}]}).encode()
-        self.send_response(200)
-        self.send_header("Content-Type", "application/json")
-        self.send_header("Content-Length", str(len(out)))
-        self.end_headers()
-        self.wfile.write(out)
+        try:
+            self.send_response(200)
+            self.send_header("Content-Type", "application/json")
+            self.send_header("Content-Length", str(len(out)))
+            self.end_headers()
+            self.wfile.write(out)
+        except BrokenPipeError:  # the client timed out on a stalled call
+            pass
 
 
 @pytest.fixture()
@@ -91,12 +95,12 @@ def test_request_shape_masking_and_cache(server: str, tmp_path: Path) -> None:
     assert [p["type"] for p in body["messages"][1]["content"]] == ["image_url", "image_url", "text"]
     assert gen.generate(Prompt("sys", "user"), [img, img], [0, 2, 3]) is not None
     assert len(FakeVLM.calls) == 1 and gen.stats()["cache_hits"] == 1  # same request: from the cache
-    old = _gen(server, tmp_path / "b", masking="guided_regex")
-    old.generate(Prompt("s", "u"), [img], [1])
-    assert "guided_regex" in FakeVLM.calls[-1]["body"] or True  # the fake reads structured_outputs only
-    none = _gen(server, tmp_path / "c", masking="none")
-    with pytest.raises(KeyError):  # nothing to mask with: the fake (like vLLM's checker here) has no regex
-        none.body(Prompt("s", "u"), [img], [1])["structured_outputs"]
+    old = _gen(server, tmp_path / "b", masking="guided_regex")  # vLLM before structured_outputs
+    assert old.generate(Prompt("s", "u"), [img], [1]) == "<think>ok</think><answer>1</answer>"
+    assert FakeVLM.calls[-1]["ids"] == [1] and "structured_outputs" not in FakeVLM.calls[-1]["body"]
+    none = _gen(server, tmp_path / "c", masking="none")  # a server without structured outputs
+    body = none.body(Prompt("s", "u"), [img], [1])
+    assert "structured_outputs" not in body and "guided_regex" not in body
 
 
 def test_timeouts_and_5xx_are_retried_then_none(server: str, tmp_path: Path) -> None:
@@ -164,3 +168,14 @@ def test_an_unreachable_endpoint_stops_the_run_with_one_line(tmp_path: Path) -> 
                           env={**os.environ, "PYTHONPATH": str(src)}, capture_output=True, text=True, timeout=120)
     assert proc.returncode == 2 and "gave no answer to 2 requests in a row" in proc.stderr
     assert len(proc.stderr.strip().splitlines()) == 1
+
+
+def test_frames_history_sends_the_previous_annotated_views(server: str, tmp_path: Path) -> None:
+    FakeVLM.script = staticmethod(lambda kind, n, ids: f"<think>go</think><answer>{ids[-1]}</answer>")
+    cfg = load_config(EvalConfig, None, [*SMALL, f"policy=openai:{server}", "stop=never", "history.kind=frames",
+                                         "history.k=2", "rules.max_decisions=4", "openai.cache=false"])
+    run_eval(cfg, 1, tmp_path / "run", progress=False)
+    nav = [c["body"] for c in FakeVLM.calls if c["kind"] == "nav"]
+    images = [sum(p["type"] == "image_url" for p in b["messages"][1]["content"]) for b in nav]
+    assert images == [1, 2, 3, 3]
+    assert "previous annotated views" in nav[-1]["messages"][1]["content"][-1]["text"]
