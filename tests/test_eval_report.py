@@ -51,7 +51,7 @@ def test_report_in_headless_chromium(run_dir: Path, tmp_path: Path) -> None:
     page = write_report(run_dir)
     opts = webdriver.ChromeOptions()
     opts.binary_location = CHROMIUM
-    for arg in ("--headless=new", "--no-sandbox", "--disable-gpu", "--disable-dev-shm-usage", "--window-size=1280,2000"):
+    for arg in ("--headless=new", "--no-sandbox", "--disable-gpu", "--disable-dev-shm-usage", "--window-size=1280,2600"):
         opts.add_argument(arg)
     opts.set_capability("goog:loggingPrefs", {"browser": "ALL"})
     driver = webdriver.Chrome(service=Service(DRIVER), options=opts)
@@ -61,8 +61,10 @@ def test_report_in_headless_chromium(run_dir: Path, tmp_path: Path) -> None:
         images = driver.find_elements(By.TAG_NAME, "img")
         assert len(images) >= 5
         broken = driver.execute_script(
-            "return Array.from(document.images).filter(i => !i.complete || i.naturalWidth === 0).map(i => i.alt)")
+            "return Array.from(document.images).filter(i => i.style.display !== 'none')"
+            ".filter(i => !i.complete || i.naturalWidth === 0).map(i => i.alt)")
         assert broken == []
+        assert driver.find_element(By.ID, "explored").is_displayed()  # the step's explored map
         info = driver.find_element(By.ID, "info").text
         assert info.startswith("step 0 | chosen")
         driver.execute_script("const s=document.getElementById('step'); s.value=1; s.dispatchEvent(new Event('input'));")

@@ -181,6 +181,8 @@ class EvalChooser:
             "stop_parsed": ans.parsed,
             "frame_raw": self.log.frame(k, "raw", view.observation.rgb),
             "frame_annotated": self.log.frame(k, "annotated", nav.image),
+            "frame_explored": (self.log.frame(k, "explored", view.explored.to_image(view.pose))
+                               if self.log.cfg.explored_map else None),
         }
         if choice.stop:
             self.log.record(rec)

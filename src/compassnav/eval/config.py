@@ -26,6 +26,7 @@ from compassnav.sim.config import SimConfig
 
 class ArtifactConfig(StrictModel):
     frames: bool = Field(True, description="write each decision's raw and annotated frames (JPEG), as the authors' step logs")
+    explored_map: bool = Field(True, description="also write each decision's explored map (as the authors' step logs)")
     frame_max_width: int = Field(960, ge=64, le=4096, description="frames wider than this are downscaled when written")
     jpeg_quality: int = Field(90, ge=1, le=100)
     video: bool = Field(True, description="an animated GIF of the episode's annotated frames")

@@ -25,6 +25,7 @@ REPORT_DIR = "report"
 MAX_EPISODES = 48
 THUMB_WIDTH = 400  # step-viewer frames: small enough that a 48-episode page stays a few tens of MB
 THUMB_QUALITY = 80
+MAP_THUMB_WIDTH = 300
 BAR_W, BAR_H, BAR_GAP = 28, 160, 14
 COLORS = {"sr": "#2a9d8f", "spl": "#e9c46a", "success": "#2a9d8f", "false_positive_stop": "#e76f51",
           "budget_exhausted": "#f4a261", "decision_cap": "#8d99ae", "gave_up": "#6c757d"}
@@ -39,7 +40,8 @@ JS = """const data=JSON.parse(document.getElementById('steps-data').textContent)
 const sel=document.getElementById('ep'),sl=document.getElementById('step');
 function show(){const ep=data[sel.value];if(!ep||!ep.steps.length){return;}
 sl.max=ep.steps.length-1;const s=ep.steps[Math.min(sl.value,ep.steps.length-1)];
-document.getElementById('frame').src=s.frame;document.getElementById('info').textContent=
+document.getElementById('frame').src=s.frame;const ex=document.getElementById('explored');
+if(s.explored){ex.src=s.explored;ex.style.display='';}else{ex.removeAttribute('src');ex.style.display='none';}document.getElementById('info').textContent=
 'step '+s.step+' | chosen '+s.chosen_id+(s.invalid?' (invalid: default move)':'')+' | stop answer: '+
 (s.stop?'STOP':'continue')+(s.stop_parsed?'':' (unparsable)')+' | goal distance '+s.goal_distance+' m';
 document.getElementById('response').textContent=s.response===null?'(no navigation call: STOP)':s.response;
@@ -58,6 +60,11 @@ def _data_uri(path: Path, width: int | None = None) -> str:
     buf = io.BytesIO()
     img.save(buf, format="JPEG", quality=THUMB_QUALITY)
     return f"data:image/jpeg;base64,{base64.b64encode(buf.getvalue()).decode()}"
+
+
+def _thumb(folder: Path, rel: str | None, width: int) -> str:
+    """A frame of the step log as a small data URI ("" when the log has none)."""
+    return _data_uri(folder / rel, width) if rel and (folder / rel).is_file() else ""
 
 
 def _bars(per_category: dict[str, Any]) -> str:
@@ -107,10 +114,10 @@ def _episode(run: Path, ep: dict[str, Any]) -> tuple[str, list[dict[str, Any]]]:
         folder = path.parent
         for line in path.read_text(encoding="utf-8").splitlines():
             s = json.loads(line)
-            frame = folder / s["frame_annotated"] if s.get("frame_annotated") else None
             steps.append({k: s.get(k) for k in ("step", "chosen_id", "invalid", "stop", "stop_parsed", "goal_distance",
                                                  "response", "stop_response", "prompt")}
-                         | {"frame": _data_uri(frame, THUMB_WIDTH) if frame is not None and frame.is_file() else ""})
+                         | {"frame": _thumb(folder, s.get("frame_annotated"), THUMB_WIDTH),
+                            "explored": _thumb(folder, s.get("frame_explored"), MAP_THUMB_WIDTH)})
     return card, steps
 
 
@@ -141,7 +148,7 @@ def write_report(run_dir: str | Path, max_episodes: int = MAX_EPISODES) -> Path:
 <h2>Outcomes</h2>{_outcomes(results["outcomes"])}
 <h2>Episodes</h2><div class="cards">{"".join(cards)}</div>
 <h2>Step viewer</h2><div id="viewer"><select id="ep"></select> <input id="step" type="range" min="0" value="0">
-<p id="info"></p><img id="frame" alt="annotated frame"><h3>Response</h3><pre id="response"></pre>
+<p id="info"></p><img id="frame" alt="annotated frame"> <img id="explored" alt="explored map" style="max-width:300px"><h3>Response</h3><pre id="response"></pre>
 <h3>Stop Agent</h3><pre id="stop"></pre><details><summary>Prompt</summary><pre id="prompt"></pre></details></div>
 <script type="application/json" id="steps-data">{steps_json}</script>
 <script>{JS}</script></body></html>"""
