@@ -83,3 +83,20 @@ def report(run_dir: Path = typer.Argument(..., help="a run directory of `compass
     from compassnav.eval.report import write_report
 
     typer.echo(f"wrote {write_report(run_dir)}")
+
+
+@app.command("table")
+@user_errors
+def table(run_dirs: list[Path] = typer.Argument(..., help="run directories of `compassnav eval run`")) -> None:  # noqa: B008
+    """Print several runs (methods x ObjectNav / IIN) as one markdown table in the paper's layout."""
+    import json
+
+    from compassnav.eval.results import paper_table
+    from compassnav.eval.run import RESULTS_FILE
+
+    runs = []
+    for d in run_dirs:
+        if not (d / RESULTS_FILE).is_file():
+            fail(f"{d} has no {RESULTS_FILE}")
+        runs.append(json.loads((d / RESULTS_FILE).read_text(encoding="utf-8")))
+    typer.echo(paper_table(runs), nl=False)

@@ -72,3 +72,25 @@ def markdown_table(results: dict[str, Any]) -> str:
     lines += ["", "| Outcome | Episodes |", "|---|---|"]
     lines += [f"| {k} | {v} |" for k, v in results["outcomes"].items()]
     return "\n".join(lines) + "\n"
+
+
+TASK_COLUMNS = (("objectnav", "ObjectNav"), ("iin", "IIN"))
+
+
+def paper_table(runs: list[dict[str, Any]]) -> str:
+    """Several runs' results side by side as the paper's Tables 1-2: one row per method
+    (policy + Stop Agent), SR / SPL (%) per task with episode counts; "-" where a method
+    has no run of that task. A later run of the same method and task replaces an earlier one."""
+    rows: dict[str, dict[str, dict[str, Any]]] = {}
+    for r in runs:
+        cfg = r["config"]
+        rows.setdefault(f"{cfg['policy']} + {cfg['stop']} stop", {})[cfg["task"]] = r["overall"]
+    head = "| Method | " + " | ".join(f"{name} SR (%) | {name} SPL (%) | {name} episodes" for _, name in TASK_COLUMNS) + " |"
+    lines = [head, "|---|" + "---|---|---|" * len(TASK_COLUMNS)]
+    for method, tasks in rows.items():
+        cells = []
+        for task, _ in TASK_COLUMNS:
+            o = tasks.get(task)
+            cells += [pct(o["sr"]), pct(o["spl"]), str(o["episodes"])] if o else ["-", "-", "-"]
+        lines.append(f"| {method} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
