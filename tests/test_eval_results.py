@@ -34,3 +34,33 @@ def test_paper_table_puts_tasks_side_by_side() -> None:
     lines = paper_table([on, iin, other]).splitlines()
     assert lines[2] == "| m + s stop | 100.0 | 60.0 | 1 | 0.0 | 0.0 | 1 |"
     assert lines[3] == "| o + s stop | 100.0 | 100.0 | 1 | - | - | - |"
+
+
+def test_store_resumes_cuts_a_torn_line_and_reports_a_full_disk(tmp_path, monkeypatch) -> None:
+    import errno
+    import json
+    import os
+
+    from compassnav.eval import store as store_mod
+    from compassnav.eval.store import EpisodeStore, RunDirError
+
+    s = EpisodeStore(tmp_path, {"a": 1, "episodes": 3}, resume=False)
+    s.append({"index": 1, "v": "x"})
+    s.append({"index": 0, "v": "y"})
+    with open(tmp_path / "episodes.jsonl", "ab") as fh:
+        fh.write(b'{"index": 2, "v"')  # killed mid-write
+    again = EpisodeStore(tmp_path, {"a": 1, "episodes": 5}, resume=True)  # more episodes: allowed
+    assert again.done() == {0, 1} and [r["v"] for r in again.ordered()] == ["y", "x"]
+    assert (tmp_path / "episodes.jsonl").read_bytes().endswith(b"}\n")
+    with pytest.raises(RunDirError, match="a: 1 -> 2"):
+        EpisodeStore(tmp_path, {"a": 2, "episodes": 5}, resume=True)
+
+    def full(fd, data):
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+    monkeypatch.setattr(store_mod.os, "write", full)
+    with pytest.raises(OSError, match="No space left"):
+        again.append({"index": 2, "v": "z"})
+    monkeypatch.undo()
+    lines = [json.loads(x) for x in (tmp_path / "episodes.jsonl").read_text().splitlines()]
+    assert [r["index"] for r in lines] == [1, 0]  # what was written is kept
