@@ -15,6 +15,7 @@ setting), so a typo is an error instead of a silently converted value.
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 from typing import Any, TypeVar
 
@@ -61,6 +62,15 @@ class _SafeNoAliasLoader(yaml.SafeLoader):
                 raise yaml.constructor.ConstructorError(None, None, f"duplicate key {key!r}", key_node.start_mark)
             seen.add(key)
         return super().construct_mapping(node, deep=deep)
+
+
+# YAML 1.1 (PyYAML) reads "2e-2" and "1e6" as strings; YAML 1.2 and every user read them as
+# numbers. This resolver makes exponent forms without a dot floats too.
+_SafeNoAliasLoader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"^[-+]?(?:[0-9][0-9_]*)(?:\.[0-9_]*)?[eE][-+]?[0-9]+$"),
+    list("-+0123456789"),
+)
 
 
 def safe_yaml(text: str) -> Any:

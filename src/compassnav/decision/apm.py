@@ -99,11 +99,11 @@ def select_actions(
     return idx[np.argsort(-thetas[idx], kind="stable")]
 
 
-def default_arrow_thetas(camera: Camera, config: ActionProposalConfig) -> np.ndarray:
+def default_arrow_thetas(hfov: float, config: ActionProposalConfig) -> np.ndarray:
     """The authors' default arrows, left to right: +-``fallback_outer`` x HFOV/2 and
-    +-``fallback_inner_deg`` (offered when the APM finds nothing navigable, and by the Stop
-    Agent's first "yes")."""
-    outer = config.fallback_outer * camera.intrinsics.hfov / 2.0
+    +-``fallback_inner_deg`` for a camera of horizontal FOV ``hfov`` radians (offered when the
+    APM finds nothing navigable, and after the Stop Agent's first "yes")."""
+    outer = config.fallback_outer * hfov / 2.0
     inner = math.radians(config.fallback_inner_deg)
     return np.array([outer, inner, -inner, -outer])
 
@@ -142,7 +142,7 @@ def propose(
     out = [turn_around_candidate(pose)]  # the agent's own cell: explored by definition
     chosen = select_actions(thetas, radii, unexplored, cfg.spacing(camera.intrinsics.hfov))
     if len(chosen) == 0 and cfg.fallback_arrows:
-        thetas = default_arrow_thetas(camera, cfg)
+        thetas = default_arrow_thetas(camera.intrinsics.hfov, cfg)
         radii = np.full(len(thetas), cfg.fallback_r)
         unexplored = _unexplored(pose, thetas, cfg.explore_probe_factor * radii, explored_map)
         chosen = np.arange(len(thetas))

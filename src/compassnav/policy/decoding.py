@@ -17,30 +17,14 @@ Imports ``torch`` and ``transformers``: import this module only where they are i
 
 from __future__ import annotations
 
-import re
 from collections.abc import Sequence
 
 import torch
 from transformers import LogitsProcessor
 
-OPEN, CLOSE = "<answer>", "</answer>"
+from compassnav.policy.answers import CLOSE, OPEN, answer_choice_regex, valid_strings
+
 _TAIL_TOKENS = 24  # generated tokens decoded per step: enough for "<answer>" + id + close
-
-
-def _valid_strings(valid_ids: Sequence[int]) -> list[str]:
-    ids = sorted({int(i) for i in valid_ids})
-    if not ids:
-        raise ValueError("valid_ids is empty: there is no answer to allow")
-    if ids[0] < 0:
-        raise ValueError(f"candidate ids must be >= 0, got {ids[0]}")
-    return [str(i) for i in ids]
-
-
-def answer_choice_regex(valid_ids: Sequence[int]) -> str:
-    """A regex the whole completion must match: any text, then ``<answer>k</answer>``
-    with ``k`` one of ``valid_ids`` (longest alternatives first), then nothing."""
-    alts = sorted(_valid_strings(valid_ids), key=lambda s: (-len(s), s))
-    return r"[\s\S]*" + re.escape(OPEN) + "(?:" + "|".join(alts) + ")" + re.escape(CLOSE)
 
 
 class AnswerChoiceLogitsProcessor(LogitsProcessor):
@@ -55,7 +39,7 @@ class AnswerChoiceLogitsProcessor(LogitsProcessor):
 
     def __init__(self, tokenizer, valid_ids: Sequence[int]) -> None:
         self.tokenizer = tokenizer
-        self.valid = set(_valid_strings(valid_ids))
+        self.valid = set(valid_strings(valid_ids))
         self.prefixes = {v[:k] for v in self.valid for k in range(len(v) + 1)}
         self.digit_token: dict[str, int] = {}
         for d in "0123456789":
