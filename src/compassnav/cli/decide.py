@@ -42,6 +42,7 @@ def decide(
     import numpy as np
     from PIL import Image
 
+    from compassnav.decision.goal_view import goal_photo
     from compassnav.decision.overlay import (
         compose_iin,
         draw_candidates,
@@ -69,7 +70,8 @@ def decide(
                      success_distance=sim.success_distance)[0]
         goal_img = None
         if task == "iin" and ep.goal_image_pose is not None:
-            goal_img = sim.render_at(ep.goal_image_pose).rgb
+            goal_img = goal_photo(sim.render_at(ep.goal_image_pose), sim.camera,
+                                  sim_config.episodes.goal_image_hfov_deg).rgb
         out.mkdir(parents=True, exist_ok=True)
         n = 0
         turn_around = turn_around_anchor(sim.camera.width, sim.camera.image_height)

@@ -4,7 +4,11 @@ It previews a house, draws a few oracle-greedy decisions (the arrows the policy 
 among, the chosen one highlighted), generates a small Compass-Data-RFT set for ObjectNav and for
 Instance-Image-Goal navigation (dense candidate distances, backtracking branches),
 exports it to the authors' public schema and to EasyR1, writes its statistics and the
-reward analysis, and prints where everything is. Rerunning resumes finished work.
+reward analysis, evaluates the oracle, random and forward policies on val episodes (with
+the HTML report), trains the tiny offline model SFT then RFT on the ObjectNav set and
+compares base / SFT / RFT offline, and prints where everything is. Rerunning resumes
+finished work. Frames are the authors' view (profile ``compassnav``) at 1920x1080 divided
+by ``DEMO_RES_FACTOR``, to keep the demo within a few minutes on a laptop CPU.
 """
 
 from __future__ import annotations
@@ -22,6 +26,10 @@ DEMO_PREVIEW_SCENE = 3  # val scene shown in the preview panel
 DEMO_DECISIONS = 8  # oracle-greedy decisions drawn to show the decision space
 SIM_SECTION = "sim."  # GenDataConfig overrides of the simulator, which decide takes bare
 DEMO_EXPORTS = ("compassnav-public", "easyr1")
+DEMO_RES_FACTOR = 4
+"""The demo's frames: the authors' 1920x1080 view divided by this (480x270); ``-s
+sim.camera.res_factor=1`` gives the full resolution."""
+STEPS = 8
 
 
 def _generate(task: str, episodes: int, out: Path, workers: int, config: Path | None, overrides: list[str]) -> dict:
@@ -29,7 +37,8 @@ def _generate(task: str, episodes: int, out: Path, workers: int, config: Path | 
     from compassnav.data.config import GenDataConfig
     from compassnav.data.generate import generate_dataset
 
-    cfg = load_config(GenDataConfig, config, [*overrides, f"task={task}", "split=train"])
+    cfg = load_config(GenDataConfig, config, [f"sim.camera.res_factor={DEMO_RES_FACTOR}", *overrides,
+                                              f"task={task}", "split=train"])
     resume = (out / "manifest.json").exists()
     return generate_dataset(cfg, episodes=episodes, seed=0, out=out, workers=workers, resume=resume)
 
@@ -51,26 +60,33 @@ def demo(
     from compassnav.cli.reward import analyze
     from compassnav.data.exports import export
     from compassnav.data.stats import write_stats
+    from compassnav.eval.demo import run_eval_demo
     from compassnav.sim.procedural.preview import render_preview
+    from compassnav.train.demo import format_table, run_training_demo
 
     console = Console()
     out.mkdir(parents=True, exist_ok=True)
-    console.print("[bold]1/6[/] simulator preview of a val house")
+    console.print(f"[bold]1/{STEPS}[/] simulator preview of a val house")
     preview = render_preview("val", DEMO_PREVIEW_SCENE, out / "preview.png")
-    console.print("[bold]2/6[/] the decision space: oracle-greedy decisions on a val episode")
-    sim_overrides = [o.removeprefix(SIM_SECTION) for o in override if o.startswith(SIM_SECTION)]
+    console.print(f"[bold]2/{STEPS}[/] the decision space: oracle-greedy decisions on a val episode")
+    sim_overrides = [f"camera.res_factor={DEMO_RES_FACTOR}"]
+    sim_overrides += [o.removeprefix(SIM_SECTION) for o in override if o.startswith(SIM_SECTION)]
     decide(split="val", episode=0, steps=DEMO_DECISIONS, out=out / "decide", json_out=False, seed=0,
            task="objectnav", config=None, override=sim_overrides)
-    console.print("[bold]3/6[/] Compass-Data-RFT, ObjectNav (train houses)")
+    console.print(f"[bold]3/{STEPS}[/] Compass-Data-RFT, ObjectNav (train houses)")
     objnav = _generate("objectnav", episodes, out / "rft-objectnav", workers, config, override)
-    console.print("[bold]4/6[/] Compass-Data-RFT, Instance-Image-Goal (train houses)")
+    console.print(f"[bold]4/{STEPS}[/] Compass-Data-RFT, Instance-Image-Goal (train houses)")
     iin = _generate("iin", max(1, episodes // 2), out / "rft-iin", workers, config, override)
-    console.print("[bold]5/6[/] exports and dataset statistics")
+    console.print(f"[bold]5/{STEPS}[/] exports and dataset statistics")
     for fmt in DEMO_EXPORTS:
         export(out / "rft-objectnav", fmt, out / "export" / fmt, overwrite=True)
     write_stats(out / "rft-objectnav", out / "stats")
-    console.print("[bold]6/6[/] gap-aware reward analysis (paper Figures 4 and 6)")
+    console.print(f"[bold]6/{STEPS}[/] gap-aware reward analysis (paper Figures 4 and 6)")
     analyze(out=out / "reward", config=None, override=[])
+    console.print(f"[bold]7/{STEPS}[/] evaluation: oracle, random and forward policies on val (oracle stop)")
+    evaluation = run_eval_demo(out / "eval")
+    console.print(f"[bold]8/{STEPS}[/] training: tiny model SFT (action-only) then GRPO, compared offline")
+    training = run_training_demo(out / "rft-objectnav", out / "train")
 
     table = Table(title="compassnav demo")
     table.add_column("what")
@@ -87,4 +103,9 @@ def demo(
     table.add_row("exports", ", ".join(str(out / "export" / f) for f in DEMO_EXPORTS))
     table.add_row("statistics", str(out / "stats"))
     table.add_row("reward analysis", str(out / "reward"))
+    for policy, r in evaluation.items():
+        table.add_row(f"eval: {policy} + oracle stop",
+                      f"SR {r['sr']:.0%}, SPL {r['spl']:.2f} over {r['episodes']} val episodes -> {r['report']}")
+    table.add_row("training (tiny model, offline decisions)", format_table(training))
+    table.add_row("frames", f"profile compassnav, 1920x1080 / res_factor {DEMO_RES_FACTOR}")
     console.print(table)

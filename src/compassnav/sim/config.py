@@ -140,6 +140,11 @@ class EpisodeConfig(StrictModel):
     max_geodesic_m: float = Field(30.0, gt=0.0, description="longest start-to-goal geodesic (habitat: 30 m)")
     view_point_radius: float = Field(1.0, gt=0.0, description="view points lie within this of the object (paper: 1 m)")
     max_view_points_per_object: int = Field(200, ge=1, description="subsample view points above this")
+    goal_image_hfov_deg: float = Field(
+        79.0, gt=10.0, lt=170.0,
+        description="IIN goal photo: the central crop a camera of this horizontal FOV sees from the goal pose "
+        "(habitat's 79 deg; at the authors' 131 deg the instance is too small to recognise)",
+    )
 
     @model_validator(mode="after")
     def _band_ordered(self) -> EpisodeConfig:
