@@ -96,9 +96,11 @@ def execute(
 
 
 def replay(sim: Simulator, action: PolarAction, max_steps: int | None = None) -> Execution:
-    """:func:`execute` without rendering the intermediate frames: the primitives run on
-    ``sim.kinematics`` (which the protocol promises ``sim.step`` moves by) and only the
-    final pose is rendered. Poses, collisions and step counts equal :func:`execute`'s."""
+    """:func:`execute` without stepping or rendering the simulator: the primitives run on
+    ``sim.kinematics`` (which the protocol promises ``sim.step`` moves by) from ``sim.pose``.
+    Poses, collisions and step counts equal :func:`execute`'s; the simulator stays where it
+    was and ``observation`` is None: the caller renders the final pose
+    (``sim.reset_to(sim.scene_id, final_pose)``) only if it needs that frame."""
     plan, truncated = _plan(sim, action, max_steps)
     kin = sim.kinematics
     pose, moved, collided = sim.pose, 0.0, []
@@ -107,8 +109,7 @@ def replay(sim: Simulator, action: PolarAction, max_steps: int | None = None) ->
         moved += m
         if hit:
             collided.append(k)
-    obs = sim.reset_to(sim.scene_id, pose)
-    return Execution(plan, len(collided), len(plan), pose, moved, collided, obs, truncated)
+    return Execution(plan, len(collided), len(plan), pose, moved, collided, None, truncated)
 
 
 def dry_run(kinematics: Kinematics, pose: Pose, action: PolarAction) -> Pose:

@@ -129,7 +129,7 @@ class EpisodeEvaluator:
             files["video"] = f"{episode_dir(index)}/{VIDEO_FILE}"
         if cfg.artifacts.trajectory_map:
             write_map(folder / MAP_FILE, self.sim.navgrid, ep, self.sim.objects, log.records,
-                      self.sim.pose.to_list(), label)
+                      rollout.pose.to_list(), label)
             files["map"] = f"{episode_dir(index)}/{MAP_FILE}"
         return {
             "index": index, "episode_id": ep.episode_id, "scene_id": ep.scene_id, "task": ep.task,
@@ -141,7 +141,7 @@ class EpisodeEvaluator:
             "stop_yes": tally.stop_yes, "stop_unparsed": tally.stop_unparsed,
             "default_arrow_steps": tally.default_arrow_steps, "collisions": collisions,
             "end": rollout.outcome.value if rollout.outcome else None, "outcome": label,
-            "final_pose": [round(v, 4) for v in self.sim.pose.to_list()],
+            "final_pose": [round(v, 4) for v in rollout.pose.to_list()],
             "files": files, "seconds": round(time.perf_counter() - t0, 3), "calls": calls,
         }
 

@@ -15,7 +15,9 @@ authors' navigation loop"):
 
 It ends with STOP (with ``auto_stop``, the oracle's stop: the agent is within the success
 distance before deciding), at the primitive-step budget, after ``max_decisions``, or when
-the chooser gives up; :attr:`Rollout.outcome` says which.
+the chooser gives up; :attr:`Rollout.outcome` says which, :attr:`Rollout.pose` where. With
+``fast_execute`` a frame is rendered only when a decision needs it, so the simulator may be
+left at the last decision pose: read the final pose from the rollout, not the simulator.
 """
 
 from __future__ import annotations
@@ -35,7 +37,7 @@ from compassnav.decision.oracle import EpisodeOracle, optimal_id
 from compassnav.rollout.measures import EpisodeState, Measures
 from compassnav.sim.geodesic import DistanceFieldCache
 from compassnav.sim.protocol import Simulator
-from compassnav.sim.types import Episode, Pose
+from compassnav.sim.types import Episode, Observation, Pose
 
 
 class RolloutConfig(StrictModel):
@@ -82,15 +84,16 @@ class Rollout:
         self.outcome: Outcome | None = None
         self.steps_used = start.steps_used
         self.decisions = 0
+        self.pose = start.pose  # where the agent is (after the loop: where the episode ended)
 
     def __iter__(self) -> Iterator[DecisionStep]:
         sim, cfg, ep = self.runner.sim, self.runner.config, self.episode
         explored = self.start.explored
-        obs = sim.reset_to(ep.scene_id, self.start.pose)
-        state = EpisodeState(ep, self.oracle, sim.success_distance, sim.pose)
+        obs: Observation | None = sim.reset_to(ep.scene_id, self.start.pose)
+        state = EpisodeState(ep, self.oracle, sim.success_distance, self.pose)
         self.measures.reset(state)
         while True:
-            pose = sim.pose
+            pose = self.pose
             if self.auto_stop and self.measures["distance_to_goal"] < sim.success_distance:
                 self._end(Outcome.STOPPED, state)
                 return
@@ -100,6 +103,8 @@ class Rollout:
             if self.max_decisions is not None and self.decisions >= self.max_decisions:
                 self._end(Outcome.DECISION_CAP, state)
                 return
+            if obs is None:  # rendered only now that a decision needs it (the last move's frame never is)
+                obs = sim.reset_to(ep.scene_id, pose)
             view = self.runner.perceive(ep, self.start.step + self.decisions, obs, pose, explored, self.oracle,
                                         self.steps_used)
             choice = self.chooser.choose(view)
@@ -112,12 +117,13 @@ class Rollout:
             ex = self.runner.act(choice.action, cfg.max_primitive_steps - self.steps_used)
             self.steps_used += ex.num_steps
             self.decisions += 1
-            state.pose, state.moved = ex.final_pose, ex.moved
+            self.pose = state.pose = ex.final_pose
+            state.moved = ex.moved
             self.measures.update(state)
             step = DecisionStep(view, choice, ex, self.steps_used)
             self.chooser.observed(step)
             yield step
-            obs = ex.observation if ex.observation is not None else sim.observe()
+            obs = ex.observation if ex.observation is not None and ex.observation.pose == self.pose else None
 
     def _end(self, outcome: Outcome, state: EpisodeState) -> None:
         self.outcome = outcome
