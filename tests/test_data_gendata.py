@@ -145,7 +145,7 @@ def test_workers_do_not_change_the_dataset(tmp_path: Path) -> None:
 
 @pytest.mark.slow
 def test_ray_local_two_cpus_same_dataset(tmp_path: Path) -> None:
-    pytest.importorskip("ray")
+    import ray  # noqa: F401
     cfg = load_config(GenDataConfig, None, SMALL)
     m1 = generate_dataset(cfg, episodes=3, seed=2, out=tmp_path / "local", workers=1)
     m2 = generate_dataset(cfg, episodes=3, seed=2, out=tmp_path / "ray", workers=2, ray_address="local")

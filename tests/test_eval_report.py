@@ -44,7 +44,7 @@ def test_report_without_results_is_a_clear_error(tmp_path: Path) -> None:
 
 @pytest.mark.skipif(CHROMIUM is None or DRIVER is None, reason="needs Debian's chromium and chromium-driver (make test installs them)")
 def test_report_in_headless_chromium(run_dir: Path, tmp_path: Path) -> None:
-    webdriver = pytest.importorskip("selenium.webdriver")
+    from selenium import webdriver as webdriver
     from selenium.webdriver.chrome.service import Service
     from selenium.webdriver.common.by import By
 

@@ -69,7 +69,7 @@ def test_two_workers_give_the_same_episodes(oracle_run: tuple[Path, dict], tmp_p
 
 @pytest.mark.slow
 def test_ray_gives_the_same_episodes(oracle_run: tuple[Path, dict], tmp_path: Path) -> None:
-    pytest.importorskip("ray")
+    import ray  # noqa: F401
     run_eval(cfg(), 2, tmp_path / "ray", workers=2, ray_address="local", progress=False)
     assert lines(tmp_path / "ray") == lines(oracle_run[0])[:2]
 

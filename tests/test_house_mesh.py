@@ -183,8 +183,9 @@ def test_view_point_cap_and_radius_are_honoured():
 
 def test_same_seed_same_rendered_frame():
     """The issue's determinism contract end to end: same seed -> same pixels."""
-    pytest.importorskip("embreex")
     import math
+
+    import embreex  # noqa: F401
 
     from compassnav.sim.config import SimConfig
     from compassnav.sim.procedural.renderer import make_renderer
@@ -211,8 +212,9 @@ def test_same_seed_same_rendered_frame():
 def test_goal_objects_show_up_in_frames_rendered_from_their_view_points():
     """3-D cross-check of the 2-D line-of-sight view points: facing the object from a view
     point, the rendered instance mask contains it."""
-    pytest.importorskip("embreex")
     import math
+
+    import embreex  # noqa: F401
 
     from compassnav.sim.config import SimConfig
     from compassnav.sim.procedural.renderer import make_renderer

@@ -8,12 +8,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import torch  # noqa: F401  (installed by make test: the [dev,train] extras)
+import transformers  # noqa: F401  (installed by make test: the [dev,train] extras)
 
-pytest.importorskip("torch")
-pytest.importorskip("transformers")
-tiny = pytest.importorskip("compassnav.train.tiny")
-pytest.importorskip("compassnav.policy.decoding")
-
+import compassnav.policy.decoding  # noqa: F401  (imports transformers)
+import compassnav.train.tiny as tiny
 from compassnav.config import load_config  # noqa: E402
 from compassnav.decision.actions import Candidate, PolarAction, turn_around_candidate  # noqa: E402
 from compassnav.eval.config import EvalConfig  # noqa: E402

@@ -5,9 +5,8 @@ from __future__ import annotations
 import re
 
 import pytest
-
-pytest.importorskip("transformers")
-torch = pytest.importorskip("torch")
+import torch
+import transformers  # noqa: F401  (installed by make test: the [dev,train] extras)
 
 from compassnav.policy.decoding import AnswerChoiceLogitsProcessor, answer_choice_regex  # noqa: E402
 from compassnav.train.tiny import build_tokenizer  # noqa: E402

@@ -5,10 +5,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import peft  # noqa: F401  (installed by make test: the [dev,train] extras)
 import pytest
-
-pytest.importorskip("trl")
-pytest.importorskip("peft")
+import trl  # noqa: F401  (installed by make test: the [dev,train] extras)
 
 
 @pytest.mark.slow

@@ -9,12 +9,10 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import peft  # noqa: F401  (installed by make test: the [dev,train] extras)
 import pytest
+import trl  # noqa: F401  (installed by make test: the [dev,train] extras)
 import yaml
-
-pytest.importorskip("trl")
-pytest.importorskip("peft")
-
 from typer.testing import CliRunner  # noqa: E402
 
 from compassnav.cli.main import app  # noqa: E402

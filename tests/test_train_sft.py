@@ -9,11 +9,9 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import peft  # noqa: F401  (installed by make test: the [dev,train] extras)
 import pytest
-
-pytest.importorskip("trl")
-pytest.importorskip("peft")
-
+import trl  # noqa: F401  (installed by make test: the [dev,train] extras)
 from transformers import TrainerCallback  # noqa: E402
 
 from compassnav.config import load_config  # noqa: E402
