@@ -226,3 +226,13 @@ def test_metrics_names_and_the_plot_of_several_runs(tmp_path: Path) -> None:
     assert (tmp_path / "curves.png").read_bytes()[:4] == b"\x89PNG"
     res = CliRunner().invoke(app, ["train", "plot", runs[0], "--key", "loss", "--out", str(tmp_path / "x.png")])
     assert res.exit_code == 2 and "logged no 'loss'" in res.output
+
+
+def test_rft_set_smaller_than_one_optimizer_step_is_refused(tmp_path: Path, tiny: Path, toy: Path) -> None:
+    """With the paper's global batch (128 prompts) a 4-prompt set gives TRL no optimizer step
+    at all; that used to end "successfully" with an untrained model."""
+    from compassnav.train.datasets import TrainDataError
+    from compassnav.train.rft import build_rft_trainer
+
+    with pytest.raises(TrainDataError, match="global_batch_size"):
+        build_rft_trainer(RFTConfig(), toy, tiny, tmp_path / "rft")

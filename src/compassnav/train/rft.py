@@ -19,7 +19,7 @@ from typing import Any
 
 from compassnav.reward.adapters.trl import make_trl_reward_func
 from compassnav.train.config import RFTConfig
-from compassnav.train.datasets import rft_dataset
+from compassnav.train.datasets import TrainDataError, rft_dataset
 from compassnav.train.models import check_model_dir, load_model, merge_adapter, peft_config
 from compassnav.train.runs import (
     checkpoint_to_resume,
@@ -51,6 +51,10 @@ def build_rft_trainer(cfg: RFTConfig, data: Path, model_dir: Path, out: Path, *,
 
     check_model_dir(model_dir)
     dataset = rft_dataset(data, cfg.max_samples)  # refuses a set without distances
+    if len(dataset) < cfg.global_batch_size:  # else TRL finishes "successfully" after 0 optimizer steps
+        raise TrainDataError(
+            f"{data}: {len(dataset)} prompts, fewer than one optimizer step's global_batch_size "
+            f"({cfg.global_batch_size}): generate more data or lower --set global_batch_size")
     prepare_run(out, cfg, resume)
     use_cpu_threads(cfg.cpu_threads)
     model, processor = load_model(model_dir, cfg.max_pixels)

@@ -81,7 +81,15 @@ def common_args(cfg: RunSettings, out: Path) -> dict[str, Any]:
     )
 
 
+class NoTrainingStepsError(RuntimeError):
+    """A run ended without a single optimizer step: never reported as a trained model."""
+
+
 def write_summary(out: Path, stage: str, trainer, result, files: dict[str, str]) -> dict[str, Any]:
+    if trainer.state.global_step == 0:
+        raise NoTrainingStepsError(
+            f"{stage} in {out} made 0 optimizer steps (the data is smaller than one step's batch, or "
+            "max_steps / epochs allow none): nothing was trained")
     summary = {
         "stage": stage,
         "global_step": trainer.state.global_step,
