@@ -81,6 +81,8 @@ class Rollout:
         self.runner, self.episode, self.chooser, self.oracle = runner, episode, chooser, oracle
         self.start, self.max_decisions, self.auto_stop = start, max_decisions, auto_stop
         self.measures = measures
+        # the APM clears this simulator's agent (its scene is loaded: the oracle was built on it)
+        self.apm = runner.config.apm.for_agent(runner.sim.kinematics.config.radius)
         self.outcome: Outcome | None = None
         self.steps_used = start.steps_used
         self.decisions = 0
@@ -106,7 +108,7 @@ class Rollout:
             if obs is None:  # rendered only now that a decision needs it (the last move's frame never is)
                 obs = sim.reset_to(ep.scene_id, pose)
             view = self.runner.perceive(ep, self.start.step + self.decisions, obs, pose, explored, self.oracle,
-                                        self.steps_used)
+                                        self.steps_used, self.apm)
             choice = self.chooser.choose(view)
             if choice is None:
                 self._end(Outcome.GAVE_UP, state)
@@ -169,10 +171,11 @@ class EpisodeRunner:
         return Rollout(self, episode, chooser, oracle, start, max_decisions, auto_stop,
                        measures if measures is not None else Measures())
 
-    def perceive(self, episode: Episode, step: int, obs, pose: Pose, explored: ExploredMap,
-                 oracle: EpisodeOracle, steps_used: int) -> DecisionView:
-        """Update the explored map with the frame, propose candidates, annotate them."""
-        sim, apm = self.sim, self.config.apm.for_agent(self.sim.kinematics.config.radius)
+    def perceive(self, episode: Episode, step: int, obs: Observation, pose: Pose, explored: ExploredMap,
+                 oracle: EpisodeOracle, steps_used: int, apm: ActionProposalConfig) -> DecisionView:
+        """Update the explored map with the frame, propose candidates (``apm`` resolved for
+        the simulated agent), annotate them."""
+        sim = self.sim
         explored.update(obs.depth, sim.camera, pose)
         cands = propose(obs.depth, sim.camera, pose, explored, apm)
         dists = oracle.annotate(cands, pose)

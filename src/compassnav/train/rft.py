@@ -20,13 +20,12 @@ from typing import Any
 from compassnav.reward.adapters.trl import make_trl_reward_func
 from compassnav.train.config import RFTConfig
 from compassnav.train.datasets import TrainDataError, rft_dataset
-from compassnav.train.models import check_model_dir, load_model, merge_adapter, peft_config
+from compassnav.train.models import check_model_dir, load_model, peft_config
 from compassnav.train.runs import (
-    checkpoint_to_resume,
     common_args,
     prepare_run,
+    train_and_save,
     use_cpu_threads,
-    write_summary,
 )
 
 
@@ -97,11 +96,4 @@ def run_rft(cfg: RFTConfig, data: Path, model_dir: Path, out: Path, *, resume: b
     """Train; save the adapter (LoRA) and the merged policy ``OUT/merged``; a summary."""
     out = Path(out)
     trainer, processor = build_rft_trainer(cfg, data, model_dir, out, resume=resume)
-    result = trainer.train(resume_from_checkpoint=checkpoint_to_resume(out) if resume else None)
-    files: dict[str, str] = {}
-    if cfg.lora.enabled:
-        trainer.save_model(str(out / "adapter"))
-        files["adapter"] = str(out / "adapter")
-    if merge or not cfg.lora.enabled:
-        files["merged"] = str(merge_adapter(trainer.model, processor, out / "merged"))
-    return write_summary(out, "rft", trainer, result, files)
+    return train_and_save(trainer, processor, out, "rft", resume=resume, lora=cfg.lora.enabled, merge=merge)

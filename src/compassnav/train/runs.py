@@ -100,3 +100,20 @@ def write_summary(out: Path, stage: str, trainer, result, files: dict[str, str])
     }
     (Path(out) / SUMMARY).write_text(json.dumps(summary, indent=2))
     return summary
+
+
+def train_and_save(trainer, processor, out: Path, stage: str, *, resume: bool, lora: bool,
+                   merge: bool) -> dict[str, Any]:
+    """Run ``trainer`` (from the last checkpoint with ``resume``), save the LoRA adapter
+    (``OUT/adapter``) and, with ``merge`` or a full fine-tune, the merged checkpoint
+    (``OUT/merged``); returns the run's summary. Shared by SFT and RFT."""
+    from compassnav.train.models import merge_adapter
+
+    result = trainer.train(resume_from_checkpoint=checkpoint_to_resume(out) if resume else None)
+    files: dict[str, str] = {}
+    if lora:
+        trainer.save_model(str(out / "adapter"))
+        files["adapter"] = str(out / "adapter")
+    if merge or not lora:
+        files["merged"] = str(merge_adapter(trainer.model, processor, out / "merged"))
+    return write_summary(out, stage, trainer, result, files)

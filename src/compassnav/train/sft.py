@@ -15,13 +15,12 @@ from typing import Any
 
 from compassnav.train.config import SFTConfig
 from compassnav.train.datasets import sft_dataset
-from compassnav.train.models import check_model_dir, load_model, merge_adapter, peft_config
+from compassnav.train.models import check_model_dir, load_model, peft_config
 from compassnav.train.runs import (
-    checkpoint_to_resume,
     common_args,
     prepare_run,
+    train_and_save,
     use_cpu_threads,
-    write_summary,
 )
 
 
@@ -66,12 +65,4 @@ def run_sft(cfg: SFTConfig, data: Path, model_dir: Path, out: Path, *, resume: b
     """Train, save the adapter and (``cfg.merge``) the merged checkpoint; returns a summary."""
     out = Path(out)
     trainer, processor = build_sft_trainer(cfg, data, model_dir, out, resume=resume)
-    result = trainer.train(resume_from_checkpoint=checkpoint_to_resume(out) if resume else None)
-    model = trainer.model
-    files: dict[str, str] = {}
-    if cfg.lora.enabled:
-        trainer.save_model(str(out / "adapter"))
-        files["adapter"] = str(out / "adapter")
-    if cfg.merge or not cfg.lora.enabled:
-        files["merged"] = str(merge_adapter(model, processor, out / "merged"))
-    return write_summary(out, "sft", trainer, result, files)
+    return train_and_save(trainer, processor, out, "sft", resume=resume, lora=cfg.lora.enabled, merge=cfg.merge)
