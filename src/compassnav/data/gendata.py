@@ -190,7 +190,6 @@ class GenDataAgent:
         self.seed = int(seed)
         self.runner = EpisodeRunner(sim, cfg.rollout, fields)
         self.goal_filter = GoalImageFilter(cfg.filters)
-        self.escapes = 0  # escape decisions over this agent's lifetime (measurement)
 
     @property
     def fields(self) -> DistanceFieldCache:
@@ -302,7 +301,6 @@ class GenDataAgent:
         cfg = self.cfg
         stats.filtered.update(ctx.counts)
         escapes = sum(t.escapes for t in trajectories)  # decisions without a sample, all trajectories run
-        self.escapes += escapes
         if escapes:
             stats.filtered["escape_decision"] = escapes
         samples: list[RFTSample] = []
