@@ -1,0 +1,213 @@
+"""A client of the navigation server's HTTP API (``/v1/sessions``, ``/healthz``).
+
+The relay (the paper's middle machine) talks to the GPU server through this: one session
+per navigation task, one ``step`` per decision (an RGB frame + aligned depth + the pose ->
+the chosen action and its primitives). A JSON error from the server
+(``{"error": {"code", "message"}}``) becomes a :class:`ServerError` carrying the server's
+own message; a saturated server (503) is retried with backoff, honouring ``Retry-After``.
+
+The image codecs at the bottom are private to the robot side until the server's
+``serve/images.py`` is merged (then both sides use that one).
+"""
+
+from __future__ import annotations
+
+import base64
+import json
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import cv2
+import httpx
+import numpy as np
+
+API = "/v1"
+RETRY_STATUS = 503
+"""The status a saturated server answers; the request is retried."""
+DEPTH_MM_PER_M = 1000.0
+DEPTH_MAX_MM = 65535
+"""A 16-bit PNG holds millimetres up to 65.535 m; farther (and invalid) reads as 0, no return."""
+
+
+class ServerError(RuntimeError):
+    """The server refused a request or could not be reached. ``status`` is the HTTP status
+    (None when no answer came), ``code`` the server's error code."""
+
+    def __init__(self, message: str, status: int | None = None, code: str | None = None) -> None:
+        super().__init__(message)
+        self.status = status
+        self.code = code
+
+
+@dataclass(frozen=True)
+class Session:
+    """A created navigation session: what the server resolved from the request."""
+
+    session_id: str
+    goal: str
+    camera: dict[str, Any]
+    turn_deg: float
+    forward_step: float
+    expires_in_s: float
+
+
+@dataclass(frozen=True)
+class StepReply:
+    """One decision. ``primitives`` is Algorithm 1's expansion of ``action`` (empty on stop)."""
+
+    step: int
+    stop: bool
+    candidate_id: int
+    r: float
+    theta: float
+    primitives: list[str]
+    response: str
+    invalid: bool
+    raw: dict[str, Any]
+
+
+class ServerClient:
+    """The server's HTTP API. ``token`` is sent as ``Authorization: Bearer``; ``timeout_s``
+    bounds each request (a decision on a 7B model takes seconds: keep it generous);
+    503 is retried up to ``retries`` times, ``backoff_s`` doubling (or as Retry-After says)."""
+
+    def __init__(self, base_url: str, token: str | None = None, timeout_s: float = 60.0, retries: int = 3,
+                 backoff_s: float = 1.0, sleep: Callable[[float], None] = time.sleep) -> None:
+        headers = {"Authorization": f"Bearer {token}"} if token else {}
+        self._http = httpx.Client(base_url=base_url.rstrip("/"), headers=headers, timeout=timeout_s)
+        self.retries = retries
+        self.backoff_s = backoff_s
+        self._sleep = sleep
+
+    def close(self) -> None:
+        self._http.close()
+
+    def __enter__(self) -> ServerClient:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    # -- the API ---------------------------------------------------------------------------
+    def health(self) -> dict[str, Any]:
+        """``GET /healthz``: the server's status object (raises unless 200)."""
+        return self._request("GET", "/healthz").json()
+
+    def create_session(self, task: str = "objectnav", *, instruction: str | None = None, goal: str | None = None,
+                       camera: dict[str, Any] | None = None, goal_image: bytes | None = None,
+                       oracle_episode: dict[str, Any] | None = None) -> Session:
+        """``POST /v1/sessions``. The server derives the goal from ``instruction`` unless
+        ``goal`` names it; ``camera`` fields left out take the server's defaults."""
+        body: dict[str, Any] = {"task": task}
+        optional = {"instruction": instruction, "goal": goal, "camera": camera, "oracle_episode": oracle_episode}
+        body.update({k: v for k, v in optional.items() if v is not None})
+        if goal_image is not None:
+            body["goal_image"] = base64.b64encode(goal_image).decode("ascii")
+        data = self._request("POST", f"{API}/sessions", json=body).json()
+        agent = data["agent"]
+        return Session(data["session_id"], data["goal"], data["camera"], float(agent["turn_deg"]),
+                       float(agent["forward_step"]), float(data["expires_in_s"]))
+
+    def step(self, session_id: str, rgb: np.ndarray, depth_m: np.ndarray, pose: tuple[float, float, float],
+             rgb_format: str = "jpeg") -> StepReply:
+        """``POST /v1/sessions/{id}/step`` with the frame, its depth (metres) and the pose."""
+        files = {
+            "rgb": (f"rgb.{rgb_format}", encode_rgb(rgb, rgb_format), f"image/{rgb_format}"),
+            "depth": ("depth.png", encode_depth_png(depth_m), "image/png"),
+            "meta": ("meta.json", json.dumps({"pose": [float(v) for v in pose], "return_image": False}),
+                     "application/json"),
+        }
+        data = self._request("POST", f"{API}/sessions/{session_id}/step", files=files).json()
+        action = data["action"]
+        return StepReply(int(data["step"]), bool(data["stop"]), int(data["candidate_id"]), float(action["r"]),
+                         float(action["theta"]), list(data["primitives"]), str(data.get("response", "")),
+                         bool(data.get("invalid", False)), data)
+
+    def close_session(self, session_id: str) -> None:
+        """``DELETE /v1/sessions/{id}``; an already expired session (404) is not an error."""
+        try:
+            self._request("DELETE", f"{API}/sessions/{session_id}")
+        except ServerError as exc:
+            if exc.status != httpx.codes.NOT_FOUND:
+                raise
+
+    # -- internals -------------------------------------------------------------------------
+    def _request(self, method: str, path: str, **kwargs: Any) -> httpx.Response:
+        delay = self.backoff_s
+        for attempt in range(self.retries + 1):
+            try:
+                resp = self._http.request(method, path, **kwargs)
+            except httpx.HTTPError as exc:  # connection refused, timeout, ...: no answer at all
+                raise ServerError(f"{method} {self._http.base_url}{path}: {type(exc).__name__}: {exc}") from exc
+            if resp.status_code == RETRY_STATUS and attempt < self.retries:
+                self._sleep(_retry_after(resp, delay))
+                delay *= 2.0
+                continue
+            if resp.is_error:
+                raise _error(method, path, resp)
+            return resp
+        raise AssertionError("unreachable: the last attempt returns or raises")
+
+
+def _retry_after(resp: httpx.Response, default: float) -> float:
+    value = resp.headers.get("Retry-After", "")
+    try:
+        return max(0.0, float(value))
+    except ValueError:
+        return default
+
+
+def _error(method: str, path: str, resp: httpx.Response) -> ServerError:
+    """The server's JSON error as an exception; a non-JSON body is quoted (shortened)."""
+    code, message = None, resp.text[:200]
+    try:
+        err = resp.json().get("error", {})
+        code, message = err.get("code"), err.get("message", message)
+    except (ValueError, AttributeError):
+        pass  # not the server's JSON error shape: keep the raw text
+    return ServerError(f"{method} {path}: HTTP {resp.status_code} {code or ''}: {message}".replace("  ", " "),
+                       status=resp.status_code, code=code)
+
+
+# -- image codecs (until serve/images.py is merged) -------------------------------------------
+def encode_rgb(rgb: np.ndarray, fmt: str = "jpeg", quality: int = 90) -> bytes:
+    """An HxWx3 uint8 RGB image as JPEG or PNG bytes."""
+    if rgb.dtype != np.uint8 or rgb.ndim != 3 or rgb.shape[2] != 3:
+        raise ValueError(f"rgb must be HxWx3 uint8, got {rgb.shape} {rgb.dtype}")
+    ext, params = {"jpeg": (".jpg", [cv2.IMWRITE_JPEG_QUALITY, quality]), "png": (".png", [])}[fmt]
+    ok, buf = cv2.imencode(ext, cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR), params)
+    if not ok:
+        raise ValueError(f"could not encode a {rgb.shape} image as {fmt}")
+    return buf.tobytes()
+
+
+def encode_depth_png(depth_m: np.ndarray) -> bytes:
+    """Depth in metres as a 16-bit PNG of millimetres (0 = no return; beyond 65.535 m,
+    negative or not finite: 0)."""
+    if depth_m.ndim != 2:
+        raise ValueError(f"depth must be HxW, got {depth_m.shape}")
+    mm = np.nan_to_num(np.asarray(depth_m, dtype=np.float64) * DEPTH_MM_PER_M, nan=0.0, posinf=0.0, neginf=0.0)
+    mm = np.rint(mm)
+    mm[(mm < 0) | (mm > DEPTH_MAX_MM)] = 0
+    ok, buf = cv2.imencode(".png", mm.astype(np.uint16))
+    if not ok:
+        raise ValueError(f"could not encode a {depth_m.shape} depth image")
+    return buf.tobytes()
+
+
+def decode_rgb(data: bytes) -> np.ndarray:
+    """JPEG or PNG bytes as an HxWx3 uint8 RGB image."""
+    img = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR)
+    if img is None:
+        raise ValueError("the rgb part is not a decodable JPEG/PNG image")
+    return cv2.cvtColor(img, cv2.COLOR_BGR2RGB)
+
+
+def decode_depth_png(data: bytes) -> np.ndarray:
+    """A 16-bit millimetre PNG as float32 metres (0 = no return)."""
+    img = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_UNCHANGED)
+    if img is None or img.dtype != np.uint16 or img.ndim != 2:
+        raise ValueError("the depth part is not a single-channel 16-bit PNG")
+    return (img.astype(np.float32) / np.float32(DEPTH_MM_PER_M)).astype(np.float32)

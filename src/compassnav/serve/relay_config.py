@@ -1,0 +1,46 @@
+"""The relay's configuration: the server it talks to, the camera it describes, its loop
+timing and safety ages, and the motion controller. Loaded from YAML with ``--config`` and
+dotted ``--set`` overrides like every compassnav config."""
+
+from __future__ import annotations
+
+from pydantic import Field
+
+from compassnav.config import StrictModel
+from compassnav.serve.motion import MotionConfig
+
+
+class ServerConfig(StrictModel):
+    url: str = Field("http://127.0.0.1:8000", description="the navigation server's base URL")
+    token: str | None = Field(None, description="bearer token the server expects (None: no Authorization header)")
+    timeout_s: float = Field(60.0, gt=0.0, description="one request's longest wait, s (a 7B decision takes seconds)")
+    retries: int = Field(3, ge=0, le=20, description="retries of a request the server answers 503 (saturated)")
+    backoff_s: float = Field(1.0, gt=0.0, description="first retry delay, s, doubling (unless Retry-After says)")
+    rgb_format: str = Field("jpeg", pattern="^(jpeg|png)$", description="how frames are sent (the authors: JPEG)")
+
+
+class CameraInfo(StrictModel):
+    """The camera the robot's frames come from, as the server needs it to propose actions.
+    Width and height are taken from the first frame; a field left None takes the server's
+    default (the authors' decision view: 131 deg, 1.5 m, pitch -0.45 rad)."""
+
+    hfov_deg: float | None = Field(None, gt=10.0, lt=170.0, description="horizontal FOV, degrees")
+    height_m: float | None = Field(None, gt=0.05, lt=2.5, description="camera height above the floor, metres")
+    pitch: float | None = Field(None, gt=-1.5, lt=1.5, description="camera tilt, rad, negative = down")
+
+
+class RelayConfig(StrictModel):
+    """One relay: decisions from the server, executed on the robot by the motion controller."""
+
+    server: ServerConfig = ServerConfig()
+    camera: CameraInfo = CameraInfo()
+    motion: MotionConfig = MotionConfig()
+    task: str = Field("objectnav", pattern="^(objectnav|iin)$", description="the navigation task")
+    control_rate_hz: float = Field(20.0, gt=0.0, le=200.0, description="motion-controller ticks per second")
+    settle_s: float = Field(0.3, ge=0.0, le=10.0, description="wait after an action before the next frame counts, s "
+                            "(motion blur, a camera pipeline's latency)")
+    frame_max_age_s: float = Field(1.0, gt=0.0, description="a frame older than this is stale, s: no decision on it")
+    odom_max_age_s: float = Field(0.5, gt=0.0, description="odometry older than this is stale, s: safety stop")
+    sensor_wait_s: float = Field(10.0, gt=0.0, description="longest wait for a fresh frame and pose before "
+                                 "the relay gives up with an error, s")
+    max_decisions: int = Field(100, ge=1, description="decisions before the relay ends without STOP")
