@@ -71,12 +71,15 @@ class StepReply:
 class ServerClient:
     """The server's HTTP API. ``token`` is sent as ``Authorization: Bearer``; ``timeout_s``
     bounds each request (a decision on a 7B model takes seconds: keep it generous);
-    503 is retried up to ``retries`` times, ``backoff_s`` doubling (or as Retry-After says)."""
+    503 is retried up to ``retries`` times, ``backoff_s`` doubling (or as Retry-After says).
+    ``transport`` is httpx's (tests of the error handling pass a ``MockTransport``)."""
 
     def __init__(self, base_url: str, token: str | None = None, timeout_s: float = 60.0, retries: int = 3,
-                 backoff_s: float = 1.0, sleep: Callable[[float], None] = time.sleep) -> None:
+                 backoff_s: float = 1.0, sleep: Callable[[float], None] = time.sleep,
+                 transport: httpx.BaseTransport | None = None) -> None:
         headers = {"Authorization": f"Bearer {token}"} if token else {}
-        self._http = httpx.Client(base_url=base_url.rstrip("/"), headers=headers, timeout=timeout_s)
+        self._http = httpx.Client(base_url=base_url.rstrip("/"), headers=headers, timeout=timeout_s,
+                                  transport=transport)
         self.retries = retries
         self.backoff_s = backoff_s
         self._sleep = sleep

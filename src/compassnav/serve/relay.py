@@ -151,6 +151,7 @@ class Relay:
         while waiting. RelayError after ``sensor_wait_s``."""
         cfg = self.config
         deadline = self._clock() + cfg.sensor_wait_s
+        self.robot.request_frame()
         while True:
             now = self._clock()
             frame, odom = self.robot.latest_frame(), self._fresh_odom()

@@ -43,6 +43,11 @@ class Robot(Protocol):
 
     def latest_odom(self) -> Odom | None: ...
 
+    def request_frame(self) -> None:
+        """The relay is about to decide and waits for a frame taken from now on. A robot
+        that streams frames ignores this; one that sends frames on demand sends one."""
+        ...
+
     def send_velocity(self, linear: float, angular: float) -> None:
         """Command forward m/s and CCW rad/s now (a Twist's linear.x, angular.z)."""
         ...

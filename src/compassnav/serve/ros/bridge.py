@@ -108,6 +108,9 @@ class RosRobot:
         with self._lock:
             return self._odom
 
+    def request_frame(self) -> None:
+        """Nothing to do: the camera streams."""
+
     def send_velocity(self, linear: float, angular: float) -> None:
         self._publish(_clip(linear, self.config.max_linear), _clip(angular, self.config.max_angular))
 

@@ -1,14 +1,10 @@
 """A simulated ROS 2 robot on the embedded simulator: what the relay drives in tests and
-demos when no real robot is at hand.
-
-It loads one episode (the same one ``compassnav decide --split S --episode I`` runs: scene
-``I`` of split ``S``, one episode sampled with ``seed``), places the robot at its start,
-and then behaves like a differential-drive base with an RGB-D camera:
+demos when no real robot is at hand. The body is a :class:`~compassnav.serve.sim_base.SimBase`
+(one episode, collision-aware kinematics, RGB-D rendering, the goal oracle); this module
+puts it on ROS 2 topics like a differential-drive base with an RGB-D camera:
 
 - ``/cmd_vel`` (``geometry_msgs/Twist``) is integrated at ``physics_rate_hz`` over the
-  real elapsed time: yaw by ``angular.z``, position by ``linear.x`` through the
-  simulator's collision-aware kinematics (it stops or slides at walls, like the
-  simulated agent). A command older than ``cmd_timeout_s`` counts as zero, as on real
+  real elapsed time. A command older than ``cmd_timeout_s`` counts as zero, as on real
   bases.
 - ``nav_msgs/Odometry`` at ``odom_rate_hz``, in the **simulator's world frame** (frame
   ``odom``): the pose is the simulator pose, not one starting at zero, so a server running
@@ -17,9 +13,6 @@ and then behaves like a differential-drive base with an RGB-D camera:
   other (the explored map).
 - ``sensor_msgs/Image`` RGB (``rgb8``) and aligned depth (``32FC1`` z-depth metres, 0 = no
   return) rendered at the current pose at ``camera_rate_hz``.
-
-:meth:`SimRobot.goal_distance` is the episode oracle's distance to the goal (min of
-geodesic and Euclidean, the success measure), for tests and the CLI's summary.
 """
 
 from __future__ import annotations
@@ -37,14 +30,9 @@ from rclpy.node import Node
 from sensor_msgs.msg import Image
 
 from compassnav.config import StrictModel
-from compassnav.rollout import EpisodeRunner
-from compassnav.sim.config import SimConfig
-from compassnav.sim.episodes import sample_objectnav_episodes
-from compassnav.sim.factory import make_simulator
-from compassnav.sim.geodesic import DistanceFieldCache
-from compassnav.sim.protocol import Simulator
-from compassnav.sim.types import Episode, Pose, wrap_angle
 from compassnav.serve.ros.convert import depth_to_image, rgb_to_image, yaw_to_quaternion
+from compassnav.serve.sim_base import SimBase
+from compassnav.sim.config import SimConfig
 
 QUEUE_DEPTH = 5
 """Publisher history for sensor topics (latest-wins consumers)."""
@@ -71,35 +59,16 @@ class SimRobotConfig(StrictModel):
     camera_frame: str = Field("camera_color_optical_frame", description="frame_id of the images")
 
 
-def load_episode(sim: Simulator, sim_config: SimConfig, split: str, index: int, seed: int,
-                 cache: DistanceFieldCache) -> Episode:
-    """The ObjectNav episode ``compassnav decide --split split --episode index --seed seed``
-    runs (scene ``index`` of the split, the first episode sampled there); loads its scene."""
-    scenes = sim.scenes(split)
-    if index >= len(scenes):
-        raise ValueError(f"episode {index} is out of range: split {split!r} has {len(scenes)} scenes")
-    scene_id = scenes[index]
-    sim.load_scene(scene_id)
-    return sample_objectnav_episodes(scene_id, sim.navgrid, sim.objects, 1, seed, sim_config.episodes,
-                                     cache=cache, success_distance=sim.success_distance)[0]
-
-
 class SimRobot:
-    """The simulated robot node; :meth:`start` begins publishing, :meth:`close` ends it."""
+    """The simulated robot node; :meth:`start` begins publishing, :meth:`close` ends it.
+    :attr:`base` is the simulated body (pose, goal distance, episode info)."""
 
     def __init__(self, config: SimRobotConfig | None = None, sim_config: SimConfig | None = None) -> None:
         self.config = cfg = config if config is not None else SimRobotConfig()
-        self.sim_config = sim_config if sim_config is not None else SimConfig()
-        self.sim = make_simulator(self.sim_config)
-        cache = DistanceFieldCache()
-        self.episode = load_episode(self.sim, self.sim_config, cfg.split, cfg.episode, cfg.seed, cache)
-        self._oracle = EpisodeRunner(self.sim, fields=cache).oracle(self.episode)
-        self.sim.reset_to(self.episode.scene_id, self.episode.start)
-        self._pose = self.episode.start
+        self.base = SimBase(sim_config, cfg.split, cfg.episode, cfg.seed)
         self._lock = threading.Lock()
         self._cmd = (0.0, 0.0)
         self._cmd_at = -math.inf
-        self.collisions = 0
         self._context = rclpy.Context()
         rclpy.init(context=self._context)
         self.node = Node(cfg.node_name, context=self._context)
@@ -111,26 +80,6 @@ class SimRobot:
         self._executor.add_node(self.node)
         self._running = threading.Event()
         self._threads: list[threading.Thread] = []
-
-    # -- what a test or the CLI reads ------------------------------------------------------
-    @property
-    def pose(self) -> Pose:
-        with self._lock:
-            return self._pose
-
-    def goal_distance(self) -> float:
-        """Metres from the current pose to the goal (the success measure)."""
-        return self._oracle.goal_distance(self.pose)
-
-    @property
-    def success(self) -> bool:
-        return self.goal_distance() < self.sim.success_distance
-
-    def info(self) -> dict[str, object]:
-        ep = self.episode
-        return {"scene_id": ep.scene_id, "episode_id": ep.episode_id, "goal": ep.goal_category,
-                "start": ep.start.to_list(), "geodesic_distance": ep.geodesic_distance,
-                "success_distance": self.sim.success_distance}
 
     # -- lifecycle -------------------------------------------------------------------------
     def start(self) -> SimRobot:
@@ -150,7 +99,7 @@ class SimRobot:
         self._threads = []
         self.node.destroy_node()
         self._context.try_shutdown()
-        self.sim.close()
+        self.base.close()
 
     def __enter__(self) -> SimRobot:
         return self.start()
@@ -185,22 +134,12 @@ class SimRobot:
     def _integrate(self, dt: float, now: float) -> None:
         with self._lock:
             linear, angular = self._cmd if now - self._cmd_at <= self.config.cmd_timeout_s else (0.0, 0.0)
-            pose = self._pose
-        if linear == 0.0 and angular == 0.0:
-            return
-        turned = Pose(pose.x, pose.y, wrap_angle(pose.yaw + angular * dt))
-        if linear != 0.0:  # backwards: move along the reversed heading, keep the heading
-            back = linear < 0.0
-            heading = Pose(turned.x, turned.y, wrap_angle(turned.yaw + math.pi)) if back else turned
-            moved, collided, _ = self.sim.kinematics.move(heading, abs(linear) * dt)
-            turned = Pose(moved.x, moved.y, turned.yaw)
-            self.collisions += int(collided)
-        with self._lock:
-            self._pose = turned
+        if linear != 0.0 or angular != 0.0:
+            self.base.integrate(linear, angular, dt)
 
     def _publish_odom(self) -> None:
         cfg = self.config
-        pose = self.pose
+        pose = self.base.pose
         with self._lock:
             linear, angular = self._cmd
         msg = Odometry()
@@ -213,7 +152,7 @@ class SimRobot:
         self._odom_pub.publish(msg)
 
     def _publish_frame(self) -> None:
-        obs = self.sim.render_at(self.pose)
+        obs = self.base.render()
         stamp = self.node.get_clock().now().to_msg()
         self._rgb_pub.publish(rgb_to_image(obs.rgb, stamp, self.config.camera_frame))
         self._depth_pub.publish(depth_to_image(obs.depth, stamp, self.config.camera_frame))
