@@ -1,0 +1,87 @@
+"""The plain-HTTP robot interface without the server: a simulated robot posting odometry
+and frames to the relay's :class:`HttpRobot`, the relay executing one action through it,
+and the interface's refusals."""
+
+from __future__ import annotations
+
+import math
+import threading
+
+import httpx
+import numpy as np
+import pytest
+from serve_helpers import small_sim_config
+
+from compassnav.serve.client import encode_depth_png, encode_rgb
+from compassnav.serve.http_robot import HttpRobot, HttpRobotConfig
+from compassnav.serve.http_sim_robot import HttpSimRobot, HttpSimRobotConfig
+from compassnav.serve.motion import MotionPlan, Phase
+from compassnav.serve.relay import Relay
+from compassnav.serve.relay_config import RelayConfig
+from compassnav.serve.sim_base import SimBase
+from compassnav.sim.types import wrap_angle
+
+LINK_WAIT_S = 15.0
+
+
+@pytest.fixture()
+def relay_side():
+    with HttpRobot(HttpRobotConfig(port=0)) as robot:
+        yield robot
+
+
+@pytest.fixture(scope="module")
+def base():
+    b = SimBase(small_sim_config())
+    yield b
+    b.close()
+
+
+def test_the_relay_drives_a_simulated_http_robot(relay_side: HttpRobot, base: SimBase) -> None:
+    sim_robot = HttpSimRobot(base, HttpSimRobotConfig(relay_url=f"http://127.0.0.1:{relay_side.port}"))
+    outcome: dict[str, str] = {}
+    thread = threading.Thread(target=lambda: outcome.setdefault("reason", sim_robot.run()), daemon=True)
+    thread.start()
+    try:
+        relay = Relay(relay_side, client=None, config=RelayConfig())  # no server: one action, executed directly
+        frame, odom = relay.wait_for_sensors(since=-math.inf)  # asks for a frame: the robot renders one
+        assert sim_robot.frames_sent == 1
+        np.testing.assert_array_equal(frame.rgb, base.render().rgb)  # PNG: lossless
+        start = odom.pose
+        plan = MotionPlan.from_primitives(["turn_right", "move_forward"], 30.0, 0.25)
+        result = relay.execute(plan)
+        end = base.pose
+        assert abs(wrap_angle(end.yaw - (start.yaw + plan.turn))) < math.radians(5.0)
+        assert result in (Phase.DONE.value, Phase.BLOCKED.value)
+        if result == Phase.DONE.value:
+            assert math.hypot(end.x - start.x, end.y - start.y) == pytest.approx(plan.distance, abs=0.06)
+        relay_side.finish("stop")
+        thread.join(LINK_WAIT_S)
+        assert outcome == {"reason": "stop"}
+    finally:
+        sim_robot.halt()
+        thread.join(LINK_WAIT_S)
+
+
+def test_a_frame_with_mismatched_parts_is_refused(relay_side: HttpRobot) -> None:
+    rgb = np.zeros((20, 30, 3), np.uint8)
+    depth = np.ones((10, 30), np.float32)
+    files = {"rgb": ("rgb.png", encode_rgb(rgb, "png"), "image/png"),
+             "depth": ("depth.png", encode_depth_png(depth), "image/png")}
+    resp = httpx.post(f"http://127.0.0.1:{relay_side.port}/frame", files=files)
+    assert resp.status_code == 400 and "differ in size" in resp.text
+    files["depth"] = ("depth.png", encode_rgb(rgb, "png"), "image/png")  # 8-bit colour, not 16-bit depth
+    resp = httpx.post(f"http://127.0.0.1:{relay_side.port}/frame", files=files)
+    assert resp.status_code == 400 and "16-bit" in resp.text
+    assert relay_side.latest_frame() is None
+
+
+def test_odometry_ticks_get_the_command_in_force(relay_side: HttpRobot) -> None:
+    url = f"http://127.0.0.1:{relay_side.port}/odom"
+    relay_side.send_velocity(0.2, -0.1)
+    reply = httpx.post(url, json={"pose": [1.0, 2.0, 0.5]}).json()
+    assert reply == {"linear": 0.2, "angular": -0.1, "want_frame": False, "done": False, "reason": None}
+    assert relay_side.latest_odom().pose.to_list() == [1.0, 2.0, 0.5]
+    relay_side.request_frame()
+    assert httpx.post(url, json={"pose": [1.0, 2.0, 0.5]}).json()["want_frame"] is True
+    assert httpx.post(url, json={"pose": [1.0, 2.0]}).status_code == 422
