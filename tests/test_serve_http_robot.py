@@ -10,16 +10,16 @@ import threading
 import httpx
 import numpy as np
 import pytest
-from serve_helpers import small_sim_config
 
 from compassnav.serve.client import encode_depth_png, encode_rgb
-from compassnav.serve.http_robot import HttpRobot, HttpRobotConfig
+from compassnav.serve.http_robot import HttpRobot
 from compassnav.serve.http_sim_robot import HttpSimRobot, HttpSimRobotConfig
 from compassnav.serve.motion import MotionPlan, Phase
 from compassnav.serve.relay import Relay
-from compassnav.serve.relay_config import RelayConfig
+from compassnav.serve.relay_config import HttpRobotConfig, RelayConfig
 from compassnav.serve.sim_base import SimBase
 from compassnav.sim.types import wrap_angle
+from serve_helpers import small_sim_config
 
 LINK_WAIT_S = 15.0
 

@@ -10,6 +10,7 @@ import threading
 import cv2
 import numpy as np
 import pytest
+
 from serve_helpers import isolate_ros, small_sim_config, wait_until
 
 isolate_ros()
@@ -22,8 +23,8 @@ from sensor_msgs.msg import CompressedImage, Image  # noqa: E402
 
 from compassnav.serve.motion import MotionPlan, Phase  # noqa: E402
 from compassnav.serve.relay import Relay, RelayError  # noqa: E402
-from compassnav.serve.relay_config import RelayConfig  # noqa: E402
-from compassnav.serve.ros.bridge import RosBridgeConfig, RosRobot  # noqa: E402
+from compassnav.serve.relay_config import RelayConfig, RosBridgeConfig  # noqa: E402
+from compassnav.serve.ros.bridge import RosRobot  # noqa: E402
 from compassnav.serve.ros.convert import (  # noqa: E402
     compressed_to_rgb,
     image_to_depth,

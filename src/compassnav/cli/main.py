@@ -9,6 +9,7 @@ from compassnav.cli import data as data_cli
 from compassnav.cli import decide as decide_cli
 from compassnav.cli import demo as demo_cli
 from compassnav.cli import eval as eval_cli
+from compassnav.cli import relay as relay_cli
 from compassnav.cli import reward as reward_cli
 from compassnav.cli import sim as sim_cli
 from compassnav.cli import train as train_cli
@@ -26,6 +27,8 @@ app.add_typer(train_cli.app, name="train", help="Training: tiny model, SFT, RFT 
 app.add_typer(eval_cli.app, name="eval", help="Evaluation: policies over episodes (SR/SPL), offline decisions, the report.")
 app.command("decide", help="Run the oracle-greedy agent and dump each decision.")(decide_cli.decide)
 app.command("demo", help="The main job on the embedded default, end to end.")(demo_cli.demo)
+app.command("relay", help="Drive a robot (ROS 2 or HTTP) with the navigation server's decisions.")(relay_cli.relay)
+app.command("sim-robot", help="A simulated robot on the embedded simulator, for the relay.")(relay_cli.sim_robot)
 
 if __name__ == "__main__":
     app()

@@ -29,19 +29,14 @@ import numpy as np
 from fastapi import FastAPI, File, Form, HTTPException, UploadFile
 from pydantic import BaseModel, Field
 
-from compassnav.config import StrictModel
 from compassnav.serve.client import decode_depth_png, decode_rgb
+from compassnav.serve.relay_config import HttpRobotConfig
 from compassnav.serve.robot import Frame, Odom
 from compassnav.sim.types import Pose
 
 STARTUP_TIMEOUT_S = 10.0
 """Longest wait for the listening socket to open."""
 POLL_S = 0.01
-
-
-class HttpRobotConfig(StrictModel):
-    host: str = Field("127.0.0.1", description="address the relay listens on for the robot")
-    port: int = Field(8765, ge=0, le=65535, description="port the relay listens on (0: any free one)")
 
 
 class OdomTick(BaseModel):

@@ -1,5 +1,6 @@
 """The relay's configuration: the server it talks to, the camera it describes, its loop
-timing and safety ages, and the motion controller. Loaded from YAML with ``--config`` and
+timing and safety ages, the motion controller, and the robot link (ROS 2 topics or the
+plain-HTTP listener; plain pydantic here, so nothing of ROS is imported to read it). Loaded from YAML with ``--config`` and
 dotted ``--set`` overrides like every compassnav config."""
 
 from __future__ import annotations
@@ -29,12 +30,41 @@ class CameraInfo(StrictModel):
     pitch: float | None = Field(None, gt=-1.5, lt=1.5, description="camera tilt, rad, negative = down")
 
 
+class RosBridgeConfig(StrictModel):
+    """The node's topics and safety limits; each is also a ROS parameter of the same name
+    (``--ros-args -p odom_topic:=/wheel_odom`` overrides it)."""
+
+    node_name: str = Field("compassnav_relay", description="the ROS node's name")
+    rgb_topic: str = Field("/camera/color/image_raw", description="RGB sensor_msgs/Image (or CompressedImage)")
+    rgb_compressed: bool = Field(False, description="rgb_topic carries sensor_msgs/CompressedImage (JPEG/PNG)")
+    depth_topic: str = Field("/camera/aligned_depth_to_color/image_raw",
+                             description="depth sensor_msgs/Image aligned with the RGB (32FC1 m or 16UC1 mm)")
+    odom_topic: str = Field("/odom", description="nav_msgs/Odometry")
+    cmd_vel_topic: str = Field("/cmd_vel", description="geometry_msgs/Twist output")
+    status_topic: str = Field("/compassnav/status", description="std_msgs/String: why navigation ended (latched)")
+    watchdog_rate_hz: float = Field(10.0, gt=0.0, le=200.0, description="safety checks per second")
+    cmd_timeout_s: float = Field(0.5, gt=0.0, description="a non-zero command not renewed for this long is "
+                                 "cancelled with a zero Twist, s")
+    odom_max_age_s: float = Field(0.5, gt=0.0, description="odometry older than this stops the robot, s")
+    max_linear: float = Field(0.5, gt=0.0, description="hard clip of published linear.x, m/s")
+    max_angular: float = Field(1.5, gt=0.0, description="hard clip of published angular.z, rad/s")
+
+
+class HttpRobotConfig(StrictModel):
+    """Where the relay listens for a plain-HTTP robot (:mod:`compassnav.serve.http_robot`)."""
+
+    host: str = Field("127.0.0.1", description="address the relay listens on for the robot")
+    port: int = Field(8765, ge=0, le=65535, description="port the relay listens on (0: any free one)")
+
+
 class RelayConfig(StrictModel):
     """One relay: decisions from the server, executed on the robot by the motion controller."""
 
     server: ServerConfig = ServerConfig()
     camera: CameraInfo = CameraInfo()
     motion: MotionConfig = MotionConfig()
+    ros: RosBridgeConfig = RosBridgeConfig()
+    http: HttpRobotConfig = HttpRobotConfig()
     task: str = Field("objectnav", pattern="^(objectnav|iin)$", description="the navigation task")
     control_rate_hz: float = Field(20.0, gt=0.0, le=200.0, description="motion-controller ticks per second")
     settle_s: float = Field(0.3, ge=0.0, le=10.0, description="wait after an action before the next frame counts, s "

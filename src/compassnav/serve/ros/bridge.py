@@ -4,7 +4,9 @@
 ``sensor_msgs/Image`` (rgb8 / bgr8) or ``sensor_msgs/CompressedImage``, an aligned depth
 ``sensor_msgs/Image`` (32FC1 metres or 16UC1 millimetres) and ``nav_msgs/Odometry``, and
 publishes ``geometry_msgs/Twist``. It spins its own executor in a background thread, in
-its own rclpy context (so a simulated robot can share the process in tests).
+its own rclpy context (so a simulated robot can share the process in tests). When
+navigation ends it publishes the reason (``stop``, ``max_decisions``, ``error``) as a
+latched ``std_msgs/String`` on ``status_topic``.
 
 Its own watchdog is the last line of safety, independent of the relay's loop: whenever
 the last command was non-zero and no new command came within ``cmd_timeout_s`` (the relay
@@ -23,39 +25,27 @@ import numpy as np
 import rclpy
 from geometry_msgs.msg import Twist
 from nav_msgs.msg import Odometry
-from pydantic import Field
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
-from rclpy.qos import qos_profile_sensor_data
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from sensor_msgs.msg import CompressedImage, Image
+from std_msgs.msg import String
 
-from compassnav.config import StrictModel
+from compassnav.serve.relay_config import RosBridgeConfig
 from compassnav.serve.robot import Frame, Odom
-from compassnav.serve.ros.convert import compressed_to_rgb, image_to_depth, image_to_rgb, odometry_pose
+from compassnav.serve.ros.convert import (
+    compressed_to_rgb,
+    image_to_depth,
+    image_to_rgb,
+    odometry_pose,
+)
 
 log = logging.getLogger(__name__)
 
 CMD_QUEUE_DEPTH = 10
 """Twist publisher history: commands are not worth queueing beyond a few."""
-
-
-class RosBridgeConfig(StrictModel):
-    """The node's topics and safety limits; each is also a ROS parameter of the same name
-    (``--ros-args -p odom_topic:=/wheel_odom`` overrides it)."""
-
-    node_name: str = Field("compassnav_relay", description="the ROS node's name")
-    rgb_topic: str = Field("/camera/color/image_raw", description="RGB sensor_msgs/Image (or CompressedImage)")
-    rgb_compressed: bool = Field(False, description="rgb_topic carries sensor_msgs/CompressedImage (JPEG/PNG)")
-    depth_topic: str = Field("/camera/aligned_depth_to_color/image_raw",
-                             description="depth sensor_msgs/Image aligned with the RGB (32FC1 m or 16UC1 mm)")
-    odom_topic: str = Field("/odom", description="nav_msgs/Odometry")
-    cmd_vel_topic: str = Field("/cmd_vel", description="geometry_msgs/Twist output")
-    watchdog_rate_hz: float = Field(10.0, gt=0.0, le=200.0, description="safety checks per second")
-    cmd_timeout_s: float = Field(0.5, gt=0.0, description="a non-zero command not renewed for this long is "
-                                 "cancelled with a zero Twist, s")
-    odom_max_age_s: float = Field(0.5, gt=0.0, description="odometry older than this stops the robot, s")
-    max_linear: float = Field(0.5, gt=0.0, description="hard clip of published linear.x, m/s")
-    max_angular: float = Field(1.5, gt=0.0, description="hard clip of published angular.z, rad/s")
+STATUS_QOS = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL, reliability=ReliabilityPolicy.RELIABLE)
+"""The end-of-navigation status is latched, so a node that subscribes late still hears it."""
 
 
 def _clip(v: float, limit: float) -> float:
@@ -85,6 +75,7 @@ class RosRobot:
         self.node.create_subscription(Image, cfg.depth_topic, self._on_depth, qos_profile_sensor_data)
         self.node.create_subscription(Odometry, cfg.odom_topic, self._on_odom, qos_profile_sensor_data)
         self._pub = self.node.create_publisher(Twist, cfg.cmd_vel_topic, CMD_QUEUE_DEPTH)
+        self._status = self.node.create_publisher(String, cfg.status_topic, STATUS_QOS)
         self.node.create_timer(1.0 / cfg.watchdog_rate_hz, self._watchdog)
         self._executor = SingleThreadedExecutor(context=self._context)
         self._executor.add_node(self.node)
@@ -118,7 +109,9 @@ class RosRobot:
         self._publish(0.0, 0.0)
 
     def finish(self, reason: str) -> None:
+        """Publish ``reason`` on the status topic (latched: a late subscriber hears it)."""
         self.node.get_logger().info(f"navigation ended: {reason}")
+        self._status.publish(String(data=reason))
 
     # -- lifecycle -------------------------------------------------------------------------
     def close(self) -> None:

@@ -28,8 +28,10 @@ from pydantic import Field
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from sensor_msgs.msg import Image
+from std_msgs.msg import String
 
 from compassnav.config import StrictModel
+from compassnav.serve.ros.bridge import STATUS_QOS
 from compassnav.serve.ros.convert import depth_to_image, rgb_to_image, yaw_to_quaternion
 from compassnav.serve.sim_base import SimBase
 from compassnav.sim.config import SimConfig
@@ -54,6 +56,8 @@ class SimRobotConfig(StrictModel):
     depth_topic: str = Field("/camera/aligned_depth_to_color/image_raw", description="depth output (32FC1 m)")
     odom_topic: str = Field("/odom", description="odometry output")
     cmd_vel_topic: str = Field("/cmd_vel", description="velocity input")
+    status_topic: str = Field("/compassnav/status", description="the relay's end-of-navigation status (heard, "
+                              "so a caller can wait for it: :attr:`SimRobot.finished`)")
     odom_frame: str = Field("odom", description="frame_id of the odometry (the simulator's world frame)")
     base_frame: str = Field("base_link", description="child_frame_id of the odometry")
     camera_frame: str = Field("camera_color_optical_frame", description="frame_id of the images")
@@ -76,6 +80,9 @@ class SimRobot:
         self._depth_pub = self.node.create_publisher(Image, cfg.depth_topic, QUEUE_DEPTH)
         self._odom_pub = self.node.create_publisher(Odometry, cfg.odom_topic, QUEUE_DEPTH)
         self.node.create_subscription(Twist, cfg.cmd_vel_topic, self._on_cmd, QUEUE_DEPTH)
+        self.node.create_subscription(String, cfg.status_topic, self._on_status, STATUS_QOS)
+        self.finished = threading.Event()  # set when the relay says navigation ended
+        self.finish_reason: str | None = None
         self._executor = SingleThreadedExecutor(context=self._context)
         self._executor.add_node(self.node)
         self._running = threading.Event()
@@ -112,6 +119,10 @@ class SimRobot:
         with self._lock:
             self._cmd = (float(msg.linear.x), float(msg.angular.z))
             self._cmd_at = time.monotonic()
+
+    def _on_status(self, msg: String) -> None:
+        self.finish_reason = msg.data
+        self.finished.set()
 
     def _world(self) -> None:
         """Integrate, publish odometry, render: each when due, on one thread (the renderer
