@@ -119,10 +119,9 @@ class ServerClient:
         files = {
             "rgb": (f"rgb.{rgb_format}", encode_rgb(rgb, rgb_format), f"image/{rgb_format}"),
             "depth": ("depth.png", encode_depth_png(depth_m), "image/png"),
-            "meta": ("meta.json", json.dumps({"pose": [float(v) for v in pose], "return_image": False}),
-                     "application/json"),
         }
-        data = self._request("POST", f"{API}/sessions/{session_id}/step", files=files).json()
+        meta = {"meta": json.dumps({"pose": [float(v) for v in pose], "return_image": False})}  # a form field
+        data = self._request("POST", f"{API}/sessions/{session_id}/step", files=files, data=meta).json()
         action = data["action"]
         return StepReply(int(data["step"]), bool(data["stop"]), int(data["candidate_id"]), float(action["r"]),
                          float(action["theta"]), list(data["primitives"]), str(data.get("response", "")),

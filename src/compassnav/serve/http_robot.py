@@ -64,6 +64,7 @@ class HttpRobot:
         self._cmd = (0.0, 0.0)
         self._want_frame = False
         self._done: str | None = None
+        self._told_done = threading.Event()  # a reply with done=True went out
         self.app = self._build_app()
         self._server: Any = None
         self._thread: threading.Thread | None = None
@@ -111,6 +112,10 @@ class HttpRobot:
         return self
 
     def close(self) -> None:
+        """Stop listening; if navigation ended, first give the robot ``close_grace_s`` to
+        poll once more and hear it (else it would only see the connection drop)."""
+        if self._done is not None:
+            self._told_done.wait(self.config.close_grace_s)
         if self._server is not None:
             self._server.should_exit = True
             self._thread.join()
@@ -136,6 +141,8 @@ class HttpRobot:
             with self._lock:
                 self._odom = stamped
                 linear, angular = self._cmd
+                if self._done is not None:
+                    self._told_done.set()
                 return Instruction(linear=linear, angular=angular, want_frame=self._want_frame,
                                    done=self._done is not None, reason=self._done)
 

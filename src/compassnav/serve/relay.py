@@ -74,7 +74,7 @@ class Relay:
         cfg = self.config
         self.robot.stop()
         try:
-            first, _ = self.wait_for_sensors(since=-math.inf)
+            first, _ = self.wait_for_sensors(since=-math.inf, wait_s=cfg.connect_wait_s)
             session = self.client.create_session(cfg.task, instruction=instruction, goal=goal,
                                                  camera=self._camera(first), oracle_episode=oracle_episode)
             log.info("session %s: goal %r", session.session_id, session.goal)
@@ -146,11 +146,12 @@ class Relay:
             return None
         return odom
 
-    def wait_for_sensors(self, since: float) -> tuple[Frame, Odom]:
+    def wait_for_sensors(self, since: float, wait_s: float | None = None) -> tuple[Frame, Odom]:
         """The latest frame taken after ``since`` and a fresh pose; the robot stays stopped
-        while waiting. RelayError after ``sensor_wait_s``."""
+        while waiting. RelayError after ``wait_s`` (default ``sensor_wait_s``)."""
         cfg = self.config
-        deadline = self._clock() + cfg.sensor_wait_s
+        wait_s = cfg.sensor_wait_s if wait_s is None else wait_s
+        deadline = self._clock() + wait_s
         self.robot.request_frame()
         while True:
             now = self._clock()
@@ -159,11 +160,11 @@ class Relay:
                     and now - frame.stamp <= cfg.frame_max_age_s):
                 return frame, odom
             if now > deadline:
-                raise RelayError(self._missing(frame, odom, since, now))
+                raise RelayError(self._missing(frame, odom, since, now, wait_s))
             self.robot.stop()
             self._sleep(self._period)
 
-    def _missing(self, frame: Frame | None, odom: Odom | None, since: float, now: float) -> str:
+    def _missing(self, frame: Frame | None, odom: Odom | None, since: float, now: float, wait_s: float) -> str:
         cfg = self.config
         what = []
         if frame is None:
@@ -172,7 +173,7 @@ class Relay:
             what.append(f"no camera frame newer than {cfg.frame_max_age_s:.2f} s after the last action")
         if odom is None:
             what.append(f"no odometry newer than {cfg.odom_max_age_s:.2f} s")
-        return f"waited {cfg.sensor_wait_s:.1f} s for the robot: " + "; ".join(what)
+        return f"waited {wait_s:.1f} s for the robot: " + "; ".join(what)
 
     def _camera(self, frame: Frame) -> dict[str, Any]:
         height, width = frame.rgb.shape[:2]

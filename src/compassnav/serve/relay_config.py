@@ -55,6 +55,8 @@ class HttpRobotConfig(StrictModel):
 
     host: str = Field("127.0.0.1", description="address the relay listens on for the robot")
     port: int = Field(8765, ge=0, le=65535, description="port the relay listens on (0: any free one)")
+    close_grace_s: float = Field(2.0, ge=0.0, description="on close, how long the relay keeps listening until "
+                                 "the robot has polled once more and heard that navigation is done, s")
 
 
 class RelayConfig(StrictModel):
@@ -73,4 +75,6 @@ class RelayConfig(StrictModel):
     odom_max_age_s: float = Field(0.5, gt=0.0, description="odometry older than this is stale, s: safety stop")
     sensor_wait_s: float = Field(10.0, gt=0.0, description="longest wait for a fresh frame and pose before "
                                  "the relay gives up with an error, s")
+    connect_wait_s: float = Field(60.0, gt=0.0, description="longest wait for the robot's first frame and pose "
+                                  "(the robot may start after the relay), s")
     max_decisions: int = Field(100, ge=1, description="decisions before the relay ends without STOP")
