@@ -5,17 +5,18 @@ and the interface's refusals."""
 from __future__ import annotations
 
 import math
+import socket
 import threading
 
 import httpx
 import numpy as np
 import pytest
 
-from compassnav.serve.client import encode_depth_png, encode_rgb
+from compassnav.serve.client import ServerClient, ServerError, encode_depth_png, encode_rgb
 from compassnav.serve.http_robot import HttpRobot
 from compassnav.serve.http_sim_robot import HttpSimRobot, HttpSimRobotConfig
 from compassnav.serve.motion import MotionPlan, Phase
-from compassnav.serve.relay import Relay
+from compassnav.serve.relay import STALE, Relay
 from compassnav.serve.relay_config import HttpRobotConfig, RelayConfig
 from compassnav.serve.sim_base import SimBase
 from compassnav.sim.types import wrap_angle
@@ -85,3 +86,39 @@ def test_odometry_ticks_get_the_command_in_force(relay_side: HttpRobot) -> None:
     relay_side.request_frame()
     assert httpx.post(url, json={"pose": [1.0, 2.0, 0.5]}).json()["want_frame"] is True
     assert httpx.post(url, json={"pose": [1.0, 2.0]}).status_code == 422
+
+
+def _drive(relay_side: HttpRobot, base: SimBase) -> tuple[HttpSimRobot, threading.Thread, dict[str, str]]:
+    robot = HttpSimRobot(base, HttpSimRobotConfig(relay_url=f"http://127.0.0.1:{relay_side.port}"))
+    outcome: dict[str, str] = {}
+    thread = threading.Thread(target=lambda: outcome.setdefault("reason", robot.run()), daemon=True)
+    thread.start()
+    return robot, thread, outcome
+
+
+def test_odometry_going_stale_during_an_action_stops_it(relay_side: HttpRobot, base: SimBase) -> None:
+    robot, thread, _ = _drive(relay_side, base)
+    try:
+        relay = Relay(relay_side, client=None, config=RelayConfig(odom_max_age_s=0.3))
+        relay.wait_for_sensors(since=-math.inf)
+        threading.Timer(0.5, robot.halt).start()  # the robot goes silent mid-action
+        assert relay.execute(MotionPlan(0.0, 5.0)) == STALE
+        assert relay_side.command == (0.0, 0.0)
+    finally:
+        robot.halt()
+        thread.join(LINK_WAIT_S)
+
+
+def test_an_unreachable_server_ends_the_run_and_tells_the_robot(relay_side: HttpRobot, base: SimBase) -> None:
+    robot, thread, outcome = _drive(relay_side, base)
+    with socket.socket() as s:  # a port nobody listens on: connection refused, for real
+        s.bind(("127.0.0.1", 0))
+        dead = f"http://127.0.0.1:{s.getsockname()[1]}"
+    try:
+        with ServerClient(dead, timeout_s=2.0) as client, pytest.raises(ServerError, match="ConnectError"):
+            Relay(relay_side, client, RelayConfig()).run(instruction="find the chair")
+        thread.join(LINK_WAIT_S)
+        assert outcome == {"reason": "error"}
+    finally:
+        robot.halt()
+        thread.join(LINK_WAIT_S)

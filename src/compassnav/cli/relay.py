@@ -76,12 +76,16 @@ def relay(
             typer.echo(json.dumps({"step": r.step, "stop": r.stop, "candidate_id": r.candidate_id, "r": r.r,
                                    "theta": r.theta, "primitives": r.primitives, "pose": list(d.pose),
                                    "motion": d.motion, "invalid": r.invalid}))
+        elif r.stop:
+            typer.echo(f"step {r.step}: STOP")
         else:
-            typer.echo(f"step {r.step}: {'STOP' if r.stop else f'candidate {r.candidate_id}'} "
-                       f"(r {r.r:.2f} m, theta {r.theta:+.2f} rad) {d.motion}")
+            typer.echo(f"step {r.step}: candidate {r.candidate_id} (r {r.r:.2f} m, theta {r.theta:+.2f} rad) "
+                       f"{d.motion}")
 
     s = cfg.server
     with ServerClient(s.url, s.token, s.timeout_s, s.retries, s.backoff_s) as client, _robot(kind, cfg, ros_arg) as bot:
+        if kind == "http":
+            typer.echo(f"waiting for the robot on http://{cfg.http.host}:{bot.port}", err=True)
         try:
             result = Relay(bot, client, cfg).run(instruction, goal, _oracle_episode(oracle_episode), show)
         except (ServerError, RelayError) as exc:
@@ -91,16 +95,14 @@ def relay(
 
 
 def _robot(kind: str, cfg, ros_args: list[str]):  # noqa: ANN001, ANN202 (RelayConfig -> a Robot context manager)
+    """The robot link, as a context manager that starts it on entry and closes it on exit."""
     if kind == "ros":
         from compassnav.serve.ros.bridge import RosRobot
 
         return RosRobot(cfg.ros, ["--ros-args", *ros_args] if ros_args else None)
     from compassnav.serve.http_robot import HttpRobot
 
-    robot = HttpRobot(cfg.http)
-    robot.start()
-    typer.echo(f"waiting for the robot on http://{cfg.http.host}:{robot.port}", err=True)
-    return robot
+    return HttpRobot(cfg.http)
 
 
 @user_errors

@@ -90,6 +90,12 @@ class HttpRobot:
     def stop(self) -> None:
         self.send_velocity(0.0, 0.0)
 
+    @property
+    def command(self) -> tuple[float, float]:
+        """The velocity in force: what the next ``/odom`` reply carries."""
+        with self._lock:
+            return self._cmd
+
     def finish(self, reason: str) -> None:
         with self._lock:
             self._cmd = (0.0, 0.0)
@@ -99,6 +105,8 @@ class HttpRobot:
     def start(self) -> HttpRobot:
         import uvicorn
 
+        if self._server is not None:
+            raise RuntimeError("HttpRobot.start: already listening")
         cfg = self.config
         self._server = uvicorn.Server(uvicorn.Config(self.app, host=cfg.host, port=cfg.port, log_level="warning"))
         self._thread = threading.Thread(target=self._server.run, name="http-robot", daemon=True)
