@@ -16,7 +16,7 @@ from compassnav.eval.chooser import EvalChooser
 from compassnav.eval.config import ArtifactConfig
 from compassnav.eval.logs import StepLog
 from compassnav.eval.measures import EvalTally, eval_measures, outcome_label
-from compassnav.eval.rules import EpisodeRules
+from compassnav.policy.rules import EpisodeRules
 from compassnav.policy import PolicyInput, PolicyOutput, StopAnswer, StopInput
 from compassnav.policy.history import History, HistoryConfig
 from compassnav.rollout import EpisodeRunner, Outcome, RolloutConfig

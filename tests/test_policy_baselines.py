@@ -12,7 +12,7 @@ import pytest
 
 from compassnav.decision.actions import Candidate, PolarAction, turn_around_candidate
 from compassnav.decision.config import ActionProposalConfig
-from compassnav.eval.rules import default_arrows, offered
+from compassnav.policy.rules import default_arrows, offered
 from compassnav.policy import PolicyInput, Prompt, make_policy, parse_choice, parse_spec
 from compassnav.policy.baselines import ForwardPolicy, OraclePolicy, RandomPolicy
 from compassnav.policy.history import History, HistoryConfig, PastStep

@@ -14,7 +14,7 @@ from pydantic import Field, field_validator
 
 from compassnav.config import StrictModel
 from compassnav.decision.config import GreedyPolicyConfig
-from compassnav.eval.rules import EpisodeRules
+from compassnav.policy.rules import EpisodeRules
 from compassnav.policy.history import HISTORY_TEMPLATE_VERSION, HistoryConfig
 from compassnav.policy.local import LocalConfig
 from compassnav.policy.openai import OpenAIConfig

@@ -1,0 +1,170 @@
+"""The navigating agent around a policy, without a simulator: one definition of the
+authors' decision rules, used by evaluation and by the navigation server alike.
+
+At each decision :class:`Navigator` is given the raw frame, the pose and the APM's
+candidates, and
+
+1. offers them with the turn-around cooldown applied (:func:`~compassnav.policy.rules.offered`);
+2. draws them on the frame (IIN: beside the goal image) and renders the paper's prompt,
+   plus the history variant;
+3. asks the Stop Agent on the raw frame and the policy on the annotated one (in parallel
+   for a model Stop Agent, as the authors);
+4. applies the stop protocol: STOP, or the default arrows after a first "stop" of the
+   two-call protocol;
+5. turns the answer into a :class:`~compassnav.decision.choice.Choice`: the chosen
+   candidate, or the authors' default move when the answer names no offered id.
+
+What only a simulator knows (the oracle's distances, the instance mask for the oracle
+stop) comes in an optional :class:`GroundTruth`; a robot has none, and then neither the
+oracle policy nor the oracle stop can be used. Evaluation
+(:class:`~compassnav.eval.chooser.EvalChooser`) adds its logs and the oracle-greedy rule;
+the server (:mod:`compassnav.serve.session`) adds perception from a robot's frames.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
+
+import numpy as np
+
+from compassnav.data.prompts import render_prompt
+from compassnav.decision.actions import TURN_AROUND_ID, Candidate, PolarAction
+from compassnav.decision.choice import DEFAULT_MOVE_ID, Choice
+from compassnav.decision.config import ActionProposalConfig
+from compassnav.decision.overlay import compose_iin, draw_candidates
+from compassnav.policy.base import Policy, PolicyInput, PolicyOutput, Prompt
+from compassnav.policy.history import History, PastStep
+from compassnav.policy.rules import EpisodeRules, default_arrows, offered, single_call
+from compassnav.policy.stop import NeverStop, OracleStop, StopAgent, StopAnswer, StopInput
+from compassnav.sim.types import Camera, Pose
+
+STOP_TASK = {"objectnav": "stop_objectnav", "iin": "stop_iin"}
+"""The Stop Agent's prompt for each navigation task (Appendix, stop prompts)."""
+
+
+@dataclass(frozen=True)
+class GroundTruth:
+    """What a simulator knows about one decision (oracle policy, oracle stop, logs)."""
+
+    distances: list[float | None]  # geodesic metres from each candidate's landing point
+    goal_distance: float  # from the agent to the nearest goal view point
+    success_distance: float
+    instance: np.ndarray | None  # per-pixel object ids of the frame
+    goal_object_ids: tuple[int, ...]
+    annotate: Callable[[list[Candidate], Pose], list[float | None]]  # distances of other candidates (default arrows)
+
+
+@dataclass(frozen=True)
+class Decision:
+    """One decision: what the policy was shown, what it and the Stop Agent answered, and
+    the resulting choice (``output`` None: the policy was not asked)."""
+
+    choice: Choice
+    nav: PolicyInput
+    output: PolicyOutput | None
+    stop_answer: StopAnswer
+    default_arrows: bool  # a first "stop" replaced the candidates with the default arrows
+
+    @property
+    def invalid(self) -> bool:
+        return self.output is not None and self.output.choice is None
+
+
+Picker = Callable[[PolicyInput], Choice]
+"""Replaces the policy's answer (evaluation's oracle-greedy rule, which needs the view)."""
+
+
+class Navigator:
+    """The agent of one episode: a policy and a Stop Agent under the authors' rules.
+
+    ``offer_turn_around_always`` switches the cooldown off (the oracle-greedy rule expects
+    candidates 0..n). Call :meth:`observed` once the choice was executed, and :meth:`close`
+    at the end of the episode (it stops the Stop Agent's thread, not the models)."""
+
+    def __init__(self, policy: Policy, stop: StopAgent, rules: EpisodeRules, history: History, camera: Camera,
+                 task: str, goal_category: str, apm: ActionProposalConfig | None = None,
+                 goal_rgb: np.ndarray | None = None, offer_turn_around_always: bool = False) -> None:
+        if task not in STOP_TASK:
+            raise ValueError(f"unknown task {task!r}; expected one of {sorted(STOP_TASK)}")
+        if task == "iin" and goal_rgb is None:
+            raise ValueError("an IIN episode needs its goal image")
+        self.policy, self.stop, self.rules, self.history = policy, stop, rules, history
+        self.camera, self.task, self.goal_category, self.goal_rgb = camera, task, goal_category, goal_rgb
+        self.apm = apm if apm is not None else ActionProposalConfig()  # the default arrows' settings
+        self.cooldown = 0 if offer_turn_around_always else rules.turn_around_cooldown
+        self.since_turn_around = rules.turn_around_cooldown  # action 0 is offered at the start
+        self.last_stop_yes = False
+        self.frame: np.ndarray | None = None  # the last annotated view (without the goal image)
+        self.model_stop = not isinstance(stop, (OracleStop, NeverStop))
+        self._pool = ThreadPoolExecutor(1) if (self.model_stop and rules.concurrent_stop) else None
+        self.single_call = single_call(rules.stop_protocol, self.model_stop)
+        s = render_prompt(STOP_TASK[task], goal_category)
+        self.stop_prompt = Prompt(s.system, s.user)
+
+    def close(self) -> None:
+        if self._pool is not None:
+            self._pool.shutdown(wait=True)
+            self._pool = None
+
+    # -- inputs ---------------------------------------------------------------------------
+    def composite(self, rgb: np.ndarray) -> np.ndarray:
+        """What a model sees for ``rgb``: the frame, or for IIN the frame | goal composite."""
+        return compose_iin(rgb, self.goal_rgb) if self.goal_rgb is not None else rgb
+
+    def _nav_input(self, rgb: np.ndarray, cands: list[Candidate], dists: list[float | None] | None) -> PolicyInput:
+        img = draw_candidates(rgb, cands, self.camera)
+        arrows = sum(1 for c in cands if c.id != TURN_AROUND_ID)
+        p = render_prompt(self.task, self.goal_category, arrows + 1)
+        prompt, frames = self.history.apply(Prompt(p.system, p.user))
+        self.frame = img
+        return PolicyInput(self.composite(img), prompt, cands, dists, self.goal_rgb, frames)
+
+    def _stop_input(self, rgb: np.ndarray, truth: GroundTruth | None) -> StopInput:
+        if truth is None:
+            return StopInput(self.composite(rgb), self.stop_prompt, self.goal_rgb)
+        return StopInput(self.composite(rgb), self.stop_prompt, self.goal_rgb, truth.goal_distance,
+                         truth.success_distance, truth.instance, truth.goal_object_ids)
+
+    # -- one decision ---------------------------------------------------------------------
+    def decide(self, rgb: np.ndarray, pose: Pose, candidates: list[Candidate], truth: GroundTruth | None = None,
+               pick: Picker | None = None) -> Decision:
+        """The choice at ``pose`` among the APM's ``candidates`` (ids as proposed)."""
+        dist_of = dict(zip((c.id for c in candidates), truth.distances, strict=True)) if truth else None
+        cands = offered(candidates, self.since_turn_around, self.cooldown)
+        nav = self._nav_input(rgb, cands, [dist_of[c.id] for c in cands] if dist_of is not None else None)
+        stop_in = self._stop_input(rgb, truth)
+        out: PolicyOutput | None = None
+        if self._pool is not None and pick is None:
+            future = self._pool.submit(self.stop.ask, stop_in)
+            out = self.policy.act(nav)
+            ans = future.result()
+        else:
+            ans = self.stop.ask(stop_in)
+        default_step = False
+        if ans.stop:
+            if self.single_call or self.last_stop_yes:
+                self.last_stop_yes = True
+                return Decision(Choice.stop_here(ans.text), nav, None, ans, False)
+            arrows = default_arrows(pose, self.camera.intrinsics.hfov, self.apm)
+            nav = self._nav_input(rgb, arrows, truth.annotate(arrows, pose) if truth is not None else None)
+            out, default_step = None, True
+        self.last_stop_yes = ans.stop
+        if pick is not None:
+            choice = pick(nav)
+            return Decision(choice, nav, PolicyOutput(choice.response or "", choice.candidate_id), ans, default_step)
+        if out is None:
+            out = self.policy.act(nav)
+        if out.choice is None:
+            choice = Choice(DEFAULT_MOVE_ID, PolarAction(self.rules.default_move_m, 0.0), response=out.text)
+        else:
+            chosen = next(c for c in nav.candidates if c.id == out.choice)
+            choice = Choice(chosen.id, chosen.action, response=out.text)
+        return Decision(choice, nav, out, ans, default_step)
+
+    def observed(self, step: int, choice: Choice) -> None:
+        """``choice`` (of decision ``step``) was executed: the cooldown and history advance."""
+        self.since_turn_around = 0 if choice.candidate_id == TURN_AROUND_ID else self.since_turn_around + 1
+        label = "default move" if choice.candidate_id == DEFAULT_MOVE_ID else str(choice.candidate_id)
+        self.history.add(PastStep(step, label, choice.action.r, choice.action.theta, self.frame))
