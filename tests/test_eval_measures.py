@@ -54,6 +54,7 @@ class StopAt:
     """A model-like Stop Agent (not the oracle): "stop" from call ``at`` on."""
 
     name = "stop-at"
+    is_model = True
 
     def __init__(self, at: int | None) -> None:
         self.at, self.calls = at, 0

@@ -53,7 +53,7 @@ def decide(
         turn_around_anchor,
     )
     from compassnav.rollout import OracleAgentConfig, oracle_greedy
-    from compassnav.sim.episodes import sample_iin_episodes, sample_objectnav_episodes
+    from compassnav.sim.episodes import scene_episode
     from compassnav.sim.factory import make_simulator
     from compassnav.sim.geodesic import DistanceFieldCache
 
@@ -63,11 +63,7 @@ def decide(
     sim = make_simulator(sim_config)
     cache = DistanceFieldCache()
     try:
-        sid = sim.scenes(split)[episode]  # bad split / index: a one-line error via user_errors
-        sim.load_scene(sid)
-        sampler = sample_objectnav_episodes if task == "objectnav" else sample_iin_episodes
-        ep = sampler(sid, sim.navgrid, sim.objects, 1, seed, sim_config.episodes, cache=cache,
-                     success_distance=sim.success_distance)[0]
+        ep = scene_episode(sim, split, episode, task, seed, sim_config.episodes, cache)  # bad index: a one-line error
         goal_img = None
         if task == "iin" and ep.goal_image_pose is not None:
             goal_img = goal_photo(sim.render_at(ep.goal_image_pose), sim.camera,

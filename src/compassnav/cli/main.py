@@ -10,6 +10,7 @@ from compassnav.cli import decide as decide_cli
 from compassnav.cli import demo as demo_cli
 from compassnav.cli import eval as eval_cli
 from compassnav.cli import reward as reward_cli
+from compassnav.cli import serve as serve_cli
 from compassnav.cli import sim as sim_cli
 from compassnav.cli import train as train_cli
 
@@ -25,6 +26,7 @@ app.add_typer(data_cli.app, name="data", help="Compass-Data: generate, distill, 
 app.add_typer(train_cli.app, name="train", help="Training: tiny model, SFT, RFT (GRPO), evaluation, configs.")
 app.add_typer(eval_cli.app, name="eval", help="Evaluation: policies over episodes (SR/SPL), offline decisions, the report.")
 app.command("decide", help="Run the oracle-greedy agent and dump each decision.")(decide_cli.decide)
+app.command("serve", help="The navigation server: a robot's frames in, the paper's decisions out.")(serve_cli.serve)
 app.command("demo", help="The main job on the embedded default, end to end.")(demo_cli.demo)
 
 if __name__ == "__main__":

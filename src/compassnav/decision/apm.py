@@ -150,3 +150,11 @@ def propose(
         action = PolarAction(float(radii[i]), float(thetas[i]))
         out.append(Candidate(k, action, action.landing(pose), not bool(unexplored[i])))
     return out
+
+
+def perceive(depth: np.ndarray, camera: Camera, pose: Pose, explored_map: ExploredMap,
+             config: ActionProposalConfig) -> list[Candidate]:
+    """One decision's perception: mark the frame's floor explored, then propose candidates
+    (``config`` resolved for the agent's radius, :meth:`ActionProposalConfig.for_agent`)."""
+    explored_map.update(depth, camera, pose)
+    return propose(depth, camera, pose, explored_map, config)

@@ -10,21 +10,20 @@ and the step logs.
 
 from __future__ import annotations
 
-from dataclasses import replace
 from typing import Any
 
 import numpy as np
 
-from compassnav.decision.choice import ESCAPE_ID, Choice, DecisionStep, DecisionView
+from compassnav.decision.choice import Choice, DecisionStep, DecisionView
 from compassnav.decision.config import ActionProposalConfig
 from compassnav.decision.greedy import GreedyPolicy
-from compassnav.decision.oracle import EpisodeOracle, optimal_id
+from compassnav.decision.oracle import EpisodeOracle
 from compassnav.decision.overlay import draw_candidates
 from compassnav.eval.logs import StepLog
 from compassnav.eval.measures import EvalTally
-from compassnav.policy.base import Policy, PolicyInput, answer_text
+from compassnav.policy.base import Policy
 from compassnav.policy.history import History
-from compassnav.policy.navigator import Decision, GroundTruth, Navigator
+from compassnav.policy.navigator import Decision, GroundTruth, Navigator, greedy_picker
 from compassnav.policy.rules import EpisodeRules
 from compassnav.policy.stop import StopAgent
 from compassnav.sim.protocol import Simulator
@@ -57,7 +56,7 @@ class EvalChooser:
 
     # -- one decision ---------------------------------------------------------------------
     def choose(self, view: DecisionView) -> Choice | None:
-        pick = (lambda nav: self._greedy_choice(view, nav)) if self.greedy is not None else None
+        pick = greedy_picker(self.greedy, view) if self.greedy is not None else None
         d = self.navigator.decide(view.observation.rgb, view.pose, view.candidates, self._truth(view), pick)
         t = self.tally
         t.stop_calls += 1
@@ -67,14 +66,6 @@ class EvalChooser:
         t.invalid += int(d.invalid)
         self._log_step(view, d)
         return d.choice
-
-    def _greedy_choice(self, view: DecisionView, nav: PolicyInput) -> Choice:
-        """The oracle-greedy rule on the offered candidates (an escape move when it is stuck)."""
-        dists = list(nav.distances or [])
-        here = replace(view, candidates=nav.candidates, distances=dists, optimal_id=optimal_id(nav.candidates, dists))
-        c = self.greedy.choose(here)  # type: ignore[union-attr]
-        text = "<answer>escape</answer>" if c.candidate_id == ESCAPE_ID else answer_text(c.candidate_id)
-        return Choice(c.candidate_id, c.action, reached=c.reached, response=text)
 
     def observed(self, step: DecisionStep) -> None:
         t, choice = self.tally, step.choice

@@ -25,19 +25,21 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from compassnav.data.prompts import render_prompt
 from compassnav.decision.actions import TURN_AROUND_ID, Candidate, PolarAction
-from compassnav.decision.choice import DEFAULT_MOVE_ID, Choice
+from compassnav.decision.choice import DEFAULT_MOVE_ID, Choice, DecisionView
 from compassnav.decision.config import ActionProposalConfig
+from compassnav.decision.greedy import GreedyPolicy
+from compassnav.decision.oracle import optimal_id
 from compassnav.decision.overlay import compose_iin, draw_candidates
-from compassnav.policy.base import Policy, PolicyInput, PolicyOutput, Prompt
+from compassnav.policy.base import Policy, PolicyInput, PolicyOutput, Prompt, answer_text
 from compassnav.policy.history import History, PastStep
 from compassnav.policy.rules import EpisodeRules, default_arrows, offered, single_call
-from compassnav.policy.stop import NeverStop, OracleStop, StopAgent, StopAnswer, StopInput
+from compassnav.policy.stop import StopAgent, StopAnswer, StopInput
 from compassnav.sim.types import Camera, Pose
 
 STOP_TASK = {"objectnav": "stop_objectnav", "iin": "stop_iin"}
@@ -73,7 +75,22 @@ class Decision:
 
 
 Picker = Callable[[PolicyInput], Choice]
-"""Replaces the policy's answer (evaluation's oracle-greedy rule, which needs the view)."""
+"""Replaces the policy's answer (the oracle-greedy rule, which needs the whole view)."""
+
+
+def greedy_picker(greedy: GreedyPolicy, view: DecisionView) -> Picker:
+    """The oracle policy on a live loop: the oracle-greedy rule of GenData
+    (:mod:`compassnav.decision.greedy`) on the candidates offered at ``view``, an escape
+    move when it is stuck."""
+
+    def pick(nav: PolicyInput) -> Choice:
+        dists = list(nav.distances or [])
+        here = replace(view, candidates=nav.candidates, distances=dists, optimal_id=optimal_id(nav.candidates, dists))
+        c = greedy.choose(here)
+        text = "<answer>escape</answer>" if c.escape else answer_text(c.candidate_id)
+        return Choice(c.candidate_id, c.action, reached=c.reached, response=text)
+
+    return pick
 
 
 class Navigator:
@@ -97,7 +114,7 @@ class Navigator:
         self.since_turn_around = rules.turn_around_cooldown  # action 0 is offered at the start
         self.last_stop_yes = False
         self.frame: np.ndarray | None = None  # the last annotated view (without the goal image)
-        self.model_stop = not isinstance(stop, (OracleStop, NeverStop))
+        self.model_stop = stop.is_model
         self._pool = ThreadPoolExecutor(1) if (self.model_stop and rules.concurrent_stop) else None
         self.single_call = single_call(rules.stop_protocol, self.model_stop)
         s = render_prompt(STOP_TASK[task], goal_category)

@@ -48,7 +48,8 @@ def parse_spec(text: str, kinds: tuple[str, ...] = POLICY_KINDS) -> Spec:
     return Spec(kind)
 
 
-def _generator(spec: Spec, openai_cfg, local_cfg, cache_path: Path):
+def make_generator(spec: Spec, openai_cfg, local_cfg, cache_path: Path):
+    """The model behind a model spec (openai: or local:), to share between policies."""
     if spec.kind == "openai":
         from compassnav.policy.openai import OpenAIGenerator  # noqa: PLC0415
 
@@ -70,7 +71,7 @@ def make_policy(spec: Spec, *, seed: int, openai_cfg, local_cfg, cache_path: Pat
         return RandomPolicy(seed)
     if spec.kind == "forward":
         return ForwardPolicy()
-    return ModelPolicy(_generator(spec, openai_cfg, local_cfg, cache_path))
+    return ModelPolicy(make_generator(spec, openai_cfg, local_cfg, cache_path))
 
 
 def make_stop(spec: Spec, *, openai_cfg, local_cfg, cache_path: Path, min_goal_pixels: int) -> StopAgent:
@@ -80,4 +81,4 @@ def make_stop(spec: Spec, *, openai_cfg, local_cfg, cache_path: Path, min_goal_p
         return OracleStop(min_goal_pixels)
     if spec.kind == "never":
         return NeverStop()
-    return ModelStop(_generator(spec, openai_cfg, local_cfg, cache_path))
+    return ModelStop(make_generator(spec, openai_cfg, local_cfg, cache_path))

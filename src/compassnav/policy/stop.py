@@ -50,6 +50,7 @@ class StopAnswer:
 
 class StopAgent(Protocol):
     name: str
+    is_model: bool  # a model's answers may be wrong (the two-call protocol guards them); the oracle's are not
 
     def ask(self, inp: StopInput) -> StopAnswer: ...
 
@@ -58,6 +59,7 @@ class StopAgent(Protocol):
 
 class NeverStop:
     name = "never"
+    is_model = False
 
     def ask(self, inp: StopInput) -> StopAnswer:
         return StopAnswer("", False)
@@ -68,6 +70,7 @@ class NeverStop:
 
 class OracleStop:
     name = "oracle"
+    is_model = False
 
     def __init__(self, min_goal_pixels: int = MIN_GOAL_PIXELS) -> None:
         self.min_goal_pixels = int(min_goal_pixels)
@@ -87,6 +90,8 @@ class OracleStop:
 
 
 class ModelStop:
+    is_model = True
+
     def __init__(self, generator: Generator) -> None:
         self.generator = generator
         self.name = generator.name

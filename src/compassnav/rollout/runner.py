@@ -29,7 +29,7 @@ from enum import Enum
 from pydantic import Field
 
 from compassnav.config import StrictModel
-from compassnav.decision.apm import ActionProposalConfig, propose
+from compassnav.decision.apm import ActionProposalConfig, perceive
 from compassnav.decision.choice import Chooser, DecisionStep, DecisionView
 from compassnav.decision.controller import Execution, execute, replay
 from compassnav.decision.explore_map import ExploredMap, ExploredMapConfig
@@ -175,9 +175,7 @@ class EpisodeRunner:
                  oracle: EpisodeOracle, steps_used: int, apm: ActionProposalConfig) -> DecisionView:
         """Update the explored map with the frame, propose candidates (``apm`` resolved for
         the simulated agent), annotate them."""
-        sim = self.sim
-        explored.update(obs.depth, sim.camera, pose)
-        cands = propose(obs.depth, sim.camera, pose, explored, apm)
+        cands = perceive(obs.depth, self.sim.camera, pose, explored, apm)
         dists = oracle.annotate(cands, pose)
         return DecisionView(episode, step, pose, obs, explored, cands, dists, optimal_id(cands, dists), steps_used)
 

@@ -23,6 +23,7 @@ import numpy as np
 from compassnav.sim.config import EpisodeConfig, SimConfig
 from compassnav.sim.geodesic import DistanceFieldCache
 from compassnav.sim.navgrid import NavigableGrid
+from compassnav.sim.protocol import Simulator
 from compassnav.sim.types import GOAL_CATEGORIES, Episode, Pose, SceneObject, wrap_angle
 
 CATEGORY_TO_TASK_ID: dict[str, int] = {
@@ -278,6 +279,21 @@ def sample_iin_episodes(
     )
 
 
+def scene_episode(sim: Simulator, split: str, index: int, task: str, seed: int, config: EpisodeConfig,
+                  cache: DistanceFieldCache | None = None) -> Episode:
+    """The one episode sampled in scene ``index`` of ``split`` (loads that scene): what
+    ``compassnav decide --episode`` runs and what a server beside a simulator serves."""
+    if task not in ("objectnav", "iin"):
+        raise ValueError(f"unknown task {task!r}; expected objectnav or iin")
+    scenes = sim.scenes(split)
+    if not 0 <= index < len(scenes):
+        raise ValueError(f"split {split!r} has {len(scenes)} scenes; episode {index} asked for")
+    sim.load_scene(scenes[index])
+    sampler = sample_objectnav_episodes if task == "objectnav" else sample_iin_episodes
+    return sampler(scenes[index], sim.navgrid, sim.objects, 1, seed, config, cache=cache,
+                   success_distance=sim.success_distance)[0]
+
+
 __all__ = [
     "CATEGORY_TO_TASK_ID",
     "DEFAULT_SUCCESS_DISTANCE",
@@ -286,4 +302,5 @@ __all__ = [
     "facing_yaw",
     "sample_iin_episodes",
     "sample_objectnav_episodes",
+    "scene_episode",
 ]

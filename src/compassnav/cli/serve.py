@@ -1,0 +1,62 @@
+"""`compassnav serve`: the navigation server (FastAPI + uvicorn)."""
+
+from __future__ import annotations
+
+import ipaddress
+import os
+from pathlib import Path
+
+import typer
+
+from compassnav.cli.common import ConfigOption, OverrideOption, fail, user_errors
+
+LOOPBACK_NAMES = ("localhost",)
+
+
+def is_loopback(host: str) -> bool:
+    """Whether ``host`` binds only this machine (a non-loopback bind needs a token)."""
+    if host in LOOPBACK_NAMES:
+        return True
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return False  # a host name: it may resolve to anything
+
+
+@user_errors
+def serve(
+    policy: str = typer.Option("forward", help="random | forward | openai:URL[#MODEL] | local:DIR "
+                               "(oracle: only with --oracle-sim)"),
+    stop: str = typer.Option("never", help="Stop Agent: never | openai:URL[#MODEL] | local:DIR (oracle: --oracle-sim)"),
+    host: str = typer.Option("127.0.0.1", help="address to bind; anything but loopback needs a token"),
+    port: int = typer.Option(8080, min=0, max=65535, help="TCP port (0: any free port, printed on start)"),
+    token: str | None = typer.Option(None, help="bearer token clients must send (default: $COMPASSNAV_TOKEN)"),
+    oracle_sim: bool = typer.Option(False, "--oracle-sim", help="serve the embedded simulator's episodes with the "
+                                    "oracle's ground truth (tests, the simulated robot; never a real robot)"),
+    log_level: str = typer.Option("info", help="uvicorn log level"),
+    config: Path | None = ConfigOption,
+    override: list[str] = OverrideOption,
+) -> None:
+    """Serve the navigation policy over HTTP: POST /v1/sessions, POST /v1/sessions/{id}/step
+    (multipart rgb + 16-bit depth PNG + meta pose) -> the chosen action and its primitives."""
+    from compassnav.config import ConfigError, load_config
+    from compassnav.serve.config import TOKEN_ENV, ServeConfig
+
+    token = token if token is not None else os.environ.get(TOKEN_ENV) or None
+    if not is_loopback(host) and not token:
+        fail(f"refusing to bind {host} without a token: pass --token or set {TOKEN_ENV} (or bind 127.0.0.1)")
+    sets = [f"policy={policy}", f"stop={stop}", *(["oracle_sim=true"] if oracle_sim else [])]
+    try:
+        cfg = load_config(ServeConfig, config, [*override, *sets])
+    except ConfigError as exc:
+        fail(str(exc))
+    if cfg.needs_simulator() and not cfg.oracle_sim:
+        fail("the oracle policy and stop need --oracle-sim (a simulator beside the server): a real robot has no "
+             "ground truth")
+    import uvicorn
+
+    from compassnav.serve.app import create_app
+
+    app = create_app(cfg, token)
+    uvicorn.run(app, host=host, port=port, log_level=log_level, access_log=False,
+                timeout_keep_alive=30, limit_concurrency=cfg.limits.max_concurrent_steps * 16 + 16)

@@ -1,0 +1,101 @@
+"""The wire format of a robot's frames: RGB as JPEG or PNG, depth as a 16-bit PNG in
+millimetres (0 = no return), the convention of ROS depth cameras (``16UC1``).
+
+Decoding is defensive: the format is sniffed from the bytes (never from a client's
+file name or content type) and PIL reads the header's size and mode, checked against the
+limit and the session's camera *before* any pixel is decompressed, so a decompression bomb
+costs a few bytes of parsing; OpenCV then decodes the pixels (twice as fast as PIL at
+1920x1080). Every refusal is an :class:`ImageError` with a message for the client.
+"""
+
+from __future__ import annotations
+
+import io
+import warnings
+
+import cv2
+import numpy as np
+from PIL import Image
+
+MM_PER_M = 1000.0
+MAX_DEPTH_MM = 65535
+"""The largest depth a 16-bit PNG carries (65.535 m); farther returns are sent as 0."""
+
+RGB_FORMATS = ("JPEG", "PNG")
+PNG_COMPRESSION = 1
+"""zlib level of the PNGs we write: level 1 is ~3x faster than the default and ~10% larger."""
+
+
+class ImageError(ValueError):
+    """A frame the server cannot use (the message says why)."""
+
+
+def _open(data: bytes, what: str, formats: tuple[str, ...], size: tuple[int, int] | None,
+          max_pixels: int) -> Image.Image:
+    if not data:
+        raise ImageError(f"{what} is empty")
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("error", Image.DecompressionBombWarning)
+            img = Image.open(io.BytesIO(data), formats=list(formats))
+    except (OSError, SyntaxError, Image.DecompressionBombWarning, Image.DecompressionBombError) as exc:
+        raise ImageError(f"{what} is not a readable {' or '.join(formats)} image ({type(exc).__name__})") from None
+    w, h = img.size
+    if w * h > max_pixels:
+        raise ImageError(f"{what} is {w}x{h}: more than the server's {max_pixels} pixels")
+    if size is not None and (w, h) != size:
+        raise ImageError(f"{what} is {w}x{h}, the session's camera is {size[0]}x{size[1]}")
+    return img
+
+
+def _pixels(data: bytes, what: str, flags: int, size: tuple[int, int]) -> np.ndarray:
+    arr = cv2.imdecode(np.frombuffer(data, dtype=np.uint8), flags)
+    if arr is None or arr.shape[1::-1] != tuple(size):  # truncated or corrupt pixel data
+        raise ImageError(f"{what} could not be decoded (truncated or corrupt pixel data)")
+    return arr
+
+
+def decode_rgb(data: bytes, size: tuple[int, int] | None, max_pixels: int, what: str = "rgb") -> np.ndarray:
+    """(H, W, 3) uint8 from JPEG or PNG bytes (of exactly ``size`` = (width, height) if given)."""
+    img = _open(data, what, RGB_FORMATS, size, max_pixels)
+    if img.mode not in ("RGB", "L", "RGBA", "P"):
+        raise ImageError(f"{what} has mode {img.mode}; send 8-bit RGB")
+    bgr = _pixels(data, what, cv2.IMREAD_COLOR, img.size)
+    return cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
+
+
+def decode_depth(data: bytes, size: tuple[int, int], max_pixels: int) -> np.ndarray:
+    """(H, W) float32 metres (0 = no return) from a 16-bit PNG of millimetres."""
+    img = _open(data, "depth", ("PNG",), size, max_pixels)
+    if img.mode not in ("I;16", "I;16B", "I;16L"):
+        raise ImageError(f"depth has mode {img.mode}; send a 16-bit grayscale PNG of millimetres")
+    mm = _pixels(data, "depth", cv2.IMREAD_UNCHANGED, size)
+    if mm.dtype != np.uint16 or mm.ndim != 2:
+        raise ImageError("depth must be one channel of 16-bit millimetres")
+    return mm.astype(np.float32) / np.float32(MM_PER_M)
+
+
+def encode_rgb(rgb: np.ndarray, fmt: str = "PNG", quality: int = 90) -> bytes:
+    """JPEG or PNG bytes of an (H, W, 3) uint8 image."""
+    if fmt.upper() not in RGB_FORMATS:
+        raise ValueError(f"unknown image format {fmt!r}; expected one of {RGB_FORMATS}")
+    bgr = cv2.cvtColor(np.ascontiguousarray(rgb, dtype=np.uint8), cv2.COLOR_RGB2BGR)
+    if fmt.upper() == "JPEG":
+        return _encoded(".jpg", bgr, [cv2.IMWRITE_JPEG_QUALITY, int(quality)])
+    return _encoded(".png", bgr, [cv2.IMWRITE_PNG_COMPRESSION, PNG_COMPRESSION])
+
+
+def encode_depth(depth_m: np.ndarray) -> bytes:
+    """A 16-bit PNG of millimetres from z-depth in metres (0, NaN, inf and beyond 65.535 m
+    become 0 = no return)."""
+    d = np.asarray(depth_m, dtype=np.float64)
+    mm = np.where(np.isfinite(d) & (d > 0), np.rint(d * MM_PER_M), 0.0)
+    mm = np.where(mm > MAX_DEPTH_MM, 0.0, mm).astype(np.uint16)
+    return _encoded(".png", mm, [cv2.IMWRITE_PNG_COMPRESSION, PNG_COMPRESSION])
+
+
+def _encoded(ext: str, img: np.ndarray, params: list[int]) -> bytes:
+    ok, buf = cv2.imencode(ext, img, params)
+    if not ok:
+        raise ValueError(f"OpenCV could not encode a {img.shape} {img.dtype} image as {ext}")
+    return buf.tobytes()

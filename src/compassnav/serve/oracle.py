@@ -1,0 +1,76 @@
+"""The ground truth of a server started beside the simulator it serves (``oracle_sim``).
+
+Only for tests and the simulated robot loop: a session names one of the simulator's
+episodes (``oracle_episode``: scene ``index`` of ``split``, the episode ``compassnav
+decide`` runs), and every step is annotated with the oracle's distances, the goal distance
+and the instance mask rendered at the reported pose, so the oracle policy (the
+oracle-greedy rule of GenData and evaluation) and the oracle stop can run. A real robot
+has none of this; the server refuses ``oracle`` specs without ``oracle_sim``.
+"""
+
+from __future__ import annotations
+
+import threading
+from dataclasses import dataclass
+
+from compassnav.decision.greedy import GreedyPolicy
+from compassnav.decision.oracle import EpisodeOracle
+from compassnav.policy.navigator import GroundTruth
+from compassnav.rollout.oracle_agent import greedy_policy
+from compassnav.rollout.runner import EpisodeRunner, RolloutConfig
+from compassnav.serve.config import ServeConfig
+from compassnav.sim.episodes import scene_episode
+from compassnav.sim.geodesic import DistanceFieldCache
+from compassnav.sim.types import Episode, Pose
+
+
+@dataclass
+class EpisodeTruth:
+    """One session's episode on the simulator."""
+
+    episode: Episode
+    oracle: EpisodeOracle
+    greedy: GreedyPolicy | None  # the oracle policy's step rule (None: another policy)
+
+
+class SimOracle:
+    """The simulator beside the server (one; calls are serialised: a simulator is not
+    thread-safe)."""
+
+    def __init__(self, cfg: ServeConfig) -> None:
+        from compassnav.sim.factory import make_simulator  # noqa: PLC0415
+
+        self.cfg = cfg
+        self.sim = make_simulator(cfg.sim)
+        self.runner = EpisodeRunner(self.sim, RolloutConfig(apm=cfg.apm, explored_map=cfg.explored_map),
+                                    DistanceFieldCache())
+        self._lock = threading.Lock()
+
+    def close(self) -> None:
+        self.sim.close()
+
+    def episode(self, split: str, index: int, task: str) -> EpisodeTruth:
+        with self._lock:
+            ep = scene_episode(self.sim, split, index, task, self.cfg.seed, self.cfg.sim.episodes, self.runner.fields)
+            oracle = self.runner.oracle(ep)
+            greedy = greedy_policy(self.runner, oracle, self.cfg.greedy) if self.cfg.policy == "oracle" else None
+            return EpisodeTruth(ep, oracle, greedy)
+
+    def goal_image(self, truth: EpisodeTruth):
+        """An IIN episode's goal photo, as evaluation renders it."""
+        from compassnav.decision.goal_view import goal_photo  # noqa: PLC0415
+
+        pose = truth.episode.goal_image_pose
+        if pose is None:
+            raise ValueError(f"IIN episode {truth.episode.episode_id} has no goal image pose")
+        with self._lock:
+            self.sim.load_scene(truth.episode.scene_id)
+            return goal_photo(self.sim.render_at(pose), self.sim.camera, self.cfg.sim.episodes.goal_image_hfov_deg).rgb
+
+    def truth(self, t: EpisodeTruth, pose: Pose, candidates) -> GroundTruth:
+        """The oracle's view of one decision at ``pose``."""
+        with self._lock:
+            self.sim.load_scene(t.episode.scene_id)
+            instance = self.sim.render_at(pose).instance
+        return GroundTruth(t.oracle.annotate(candidates, pose), t.oracle.goal_distance(pose),
+                           self.sim.success_distance, instance, tuple(t.episode.goal_object_ids), t.oracle.annotate)
