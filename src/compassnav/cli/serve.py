@@ -50,9 +50,6 @@ def serve(
         cfg = load_config(ServeConfig, config, [*override, *sets])
     except ConfigError as exc:
         fail(str(exc))
-    if cfg.needs_simulator() and not cfg.oracle_sim:
-        fail("the oracle policy and stop need --oracle-sim (a simulator beside the server): a real robot has no "
-             "ground truth")
     import uvicorn
 
     from compassnav.serve.app import create_app

@@ -88,9 +88,6 @@ class Agents:
         self.cfg, self.metrics = cfg, metrics
         self.policy_spec = parse_spec(cfg.policy)
         self.stop_spec = parse_spec(cfg.stop, STOP_KINDS)
-        if cfg.needs_simulator() and not cfg.oracle_sim:
-            raise ValueError("the oracle policy and stop need the ground truth of a simulator: start the server "
-                             "with oracle_sim (beside the simulator it serves), never for a real robot")
         self._models: dict[str, SharedGenerator] = {}
         for i, spec in enumerate((self.policy_spec, self.stop_spec)):
             if spec.kind in MODEL_KINDS and str(spec) not in self._models:

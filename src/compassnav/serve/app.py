@@ -55,6 +55,9 @@ from compassnav.sim.types import Pose
 
 log = logging.getLogger("compassnav.serve")
 
+ORACLE_NEEDS_SIM = ("the oracle policy and stop need the ground truth of a simulator: start the server with "
+                    "oracle_sim (beside the simulator it serves), never for a real robot")
+
 META_MAX_BYTES = 64 * 1024
 """The step's ``meta`` part is a few dozen bytes of JSON; more is refused."""
 
@@ -100,6 +103,8 @@ class StepGate:
 def create_app(cfg: ServeConfig, token: str | None = None, cache_dir: Path | None = None) -> FastAPI:
     """The server app. ``token``: required as ``Authorization: Bearer <token>`` on every
     route but ``/healthz`` (None: no auth, for loopback only; the CLI enforces that)."""
+    if cfg.needs_simulator() and not cfg.oracle_sim:
+        raise ValueError(ORACLE_NEEDS_SIM)
     metrics = ServerMetrics()
     limits = cfg.limits
     store = SessionStore(limits.max_sessions, limits.session_ttl_s)
