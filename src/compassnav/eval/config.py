@@ -10,15 +10,15 @@ from __future__ import annotations
 
 from typing import Literal
 
-from pydantic import Field, field_validator
+from pydantic import Field
 
 from compassnav.config import StrictModel
 from compassnav.decision.config import GreedyPolicyConfig
-from compassnav.policy.rules import EpisodeRules
 from compassnav.policy.history import HISTORY_TEMPLATE_VERSION, HistoryConfig
 from compassnav.policy.local import LocalConfig
 from compassnav.policy.openai import OpenAIConfig
-from compassnav.policy.spec import POLICY_KINDS, STOP_KINDS, parse_spec
+from compassnav.policy.rules import EpisodeRules
+from compassnav.policy.spec import PolicySpec, StopSpec
 from compassnav.policy.stop import MIN_GOAL_PIXELS
 from compassnav.rollout.runner import RolloutConfig
 from compassnav.sim.config import SimConfig
@@ -42,8 +42,8 @@ class EvalConfig(StrictModel):
     scene_offset: int = Field(0, ge=0, description="first scene index of the split")
     episodes_file: str | None = Field(None, description="habitat-style json.gz episodes (their scenes must be in `split`)")
     seed: int = Field(0, ge=0, description="episode sampling and random-policy seed")
-    policy: str = Field("oracle", description="oracle | random | forward | openai:URL[#MODEL] | local:DIR")
-    stop: str = Field("oracle", description="oracle | never | openai:URL[#MODEL] | local:DIR")
+    policy: PolicySpec = Field("oracle", description="oracle | random | forward | openai:URL[#MODEL] | local:DIR")
+    stop: StopSpec = Field("oracle", description="oracle | never | openai:URL[#MODEL] | local:DIR")
     openai: OpenAIConfig = OpenAIConfig()
     local: LocalConfig | None = Field(None, description="local checkpoint settings (path comes from the spec)")
     min_goal_pixels: int = Field(MIN_GOAL_PIXELS, ge=1, description="oracle stop: goal pixels that make it visible")
@@ -55,13 +55,3 @@ class EvalConfig(StrictModel):
     greedy: GreedyPolicyConfig = Field(
         GreedyPolicyConfig(), description="the oracle policy's step rule on live episodes (decision.greedy, as GenData)")
     artifacts: ArtifactConfig = ArtifactConfig()
-
-    @field_validator("policy")
-    @classmethod
-    def _policy_spec(cls, v: str) -> str:
-        return str(parse_spec(v, POLICY_KINDS))
-
-    @field_validator("stop")
-    @classmethod
-    def _stop_spec(cls, v: str) -> str:
-        return str(parse_spec(v, STOP_KINDS))

@@ -9,6 +9,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Annotated
+
+from pydantic import AfterValidator
 
 from compassnav.policy.base import Policy
 from compassnav.policy.stop import StopAgent
@@ -46,6 +49,13 @@ def parse_spec(text: str, kinds: tuple[str, ...] = POLICY_KINDS) -> Spec:
     if sep:
         raise ValueError(f"spec {text!r}: {kind} takes no argument")
     return Spec(kind)
+
+
+PolicySpec = Annotated[str, AfterValidator(lambda v: str(parse_spec(v, POLICY_KINDS)))]
+"""A config field holding a navigation policy spec (checked and normalised)."""
+
+StopSpec = Annotated[str, AfterValidator(lambda v: str(parse_spec(v, STOP_KINDS)))]
+"""A config field holding a Stop Agent spec (checked and normalised)."""
 
 
 def make_generator(spec: Spec, openai_cfg, local_cfg, cache_path: Path):

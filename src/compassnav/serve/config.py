@@ -9,7 +9,7 @@ never written anywhere.
 
 from __future__ import annotations
 
-from pydantic import Field, field_validator
+from pydantic import Field
 
 from compassnav.config import StrictModel
 from compassnav.decision.config import ActionProposalConfig, ExploredMapConfig, GreedyPolicyConfig
@@ -17,7 +17,7 @@ from compassnav.policy.history import HistoryConfig
 from compassnav.policy.local import LocalConfig
 from compassnav.policy.openai import OpenAIConfig
 from compassnav.policy.rules import EpisodeRules
-from compassnav.policy.spec import POLICY_KINDS, STOP_KINDS, parse_spec
+from compassnav.policy.spec import PolicySpec, StopSpec
 from compassnav.policy.stop import MIN_GOAL_PIXELS
 from compassnav.sim.config import SimConfig
 
@@ -48,9 +48,9 @@ class LimitsConfig(StrictModel):
 class ServeConfig(StrictModel):
     """The navigation server: who decides, under which rules, for which camera."""
 
-    policy: str = Field("forward", description="random | forward | openai:URL[#MODEL] | local:DIR; oracle only "
+    policy: PolicySpec = Field("forward", description="random | forward | openai:URL[#MODEL] | local:DIR; oracle only "
                         "beside a simulator (oracle_sim)")
-    stop: str = Field("never", description="never | openai:URL[#MODEL] | local:DIR; oracle only beside a simulator")
+    stop: StopSpec = Field("never", description="never | openai:URL[#MODEL] | local:DIR; oracle only beside a simulator")
     seed: int = Field(0, ge=0, description="random policy seed (reseeded per session id)")
     openai: OpenAIConfig = Field(OpenAIConfig(cache=False), description="endpoint settings of openai: specs (no answer "
                                  "cache by default: a robot's frames never repeat)")
@@ -67,16 +67,6 @@ class ServeConfig(StrictModel):
     greedy: GreedyPolicyConfig = Field(GreedyPolicyConfig(), description="the oracle policy's step rule (as GenData)")
     min_goal_pixels: int = Field(MIN_GOAL_PIXELS, ge=1, description="oracle stop: goal pixels that make it visible")
     limits: LimitsConfig = LimitsConfig()
-
-    @field_validator("policy")
-    @classmethod
-    def _policy_spec(cls, v: str) -> str:
-        return str(parse_spec(v, POLICY_KINDS))
-
-    @field_validator("stop")
-    @classmethod
-    def _stop_spec(cls, v: str) -> str:
-        return str(parse_spec(v, STOP_KINDS))
 
     def needs_simulator(self) -> bool:
         return "oracle" in (self.policy, self.stop)
