@@ -1,4 +1,4 @@
-"""The server client's own logic: image codecs, the error shape, 503 retries. The HTTP
+"""The server client's own logic: the error shape, 503 retries. The HTTP
 exchanges here use httpx's MockTransport to produce the server's error replies; the
 client against the real server is covered by the end-to-end tests."""
 
@@ -8,30 +8,7 @@ import httpx
 import numpy as np
 import pytest
 
-from compassnav.serve.client import (
-    ServerClient,
-    ServerError,
-    decode_depth_png,
-    decode_rgb,
-    encode_depth_png,
-    encode_rgb,
-)
-
-
-def test_depth_survives_the_png_in_millimetres_and_bad_values_read_as_no_return() -> None:
-    depth = np.array([[0.0, 1.2344, 65.535], [70.0, np.nan, -1.0]], dtype=np.float32)
-    back = decode_depth_png(encode_depth_png(depth))
-    np.testing.assert_allclose(back, [[0.0, 1.234, 65.535], [0.0, 0.0, 0.0]], atol=1e-6)
-    assert back.dtype == np.float32
-
-
-def test_rgb_survives_png_exactly_and_jpeg_closely() -> None:
-    rgb = np.zeros((16, 24, 3), np.uint8)
-    rgb[:, :12] = (200, 30, 10)
-    np.testing.assert_array_equal(decode_rgb(encode_rgb(rgb, "png")), rgb)
-    assert np.abs(decode_rgb(encode_rgb(rgb, "jpeg")).astype(int) - rgb).mean() < 4.0
-    with pytest.raises(ValueError, match="HxWx3 uint8"):
-        encode_rgb(rgb[:, :, 0])
+from compassnav.serve.client import ServerClient, ServerError
 
 
 def _client(handler, **kwargs) -> ServerClient:

@@ -12,9 +12,10 @@ import httpx
 import numpy as np
 import pytest
 
-from compassnav.serve.client import ServerClient, ServerError, encode_depth_png, encode_rgb
+from compassnav.serve.client import ServerClient, ServerError
 from compassnav.serve.http_robot import HttpRobot
 from compassnav.serve.http_sim_robot import HttpSimRobot, HttpSimRobotConfig
+from compassnav.serve.images import encode_depth, encode_rgb
 from compassnav.serve.motion import MotionPlan, Phase
 from compassnav.serve.relay import STALE, Relay
 from compassnav.serve.relay_config import HttpRobotConfig, RelayConfig
@@ -67,11 +68,11 @@ def test_the_relay_drives_a_simulated_http_robot(relay_side: HttpRobot, base: Si
 def test_a_frame_with_mismatched_parts_is_refused(relay_side: HttpRobot) -> None:
     rgb = np.zeros((20, 30, 3), np.uint8)
     depth = np.ones((10, 30), np.float32)
-    files = {"rgb": ("rgb.png", encode_rgb(rgb, "png"), "image/png"),
-             "depth": ("depth.png", encode_depth_png(depth), "image/png")}
+    files = {"rgb": ("rgb.png", encode_rgb(rgb, "PNG"), "image/png"),
+             "depth": ("depth.png", encode_depth(depth), "image/png")}
     resp = httpx.post(f"http://127.0.0.1:{relay_side.port}/frame", files=files)
-    assert resp.status_code == 400 and "differ in size" in resp.text
-    files["depth"] = ("depth.png", encode_rgb(rgb, "png"), "image/png")  # 8-bit colour, not 16-bit depth
+    assert resp.status_code == 400 and "depth is 30x10" in resp.text
+    files["depth"] = ("depth.png", encode_rgb(rgb, "PNG"), "image/png")  # 8-bit colour, not 16-bit depth
     resp = httpx.post(f"http://127.0.0.1:{relay_side.port}/frame", files=files)
     assert resp.status_code == 400 and "16-bit" in resp.text
     assert relay_side.latest_frame() is None

@@ -150,8 +150,11 @@ def test_stale_odometry_makes_the_bridge_publish_a_zero_twist() -> None:
         with RosRobot(cfg) as robot:
             wait_until(lambda: listener.node.count_publishers(STALE_CMD) > 0
                        and robot.node.count_publishers(STALE_ODOM) > 0, TOPIC_WAIT_S, "discovery")
-            listener.odom.publish(Odometry())
-            wait_until(lambda: robot.latest_odom() is not None, TOPIC_WAIT_S, "the odometry message")
+            def heard() -> bool:  # published until heard: one message may precede the match
+                listener.odom.publish(Odometry())
+                return robot.latest_odom() is not None
+
+            wait_until(heard, TOPIC_WAIT_S, "the odometry message", poll_s=0.05)
             robot.send_velocity(0.2, 0.0)
             wait_until(lambda: (0.2, 0.0) in listener.twists, TOPIC_WAIT_S, "the forward command")
             wait_until(lambda: listener.twists[-1] == (0.0, 0.0), 5.0, "the watchdog's zero Twist")

@@ -6,8 +6,7 @@ the chosen action and its primitives). A JSON error from the server
 (``{"error": {"code", "message"}}``) becomes a :class:`ServerError` carrying the server's
 own message; a saturated server (503) is retried with backoff, honouring ``Retry-After``.
 
-The image codecs at the bottom are private to the robot side until the server's
-``serve/images.py`` is merged (then both sides use that one).
+Frames go on the wire in the server's own format (:mod:`compassnav.serve.images`).
 """
 
 from __future__ import annotations
@@ -19,16 +18,14 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
-import cv2
 import httpx
 import numpy as np
+
+from compassnav.serve.images import encode_depth, encode_rgb
 
 API = "/v1"
 RETRY_STATUS = 503
 """The status a saturated server answers; the request is retried."""
-DEPTH_MM_PER_M = 1000.0
-DEPTH_MAX_MM = 65535
-"""A 16-bit PNG holds millimetres up to 65.535 m; farther (and invalid) reads as 0, no return."""
 
 
 class ServerError(RuntimeError):
@@ -117,8 +114,8 @@ class ServerClient:
              rgb_format: str = "jpeg") -> StepReply:
         """``POST /v1/sessions/{id}/step`` with the frame, its depth (metres) and the pose."""
         files = {
-            "rgb": (f"rgb.{rgb_format}", encode_rgb(rgb, rgb_format), f"image/{rgb_format}"),
-            "depth": ("depth.png", encode_depth_png(depth_m), "image/png"),
+            "rgb": (f"rgb.{rgb_format}", encode_rgb(rgb, rgb_format.upper()), f"image/{rgb_format}"),
+            "depth": ("depth.png", encode_depth(depth_m), "image/png"),
         }
         meta = {"meta": json.dumps({"pose": [float(v) for v in pose], "return_image": False})}  # a form field
         data = self._request("POST", f"{API}/sessions/{session_id}/step", files=files, data=meta).json()
@@ -171,45 +168,3 @@ def _error(method: str, path: str, resp: httpx.Response) -> ServerError:
         pass  # not the server's JSON error shape: keep the raw text
     return ServerError(f"{method} {path}: HTTP {resp.status_code} {code or ''}: {message}".replace("  ", " "),
                        status=resp.status_code, code=code)
-
-
-# -- image codecs (until serve/images.py is merged) -------------------------------------------
-def encode_rgb(rgb: np.ndarray, fmt: str = "jpeg", quality: int = 90) -> bytes:
-    """An HxWx3 uint8 RGB image as JPEG or PNG bytes."""
-    if rgb.dtype != np.uint8 or rgb.ndim != 3 or rgb.shape[2] != 3:
-        raise ValueError(f"rgb must be HxWx3 uint8, got {rgb.shape} {rgb.dtype}")
-    ext, params = {"jpeg": (".jpg", [cv2.IMWRITE_JPEG_QUALITY, quality]), "png": (".png", [])}[fmt]
-    ok, buf = cv2.imencode(ext, cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR), params)
-    if not ok:
-        raise ValueError(f"could not encode a {rgb.shape} image as {fmt}")
-    return buf.tobytes()
-
-
-def encode_depth_png(depth_m: np.ndarray) -> bytes:
-    """Depth in metres as a 16-bit PNG of millimetres (0 = no return; beyond 65.535 m,
-    negative or not finite: 0)."""
-    if depth_m.ndim != 2:
-        raise ValueError(f"depth must be HxW, got {depth_m.shape}")
-    mm = np.nan_to_num(np.asarray(depth_m, dtype=np.float64) * DEPTH_MM_PER_M, nan=0.0, posinf=0.0, neginf=0.0)
-    mm = np.rint(mm)
-    mm[(mm < 0) | (mm > DEPTH_MAX_MM)] = 0
-    ok, buf = cv2.imencode(".png", mm.astype(np.uint16))
-    if not ok:
-        raise ValueError(f"could not encode a {depth_m.shape} depth image")
-    return buf.tobytes()
-
-
-def decode_rgb(data: bytes) -> np.ndarray:
-    """JPEG or PNG bytes as an HxWx3 uint8 RGB image."""
-    img = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR)
-    if img is None:
-        raise ValueError("the rgb part is not a decodable JPEG/PNG image")
-    return cv2.cvtColor(img, cv2.COLOR_BGR2RGB)
-
-
-def decode_depth_png(data: bytes) -> np.ndarray:
-    """A 16-bit millimetre PNG as float32 metres (0 = no return)."""
-    img = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_UNCHANGED)
-    if img is None or img.dtype != np.uint16 or img.ndim != 2:
-        raise ValueError("the depth part is not a single-channel 16-bit PNG")
-    return (img.astype(np.float32) / np.float32(DEPTH_MM_PER_M)).astype(np.float32)

@@ -29,7 +29,7 @@ import numpy as np
 from fastapi import FastAPI, File, Form, HTTPException, UploadFile
 from pydantic import BaseModel, Field
 
-from compassnav.serve.client import decode_depth_png, decode_rgb
+from compassnav.serve.images import decode_depth, decode_rgb
 from compassnav.serve.relay_config import HttpRobotConfig
 from compassnav.serve.robot import Frame, Odom
 from compassnav.sim.types import Pose
@@ -158,15 +158,13 @@ class HttpRobot:
         def frame(rgb: UploadFile = File(...), depth: UploadFile = File(...),  # noqa: B008
                   meta: str | None = Form(None)) -> dict[str, bool]:
             now = time.monotonic()
-            try:
-                image = decode_rgb(rgb.file.read())
-                depth_m = decode_depth_png(depth.file.read())
+            limit = self.config.max_image_pixels
+            try:  # ImageError and a bad meta are ValueErrors with a message for the robot
+                image = decode_rgb(rgb.file.read(), None, limit)
+                depth_m = decode_depth(depth.file.read(), (image.shape[1], image.shape[0]), limit)
                 pose = _meta_pose(meta)
             except ValueError as exc:
                 raise HTTPException(status_code=400, detail=str(exc)) from exc
-            if image.shape[:2] != depth_m.shape:
-                raise HTTPException(status_code=400, detail=f"rgb {image.shape[1]}x{image.shape[0]} and depth "
-                                    f"{depth_m.shape[1]}x{depth_m.shape[0]} differ in size")
             with self._lock:
                 self._frame = Frame(image, depth_m, now)
                 self._want_frame = False

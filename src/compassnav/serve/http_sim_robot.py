@@ -18,7 +18,7 @@ import httpx
 from pydantic import Field
 
 from compassnav.config import StrictModel
-from compassnav.serve.client import encode_depth_png, encode_rgb
+from compassnav.serve.images import encode_depth, encode_rgb
 from compassnav.serve.sim_base import SimBase
 
 
@@ -72,8 +72,8 @@ class HttpSimRobot:
     def _send_frame(self, http: httpx.Client) -> None:
         obs = self.base.render()
         fmt = self.config.rgb_format
-        files = {"rgb": (f"rgb.{fmt}", encode_rgb(obs.rgb, fmt), f"image/{fmt}"),
-                 "depth": ("depth.png", encode_depth_png(obs.depth), "image/png")}
+        files = {"rgb": (f"rgb.{fmt}", encode_rgb(obs.rgb, fmt.upper()), f"image/{fmt}"),
+                 "depth": ("depth.png", encode_depth(obs.depth), "image/png")}
         self._post(http, "/frame", files=files, data={"meta": json.dumps({"pose": self.base.pose.to_list()})})
         self.frames_sent += 1
 

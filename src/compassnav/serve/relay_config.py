@@ -55,6 +55,8 @@ class HttpRobotConfig(StrictModel):
 
     host: str = Field("127.0.0.1", description="address the relay listens on for the robot")
     port: int = Field(8765, ge=0, le=65535, description="port the relay listens on (0: any free one)")
+    max_image_pixels: int = Field(3840 * 2160, ge=256, description="largest frame (width x height) accepted; "
+                                  "the header is checked before decompression")
     close_grace_s: float = Field(2.0, ge=0.0, description="on close, how long the relay keeps listening until "
                                  "the robot has polled once more and heard that navigation is done, s")
 

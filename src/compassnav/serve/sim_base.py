@@ -2,8 +2,9 @@
 :class:`~compassnav.serve.ros.sim_robot.SimRobot` (ROS 2) and
 :class:`~compassnav.serve.http_sim_robot.HttpSimRobot` (plain HTTP) put on the wire.
 
-It loads one episode (the one ``compassnav decide --split S --episode I --seed K`` runs:
-scene ``I`` of split ``S``, the first episode sampled there with seed ``K``), stands at its
+It loads one ObjectNav episode (:func:`~compassnav.sim.episodes.scene_episode`: the one
+``compassnav decide --split S --episode I --seed K`` runs and a server beside a simulator
+serves as ``oracle_episode``), stands at its
 start, integrates velocity commands like a differential-drive base (yaw by the turn rate;
 position through the simulator's collision-aware kinematics, which stop or slide at
 walls), renders RGB-D at its pose, and measures the distance to the goal with the
@@ -20,24 +21,10 @@ import threading
 
 from compassnav.rollout import EpisodeRunner
 from compassnav.sim.config import SimConfig
-from compassnav.sim.episodes import sample_objectnav_episodes
+from compassnav.sim.episodes import scene_episode
 from compassnav.sim.factory import make_simulator
 from compassnav.sim.geodesic import DistanceFieldCache
-from compassnav.sim.protocol import Simulator
-from compassnav.sim.types import Episode, Observation, Pose, wrap_angle
-
-
-def load_episode(sim: Simulator, sim_config: SimConfig, split: str, index: int, seed: int,
-                 cache: DistanceFieldCache) -> Episode:
-    """The ObjectNav episode ``compassnav decide --split split --episode index --seed seed``
-    runs (scene ``index`` of the split, the first episode sampled there); loads its scene."""
-    scenes = sim.scenes(split)
-    if index >= len(scenes):
-        raise ValueError(f"episode {index} is out of range: split {split!r} has {len(scenes)} scenes")
-    scene_id = scenes[index]
-    sim.load_scene(scene_id)
-    return sample_objectnav_episodes(scene_id, sim.navgrid, sim.objects, 1, seed, sim_config.episodes,
-                                     cache=cache, success_distance=sim.success_distance)[0]
+from compassnav.sim.types import Observation, Pose, wrap_angle
 
 
 class SimBase:
@@ -48,7 +35,7 @@ class SimBase:
         self.sim_config = sim_config if sim_config is not None else SimConfig()
         self.sim = make_simulator(self.sim_config)
         cache = DistanceFieldCache()
-        self.episode = load_episode(self.sim, self.sim_config, split, episode, seed, cache)
+        self.episode = scene_episode(self.sim, split, episode, "objectnav", seed, self.sim_config.episodes, cache)
         self._oracle = EpisodeRunner(self.sim, fields=cache).oracle(self.episode)
         self.sim.reset_to(self.episode.scene_id, self.episode.start)
         self._pose = self.episode.start
