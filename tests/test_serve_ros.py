@@ -175,3 +175,28 @@ def test_no_fresh_frame_stops_the_robot_and_fails_clearly() -> None:
             assert set(listener.twists) == {(0.0, 0.0)}
     finally:
         listener.close()
+
+
+def test_an_unusable_image_stream_is_refused_and_the_bridge_keeps_listening() -> None:
+    listener = _CmdListener()
+    rgb_topic, depth_topic = "/stale_test/rgb", "/stale_test/depth"
+    rgb_pub = listener.node.create_publisher(Image, rgb_topic, 10)
+    depth_pub = listener.node.create_publisher(Image, depth_topic, 10)
+    bad = Image(height=1, width=1, encoding="yuv422", step=2, data=b"\0\0")
+    good = Image(height=1, width=1, encoding="rgb8", step=3, data=b"\1\2\3")
+    depth = Image(height=1, width=1, encoding="32FC1", step=4, data=np.float32(1.5).tobytes())
+    try:
+        with RosRobot(RosBridgeConfig(rgb_topic=rgb_topic, depth_topic=depth_topic, odom_topic=STALE_ODOM,
+                                      cmd_vel_topic=STALE_CMD)) as robot:
+            def received(msg: Image) -> bool:
+                rgb_pub.publish(msg)
+                depth_pub.publish(depth)
+                return robot.latest_frame() is not None
+
+            with pytest.raises(AssertionError, match="timed out"):
+                wait_until(lambda: received(bad), 1.0, "a frame", poll_s=0.05)
+            wait_until(lambda: received(good), TOPIC_WAIT_S, "a frame after the bad ones", poll_s=0.05)
+            assert robot.latest_frame().rgb.tolist() == [[[1, 2, 3]]]
+            assert robot.latest_frame().depth.tolist() == [[1.5]]
+    finally:
+        listener.close()

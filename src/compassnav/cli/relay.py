@@ -38,6 +38,7 @@ def relay(
     server: str | None = typer.Option(None, help="the navigation server's URL (default: the config's server.url)"),
     instruction: str | None = typer.Option(None, help='the task in words, e.g. "find the chair"'),
     goal: str | None = typer.Option(None, help="the goal category (default: the server reads it from --instruction)"),
+    goal_image: Path | None = typer.Option(None, help="IIN (--set task=iin): the goal photo, JPEG or PNG"),  # noqa: B008
     robot: str = typer.Option("ros", help="ros (a ROS 2 node) or http (a plain HTTP robot calls the relay)"),
     token: str | None = typer.Option(None, envvar="COMPASSNAV_TOKEN", help="the server's bearer token"),
     port: int | None = typer.Option(None, help="http robot: the port the relay listens on (default: http.port)"),
@@ -59,6 +60,7 @@ def relay(
     kind = _robot_kind(robot)
     if instruction is None and goal is None:
         fail("give --instruction (e.g. \"find the chair\") or --goal")
+    photo = goal_image.read_bytes() if goal_image is not None else None
     try:
         cfg = load_config(RelayConfig, config, override)
     except ConfigError as exc:
@@ -87,7 +89,7 @@ def relay(
         if kind == "http":
             typer.echo(f"waiting for the robot on http://{cfg.http.host}:{bot.port}", err=True)
         try:
-            result = Relay(bot, client, cfg).run(instruction, goal, _oracle_episode(oracle_episode), show)
+            result = Relay(bot, client, cfg).run(instruction, goal, _oracle_episode(oracle_episode), show, photo)
         except (ServerError, RelayError) as exc:
             fail(str(exc), code=RELAY_FAILED)
     summary = {"reason": result.reason, "goal": result.session.goal, "decisions": len(result.decisions)}

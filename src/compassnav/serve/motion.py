@@ -164,22 +164,21 @@ class MotionController:
             return self._finish(Phase.TIMEOUT)
         if self.phase == Phase.TURN:
             error = self._plan.turn - self._turned
-            if abs(error) < cfg.yaw_tolerance:
-                self._enter(Phase.DRIVE, pose, now)
-                return self.update(pose, now) if not self.phase.final else STOP
-            if self._stalled(abs(error), cfg.progress_yaw, now):
-                return self._finish(Phase.BLOCKED)
-            want = Command(0.0, _approach(error, cfg.angular_gain, cfg.max_angular, cfg.max_angular_accel,
-                                          cfg.min_angular))
-        else:
-            error = self._distance_left(pose)
-            if error < cfg.distance_tolerance:
-                return self._finish(Phase.DONE)
-            if self._stalled(error, cfg.progress_distance, now):
-                return self._finish(Phase.BLOCKED)
-            hold = _clamp(cfg.heading_gain * wrap_angle(self._heading - pose.yaw), cfg.max_angular)
-            want = Command(_approach(error, cfg.linear_gain, cfg.max_linear, cfg.max_linear_accel, cfg.min_linear),
-                           hold)
+            if abs(error) >= cfg.yaw_tolerance:
+                if self._stalled(abs(error), cfg.progress_yaw, now):
+                    return self._finish(Phase.BLOCKED)
+                turn = _approach(error, cfg.angular_gain, cfg.max_angular, cfg.max_angular_accel, cfg.min_angular)
+                return self._limit(Command(0.0, turn), dt)
+            self._enter(Phase.DRIVE, pose, now)  # turned: drive from here, on this tick
+            if self.phase.final:
+                return self._finish(self.phase)
+        error = self._distance_left(pose)
+        if error < cfg.distance_tolerance:
+            return self._finish(Phase.DONE)
+        if self._stalled(error, cfg.progress_distance, now):
+            return self._finish(Phase.BLOCKED)
+        hold = _clamp(cfg.heading_gain * wrap_angle(self._heading - pose.yaw), cfg.max_angular)
+        want = Command(_approach(error, cfg.linear_gain, cfg.max_linear, cfg.max_linear_accel, cfg.min_linear), hold)
         return self._limit(want, dt)
 
     # -- internals -------------------------------------------------------------------------

@@ -69,14 +69,16 @@ class Relay:
 
     def run(self, instruction: str | None = None, goal: str | None = None,
             oracle_episode: dict[str, Any] | None = None,
-            on_decision: Callable[[Decision], None] | None = None) -> RelayResult:
-        """One navigation task from the robot's current pose until STOP or ``max_decisions``."""
+            on_decision: Callable[[Decision], None] | None = None, goal_image: bytes | None = None) -> RelayResult:
+        """One navigation task from the robot's current pose until STOP or ``max_decisions``
+        (``goal_image``: an IIN task's goal photo, JPEG or PNG bytes)."""
         cfg = self.config
         self.robot.stop()
         try:
             first, _ = self.wait_for_sensors(since=-math.inf, wait_s=cfg.connect_wait_s)
             session = self.client.create_session(cfg.task, instruction=instruction, goal=goal,
-                                                 camera=self._camera(first), oracle_episode=oracle_episode)
+                                                 camera=self._camera(first), goal_image=goal_image,
+                                                 oracle_episode=oracle_episode)
             log.info("session %s: goal %r", session.session_id, session.goal)
             try:
                 result = self._loop(session, on_decision)

@@ -44,6 +44,8 @@ log = logging.getLogger(__name__)
 
 CMD_QUEUE_DEPTH = 10
 """Twist publisher history: commands are not worth queueing beyond a few."""
+REFUSAL_LOG_PERIOD_S = 5.0
+"""An unusable stream is reported at most this often (not at its 30 Hz)."""
 STATUS_QOS = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL, reliability=ReliabilityPolicy.RELIABLE)
 """The end-of-navigation status is latched, so a node that subscribes late still hears it."""
 
@@ -132,14 +134,25 @@ class RosRobot:
 
     # -- callbacks -------------------------------------------------------------------------
     def _on_rgb(self, msg: Image | CompressedImage) -> None:
-        rgb = compressed_to_rgb(msg) if isinstance(msg, CompressedImage) else image_to_rgb(msg)
+        try:
+            rgb = compressed_to_rgb(msg) if isinstance(msg, CompressedImage) else image_to_rgb(msg)
+        except ValueError as exc:  # an unusable message: said loudly, and the frame goes stale
+            self._refuse("rgb", exc)
+            return
         with self._lock:
             self._rgb = (rgb, time.monotonic())
 
     def _on_depth(self, msg: Image) -> None:
-        depth = image_to_depth(msg)
+        try:
+            depth = image_to_depth(msg)
+        except ValueError as exc:
+            self._refuse("depth", exc)
+            return
         with self._lock:
             self._depth = (depth, time.monotonic())
+
+    def _refuse(self, what: str, exc: ValueError) -> None:
+        self.node.get_logger().error(f"{what} message refused: {exc}", throttle_duration_sec=REFUSAL_LOG_PERIOD_S)
 
     def _on_odom(self, msg: Odometry) -> None:
         odom = Odom(odometry_pose(msg), time.monotonic())
