@@ -61,6 +61,7 @@ def relay(
     if instruction is None and goal is None:
         fail("give --instruction (e.g. \"find the chair\") or --goal")
     photo = goal_image.read_bytes() if goal_image is not None else None
+    episode_ref = _oracle_episode(oracle_episode)
     try:
         cfg = load_config(RelayConfig, config, override)
     except ConfigError as exc:
@@ -89,7 +90,7 @@ def relay(
         if kind == "http":
             typer.echo(f"waiting for the robot on http://{cfg.http.host}:{bot.port}", err=True)
         try:
-            result = Relay(bot, client, cfg).run(instruction, goal, _oracle_episode(oracle_episode), show, photo)
+            result = Relay(bot, client, cfg).run(instruction, goal, episode_ref, show, photo)
         except (ServerError, RelayError) as exc:
             fail(str(exc), code=RELAY_FAILED)
     summary = {"reason": result.reason, "goal": result.session.goal, "decisions": len(result.decisions)}
