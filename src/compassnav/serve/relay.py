@@ -55,9 +55,10 @@ class RelayResult:
 
 class Relay:
     """Drives ``robot`` with ``client``'s decisions. ``clock`` / ``sleep`` are injectable for
-    tests; both default to real monotonic time."""
+    tests; both default to real monotonic time. :meth:`execute` and :meth:`wait_for_sensors`
+    need no server (``client`` None): one action on a robot, or its sensors' freshness."""
 
-    def __init__(self, robot: Robot, client: ServerClient, config: RelayConfig | None = None,
+    def __init__(self, robot: Robot, client: ServerClient | None, config: RelayConfig | None = None,
                  clock: Callable[[], float] = time.monotonic, sleep: Callable[[float], None] = time.sleep) -> None:
         self.robot = robot
         self.client = client
@@ -73,6 +74,8 @@ class Relay:
         """One navigation task from the robot's current pose until STOP or ``max_decisions``
         (``goal_image``: an IIN task's goal photo, JPEG or PNG bytes)."""
         cfg = self.config
+        if self.client is None:
+            raise ValueError("Relay.run needs a ServerClient")
         self.robot.stop()
         try:
             first, _ = self.wait_for_sensors(since=-math.inf, wait_s=cfg.connect_wait_s)
