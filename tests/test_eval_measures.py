@@ -16,9 +16,9 @@ from compassnav.eval.chooser import EvalChooser
 from compassnav.eval.config import ArtifactConfig
 from compassnav.eval.logs import StepLog
 from compassnav.eval.measures import EvalTally, eval_measures, outcome_label
-from compassnav.policy.rules import EpisodeRules
 from compassnav.policy import PolicyInput, PolicyOutput, StopAnswer, StopInput
 from compassnav.policy.history import History, HistoryConfig
+from compassnav.policy.rules import EpisodeRules
 from compassnav.rollout import EpisodeRunner, Outcome, RolloutConfig
 from compassnav.sim.config import SimConfig
 from compassnav.sim.types import Episode, Pose
