@@ -45,6 +45,15 @@ class LimitsConfig(StrictModel):
     max_goal_chars: int = Field(200, ge=1, le=10_000, description="longest goal or instruction text")
 
 
+class ServeOpenAIConfig(OpenAIConfig):
+    """The endpoint settings of a server: as evaluation's, but without the answer cache by
+    default (a robot's frames never repeat, and one that stands still must be asked anew).
+    A subclass, not ``OpenAIConfig(cache=False)`` as the field's default: any ``openai.*``
+    override builds the section anew from its class defaults, which turned the cache on."""
+
+    cache: bool = Field(False, description="reuse the answer of an identical earlier request (off on a server)")
+
+
 class ServeConfig(StrictModel):
     """The navigation server: who decides, under which rules, for which camera."""
 
@@ -52,8 +61,8 @@ class ServeConfig(StrictModel):
                         "beside a simulator (oracle_sim)")
     stop: str = Field("never", description="never | openai:URL[#MODEL] | local:DIR; oracle only beside a simulator")
     seed: int = Field(0, ge=0, description="random policy seed (reseeded per session id)")
-    openai: OpenAIConfig = Field(OpenAIConfig(cache=False), description="endpoint settings of openai: specs (no answer "
-                                 "cache by default: a robot's frames never repeat)")
+    openai: ServeOpenAIConfig = Field(ServeOpenAIConfig(), description="endpoint settings of openai: specs (no answer "
+                                      "cache by default: a robot's frames never repeat)")
     local: LocalConfig | None = Field(None, description="local checkpoint settings (path comes from the spec)")
     history: HistoryConfig = HistoryConfig()
     rules: EpisodeRules = EpisodeRules()
