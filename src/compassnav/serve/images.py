@@ -25,6 +25,21 @@ RGB_FORMATS = ("JPEG", "PNG")
 PNG_COMPRESSION = 1
 """zlib level of the PNGs we write: level 1 is ~3x faster than the default and ~10% larger."""
 
+_PNG_FILTER = getattr(cv2, "IMWRITE_PNG_FILTER", None)  # OpenCV >= 4.11
+RGB_PNG_FILTER = getattr(cv2, "IMWRITE_PNG_FILTER_SUB", None)
+DEPTH_PNG_FILTER = getattr(cv2, "IMWRITE_PNG_FILTER_UP", None)
+"""One fixed PNG row filter instead of libpng's per-row choice among all five
+(1920x1080, one core, the same frames): an RGB PNG encodes ~40% faster at the same size; a
+depth PNG encodes 2-4x faster, within +-15% of the size, and decodes ~1.5-2x faster
+(benchmarks/README.md, bench_serve.py)."""
+
+
+def _png_params(row_filter: int | None) -> list[int]:
+    params = [cv2.IMWRITE_PNG_COMPRESSION, PNG_COMPRESSION]
+    if _PNG_FILTER is not None and row_filter is not None:
+        params += [_PNG_FILTER, row_filter]
+    return params
+
 
 class ImageError(ValueError):
     """A frame the server cannot use (the message says why)."""
@@ -82,7 +97,7 @@ def encode_rgb(rgb: np.ndarray, fmt: str = "PNG", quality: int = 90) -> bytes:
     bgr = cv2.cvtColor(np.ascontiguousarray(rgb, dtype=np.uint8), cv2.COLOR_RGB2BGR)
     if fmt.upper() == "JPEG":
         return _encoded(".jpg", bgr, [cv2.IMWRITE_JPEG_QUALITY, int(quality)])
-    return _encoded(".png", bgr, [cv2.IMWRITE_PNG_COMPRESSION, PNG_COMPRESSION])
+    return _encoded(".png", bgr, _png_params(RGB_PNG_FILTER))
 
 
 def encode_depth(depth_m: np.ndarray) -> bytes:
@@ -91,7 +106,7 @@ def encode_depth(depth_m: np.ndarray) -> bytes:
     d = np.asarray(depth_m, dtype=np.float64)
     mm = np.where(np.isfinite(d) & (d > 0), np.rint(d * MM_PER_M), 0.0)
     mm = np.where(mm > MAX_DEPTH_MM, 0.0, mm).astype(np.uint16)
-    return _encoded(".png", mm, [cv2.IMWRITE_PNG_COMPRESSION, PNG_COMPRESSION])
+    return _encoded(".png", mm, _png_params(DEPTH_PNG_FILTER))
 
 
 def _encoded(ext: str, img: np.ndarray, params: list[int]) -> bytes:
