@@ -129,6 +129,11 @@ def create_app(cfg: ServeConfig, token: str | None = None, cache_dir: Path | Non
 
     app = FastAPI(title="compassnav navigation server", lifespan=lifespan, docs_url=None, redoc_url=None)
     expected = f"Bearer {token}".encode() if token else None
+    # Added first, so innermost (Starlette: the last added is outermost): the body limit's
+    # exception is raised and caught in the app's own task. Outside the guard below (a
+    # BaseHTTPMiddleware, whose task group wraps it in an ExceptionGroup) a chunked body
+    # over the limit was a 500, not a 413.
+    app.add_middleware(BodySizeLimit, max_bytes=limits.max_body_bytes)
 
     @app.middleware("http")
     async def guard(request: Request, call_next):
@@ -193,6 +198,9 @@ def create_app(cfg: ServeConfig, token: str | None = None, cache_dir: Path | Non
             cam_cfg = req.camera.resolve(default_camera)
         except ValidationError as exc:
             raise ApiError(422, "invalid_request", "camera: " + _validation_message(exc)) from None
+        if cam_cfg.width * cam_cfg.height > limits.max_image_pixels:  # else every step of it would be refused
+            raise ApiError(422, "invalid_request", f"camera: {cam_cfg.width}x{cam_cfg.height} is more than the "
+                           f"server's {limits.max_image_pixels} pixels per image")
         truth = None
         if req.oracle_episode is not None:
             if oracle is None:
@@ -341,7 +349,6 @@ def create_app(cfg: ServeConfig, token: str | None = None, cache_dir: Path | Non
             candidates=[{"id": k.id, "r": k.r, "theta": k.theta} for k in d.nav.candidates],
             image_png=base64.b64encode(encode_rgb(d.nav.image, "PNG")).decode() if return_image else None)
 
-    app.add_middleware(BodySizeLimit, max_bytes=limits.max_body_bytes)
     return app
 
 
