@@ -329,7 +329,8 @@ def client_loop(base: str, frames: list[Frame], tally: Tally, stop_at: float, ma
                 t0 = time.perf_counter()
                 r = _post_retrying(c, f"/v1/sessions/{sid}/step", tally, stop_at, files=step_files(frames[i % len(frames)]))
                 dt = time.perf_counter() - t0
-                if r is None:
+                if r is None:  # out of time while waiting to retry a 503
+                    steps = max_steps
                     break
                 if r.status_code != 200:
                     tally.error(f"step {r.status_code}: {r.text[:120]}")

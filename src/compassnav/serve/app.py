@@ -57,6 +57,7 @@ log = logging.getLogger("compassnav.serve")
 
 META_MAX_BYTES = 64 * 1024
 """The step's ``meta`` part is a few dozen bytes of JSON; more is refused."""
+STEP_PARTS = {"rgb", "depth", "meta"}
 
 
 class ApiError(Exception):
@@ -318,10 +319,16 @@ def create_app(cfg: ServeConfig, token: str | None = None, cache_dir: Path | Non
         if not ctype.startswith("multipart/form-data"):
             raise ApiError(415, "unsupported_media_type", "send multipart/form-data with parts rgb, depth and meta")
         try:
-            form = await request.form(max_files=2, max_fields=1, max_part_size=META_MAX_BYTES)
+            # meta may come as a field or as a file part (what requests / httpx send for a
+            # (name, bytes, type) tuple): 3 files, so that a file meta is not "too many files"
+            form = await request.form(max_files=3, max_fields=1, max_part_size=META_MAX_BYTES)
         except StarletteHTTPException as exc:  # malformed multipart, too many parts
             raise ApiError(400, "bad_multipart", str(exc.detail)) from None
         try:
+            names = [k for k, _ in form.multi_items()]
+            if set(names) - STEP_PARTS or len(names) != len(set(names)):
+                raise ApiError(422, "invalid_request", "a step has the parts rgb, depth and meta, once each; got "
+                               + ", ".join(repr(n[:40]) for n in names))
             parts = {}
             for name in ("rgb", "depth"):
                 part = form.get(name)

@@ -14,7 +14,7 @@ from compassnav.sim.config import CameraConfig
 
 INSTRUCTION_PREFIX = re.compile(
     r"^\s*(please\s+)?(find|go\s+to|navigate\s+to|walk\s+to|move\s+to|look\s+for|search\s+for|locate|get\s+to)"
-    r"\s+((a|an|the|some|my)\s+)?", re.IGNORECASE)
+    r"\s+((a|an|the|some|my)(\s+|$))?", re.IGNORECASE)
 
 
 def goal_from_instruction(instruction: str) -> str:
