@@ -65,7 +65,7 @@ MAX_RETRIES_503 = 1000
 
 
 def load() -> str:
-    return "load %.2f %.2f %.2f" % os.getloadavg()
+    return "load {:.2f} {:.2f} {:.2f}".format(*os.getloadavg())
 
 
 def free_port() -> int:
@@ -409,7 +409,8 @@ def phase_soak(sets: list[str], frames: list[Frame], seconds: float, clients: in
     return {"seconds": result["wall"], "clients": clients, "sessions": tally.sessions, "steps": tally.ok,
             "retried_503": tally.retried_503, "errors": tally.errors, "rss_first": float(m[0]),
             "rss_half": float(m[half][0]), "rss_end": float(m[-1]), "rss_max": float(m.max()),
-            "slope_all": slope_all, "slope_half": slope_half, "samples": len(m), "load": load()}
+            "slope_all": slope_all, "slope_half": slope_half, "samples": len(m), "load": load(),
+            "series": [(float(t[j]), float(m[j])) for j in np.linspace(0, len(m) - 1, 11).round().astype(int)]}
 
 
 # -- report -------------------------------------------------------------------------------
@@ -494,6 +495,7 @@ def main() -> int:
         print(f"| {s['sessions']} | {s['steps']} | {s['retried_503']} | {len(s['errors'])} | {s['rss_first']:.0f} MiB | "
               f"{s['rss_half']:.0f} MiB | {s['rss_end']:.0f} MiB | {s['rss_max']:.0f} MiB | "
               f"{s['slope_all']:+.1f} MiB/min | {s['slope_half']:+.1f} MiB/min |")
+        print("RSS over time: " + ", ".join(f"{ts:.0f} s {mib:.0f}" for ts, mib in s["series"]) + " (MiB)")
         for e in s["errors"][:5]:
             print(f"    error: {e}")
         flat = s["rss_end"] - s["rss_half"] < RSS_FLAT_MIB

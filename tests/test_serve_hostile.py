@@ -169,7 +169,7 @@ def test_too_many_parts_and_oversized_parts(client, frames):
     err(client.post(url, files=extra_file, headers=AUTH), 422, "invalid_request")  # an unknown part
     twice = [*frames.files().items(), ("rgb", ("r2.jpg", frames.jpeg[1], "image/jpeg"))]
     err(client.post(url, files=twice, headers=AUTH), 422, "invalid_request")  # which rgb is the frame?
-    four_files = [*frames.files().items(), *(("x%d" % i, ("x", b"1", "a/b")) for i in range(2))]
+    four_files = [*frames.files().items(), *((f"x{i}", ("x", b"1", "a/b")) for i in range(2))]
     err(client.post(url, files=four_files, headers=AUTH), 400, "bad_multipart")
     err(client.post(url, files=frames.files(), data={"a": "1"}, headers=AUTH), 400, "bad_multipart")
     many = [("rgb", ("r", frames.jpeg[0], "image/jpeg"))] * 50
@@ -440,7 +440,7 @@ def test_sessions_stepping_at_once_share_no_state(frames):
             for _ in range(3):  # interleaved for real: both sessions' steps in flight together
                 sa, sb = new_session(c), new_session(c)
                 with srv.client() as c2:
-                    ta, out_a = in_thread(lambda: [step(c, sa, frames.files(k)).json() for k in seq_a])
+                    ta, out_a = in_thread(run, seq_a, sa)
                     out_b = [step(c2, sb, frames.files(k)).json() for k in seq_b]
                     ta.join(60)
                 assert out_a["r"] == alone_a
