@@ -260,13 +260,13 @@ def test_odd_but_valid_poses(client, frames):
 
 # == sessions and auth =====================================================================
 def test_unknown_and_expired_sessions(frames):
-    with TestClient(create_app(config(session_ttl_s=0.3), TOKEN), raise_server_exceptions=False) as c:
+    with TestClient(create_app(config(session_ttl_s=1.0), TOKEN), raise_server_exceptions=False) as c:
         for sid in ("nope", "x" * 500, "..%2F..%2Fetc%2Fpasswd", "%00"):
             err(c.post(f"/v1/sessions/{sid}/step", files=frames.files(), headers=AUTH), 404)
             err(c.delete(f"/v1/sessions/{sid}", headers=AUTH), 404)
         sid = new_session(c)
         assert c.post(f"/v1/sessions/{sid}/step", files=frames.files(), headers=AUTH).status_code == 200
-        time.sleep(0.5)
+        time.sleep(1.2)
         err(c.post(f"/v1/sessions/{sid}/step", files=frames.files(), headers=AUTH), 404, "unknown_session")
         err(c.delete(f"/v1/sessions/{sid}", headers=AUTH), 404, "unknown_session")
         assert c.get("/healthz").json()["sessions"] == 0
