@@ -378,7 +378,7 @@ def phase_load(policy: str, sets: list[str], frames: list[Frame], clients: list[
     return rows
 
 
-def phase_soak(sets: list[str], frames: list[Frame], seconds: float, clients: int) -> dict:
+def phase_soak(sets: list[str], frames: list[Frame], seconds: float, clients: int, steps_per_session: int) -> dict:
     server = Server("forward", sets)
     samples: list[tuple[float, float]] = []
     try:
@@ -387,7 +387,7 @@ def phase_soak(sets: list[str], frames: list[Frame], seconds: float, clients: in
 
         def load_thread() -> None:
             result["tally"], result["wall"] = run_clients(server.url, frames, clients, seconds, 10**9,
-                                                          SOAK_STEPS_PER_SESSION)
+                                                          steps_per_session or None)
 
         th = threading.Thread(target=load_thread)
         th.start()
@@ -435,6 +435,8 @@ def main() -> int:
     ap.add_argument("--delay-ms", type=float, default=200.0, help="the model endpoint's answer delay")
     ap.add_argument("--soak-seconds", type=float, default=20.0)
     ap.add_argument("--soak-clients", type=int, default=4)
+    ap.add_argument("--soak-steps", type=int, default=SOAK_STEPS_PER_SESSION,
+                    help="steps per session before it is deleted and a new one created (0: one session per client)")
     ap.add_argument("--profile-rows", type=int, default=18)
     ap.add_argument("--set", dest="sets", action="append", default=[], help="server config override (repeatable), "
                     "e.g. limits.max_concurrent_steps=16")
@@ -486,8 +488,8 @@ def main() -> int:
         failed |= any(r["errors"] for r in rows)
 
     if "soak" in phases:
-        s = phase_soak(args.sets, frames, args.soak_seconds, args.soak_clients)
-        print(f"\nSoak: {s['clients']} clients, each: create a session, {SOAK_STEPS_PER_SESSION} steps, delete; "
+        s = phase_soak(args.sets, frames, args.soak_seconds, args.soak_clients, args.soak_steps)
+        print(f"\nSoak: {s['clients']} clients, each: create a session, {args.soak_steps or 'endless'} steps, delete; "
               f"{s['seconds']:.0f} s ({s['load']})")
         print("| sessions | steps | 503 retried | errors | RSS first | RSS at half | RSS end | RSS max | slope all "
               "| slope 2nd half |")
