@@ -31,6 +31,7 @@ from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from compassnav.policy.history import History
 from compassnav.policy.navigator import Navigator
+from compassnav.policy.openai import EndpointUnavailable
 from compassnav.serve.agents import Agents
 from compassnav.serve.config import ServeConfig
 from compassnav.serve.images import ImageError, decode_depth, decode_rgb, encode_rgb
@@ -300,6 +301,10 @@ def create_app(cfg: ServeConfig, token: str | None = None, cache_dir: Path | Non
             raise ApiError(422, "bad_image", str(exc)) from None
         except SessionBusy as exc:
             raise ApiError(409, "session_busy", str(exc)) from None
+        except EndpointUnavailable:  # upstream, not this server: a 502 the robot can retry, not a 500
+            log.warning("step of session %s: the model endpoint gives no answer", session_id)
+            raise ApiError(502, "model_unavailable", "the policy's model endpoint gives no answer; retry later",
+                           {"Retry-After": str(limits.retry_after_s)}) from None
         return _reply(result, meta.return_image)
 
     def _session(session_id: str) -> NavSession:
