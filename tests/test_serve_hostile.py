@@ -636,3 +636,30 @@ def test_an_unreachable_model_endpoint_is_a_502_not_a_500(frames):
         err(r, 502, "model_unavailable")
         assert r.headers["retry-after"] == "1"
         assert str(dead) not in r.text  # the endpoint's address stays on the server
+
+
+@pytest.mark.slow
+def test_more_step_slots_than_anyio_threads_are_all_used(frames):
+    """``max_concurrent_steps`` above anyio's default 40 worker threads: every admitted step
+    runs at once (none waits for a thread, where a timeout would have leaked its slot)."""
+    n = 44
+    model = HeldModel()
+    try:
+        with LiveServer(config(model.spec, max_concurrent_steps=n, max_sessions=n)) as srv, srv.client() as c:
+            sids = [new_session(c) for _ in range(n)]
+            clients = [srv.client() for _ in range(n)]
+            try:
+                running = [in_thread(step, cl, sid, frames.files(k % 4)) for k, (cl, sid) in
+                           enumerate(zip(clients, sids, strict=True))]
+                for _ in range(n):
+                    model.wait_arrival(timeout=30.0)  # all n steps call the model together
+                assert c.get("/healthz").json()["steps_in_flight"] == n
+                model.release()
+                for t, _ in running:
+                    t.join(60)
+                assert [out["r"].status_code for _, out in running] == [200] * n
+            finally:
+                for cl in clients:
+                    cl.close()
+    finally:
+        model.close()

@@ -118,7 +118,11 @@ def create_app(cfg: ServeConfig, token: str | None = None, cache_dir: Path | Non
             from compassnav.serve.oracle import SimOracle  # noqa: PLC0415
 
             oracle = SimOracle(cfg)
-        holder.update(agents=agents, oracle=oracle)
+        # the step threads' own limiter, one token per slot of the gate: never anyio's default
+        # (40 threads shared with every other to_thread call), which capped the steps running
+        # at once at 40 whatever max_concurrent_steps said, and where a step that timed out
+        # while waiting for a thread never ran, so never gave its slot of the gate back
+        holder.update(agents=agents, oracle=oracle, step_threads=anyio.CapacityLimiter(limits.max_concurrent_steps))
         try:
             yield
         finally:
@@ -292,7 +296,7 @@ def create_app(cfg: ServeConfig, token: str | None = None, cache_dir: Path | Non
 
         try:
             with anyio.fail_after(limits.step_timeout_s):
-                result = await anyio.to_thread.run_sync(work, abandon_on_cancel=True)
+                result = await anyio.to_thread.run_sync(work, abandon_on_cancel=True, limiter=holder["step_threads"])
         except TimeoutError:
             _drop(session_id)
             raise ApiError(504, "step_timeout", f"the step took longer than {limits.step_timeout_s} s; the session "
