@@ -2,8 +2,9 @@
 
 ``create_app`` builds one app from a :class:`~compassnav.serve.config.ServeConfig`.
 Every error a client can cause is a JSON ``{"error": {"code", "message"}}`` with a 4xx
-status (503 with ``Retry-After`` when saturated, 504 when a step ran out of time), never a
-traceback; anything else is a logged 500. Bodies beyond ``limits.max_body_bytes`` are cut
+status (503 with ``Retry-After`` when saturated, 504 when a step ran out of time, 502 with
+``Retry-After`` when the policy's model endpoint gives no answer), never a traceback;
+anything else is a logged 500. Bodies beyond ``limits.max_body_bytes`` are cut
 off while they arrive (413), images are checked before they are decoded, and nothing a
 client sends is unpickled or used as a path. The CPU-bound work of a step runs in a
 worker thread, at most ``limits.max_concurrent_steps`` at once.
