@@ -151,7 +151,7 @@ def test_session_creation_refuses_what_is_not_a_session_request(client):
                 {"goal": "chair", "camera": {"pitch": 0.9}},  # the floor out of view
                 {"goal": "chair", "camera": {"width": 4096, "height": 4096}},  # more pixels than a step may have
                 {"task": "pointnav", "goal": "chair"},
-                {"goal": ""}, {"goal": "x" * 201}, {"instruction": "find the"}, {},
+                {"goal": ""}, {"goal": "x" * 201}, {"instruction": "find the"}, {"instruction": "find the."}, {},
                 {"task": "iin", "goal": "chair"},  # no goal image
                 {"task": "iin", "goal": "chair", "goal_image": "%%%not base64"},
                 {"goal": "chair", "goal_image": base64.b64encode(b"x").decode()},  # objectnav with a goal image

@@ -12,6 +12,7 @@ from pydantic import Field, field_validator
 from compassnav.config import StrictModel
 from compassnav.sim.config import CameraConfig
 
+ARTICLES = ("a", "an", "the", "some", "my")
 INSTRUCTION_PREFIX = re.compile(
     r"^\s*(please\s+)?(find|go\s+to|navigate\s+to|walk\s+to|move\s+to|look\s+for|search\s+for|locate|get\s+to)"
     r"\s+((a|an|the|some|my)(\s+|$))?", re.IGNORECASE)
@@ -21,7 +22,7 @@ def goal_from_instruction(instruction: str) -> str:
     """The goal object of an instruction: "find the chair" -> "chair" (the paper's relay
     forwards the instruction; the prompts name the goal)."""
     goal = INSTRUCTION_PREFIX.sub("", instruction).strip().rstrip(".!?").strip()
-    if not goal:
+    if not goal or goal.lower() in ARTICLES:  # "find the." leaves "the"
         raise ValueError(f"no goal object in the instruction {instruction!r}")
     return goal
 
