@@ -2,8 +2,9 @@
 
 ``create_app`` builds one app from a :class:`~compassnav.serve.config.ServeConfig`.
 Every error a client can cause is a JSON ``{"error": {"code", "message"}}`` with a 4xx
-status (503 with ``Retry-After`` when saturated, 504 when a step ran out of time), never a
-traceback; anything else is a logged 500. Bodies beyond ``limits.max_body_bytes`` are cut
+status (503 with ``Retry-After`` when saturated, 504 when a step ran out of time, 502 with
+``Retry-After`` when the policy's model endpoint gives no answer), never a traceback;
+anything else is a logged 500. Bodies beyond ``limits.max_body_bytes`` are cut
 off while they arrive (413), images are checked before they are decoded, and nothing a
 client sends is unpickled or used as a path. The CPU-bound work of a step runs in a
 worker thread, at most ``limits.max_concurrent_steps`` at once.
@@ -31,6 +32,7 @@ from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from compassnav.policy.history import History
 from compassnav.policy.navigator import Navigator
+from compassnav.policy.openai import EndpointUnavailable
 from compassnav.serve.agents import Agents
 from compassnav.serve.config import ServeConfig
 from compassnav.serve.images import ImageError, decode_depth, decode_rgb, encode_rgb
@@ -60,6 +62,7 @@ ORACLE_NEEDS_SIM = ("the oracle policy and stop need the ground truth of a simul
 
 META_MAX_BYTES = 64 * 1024
 """The step's ``meta`` part is a few dozen bytes of JSON; more is refused."""
+STEP_PARTS = {"rgb", "depth", "meta"}
 
 
 class ApiError(Exception):
@@ -121,7 +124,11 @@ def create_app(cfg: ServeConfig, token: str | None = None, cache_dir: Path | Non
             from compassnav.serve.oracle import SimOracle  # noqa: PLC0415
 
             oracle = SimOracle(cfg)
-        holder.update(agents=agents, oracle=oracle)
+        # the step threads' own limiter, one token per slot of the gate: never anyio's default
+        # (40 threads shared with every other to_thread call), which capped the steps running
+        # at once at 40 whatever max_concurrent_steps said, and where a step that timed out
+        # while waiting for a thread never ran, so never gave its slot of the gate back
+        holder.update(agents=agents, oracle=oracle, step_threads=anyio.CapacityLimiter(limits.max_concurrent_steps))
         try:
             yield
         finally:
@@ -134,6 +141,11 @@ def create_app(cfg: ServeConfig, token: str | None = None, cache_dir: Path | Non
 
     app = FastAPI(title="compassnav navigation server", lifespan=lifespan, docs_url=None, redoc_url=None)
     expected = f"Bearer {token}".encode() if token else None
+    # Added first, so innermost (Starlette: the last added is outermost): the body limit's
+    # exception is raised and caught in the app's own task. Outside the guard below (a
+    # BaseHTTPMiddleware, whose task group wraps it in an ExceptionGroup) a chunked body
+    # over the limit was a 500, not a 413.
+    app.add_middleware(BodySizeLimit, max_bytes=limits.max_body_bytes)
 
     @app.middleware("http")
     async def guard(request: Request, call_next):
@@ -198,6 +210,9 @@ def create_app(cfg: ServeConfig, token: str | None = None, cache_dir: Path | Non
             cam_cfg = req.camera.resolve(default_camera)
         except ValidationError as exc:
             raise ApiError(422, "invalid_request", "camera: " + _validation_message(exc)) from None
+        if cam_cfg.width * cam_cfg.height > limits.max_image_pixels:  # else every step of it would be refused
+            raise ApiError(422, "invalid_request", f"camera: {cam_cfg.width}x{cam_cfg.height} is more than the "
+                           f"server's {limits.max_image_pixels} pixels per image")
         truth = None
         if req.oracle_episode is not None:
             if oracle is None:
@@ -287,7 +302,7 @@ def create_app(cfg: ServeConfig, token: str | None = None, cache_dir: Path | Non
 
         try:
             with anyio.fail_after(limits.step_timeout_s):
-                result = await anyio.to_thread.run_sync(work, abandon_on_cancel=True)
+                result = await anyio.to_thread.run_sync(work, abandon_on_cancel=True, limiter=holder["step_threads"])
         except TimeoutError:
             _drop(session_id)
             raise ApiError(504, "step_timeout", f"the step took longer than {limits.step_timeout_s} s; the session "
@@ -296,6 +311,10 @@ def create_app(cfg: ServeConfig, token: str | None = None, cache_dir: Path | Non
             raise ApiError(422, "bad_image", str(exc)) from None
         except SessionBusy as exc:
             raise ApiError(409, "session_busy", str(exc)) from None
+        except EndpointUnavailable:  # upstream, not this server: a 502 the robot can retry, not a 500
+            log.warning("step of session %s: the model endpoint gives no answer", session_id)
+            raise ApiError(502, "model_unavailable", "the policy's model endpoint gives no answer; retry later",
+                           {"Retry-After": str(limits.retry_after_s)}) from None
         return _reply(result, meta.return_image)
 
     def _session(session_id: str) -> NavSession:
@@ -315,10 +334,16 @@ def create_app(cfg: ServeConfig, token: str | None = None, cache_dir: Path | Non
         if not ctype.startswith("multipart/form-data"):
             raise ApiError(415, "unsupported_media_type", "send multipart/form-data with parts rgb, depth and meta")
         try:
-            form = await request.form(max_files=2, max_fields=1, max_part_size=META_MAX_BYTES)
+            # meta may come as a field or as a file part (what requests / httpx send for a
+            # (name, bytes, type) tuple): 3 files, so that a file meta is not "too many files"
+            form = await request.form(max_files=3, max_fields=1, max_part_size=META_MAX_BYTES)
         except StarletteHTTPException as exc:  # malformed multipart, too many parts
             raise ApiError(400, "bad_multipart", str(exc.detail)) from None
         try:
+            names = [k for k, _ in form.multi_items()]
+            if set(names) - STEP_PARTS or len(names) != len(set(names)):
+                raise ApiError(422, "invalid_request", "a step has the parts rgb, depth and meta, once each; got "
+                               + ", ".join(repr(n[:40]) for n in names))
             parts = {}
             for name in ("rgb", "depth"):
                 part = form.get(name)
@@ -346,7 +371,6 @@ def create_app(cfg: ServeConfig, token: str | None = None, cache_dir: Path | Non
             candidates=[{"id": k.id, "r": k.r, "theta": k.theta} for k in d.nav.candidates],
             image_png=base64.b64encode(encode_rgb(d.nav.image, "PNG")).decode() if return_image else None)
 
-    app.add_middleware(BodySizeLimit, max_bytes=limits.max_body_bytes)
     return app
 
 
