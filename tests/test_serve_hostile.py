@@ -621,8 +621,8 @@ def test_an_openai_override_keeps_the_servers_answer_cache_off():
 
 
 def test_an_unreachable_model_endpoint_is_a_502_not_a_500(frames):
-    """A policy endpoint that refuses connections: the policy's default move while it may be
-    a blip, then (``max_failures_in_a_row``) a JSON 502 with Retry-After, never a 500."""
+    """A policy endpoint that refuses connections: a JSON 502 with Retry-After from the first
+    unanswered step (never the default move: a robot must not drive blind), never a 500."""
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         dead = s.getsockname()[1]  # closed again: connections are refused
@@ -630,12 +630,11 @@ def test_an_unreachable_model_endpoint_is_a_502_not_a_500(frames):
                                       "openai": {"retries": 0, "max_failures_in_a_row": 2}})
     with TestClient(create_app(cfg, TOKEN), raise_server_exceptions=False) as c:
         sid = new_session(c)
-        first = c.post(f"/v1/sessions/{sid}/step", files=frames.files(), headers=AUTH)
-        assert first.status_code == 200 and first.json()["invalid"] and first.json()["candidate_id"] == -3
-        r = c.post(f"/v1/sessions/{sid}/step", files=frames.files(), headers=AUTH)
-        err(r, 502, "model_unavailable")
-        assert r.headers["retry-after"] == "1"
-        assert str(dead) not in r.text  # the endpoint's address stays on the server
+        for _ in range(3):  # also past max_failures_in_a_row
+            r = c.post(f"/v1/sessions/{sid}/step", files=frames.files(), headers=AUTH)
+            err(r, 502, "model_unavailable")
+            assert r.headers["retry-after"] == "1"
+            assert str(dead) not in r.text  # the endpoint's address stays on the server
 
 
 @pytest.mark.slow

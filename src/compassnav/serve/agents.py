@@ -18,6 +18,7 @@ import numpy as np
 
 from compassnav.policy.base import Policy, PolicyInput, PolicyOutput, Prompt
 from compassnav.policy.model import Generator, ModelPolicy
+from compassnav.policy.openai import EndpointUnavailable
 from compassnav.policy.spec import (
     MODEL_KINDS,
     STOP_KINDS,
@@ -38,11 +39,18 @@ class SharedGenerator:
         self.inner, self.name = inner, inner.name
         self._lock = threading.Lock() if serialise else None
 
-    def generate(self, prompt: Prompt, images: list[np.ndarray], valid_ids: list[int]) -> str | None:
+    def generate(self, prompt: Prompt, images: list[np.ndarray], valid_ids: list[int]) -> str:
+        """The model's text; no answer at all (the endpoint failed after its retries) is
+        :class:`EndpointUnavailable` (a 502), not an invalid answer: evaluation executes the
+        default move then, but a robot must not drive blind while the model is down."""
         if self._lock is None:
-            return self.inner.generate(prompt, images, valid_ids)
-        with self._lock:
-            return self.inner.generate(prompt, images, valid_ids)
+            text = self.inner.generate(prompt, images, valid_ids)
+        else:
+            with self._lock:
+                text = self.inner.generate(prompt, images, valid_ids)
+        if text is None:
+            raise EndpointUnavailable(f"{self.name} gave no answer")
+        return text
 
     def stats(self) -> dict[str, int]:
         return self.inner.stats()
