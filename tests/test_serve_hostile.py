@@ -244,6 +244,7 @@ def test_depth_must_be_a_16_bit_single_channel_png_of_the_camera_size(client, fr
     '{"pose": [1, 2]}', '{"pose": [1, 2, 3, 4]}', '{"pose": "1,2,3"}', '{"pose": ["1", "2", "3"]}',
     '{"pose": [true, 0, 0]}', '{"pose": null}', '{"pose": {"x": 0}}', "{}", "[0, 0, 0]", "not json", "",
     '{"pose": [0, 0, 0], "extra": 1}', '{"pose": [0, 0, 0], "return_image": "yes"}',
+    '{"pose": [20000, 0, 0]}', '{"pose": [0, -1e7, 0]}',  # beyond any odometry (MAX_POSE_M)
 ])
 def test_bad_meta(client, frames, meta):
     sid = new_session(client)
@@ -253,7 +254,7 @@ def test_bad_meta(client, frames, meta):
 def test_odd_but_valid_poses(client, frames):
     sid = new_session(client)
     url = f"/v1/sessions/{sid}/step"
-    for pose in ([0, 0, 0], [1e6, -1e6, 1e9], [0.0, 0.0, -50.0]):  # integers, a jump far off the explored map
+    for pose in ([0, 0, 0], [5000, -5000, 1e9], [0.0, 0.0, -50.0]):  # integers, a jump far off the explored map
         r = client.post(url, files=frames.files(meta=json.dumps({"pose": pose})), headers=AUTH)
         assert r.status_code == 200, r.text
 
@@ -493,6 +494,28 @@ def test_saturation_answers_503_with_retry_after(frames):
             assert step(c2, b, frames.files(1)).json()["step"] == 0  # the 503 was not a step
             metrics = c.get("/metrics").text
             assert 'compassnav_errors_total{code="503"} 1.0' in metrics
+    finally:
+        model.close()
+
+
+@pytest.mark.slow
+def test_a_step_waits_for_a_slot_up_to_queue_wait_s(frames):
+    """The short queue: a step that finds every slot busy waits (``limits.queue_wait_s``)
+    and is served when one frees, instead of a 503."""
+    model = HeldModel()
+    try:
+        with LiveServer(config(model.spec, max_concurrent_steps=1, queue_wait_s=20.0)) as srv, \
+                srv.client() as c, srv.client() as c2:
+            a, b = new_session(c), new_session(c2)
+            t, out = in_thread(step, c, a, frames.files(0))
+            model.wait_arrival()
+            t2, out2 = in_thread(step, c2, b, frames.files(1))
+            time.sleep(0.5)
+            assert model.calls == 1 and c.get("/healthz").json()["steps_in_flight"] == 1  # b waits for the slot
+            model.release()
+            t.join(30)
+            t2.join(30)
+            assert out["r"].status_code == 200 and out2["r"].status_code == 200 and model.calls == 2
     finally:
         model.close()
 

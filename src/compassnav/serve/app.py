@@ -60,6 +60,9 @@ log = logging.getLogger("compassnav.serve")
 ORACLE_NEEDS_SIM = ("the oracle policy and stop need the ground truth of a simulator: start the server with "
                     "oracle_sim (beside the simulator it serves), never for a real robot")
 
+SLOT_POLL_S = 0.005
+"""How often a queued step looks for a free slot (a step takes tens of milliseconds)."""
+
 META_MAX_BYTES = 64 * 1024
 """The step's ``meta`` part is a few dozen bytes of JSON; more is refused."""
 STEP_PARTS = {"rgb", "depth", "meta"}
@@ -287,7 +290,7 @@ def create_app(cfg: ServeConfig, token: str | None = None, cache_dir: Path | Non
     async def step(session_id: str, request: Request):
         session = _session(session_id)
         rgb_bytes, depth_bytes, meta = await _step_parts(request)
-        if not gate.enter():
+        if not await _wait_for_slot():
             raise ApiError(503, "saturated", f"{gate.limit} steps are being computed; retry",
                            {"Retry-After": str(limits.retry_after_s)})
 
@@ -316,6 +319,14 @@ def create_app(cfg: ServeConfig, token: str | None = None, cache_dir: Path | Non
             raise ApiError(502, "model_unavailable", "the policy's model endpoint gives no answer; retry later",
                            {"Retry-After": str(limits.retry_after_s)}) from None
         return _reply(result, meta.return_image)
+
+    async def _wait_for_slot() -> bool:
+        deadline = time.monotonic() + limits.queue_wait_s
+        while not gate.enter():
+            if time.monotonic() >= deadline:
+                return False
+            await anyio.sleep(SLOT_POLL_S)
+        return True
 
     def _session(session_id: str) -> NavSession:
         try:

@@ -34,7 +34,11 @@ class LimitsConfig(StrictModel):
                                   "header is checked before any pixel is decompressed (decompression bombs)")
     max_sessions: int = Field(32, ge=1, le=100_000, description="open sessions; creating one more gets 503")
     session_ttl_s: float = Field(600.0, gt=0.0, description="a session unused this long expires (404 afterwards)")
-    max_concurrent_steps: int = Field(4, ge=1, le=1024, description="steps computed at once; one more gets 503 "
+    queue_wait_s: float = Field(0.5, ge=0.0, le=60.0, description="how long a step waits for a free slot before "
+                                "its 503 (a short queue: without it a client that just missed a slot waits a whole "
+                                "Retry-After while others take the slots)")
+    max_concurrent_steps: int = Field(4, ge=1, le=1024, description="steps computed at once; one more waits up to "
+                                      "queue_wait_s, then gets 503 "
                                       "with Retry-After")
     retry_after_s: int = Field(1, ge=0, le=3600, description="Retry-After of a 503")
     step_timeout_s: float = Field(60.0, gt=0.0, description="a step (policy and Stop Agent calls included) that takes "

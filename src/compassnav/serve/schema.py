@@ -59,6 +59,10 @@ class SessionRequest(StrictModel):
     oracle_episode: OracleEpisode | None = None
 
 
+MAX_POSE_M = 10_000.0
+"""Odometry farther than 10 km from its origin is a broken odometry source, not a robot."""
+
+
 class Pose3(StrictModel):
     """Odometry pose of one frame."""
 
@@ -70,6 +74,8 @@ class Pose3(StrictModel):
     def _finite(cls, v: tuple[float, float, float]) -> tuple[float, float, float]:
         if not all(math.isfinite(x) for x in v):
             raise ValueError("pose values must be finite numbers")
+        if max(abs(v[0]), abs(v[1])) > MAX_POSE_M:
+            raise ValueError(f"pose x, y must be within {MAX_POSE_M:.0f} m of the odometry origin")
         return v
 
 
