@@ -37,7 +37,7 @@ class LimitsConfig(StrictModel):
     queue_wait_s: float = Field(0.5, ge=0.0, le=60.0, description="how long a step waits for a free slot before "
                                 "its 503 (a short queue: without it a client that just missed a slot waits a whole "
                                 "Retry-After while others take the slots)")
-    max_concurrent_steps: int = Field(4, ge=1, le=1024, description="steps computed at once; one more waits up to "
+    max_concurrent_steps: int = Field(16, ge=1, le=1024, description="steps computed at once; one more waits up to "
                                       "queue_wait_s, then gets 503 "
                                       "with Retry-After")
     retry_after_s: int = Field(1, ge=0, le=3600, description="Retry-After of a 503")
