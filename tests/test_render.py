@@ -311,3 +311,43 @@ def test_gl_and_ray_agree_on_real_houses_at_the_authors_view():
                 assert (g[1] > 0).all(), "a closed house has a surface behind every pixel"
         assert min(agree) >= 0.99, (seed, agree)
         assert max(ddiff) < 0.01, (seed, ddiff)
+
+
+# ---------------------------------------------------------------- per-material programs
+def test_material_runs_keep_the_draw_order(room):
+    faces = render_gl.occluders_first(room)
+    runs = render_gl.material_runs(room, faces)
+    # contiguous, in order, covering every index once
+    assert runs[0][1] == 0 and sum(count for _, _, count in runs) == faces.size
+    assert all(a[1] + a[2] == b[1] for a, b in zip(runs, runs[1:]))
+    assert all(a[0] != b[0] for a, b in zip(runs, runs[1:]))  # a run is maximal
+    mats = room.material[faces[:, 0]].astype(int)
+    assert (mats == UNKNOWN_MATERIAL).any()
+    shaded_as = np.where(mats == UNKNOWN_MATERIAL, Material.PLAIN, mats)  # the shaders' fallback
+    for material, first, count in runs:
+        assert (shaded_as[first // 3 : (first + count) // 3] == material).all()
+    assert render_gl.material_runs(SceneMesh.empty(), np.empty((0, 3), np.uint32)) == []
+
+
+def test_per_material_programs_draw_the_generic_shaders_pixels(room):
+    """The specialised programs fold each material's pattern in at compile time: the same
+    depth and instance ids bit for bit, and the same colours up to a rare last-bit rounding
+    (the compiler's folds, e.g. ``mix(a, b, 1.0) -> b``)."""
+    from compassnav.sim.procedural.house import generate_house
+
+    rng = np.random.default_rng(2)
+    meshes = [(room, [ANALYTIC_POSE, Pose(4.0, 3.0, -2.5), Pose(2.5, 1.0, 2.0)])]
+    for seed in (3, 8):
+        house = generate_house(seed)
+        free = house.navgrid.free_points()
+        poses = [Pose(float(x), float(y), float(rng.uniform(-math.pi, math.pi)))
+                 for x, y in free[rng.choice(len(free), 4, replace=False)]]
+        meshes.append((house.mesh, poses))
+    for cam in (authors_camera(480, 270), Camera(CameraIntrinsics(320, 240, HFOV), CAM_H)):
+        for mesh, poses in meshes:
+            with GLRenderer(mesh, cam, per_material=False) as generic, GLRenderer(mesh, cam) as special:
+                for pose in poses:
+                    (rgb_g, depth_g, inst_g), (rgb_s, depth_s, inst_s) = generic.render(pose), special.render(pose)
+                    assert np.array_equal(depth_g, depth_s) and np.array_equal(inst_g, inst_s)
+                    diff = np.abs(rgb_g.astype(int) - rgb_s)
+                    assert diff.max() <= 1 and (diff > 0).any(axis=2).mean() < 1e-5

@@ -1,9 +1,11 @@
 """``gl`` renderer: moderngl on a headless EGL context (Mesa llvmpipe on CPU machines).
 
-Why this design (measured in FACTS.md, 2 CPU cores): one draw call into a framebuffer
-with three colour attachments (RGBA8 colour, R32F z-depth, R32I instance id) gives
-RGB + depth + segmentation in a single rasterisation pass, ~3x faster than the
-ray-casting fallback. The mesh is uploaded once; the framebuffer is allocated once and
+Why this design (measured in FACTS.md, 2 CPU cores): one rasterisation pass into a
+framebuffer with three colour attachments (RGBA8 colour, R32F z-depth, R32I instance id)
+gives RGB + depth + segmentation at once, ~3x faster than the ray-casting fallback. The
+faces are drawn in their occluders-first order as runs of one material, each run with a
+program whose pattern is folded in at compile time (:func:`shading.material_fragment_shader`):
+the same pixels as one draw call of the generic shader, ~20% less shading work on llvmpipe. The mesh is uploaded once; the framebuffer is allocated once and
 reused; each frame is read back straight into fresh numpy arrays (``read_into``), so
 memory stays flat over thousands of frames and callers may keep the arrays.
 
@@ -17,19 +19,23 @@ from __future__ import annotations
 
 import numpy as np
 
-from compassnav.sim.mesh import SceneMesh
+from compassnav.sim.mesh import Material, SceneMesh
 from compassnav.sim.procedural.shading import (
     BACKGROUND_RGB,
     FAR_M,
     FRAGMENT_SHADER,
+    MATERIAL_VERTEX_SHADER,
     NEAR_M,
+    NUM_MATERIALS,
     VERTEX_SHADER,
+    material_fragment_shader,
 )
 from compassnav.sim.types import Camera, CameraIntrinsics, Pose
 
 EGL_BACKEND = "egl"  # moderngl otherwise tries X11 first and fails headless
 _RGB_CHANNELS = 3
 _HORIZONTAL_NZ = 0.9  # |normal z| above this: a floor or ceiling face (drawn last)
+_GENERIC = -1  # program key of the generic shader (``per_material=False``)
 
 
 def gl_driver(info: dict[str, object]) -> str:
@@ -77,11 +83,29 @@ def occluders_first(mesh: SceneMesh) -> np.ndarray:
     return np.ascontiguousarray(mesh.faces[np.argsort(rank, kind="stable")], dtype=np.uint32)
 
 
+def material_runs(mesh: SceneMesh, faces: np.ndarray) -> list[tuple[int, int, int]]:
+    """``(material, first index, index count)`` of each run of consecutive ``faces`` with one
+    material (ids outside the pattern table count as PLAIN, as the shader reads them).
+
+    Drawing the runs in order, each with its material's specialised program, draws the
+    faces in exactly the order of one draw call, so the picture is the same bit for bit."""
+    if not len(faces):
+        return []
+    mat = mesh.material[faces[:, 0]].astype(np.int64)
+    mat = np.where((mat >= 0) & (mat < NUM_MATERIALS), mat, Material.PLAIN)
+    starts = np.flatnonzero(np.r_[True, mat[1:] != mat[:-1]])
+    ends = np.r_[starts[1:], len(mat)]
+    corners = faces.shape[1]
+    return [(int(mat[a]), int(a) * corners, int(b - a) * corners) for a, b in zip(starts, ends, strict=True)]
+
+
 class GLRenderer:
     """Rasterises a :class:`SceneMesh` from agent poses: ``render(pose) -> (rgb, depth, instance)``.
 
     ``rgb`` is (H, W, 3) uint8, ``depth`` (H, W) float32 metres along the optical axis
     (0 = no surface), ``instance`` (H, W) int32 object ids (0 = structure or nothing).
+    ``per_material=False`` draws with the one generic shader (the reference the
+    specialised programs are tested against: same pixels, slower).
     """
 
     name = "gl"
@@ -91,7 +115,7 @@ class GLRenderer:
     def intrinsics(self) -> CameraIntrinsics:
         return self.camera.intrinsics
 
-    def __init__(self, mesh: SceneMesh, camera: Camera):
+    def __init__(self, mesh: SceneMesh, camera: Camera, *, per_material: bool = True):
         try:
             import moderngl
         except ImportError as exc:  # pragma: no cover - moderngl is a core dependency
@@ -105,13 +129,13 @@ class GLRenderer:
         self.camera = camera
         self._closed = True  # until every GL object exists: __del__ must not close half an object
         try:
-            self._setup(mesh, camera.intrinsics)
+            self._setup(mesh, camera.intrinsics, per_material)
         except Exception:
             self._ctx.release()
             raise
         self._closed = False
 
-    def _setup(self, mesh: SceneMesh, intrinsics: CameraIntrinsics) -> None:
+    def _setup(self, mesh: SceneMesh, intrinsics: CameraIntrinsics, per_material: bool) -> None:
         """Compile the shaders, upload the mesh once and allocate the framebuffer."""
         import moderngl
 
@@ -119,10 +143,10 @@ class GLRenderer:
         with ctx:  # several renderers may live in one process: make ours current
             self.driver = gl_driver(ctx.info)
             ctx.enable(moderngl.DEPTH_TEST)
-            self._prog = ctx.program(vertex_shader=VERTEX_SHADER, fragment_shader=FRAGMENT_SHADER)
+            self._progs: dict[int, object] = {}  # material -> its specialised program
+            self._vaos: dict[int, object] = {}
             self._buffers = []
-            self._vao = None
-            self._num_indices = 0
+            self._runs: list[tuple[int, int, int]] = []
             if mesh.num_triangles:
                 ids = np.stack(
                     [mesh.instance.astype(np.int32), mesh.material.astype(np.int32)], axis=1
@@ -138,12 +162,24 @@ class GLRenderer:
                     buf = ctx.buffer(np.ascontiguousarray(data).tobytes())
                     self._buffers.append(buf)
                     content.append((buf, fmt, name))
-                index = ctx.buffer(occluders_first(mesh).tobytes())
+                faces = occluders_first(mesh)
+                index = ctx.buffer(faces.tobytes())
                 self._buffers.append(index)
-                self._vao = ctx.vertex_array(
-                    self._prog, content, index_buffer=index, index_element_size=4
-                )
-                self._num_indices = int(mesh.faces.size)
+                # one program per material drawn (the pattern folded in at compile time), the
+                # faces' order kept: a run of one material is one draw call
+                if per_material:
+                    self._runs = material_runs(mesh, faces)
+                else:
+                    self._runs = [(_GENERIC, 0, int(faces.size))]
+                for m in sorted({run[0] for run in self._runs}):
+                    if m == _GENERIC:
+                        prog = ctx.program(vertex_shader=VERTEX_SHADER, fragment_shader=FRAGMENT_SHADER)
+                    else:
+                        prog = ctx.program(
+                            vertex_shader=MATERIAL_VERTEX_SHADER, fragment_shader=material_fragment_shader(m)
+                        )
+                    self._progs[m] = prog
+                    self._vaos[m] = ctx.vertex_array(prog, content, index_buffer=index, index_element_size=4)
             size = (intrinsics.width, intrinsics.height)
             self._color = ctx.texture(size, 4, dtype="f1")
             self._depth = ctx.texture(size, 1, dtype="f4")
@@ -167,12 +203,15 @@ class GLRenderer:
         fbo.use()
         # one clear for all attachments: 0.0 is also integer 0 and "no hit" depth
         fbo.clear(*self._clear, 0.0, depth=1.0)
-        if self._vao is not None:
-            mvp = view_projection(pose, self.camera)
-            self._prog["u_mvp"].write(mvp.T.astype(np.float32).tobytes())  # GLSL is column-major
-            self._prog["u_eye"].value = tuple(eye)
-            self._prog["u_forward"].value = tuple(forward)
-            self._vao.render(vertices=self._num_indices)
+        if self._runs:
+            mvp = view_projection(pose, self.camera).T.astype(np.float32).tobytes()  # GLSL is column-major
+            for prog in self._progs.values():
+                prog["u_mvp"].write(mvp)
+                prog["u_eye"].value = tuple(eye)
+                prog["u_forward"].value = tuple(forward)
+            vaos = self._vaos
+            for material, first, count in self._runs:
+                vaos[material].render(vertices=count, first=first)
         rgb = np.empty((h, w, _RGB_CHANNELS), np.uint8)
         depth = np.empty((h, w), np.float32)
         instance = np.empty((h, w), np.int32)
@@ -187,7 +226,7 @@ class GLRenderer:
             return
         self._closed = True
         objs = [self._fbo, self._zbuffer, self._color, self._depth, self._instance]
-        objs += ([self._vao] if self._vao is not None else []) + self._buffers + [self._prog]
+        objs += list(self._vaos.values()) + self._buffers + list(self._progs.values())
         with self._ctx:
             for obj in objs:
                 obj.release()

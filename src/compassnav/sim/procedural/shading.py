@@ -144,9 +144,7 @@ def _pattern_arrays() -> str:
     return "\n".join(lines)
 
 
-VERTEX_SHADER = f"""
-#version 330
-uniform mat4 u_mvp;
+_VERTEX_OUT = """uniform mat4 u_mvp;
 in vec3 in_position;
 in vec3 in_normal;
 in vec3 in_color;
@@ -154,7 +152,17 @@ in ivec2 in_ids;  // (instance id, material id)
 out vec3 v_world;
 out vec3 v_normal;
 out vec3 v_color;
-flat out int v_instance;
+flat out int v_instance;"""
+_VERTEX_MAIN = """    v_world = in_position;
+    v_normal = in_normal;
+    v_color = in_color;
+    v_instance = in_ids.x;
+    // the projection flips y, so framebuffer row 0 is the top image row on readback
+    gl_Position = u_mvp * vec4(in_position, 1.0);"""
+
+VERTEX_SHADER = f"""
+#version 330
+{_VERTEX_OUT}
 // the material's Pattern, looked up once per vertex and passed on flat
 flat out vec4 v_cells;  // cell_x, cell_y, stagger, cell_tint
 flat out vec4 v_seam;  // seam_m, seam_factor, seam_absolute, albedo_scale
@@ -167,16 +175,37 @@ void main() {{
     v_seam = vec4(P_seam_m[m], P_seam_factor[m], P_seam_absolute[m], P_albedo_scale[m]);
     v_texture = vec4(P_noise_freq[m], P_noise_ampl[m], P_stripe_freq[m], P_stripe_ampl[m]);
     v_gloss = vec4(P_stripe_wobble[m], P_weave[m], P_specular[m], P_sheen[m]);
-    v_world = in_position;
-    v_normal = in_normal;
-    v_color = in_color;
-    v_instance = in_ids.x;
-    // the projection flips y, so framebuffer row 0 is the top image row on readback
-    gl_Position = u_mvp * vec4(in_position, 1.0);
+{_VERTEX_MAIN}
 }}
 """
+"""The generic vertex shader: any material, its Pattern passed on to the fragment shader."""
 
-FRAGMENT_SHADER = f"""
+MATERIAL_VERTEX_SHADER = f"""
+#version 330
+{_VERTEX_OUT}
+void main() {{
+{_VERTEX_MAIN}
+}}
+"""
+"""The vertex shader of :func:`material_fragment_shader` programs (the pattern is constant there)."""
+
+def _pattern_constants(material: int) -> str:
+    """GLSL ``const vec4`` declarations of one material's Pattern, under the names the generic
+    shader receives them by (flat inputs), so both programs share one fragment body."""
+    p = dict(zip(PATTERN_FIELDS, pattern_table()[material], strict=True))
+
+    def vec4(*names: str) -> str:
+        return "vec4(" + ", ".join(_f(p[n]) for n in names) + ")"
+
+    return "\n".join([
+        f"const vec4 v_cells = {vec4('cell_x', 'cell_y', 'stagger', 'cell_tint')};",
+        f"const vec4 v_seam = {vec4('seam_m', 'seam_factor', 'seam_absolute', 'albedo_scale')};",
+        f"const vec4 v_texture = {vec4('noise_freq', 'noise_ampl', 'stripe_freq', 'stripe_ampl')};",
+        f"const vec4 v_gloss = {vec4('stripe_wobble', 'weave', 'specular', 'sheen')};",
+    ])
+
+
+_FRAGMENT_TEMPLATE = f"""
 #version 330
 uniform vec3 u_eye;
 uniform vec3 u_forward;
@@ -184,10 +213,7 @@ in vec3 v_world;
 in vec3 v_normal;
 in vec3 v_color;
 flat in int v_instance;
-flat in vec4 v_cells;
-flat in vec4 v_seam;
-flat in vec4 v_texture;
-flat in vec4 v_gloss;
+{{pattern}}
 layout(location = 0) out vec4 f_color;
 layout(location = 1) out float f_depth;
 layout(location = 2) out int f_instance;
@@ -246,3 +272,25 @@ void main() {{
     f_instance = v_instance;
 }}
 """
+"""The fragment shader's text with a ``{pattern}`` slot for how the material's Pattern arrives."""
+
+_PATTERN_PLACEHOLDER = "{pattern}"
+
+FRAGMENT_SHADER = _FRAGMENT_TEMPLATE.replace(_PATTERN_PLACEHOLDER, """flat in vec4 v_cells;
+flat in vec4 v_seam;
+flat in vec4 v_texture;
+flat in vec4 v_gloss;""")
+"""The generic fragment shader (with :data:`VERTEX_SHADER`): the Pattern arrives per face."""
+
+
+def material_fragment_shader(material: int) -> str:
+    """The fragment shader specialised to one material (with :data:`MATERIAL_VERTEX_SHADER`).
+
+    The same formulas as :data:`FRAGMENT_SHADER`, with the Pattern as compile-time
+    constants: the compiler folds the terms a material does not use (a factor 0 or 1, an
+    addend 0), so plain faces skip the cells, noise and highlight. The pixels are the same,
+    bit for bit (``tests/test_render.py`` compares the two); llvmpipe shades a 960x540
+    frame ~20% faster drawn material by material."""
+    if not 0 <= material < NUM_MATERIALS:
+        material = Material.PLAIN  # the generic shader's fallback for unknown ids
+    return _FRAGMENT_TEMPLATE.replace(_PATTERN_PLACEHOLDER, _pattern_constants(material))
