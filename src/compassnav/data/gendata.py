@@ -41,6 +41,7 @@ from compassnav.decision.overlay import compose_iin, draw_candidates
 from compassnav.reward.functions import certainty
 from compassnav.rollout.oracle_agent import greedy_policy
 from compassnav.rollout.runner import EpisodeRunner, Outcome, Start
+from compassnav.sim.framememo import FrameMemo
 from compassnav.sim.geodesic import DistanceFieldCache
 from compassnav.sim.protocol import Simulator
 from compassnav.sim.types import Episode, Observation, Pose
@@ -165,6 +166,7 @@ class Recorder:
             self.traj.single_choice += int(single)
             self.traj.samples.append(self.agent.sample(self.ctx, self.traj, view, g))
             self.ctx.recorded[key] = self.traj
+            self.agent.frames.keep(view.observation)  # a branch that rejoins here perceives it again
         bt = cfg.backtracking
         assert choice.reached is not None
         if (self.points is not None and is_ambiguous(view.distances, g, bt.certainty_threshold, bt.distance_tolerance)
@@ -174,6 +176,7 @@ class Recorder:
                 view.candidates, g, choice.reached, choice.candidate_id, view.steps_used, self.depth,
                 self.policy.snapshot(),
             ))
+            self.agent.frames.keep(view.observation)  # the branch starts on this frame
 
     def observed(self, step: DecisionStep) -> None:
         self.traj.escapes += int(step.choice.escape)
@@ -185,10 +188,14 @@ class GenDataAgent:
     """Runs one episode (one unit) on a simulator and returns its samples and counts."""
 
     def __init__(self, sim: Simulator, cfg: GenDataConfig, seed: int, fields: DistanceFieldCache | None = None) -> None:
-        self.sim = sim
+        # the frames of branch points and recorded states, kept for the unit: a branch starts
+        # on (and may rejoin) a state whose frame was rendered already (same scene and pose,
+        # same pixels: not rendered again)
+        self.frames = FrameMemo(sim)
+        self.sim = self.frames
         self.cfg = cfg
         self.seed = int(seed)
-        self.runner = EpisodeRunner(sim, cfg.rollout, fields)
+        self.runner = EpisodeRunner(self.frames, cfg.rollout, fields)
         self.goal_filter = GoalImageFilter(cfg.filters)
 
     @property
@@ -242,6 +249,13 @@ class GenDataAgent:
 
     # ------------------------------------------------------------------ one episode
     def run_episode(self, ep: Episode, unit: int) -> UnitResult:
+        self.frames.clear()
+        try:
+            return self._run_episode(ep, unit)
+        finally:
+            self.frames.clear()  # a unit's frames are of no use to the next one
+
+    def _run_episode(self, ep: Episode, unit: int) -> UnitResult:
         cfg, runner = self.cfg, self.runner
         stats = UnitStats(unit=unit, episode_id=ep.episode_id, category=ep.goal_category)
         goal_rgb = goal_png = None
