@@ -146,3 +146,21 @@ def test_deterministic():
 def test_pose_off_grid_is_rejected():
     with pytest.raises(ValueError, match="not on the navigable grid"):
         kin().step(Pose(3.0, 2.0, 0.0), PrimitiveAction.MOVE_FORWARD)
+
+
+def test_scalar_free_test_matches_the_grid() -> None:
+    """The kinematics' one-point free test is ``NavigableGrid.is_navigable``, including cell
+    edges, points off the grid and non-finite ones."""
+    k = kin()
+    grid = k.grid
+    rng = np.random.default_rng(0)
+    h, w = grid.shape
+    lo = np.array(grid.origin) - 2 * grid.cell_size
+    hi = np.array(grid.origin) + np.array([w, h]) * grid.cell_size + 2 * grid.cell_size
+    pts = rng.uniform(lo, hi, size=(4000, 2))
+    edges = np.array(grid.origin) + rng.integers(-2, max(h, w) + 2, size=(1000, 2)) * grid.cell_size
+    pts = np.vstack([pts, edges, [[math.nan, 1.0], [1.0, math.inf], [-math.inf, 0.0]]])
+    want = grid.is_navigable(pts)
+    got = np.array([k._free(p) for p in pts])
+    assert want.any() and (~want).any()
+    np.testing.assert_array_equal(got, want)

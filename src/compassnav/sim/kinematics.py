@@ -88,7 +88,16 @@ class Kinematics:
 
     # -- internals -------------------------------------------------------------------------
     def _free(self, p: np.ndarray) -> bool:
-        return bool(self.grid.is_navigable(p[None, :])[0])
+        """``grid.is_navigable`` of one point, in scalar arithmetic (the same IEEE operations:
+        called a dozen times per forward step, numpy's per-call overhead dominated moves)."""
+        grid = self.grid
+        x, y = float(p[0]), float(p[1])
+        if not (math.isfinite(x) and math.isfinite(y)):
+            return False
+        col = math.floor((x - grid.origin[0]) / grid.cell_size)
+        row = math.floor((y - grid.origin[1]) / grid.cell_size)
+        h, w = grid.free.shape
+        return 0 <= row < h and 0 <= col < w and bool(grid.free[row, col])
 
     def _advance(self, pos: np.ndarray, vec: np.ndarray, t: float, blocked: bool) -> np.ndarray:
         """``pos + t * vec``, backed off from the wall when blocked and kept on a free cell."""
