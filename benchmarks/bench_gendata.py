@@ -4,13 +4,20 @@
     python benchmarks/bench_gendata.py [--episodes 32] [--width 640 --height 480] [--render-threads 1]
 
 Issue 5 targets: >= 25 samples/s per core at 640x480, >= 1.7x with 2 workers. Worker
-start-up (spawn, imports, first house) is included, as a user would see it.
+start-up (spawn, imports, first house) is included, as a user would see it. Issue 9: the
+same at the authors' view, ``--width 1920 --height 1080`` (>= 10 per core) and ``--width 960
+--height 540`` (>= 25 per core).
+
+Besides wall time, each run reports the CPU time it used (this process, its llvmpipe
+threads and its worker processes): samples per CPU-second is the per-core rate, and it
+moves far less than wall time when other jobs share the machine.
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import resource
 import tempfile
 import time
 
@@ -24,11 +31,18 @@ from compassnav.data.config import GenDataConfig  # noqa: E402
 from compassnav.data.generate import generate_dataset  # noqa: E402
 
 
-def run(cfg: GenDataConfig, episodes: int, workers: int, seed: int) -> tuple[int, float]:
+def cpu_seconds() -> float:
+    """User + system CPU time of this process (all its threads) and its reaped children."""
+    own, kids = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return own.ru_utime + own.ru_stime + kids.ru_utime + kids.ru_stime
+
+
+def run(cfg: GenDataConfig, episodes: int, workers: int, seed: int) -> tuple[int, float, float]:
+    """(samples, wall seconds, CPU seconds) of one generation run (workers are joined when it returns)."""
     with tempfile.TemporaryDirectory() as d:
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), cpu_seconds()
         m = generate_dataset(cfg, episodes=episodes, seed=seed, out=f"{d}/rft", workers=workers)
-        return m["counts"]["samples"], time.perf_counter() - t0
+        return m["counts"]["samples"], time.perf_counter() - t0, cpu_seconds() - c0
 
 
 def main() -> None:
@@ -47,12 +61,13 @@ def main() -> None:
           f"cores={os.cpu_count()}, render threads per process={args.render_threads}")
     base = None
     for w in args.workers:
-        n, dt = run(cfg, args.episodes, w, args.seed)
+        n, dt, cpu = run(cfg, args.episodes, w, args.seed)
         rate = n / dt
         base = base or rate
         load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")  # shared machines skew the figures
         print(f"workers={w}: {n} samples in {dt:.1f} s = {rate:.1f} samples/s ({rate / w:.1f} per worker), "
-              f"speed-up x{rate / base:.2f}, load average {load:.2f}")
+              f"speed-up x{rate / base:.2f}; CPU {cpu:.1f} s = {n / cpu:.1f} samples per CPU-second; "
+              f"load average {load:.2f}")
 
 
 if __name__ == "__main__":
