@@ -351,3 +351,23 @@ def test_per_material_programs_draw_the_generic_shaders_pixels(room):
                     assert np.array_equal(depth_g, depth_s) and np.array_equal(inst_g, inst_s)
                     diff = np.abs(rgb_g.astype(int) - rgb_s)
                     assert diff.max() <= 1 and (diff > 0).any(axis=2).mean() < 1e-5
+
+
+def test_split_passes_draw_the_one_pass_arrays(room):
+    """``render_color_depth`` + ``render_instance`` (two passes, the ids skipped where no one
+    reads them) give exactly ``render``'s arrays."""
+    from compassnav.sim.procedural.house import generate_house
+
+    rng = np.random.default_rng(4)
+    house = generate_house(11)
+    free = house.navgrid.free_points()
+    poses = [Pose(float(x), float(y), float(rng.uniform(-math.pi, math.pi)))
+             for x, y in free[rng.choice(len(free), 5, replace=False)]]
+    for mesh, where in ((room, [ANALYTIC_POSE, Pose(4.0, 3.0, -2.5)]), (house.mesh, poses), (SceneMesh.empty(), [ANALYTIC_POSE])):
+        for per_material in (True, False):
+            with GLRenderer(mesh, authors_camera(320, 180), per_material=per_material) as r:
+                for pose in where:
+                    rgb, depth, ids = r.render(pose)
+                    rgb2, depth2 = r.render_color_depth(pose)
+                    ids2 = r.render_instance(pose)
+                    assert np.array_equal(rgb, rgb2) and np.array_equal(depth, depth2) and np.array_equal(ids, ids2)

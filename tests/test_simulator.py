@@ -170,3 +170,34 @@ def test_geodesic_lookup_of_non_finite_points_is_inf_without_warnings(sim) -> No
         warnings.simplefilter("error")
         d = sim.geodesic_distance(np.array([[np.nan, 1.0], [np.inf, 0.0], pose.position]), goals)
     assert np.isinf(d[:2]).all() and d[2] < 0.05
+
+
+def test_instance_ids_are_rendered_on_first_read() -> None:
+    """The gl frames' ids come from a pass of their own, drawn when first read: the same ids
+    as the one-pass render; pending until then; pickled with the ids; an error (not a wrong
+    mask) when first read after the scene was unloaded."""
+    import pickle
+
+    from compassnav.sim.procedural.render_gl import GLRenderer
+    from compassnav.sim.types import DeferredObservation, Observation
+
+    s = make_simulator(load_config(SimConfig, None, SMALL + ["renderer=gl"]))
+    try:
+        pose = _start(s)
+        sid = scene_id("val", 0)
+        obs = s.reset_to(sid, pose)
+        assert isinstance(obs, DeferredObservation) and obs.instance_pending
+        renderer = s._renderer
+        assert isinstance(renderer, GLRenderer)
+        rgb, depth, ids = renderer.render(pose)
+        assert np.array_equal(obs.rgb, rgb) and np.array_equal(obs.depth, depth)
+        assert np.array_equal(obs.instance, ids) and not obs.instance_pending
+        assert obs.instance is obs.instance  # computed once
+        back = pickle.loads(pickle.dumps(s.render_at(pose)))
+        assert type(back) is Observation and np.array_equal(back.instance, ids)
+        unread = s.render_at(pose)
+        s.load_scene(scene_id("val", 1))
+        with pytest.raises(RuntimeError, match="before its scene was unloaded"):
+            unread.instance
+    finally:
+        s.close()

@@ -28,7 +28,7 @@ import numpy as np
 from compassnav.sim.kinematics import Kinematics
 from compassnav.sim.navgrid import NavigableGrid
 from compassnav.sim.protocol import Simulator
-from compassnav.sim.types import Camera, Episode, Observation, Pose, PrimitiveAction, SceneObject, StepResult
+from compassnav.sim.types import Camera, DeferredObservation, Episode, Observation, Pose, PrimitiveAction, SceneObject, StepResult
 
 DEFAULT_MAX_BYTES = 256 * 2**20
 """Frames kept at most: ~11 at 1920x1080 (RGB + depth + ids, ~22 MB each), ~46 at 960x540 -
@@ -36,7 +36,11 @@ more than one GenData unit comes back to."""
 
 
 def observation_bytes(obs: Observation) -> int:
-    return int(sum(a.nbytes for a in (obs.rgb, obs.depth, obs.instance) if isinstance(a, np.ndarray)))
+    """The frame's array bytes; ids not rendered yet count as if they were (as many bytes as
+    the depth image), so measuring a frame does not render them."""
+    pending = isinstance(obs, DeferredObservation) and obs.instance_pending
+    ids = obs.depth.nbytes if pending else obs.instance.nbytes
+    return int(obs.rgb.nbytes + obs.depth.nbytes + ids)
 
 
 class FrameMemo:

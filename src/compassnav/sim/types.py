@@ -8,6 +8,7 @@ along +x; cell ``(i, j)`` has its centre at ``origin + ((j + 0.5) * cell, (i + 0
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from enum import IntEnum
 
@@ -200,6 +201,43 @@ class Observation:
     depth: np.ndarray  # (H, W) float32, metres
     instance: np.ndarray  # (H, W) int32
     pose: Pose
+
+
+class DeferredObservation(Observation):
+    """An :class:`Observation` whose instance ids are computed on first read.
+
+    A renderer that draws ids in a pass of their own (``gl``) leaves them undrawn until a
+    consumer asks: most decision frames are only looked at (RGB) and measured (depth).
+    ``instance_fn()`` must give the ids of this frame whenever it is called (the
+    simulator's renderers are deterministic); after the first read it is dropped and the
+    ids are a plain attribute. Pickling stores the ids, not the function.
+    """
+
+    def __init__(self, rgb: np.ndarray, depth: np.ndarray, pose: Pose, instance_fn: Callable[[], np.ndarray]) -> None:
+        self.rgb = rgb
+        self.depth = depth
+        self.pose = pose
+        self._instance: np.ndarray | None = None
+        self._instance_fn: Callable[[], np.ndarray] | None = instance_fn
+
+    @property
+    def instance(self) -> np.ndarray:  # type: ignore[override]
+        if self._instance_fn is not None:
+            self._instance = self._instance_fn()
+            self._instance_fn = None
+        return self._instance  # type: ignore[return-value]
+
+    @instance.setter
+    def instance(self, value: np.ndarray) -> None:
+        self._instance, self._instance_fn = value, None
+
+    @property
+    def instance_pending(self) -> bool:
+        """True until the ids have been computed (reading them computes them)."""
+        return self._instance_fn is not None
+
+    def __reduce__(self):
+        return (Observation, (self.rgb, self.depth, self.instance, self.pose))
 
 
 @dataclass

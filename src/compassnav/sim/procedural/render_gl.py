@@ -24,6 +24,7 @@ from compassnav.sim.procedural.shading import (
     BACKGROUND_RGB,
     FAR_M,
     FRAGMENT_SHADER,
+    INSTANCE_FRAGMENT_SHADER,
     MATERIAL_VERTEX_SHADER,
     NEAR_M,
     NUM_MATERIALS,
@@ -36,6 +37,7 @@ EGL_BACKEND = "egl"  # moderngl otherwise tries X11 first and fails headless
 _RGB_CHANNELS = 3
 _HORIZONTAL_NZ = 0.9  # |normal z| above this: a floor or ceiling face (drawn last)
 _GENERIC = -1  # program key of the generic shader (``per_material=False``)
+_IDS = -2  # program key of the instance-only shader
 
 
 def gl_driver(info: dict[str, object]) -> str:
@@ -106,6 +108,11 @@ class GLRenderer:
     (0 = no surface), ``instance`` (H, W) int32 object ids (0 = structure or nothing).
     ``per_material=False`` draws with the one generic shader (the reference the
     specialised programs are tested against: same pixels, slower).
+
+    ``render_color_depth`` and ``render_instance`` split the frame in two passes over the
+    same faces in the same order: a consumer that never reads the ids (GenData's ObjectNav
+    decisions) skips the third render target, ~15% of a frame on llvmpipe; the ids pass
+    alone costs a third of a frame. The arrays equal those of ``render``.
     """
 
     name = "gl"
@@ -145,6 +152,10 @@ class GLRenderer:
             ctx.enable(moderngl.DEPTH_TEST)
             self._progs: dict[int, object] = {}  # material -> its specialised program
             self._vaos: dict[int, object] = {}
+            self._progs_cd: dict[int, object] = {}  # the same without the ids output
+            self._vaos_cd: dict[int, object] = {}
+            self._progs_ids: dict[int, object] = {}  # the ids pass (one program)
+            self._vaos_ids: dict[int, object] = {}
             self._buffers = []
             self._runs: list[tuple[int, int, int]] = []
             if mesh.num_triangles:
@@ -171,62 +182,100 @@ class GLRenderer:
                     self._runs = material_runs(mesh, faces)
                 else:
                     self._runs = [(_GENERIC, 0, int(faces.size))]
+                def program(key: int, vertex: str, fragment: str, table: dict[int, object], vaos: dict[int, object]) -> None:
+                    prog = ctx.program(vertex_shader=vertex, fragment_shader=fragment)
+                    table[key] = prog
+                    # skip_errors: a pass that reads fewer attributes (the ids pass) binds only its own
+                    vaos[key] = ctx.vertex_array(prog, content, index_buffer=index, index_element_size=4,
+                                                 skip_errors=True)
+
                 for m in sorted({run[0] for run in self._runs}):
                     if m == _GENERIC:
-                        prog = ctx.program(vertex_shader=VERTEX_SHADER, fragment_shader=FRAGMENT_SHADER)
+                        program(m, VERTEX_SHADER, FRAGMENT_SHADER, self._progs, self._vaos)
                     else:
-                        prog = ctx.program(
-                            vertex_shader=MATERIAL_VERTEX_SHADER, fragment_shader=material_fragment_shader(m)
-                        )
-                    self._progs[m] = prog
-                    self._vaos[m] = ctx.vertex_array(prog, content, index_buffer=index, index_element_size=4)
+                        program(m, MATERIAL_VERTEX_SHADER, material_fragment_shader(m), self._progs, self._vaos)
+                        program(m, MATERIAL_VERTEX_SHADER, material_fragment_shader(m, instance=False),
+                                self._progs_cd, self._vaos_cd)
+                if per_material:
+                    program(_IDS, MATERIAL_VERTEX_SHADER, INSTANCE_FRAGMENT_SHADER, self._progs_ids, self._vaos_ids)
             size = (intrinsics.width, intrinsics.height)
             self._color = ctx.texture(size, 4, dtype="f1")
             self._depth = ctx.texture(size, 1, dtype="f4")
             self._instance = ctx.texture(size, 1, dtype="i4")
             self._zbuffer = ctx.depth_renderbuffer(size)
             self._fbo = ctx.framebuffer([self._color, self._depth, self._instance], self._zbuffer)
+            self._fbo_cd = ctx.framebuffer([self._color, self._depth], self._zbuffer)
+            self._fbo_ids = ctx.framebuffer([self._instance], self._zbuffer)
             self._clear = tuple(c / 255.0 for c in BACKGROUND_RGB)
 
     def render(self, pose: Pose) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """RGB, depth and instance ids in one pass."""
+        h, w = self.camera.intrinsics.height, self.camera.intrinsics.width
+        rgb = np.empty((h, w, _RGB_CHANNELS), np.uint8)
+        depth = np.empty((h, w), np.float32)
+        instance = np.empty((h, w), np.int32)
+        self._pass(pose, self._fbo, self._progs, self._vaos, self._runs,
+                   [(rgb, _RGB_CHANNELS, 0, "f1"), (depth, 1, 1, "f4"), (instance, 1, 2, "i4")])
+        return rgb, depth, instance
+
+    def render_color_depth(self, pose: Pose) -> tuple[np.ndarray, np.ndarray]:
+        """``render(pose)[:2]`` without drawing the instance ids."""
+        if not self._progs_cd:  # the generic reference program, or an empty mesh
+            rgb, depth, _ = self.render(pose)
+            return rgb, depth
+        h, w = self.camera.intrinsics.height, self.camera.intrinsics.width
+        rgb = np.empty((h, w, _RGB_CHANNELS), np.uint8)
+        depth = np.empty((h, w), np.float32)
+        self._pass(pose, self._fbo_cd, self._progs_cd, self._vaos_cd, self._runs,
+                   [(rgb, _RGB_CHANNELS, 0, "f1"), (depth, 1, 1, "f4")])
+        return rgb, depth
+
+    def render_instance(self, pose: Pose) -> np.ndarray:
+        """``render(pose)[2]``: the same faces in the same order, ids only."""
+        if not self._progs_ids:
+            return self.render(pose)[2]
+        h, w = self.camera.intrinsics.height, self.camera.intrinsics.width
+        instance = np.empty((h, w), np.int32)
+        whole = [(_IDS, 0, sum(count for _, _, count in self._runs))]
+        self._pass(pose, self._fbo_ids, self._progs_ids, self._vaos_ids, whole, [(instance, 1, 0, "i4")])
+        return instance
+
+    def _pass(self, pose: Pose, fbo, progs: dict, vaos: dict, runs: list[tuple[int, int, int]],
+              reads: list[tuple[np.ndarray, int, int, str]]) -> None:
+        """Clear ``fbo``, draw ``runs`` with ``progs`` and read its attachments into ``reads``'
+        arrays ((array, components, attachment, dtype))."""
         if self._closed:
             raise RuntimeError("GLRenderer.render called after close()")
         eye, _, _, forward = self.camera.world_axes(pose)
         with self._ctx:  # make this renderer's context current (restored on exit)
-            return self._draw(pose, eye, forward)
+            fbo.use()
+            # one clear for all attachments: 0.0 is also integer 0 and "no hit" depth
+            fbo.clear(*self._clear, 0.0, depth=1.0)
+            if runs:
+                mvp = view_projection(pose, self.camera).T.astype(np.float32).tobytes()  # GLSL is column-major
+                for prog in progs.values():
+                    prog["u_mvp"].write(mvp)
+                    if prog.get("u_eye", None) is not None:  # the ids pass has no shading uniforms
+                        prog["u_eye"].value = tuple(eye)
+                        prog["u_forward"].value = tuple(forward)
+                for key, first, count in runs:
+                    vaos[key].render(vertices=count, first=first)
+            for array, components, attachment, dtype in reads:
+                fbo.read_into(array, components=components, attachment=attachment, dtype=dtype)
 
-    def _draw(
-        self, pose: Pose, eye: np.ndarray, forward: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        h, w = self.camera.intrinsics.height, self.camera.intrinsics.width
-        fbo = self._fbo
-        fbo.use()
-        # one clear for all attachments: 0.0 is also integer 0 and "no hit" depth
-        fbo.clear(*self._clear, 0.0, depth=1.0)
-        if self._runs:
-            mvp = view_projection(pose, self.camera).T.astype(np.float32).tobytes()  # GLSL is column-major
-            for prog in self._progs.values():
-                prog["u_mvp"].write(mvp)
-                prog["u_eye"].value = tuple(eye)
-                prog["u_forward"].value = tuple(forward)
-            vaos = self._vaos
-            for material, first, count in self._runs:
-                vaos[material].render(vertices=count, first=first)
-        rgb = np.empty((h, w, _RGB_CHANNELS), np.uint8)
-        depth = np.empty((h, w), np.float32)
-        instance = np.empty((h, w), np.int32)
-        fbo.read_into(rgb, components=_RGB_CHANNELS, attachment=0, dtype="f1")
-        fbo.read_into(depth, components=1, attachment=1, dtype="f4")
-        fbo.read_into(instance, components=1, attachment=2, dtype="i4")
-        return rgb, depth, instance
+    @property
+    def closed(self) -> bool:
+        return self._closed
 
     def close(self) -> None:
         """Free GPU objects and the context; safe to call twice."""
         if self._closed:
             return
         self._closed = True
-        objs = [self._fbo, self._zbuffer, self._color, self._depth, self._instance]
-        objs += list(self._vaos.values()) + self._buffers + list(self._progs.values())
+        objs = [self._fbo, self._fbo_cd, self._fbo_ids, self._zbuffer, self._color, self._depth, self._instance]
+        for vaos, progs in ((self._vaos, self._progs), (self._vaos_cd, self._progs_cd), (self._vaos_ids, self._progs_ids)):
+            objs += list(vaos.values()) + list(progs.values())
+        objs += self._buffers
         with self._ctx:
             for obj in objs:
                 obj.release()

@@ -283,7 +283,7 @@ flat in vec4 v_gloss;""")
 """The generic fragment shader (with :data:`VERTEX_SHADER`): the Pattern arrives per face."""
 
 
-def material_fragment_shader(material: int) -> str:
+def material_fragment_shader(material: int, instance: bool = True) -> str:
     """The fragment shader specialised to one material (with :data:`MATERIAL_VERTEX_SHADER`).
 
     The same formulas as :data:`FRAGMENT_SHADER`, with the Pattern as compile-time
@@ -293,4 +293,25 @@ def material_fragment_shader(material: int) -> str:
     frame ~20% faster drawn material by material."""
     if not 0 <= material < NUM_MATERIALS:
         material = Material.PLAIN  # the generic shader's fallback for unknown ids
-    return _FRAGMENT_TEMPLATE.replace(_PATTERN_PLACEHOLDER, _pattern_constants(material))
+    text = _FRAGMENT_TEMPLATE.replace(_PATTERN_PLACEHOLDER, _pattern_constants(material))
+    if not instance:  # colour and depth only (the ids come from INSTANCE_FRAGMENT_SHADER)
+        for line in (_INSTANCE_OUTPUT, _INSTANCE_WRITE):
+            if line not in text:
+                raise AssertionError(f"fragment template lost {line!r}")
+            text = text.replace(line, "")
+    return text
+
+
+_INSTANCE_OUTPUT = "layout(location = 2) out int f_instance;\n"
+_INSTANCE_WRITE = "    f_instance = v_instance;\n"
+
+INSTANCE_FRAGMENT_SHADER = """
+#version 330
+flat in int v_instance;
+layout(location = 0) out int f_instance;
+void main() {
+    f_instance = v_instance;
+}
+"""
+"""Instance ids alone (with :data:`MATERIAL_VERTEX_SHADER`): the faces drawn in the same order
+as the colour pass see the same surfaces, so the ids are those of the three-target pass."""

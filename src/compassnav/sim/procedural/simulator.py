@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 from collections import OrderedDict
 from collections.abc import Sequence
+from functools import partial
 
 import numpy as np
 
@@ -18,10 +19,12 @@ from compassnav.sim.geodesic import DistanceFieldCache
 from compassnav.sim.kinematics import Kinematics
 from compassnav.sim.navgrid import NavigableGrid
 from compassnav.sim.procedural.house import House, generate_house
+from compassnav.sim.procedural.render_gl import GLRenderer
 from compassnav.sim.procedural.renderer import make_renderer, render_info
 from compassnav.sim.procedural.scenes import SplitScenes, house_seed, parse_scene_id
 from compassnav.sim.types import (
     Camera,
+    DeferredObservation,
     Episode,
     Observation,
     Pose,
@@ -31,6 +34,16 @@ from compassnav.sim.types import (
 )
 
 HOUSE_CACHE_SIZE = 4  # houses kept in memory per simulator (each ~1-5 MB of mesh + grids)
+
+
+def _instance_ids(renderer: GLRenderer, pose: Pose) -> np.ndarray:
+    """The deferred ids of a frame: its renderer must still be open (its scene loaded)."""
+    if renderer.closed:
+        raise RuntimeError(
+            "the instance ids of this observation were not read before its scene was unloaded "
+            "(they are rendered on first read): read obs.instance before loading another scene"
+        )
+    return renderer.render_instance(pose)
 
 
 def build_house(scene_id: str, config: SimConfig, build_mesh: bool = True) -> House:
@@ -161,9 +174,15 @@ class ProceduralSimulator:
         return self.render_at(self._pose)
 
     def render_at(self, pose: Pose) -> Observation:
-        if self._renderer is None:
+        renderer = self._renderer
+        if renderer is None:
             raise RuntimeError("no scene loaded: call reset() or reset_to() first")
-        rgb, depth, instance = self._renderer.render(pose)
+        if isinstance(renderer, GLRenderer):
+            # ids in a pass of their own, drawn only if read (GenData's ObjectNav never does):
+            # the three-target pass costs ~15% more than colour + depth on llvmpipe
+            rgb, depth = renderer.render_color_depth(pose)
+            return DeferredObservation(rgb, depth, pose, partial(_instance_ids, renderer, pose))
+        rgb, depth, instance = renderer.render(pose)
         return Observation(rgb=rgb, depth=depth, instance=instance, pose=pose)
 
     def geodesic_distance(self, points: np.ndarray, goal_points: np.ndarray) -> np.ndarray:
