@@ -183,3 +183,23 @@ def test_fast_execute_matches_stepping_the_simulator() -> None:
     for a, b in zip(*out, strict=True):
         assert a.stats == b.stats
         assert [(s.sample_id, s.pose, s.candidates, s.image) for s in a.samples] == [(s.sample_id, s.pose, s.candidates, s.image) for s in b.samples]
+
+
+def test_jpeg_images_are_the_bytes_pillow_writes() -> None:
+    """Sample JPEGs go through OpenCV (no copy into a Pillow image first) and are the bytes
+    Pillow writes with the same quality: same libjpeg defaults (the pinned shard digests in
+    test_data_provenance rely on it); PNGs stay lossless."""
+    import numpy as np
+
+    from compassnav.data.gendata import encode_image
+
+    rng = np.random.default_rng(0)
+    smooth = np.clip(np.cumsum(rng.integers(-3, 4, size=(90, 160, 3)), axis=1) + 128, 0, 255).astype(np.uint8)
+    for quality in (75, 95):
+        cfg = load_config(GenDataConfig, None, SMALL + [f"jpeg_quality={quality}"])
+        for img in (smooth, rng.integers(0, 256, size=(54, 96, 3), dtype=np.uint8)):
+            buf = io.BytesIO()
+            Image.fromarray(img).save(buf, format="JPEG", quality=quality)
+            assert encode_image(img, cfg) == buf.getvalue()
+    png = load_config(GenDataConfig, None, SMALL + ["image_format=png"])
+    assert np.array_equal(np.asarray(Image.open(io.BytesIO(encode_image(smooth, png)))), smooth)
