@@ -30,6 +30,13 @@ PINNED: dict[str, dict] = {
     # generator version -> the house digest of PINNED_SCENE (default SimConfig) and, per
     # renderer, the sha256 of the fixed run's first shard. Re-pin by copying the values
     # a failing test prints.
+    "compassnav-gendata/0.4": {  # gl draws material by material (rare 1-level colour roundings differ from 0.3)
+        "house": "3c38fc2a69fc2699f20b99ac6c2ff26b1535984c56b74581c32aaddf8513b0d9",
+        "shard": {
+            "gl": "f3596e6a915eb59460cfe79922a984434678deeac2f38c2eafe659cc0fbdd164",
+            "ray": "74dfcfc2478de25881e35df5bc12b1925a5021c138eca979490f80b28b83fe8b",
+        },
+    },
     "compassnav-gendata/0.3": {  # the authors' view by default, exact labels, each state once, default arrows
         "house": "3c38fc2a69fc2699f20b99ac6c2ff26b1535984c56b74581c32aaddf8513b0d9",
         "shard": {
