@@ -56,7 +56,7 @@ def test_kept_frames_are_served_without_rendering(memo: FrameMemo) -> None:
     assert memo.reset_to(SCENE, pose) is obs and memo.render_at(pose) is obs and memo.observe() is obs
     assert memo.sim.renders == 2 and memo.hits == 3
     fresh = memo.sim.render_at(pose)  # the kept frame is the frame: rendering is deterministic
-    assert all(np.array_equal(a, b) for a, b in zip((obs.rgb, obs.depth, obs.instance), (fresh.rgb, fresh.depth, fresh.instance)))
+    assert all(np.array_equal(a, b) for a, b in zip((obs.rgb, obs.depth, obs.instance), (fresh.rgb, fresh.depth, fresh.instance), strict=True))
     memo.clear()
     assert len(memo) == 0 and memo.reset_to(SCENE, pose) is not obs
 

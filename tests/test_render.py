@@ -319,8 +319,8 @@ def test_material_runs_keep_the_draw_order(room):
     runs = render_gl.material_runs(room, faces)
     # contiguous, in order, covering every index once
     assert runs[0][1] == 0 and sum(count for _, _, count in runs) == faces.size
-    assert all(a[1] + a[2] == b[1] for a, b in zip(runs, runs[1:]))
-    assert all(a[0] != b[0] for a, b in zip(runs, runs[1:]))  # a run is maximal
+    assert all(a[1] + a[2] == b[1] for a, b in zip(runs, runs[1:], strict=False))
+    assert all(a[0] != b[0] for a, b in zip(runs, runs[1:], strict=False))  # a run is maximal
     mats = room.material[faces[:, 0]].astype(int)
     assert (mats == UNKNOWN_MATERIAL).any()
     shaded_as = np.where(mats == UNKNOWN_MATERIAL, Material.PLAIN, mats)  # the shaders' fallback

@@ -198,6 +198,6 @@ def test_instance_ids_are_rendered_on_first_read() -> None:
         unread = s.render_at(pose)
         s.load_scene(scene_id("val", 1))
         with pytest.raises(RuntimeError, match="before its scene was unloaded"):
-            unread.instance
+            _ = unread.instance
     finally:
         s.close()

@@ -28,7 +28,16 @@ import numpy as np
 from compassnav.sim.kinematics import Kinematics
 from compassnav.sim.navgrid import NavigableGrid
 from compassnav.sim.protocol import Simulator
-from compassnav.sim.types import Camera, DeferredObservation, Episode, Observation, Pose, PrimitiveAction, SceneObject, StepResult
+from compassnav.sim.types import (
+    Camera,
+    DeferredObservation,
+    Episode,
+    Observation,
+    Pose,
+    PrimitiveAction,
+    SceneObject,
+    StepResult,
+)
 
 DEFAULT_MAX_BYTES = 256 * 2**20
 """Frames kept at most: ~11 at 1920x1080 (RGB + depth + ids, ~22 MB each), ~46 at 960x540 -
