@@ -371,3 +371,28 @@ def test_split_passes_draw_the_one_pass_arrays(room):
                     rgb2, depth2 = r.render_color_depth(pose)
                     ids2 = r.render_instance(pose)
                     assert np.array_equal(rgb, rgb2) and np.array_equal(depth, depth2) and np.array_equal(ids, ids2)
+
+
+def test_set_mesh_draws_what_a_fresh_renderer_draws(room):
+    """A renderer moved to another mesh (the simulator's next scene) draws exactly what a
+    renderer built for that mesh draws, and back; ``generation`` counts the meshes."""
+    from compassnav.sim.procedural.house import generate_house
+
+    cam = authors_camera(240, 135)
+    house = generate_house(3)
+    pose = Pose(*(float(v) for v in house.navgrid.free_points()[50]), 0.7)
+    with GLRenderer(room, cam) as moved, GLRenderer(house.mesh, cam) as fresh:
+        first = moved.render(ANALYTIC_POSE)
+        g = moved.generation
+        moved.set_mesh(house.mesh)
+        assert moved.generation == g + 1
+        for a, b in zip(moved.render(pose), fresh.render(pose), strict=True):
+            assert np.array_equal(a, b)
+        assert np.array_equal(moved.render_instance(pose), fresh.render(pose)[2])
+        moved.set_mesh(SceneMesh.empty())
+        assert not moved.render(pose)[1].any()
+        moved.set_mesh(room)
+        for a, b in zip(moved.render(ANALYTIC_POSE), first, strict=True):
+            assert np.array_equal(a, b)
+    with pytest.raises(RuntimeError, match="after close"):
+        moved.set_mesh(room)

@@ -143,61 +143,24 @@ class GLRenderer:
         self._closed = False
 
     def _setup(self, mesh: SceneMesh, intrinsics: CameraIntrinsics, per_material: bool) -> None:
-        """Compile the shaders, upload the mesh once and allocate the framebuffer."""
+        """Allocate the framebuffers, then upload the mesh (:meth:`set_mesh`)."""
         import moderngl
 
         ctx = self._ctx
+        self._per_material = per_material
+        self._programs: dict[tuple[str, int], object] = {}  # compiled once per context, kept across meshes
+        self._progs: dict[int, object] = {}  # material -> its specialised program (this mesh's)
+        self._vaos: dict[int, object] = {}
+        self._progs_cd: dict[int, object] = {}  # the same without the ids output
+        self._vaos_cd: dict[int, object] = {}
+        self._progs_ids: dict[int, object] = {}  # the ids pass (one program)
+        self._vaos_ids: dict[int, object] = {}
+        self._buffers: list = []
+        self._runs: list[tuple[int, int, int]] = []
+        self.generation = 0  # bumped by set_mesh: what a deferred ids read checks it still draws
         with ctx:  # several renderers may live in one process: make ours current
             self.driver = gl_driver(ctx.info)
             ctx.enable(moderngl.DEPTH_TEST)
-            self._progs: dict[int, object] = {}  # material -> its specialised program
-            self._vaos: dict[int, object] = {}
-            self._progs_cd: dict[int, object] = {}  # the same without the ids output
-            self._vaos_cd: dict[int, object] = {}
-            self._progs_ids: dict[int, object] = {}  # the ids pass (one program)
-            self._vaos_ids: dict[int, object] = {}
-            self._buffers = []
-            self._runs: list[tuple[int, int, int]] = []
-            if mesh.num_triangles:
-                ids = np.stack(
-                    [mesh.instance.astype(np.int32), mesh.material.astype(np.int32)], axis=1
-                )
-                arrays = [
-                    (mesh.positions.astype(np.float32), "3f", "in_position"),
-                    (mesh.normals.astype(np.float32), "3f", "in_normal"),
-                    (mesh.colors.astype(np.uint8), "3f1", "in_color"),  # u8 normalised to [0, 1]
-                    (ids, "2i", "in_ids"),
-                ]
-                content = []
-                for data, fmt, name in arrays:
-                    buf = ctx.buffer(np.ascontiguousarray(data).tobytes())
-                    self._buffers.append(buf)
-                    content.append((buf, fmt, name))
-                faces = occluders_first(mesh)
-                index = ctx.buffer(faces.tobytes())
-                self._buffers.append(index)
-                # one program per material drawn (the pattern folded in at compile time), the
-                # faces' order kept: a run of one material is one draw call
-                if per_material:
-                    self._runs = material_runs(mesh, faces)
-                else:
-                    self._runs = [(_GENERIC, 0, int(faces.size))]
-                def program(key: int, vertex: str, fragment: str, table: dict[int, object], vaos: dict[int, object]) -> None:
-                    prog = ctx.program(vertex_shader=vertex, fragment_shader=fragment)
-                    table[key] = prog
-                    # skip_errors: a pass that reads fewer attributes (the ids pass) binds only its own
-                    vaos[key] = ctx.vertex_array(prog, content, index_buffer=index, index_element_size=4,
-                                                 skip_errors=True)
-
-                for m in sorted({run[0] for run in self._runs}):
-                    if m == _GENERIC:
-                        program(m, VERTEX_SHADER, FRAGMENT_SHADER, self._progs, self._vaos)
-                    else:
-                        program(m, MATERIAL_VERTEX_SHADER, material_fragment_shader(m), self._progs, self._vaos)
-                        program(m, MATERIAL_VERTEX_SHADER, material_fragment_shader(m, instance=False),
-                                self._progs_cd, self._vaos_cd)
-                if per_material:
-                    program(_IDS, MATERIAL_VERTEX_SHADER, INSTANCE_FRAGMENT_SHADER, self._progs_ids, self._vaos_ids)
             size = (intrinsics.width, intrinsics.height)
             self._color = ctx.texture(size, 4, dtype="f1")
             self._depth = ctx.texture(size, 1, dtype="f4")
@@ -207,6 +170,73 @@ class GLRenderer:
             self._fbo_cd = ctx.framebuffer([self._color, self._depth], self._zbuffer)
             self._fbo_ids = ctx.framebuffer([self._instance], self._zbuffer)
             self._clear = tuple(c / 255.0 for c in BACKGROUND_RGB)
+        self._load_mesh(mesh)
+
+    def set_mesh(self, mesh: SceneMesh) -> None:
+        """Draw ``mesh`` from now on, in the same context: the programs compiled for earlier
+        meshes are kept (a new scene costs an upload, not a context and its shaders)."""
+        if self._closed:
+            raise RuntimeError("GLRenderer.set_mesh called after close()")
+        self._load_mesh(mesh)
+
+    def _program(self, kind: str, material: int):
+        key = (kind, material)
+        prog = self._programs.get(key)
+        if prog is None:
+            if kind == "generic":
+                vertex, fragment = VERTEX_SHADER, FRAGMENT_SHADER
+            elif kind == "ids":
+                vertex, fragment = MATERIAL_VERTEX_SHADER, INSTANCE_FRAGMENT_SHADER
+            else:
+                vertex, fragment = MATERIAL_VERTEX_SHADER, material_fragment_shader(material, instance=kind == "full")
+            prog = self._programs[key] = self._ctx.program(vertex_shader=vertex, fragment_shader=fragment)
+        return prog
+
+    def _load_mesh(self, mesh: SceneMesh) -> None:
+        """Upload ``mesh`` (replacing the previous one) and bind the programs it needs."""
+        ctx = self._ctx
+        with ctx:
+            for obj in [*self._vaos.values(), *self._vaos_cd.values(), *self._vaos_ids.values(), *self._buffers]:
+                obj.release()
+            for table in (self._progs, self._vaos, self._progs_cd, self._vaos_cd, self._progs_ids, self._vaos_ids):
+                table.clear()
+            self._buffers, self._runs = [], []
+            self.generation += 1
+            if not mesh.num_triangles:
+                return
+            ids = np.stack([mesh.instance.astype(np.int32), mesh.material.astype(np.int32)], axis=1)
+            arrays = [
+                (mesh.positions.astype(np.float32), "3f", "in_position"),
+                (mesh.normals.astype(np.float32), "3f", "in_normal"),
+                (mesh.colors.astype(np.uint8), "3f1", "in_color"),  # u8 normalised to [0, 1]
+                (ids, "2i", "in_ids"),
+            ]
+            content = []
+            for data, fmt, name in arrays:
+                buf = ctx.buffer(np.ascontiguousarray(data).tobytes())
+                self._buffers.append(buf)
+                content.append((buf, fmt, name))
+            faces = occluders_first(mesh)
+            index = ctx.buffer(faces.tobytes())
+            self._buffers.append(index)
+
+            def bind(key: int, prog, progs: dict[int, object], vaos: dict[int, object]) -> None:
+                progs[key] = prog
+                # skip_errors: a pass that reads fewer attributes (the ids pass) binds only its own
+                vaos[key] = ctx.vertex_array(prog, content, index_buffer=index, index_element_size=4,
+                                             skip_errors=True)
+
+            # one program per material drawn (the pattern folded in at compile time), the
+            # faces' order kept: a run of one material is one draw call
+            if not self._per_material:
+                self._runs = [(_GENERIC, 0, int(faces.size))]
+                bind(_GENERIC, self._program("generic", _GENERIC), self._progs, self._vaos)
+                return
+            self._runs = material_runs(mesh, faces)
+            for m in sorted({run[0] for run in self._runs}):
+                bind(m, self._program("full", m), self._progs, self._vaos)
+                bind(m, self._program("color_depth", m), self._progs_cd, self._vaos_cd)
+            bind(_IDS, self._program("ids", _IDS), self._progs_ids, self._vaos_ids)
 
     def render(self, pose: Pose) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """RGB, depth and instance ids in one pass."""
@@ -272,10 +302,9 @@ class GLRenderer:
         if self._closed:
             return
         self._closed = True
-        objs = [self._fbo, self._fbo_cd, self._fbo_ids, self._zbuffer, self._color, self._depth, self._instance]
-        for vaos, progs in ((self._vaos, self._progs), (self._vaos_cd, self._progs_cd), (self._vaos_ids, self._progs_ids)):
-            objs += list(vaos.values()) + list(progs.values())
-        objs += self._buffers
+        objs = [*self._vaos.values(), *self._vaos_cd.values(), *self._vaos_ids.values(), *self._buffers]
+        objs += [self._fbo, self._fbo_cd, self._fbo_ids, self._zbuffer, self._color, self._depth, self._instance]
+        objs += list(self._programs.values())
         with self._ctx:
             for obj in objs:
                 obj.release()

@@ -36,9 +36,9 @@ from compassnav.sim.types import (
 HOUSE_CACHE_SIZE = 4  # houses kept in memory per simulator (each ~1-5 MB of mesh + grids)
 
 
-def _instance_ids(renderer: GLRenderer, pose: Pose) -> np.ndarray:
-    """The deferred ids of a frame: its renderer must still be open (its scene loaded)."""
-    if renderer.closed:
+def _instance_ids(renderer: GLRenderer, generation: int, pose: Pose) -> np.ndarray:
+    """The deferred ids of a frame: its renderer must still draw its scene (same mesh generation)."""
+    if renderer.closed or renderer.generation != generation:
         raise RuntimeError(
             "the instance ids of this observation were not read before its scene was unloaded "
             "(they are rendered on first read): read obs.instance before loading another scene"
@@ -142,10 +142,15 @@ class ProceduralSimulator:
         if scene_id == self._scene_id and self._house is not None:
             return
         house = self.load_house(scene_id)
-        if self._renderer is not None:
-            self._renderer.close()
-            self._renderer = None  # a failing make_renderer must not leave a closed one behind
-        self._renderer = make_renderer(house.mesh, self._camera, self.config.renderer)
+        if isinstance(self._renderer, GLRenderer):
+            # same camera, same context: upload the new house, keep the compiled programs
+            # (a new context and its shaders cost ~80 ms a scene)
+            self._renderer.set_mesh(house.mesh)
+        else:
+            if self._renderer is not None:
+                self._renderer.close()
+                self._renderer = None  # a failing make_renderer must not leave a closed one behind
+            self._renderer = make_renderer(house.mesh, self._camera, self.config.renderer)
         self._kinematics = Kinematics(house.navgrid, self.config.agent)
         self._house = house
         self._scene_id = scene_id
@@ -181,7 +186,7 @@ class ProceduralSimulator:
             # ids in a pass of their own, drawn only if read (GenData's ObjectNav never does):
             # the three-target pass costs ~15% more than colour + depth on llvmpipe
             rgb, depth = renderer.render_color_depth(pose)
-            return DeferredObservation(rgb, depth, pose, partial(_instance_ids, renderer, pose))
+            return DeferredObservation(rgb, depth, pose, partial(_instance_ids, renderer, renderer.generation, pose))
         rgb, depth, instance = renderer.render(pose)
         return Observation(rgb=rgb, depth=depth, instance=instance, pose=pose)
 
