@@ -176,6 +176,7 @@ def test_instance_ids_are_rendered_on_first_read() -> None:
     """The gl frames' ids come from a pass of their own, drawn when first read: the same ids
     as the one-pass render; pending until then; pickled with the ids; an error (not a wrong
     mask) when first read after the scene was unloaded."""
+    import dataclasses
     import pickle
 
     from compassnav.sim.procedural.render_gl import GLRenderer
@@ -195,6 +196,8 @@ def test_instance_ids_are_rendered_on_first_read() -> None:
         assert obs.instance is obs.instance  # computed once
         back = pickle.loads(pickle.dumps(s.render_at(pose)))
         assert type(back) is Observation and np.array_equal(back.instance, ids)
+        moved = dataclasses.replace(s.render_at(pose), pose=Pose(0.0, 0.0, 0.0))
+        assert moved.pose == Pose(0.0, 0.0, 0.0) and np.array_equal(moved.instance, ids)
         unread = s.render_at(pose)
         s.load_scene(scene_id("val", 1))
         with pytest.raises(RuntimeError, match="before its scene was unloaded"):

@@ -210,14 +210,18 @@ class DeferredObservation(Observation):
     consumer asks: most decision frames are only looked at (RGB) and measured (depth).
     ``instance_fn()`` must give the ids of this frame whenever it is called (the
     simulator's renderers are deterministic); after the first read it is dropped and the
-    ids are a plain attribute. Pickling stores the ids, not the function.
+    ids are a plain attribute. Pickling and copying store the ids, not the function (as an
+    :class:`Observation`); ``dataclasses.replace`` works as on an :class:`Observation`.
     """
 
-    def __init__(self, rgb: np.ndarray, depth: np.ndarray, pose: Pose, instance_fn: Callable[[], np.ndarray]) -> None:
+    def __init__(self, rgb: np.ndarray, depth: np.ndarray, pose: Pose,
+                 instance_fn: Callable[[], np.ndarray] | None = None, *, instance: np.ndarray | None = None) -> None:
+        if (instance_fn is None) == (instance is None):
+            raise TypeError("DeferredObservation needs exactly one of instance_fn and instance")
         self.rgb = rgb
         self.depth = depth
         self.pose = pose
-        self._instance: np.ndarray | None = None
+        self._instance: np.ndarray | None = instance
         self._instance_fn: Callable[[], np.ndarray] | None = instance_fn
 
     @property
