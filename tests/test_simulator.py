@@ -173,9 +173,10 @@ def test_geodesic_lookup_of_non_finite_points_is_inf_without_warnings(sim) -> No
 
 
 def test_instance_ids_are_rendered_on_first_read() -> None:
-    """The gl frames' ids come from a pass of their own, drawn when first read: the same ids
-    as the one-pass render; pending until then; pickled with the ids; an error (not a wrong
-    mask) when first read after the scene was unloaded."""
+    """The gl frames' ids come from a pass of their own, drawn when first read (the same ids
+    as the one-pass render), unless the consumer read the previous frame's ids: then they
+    come in the same pass. Pickled with the ids; an error (not a wrong mask) when first read
+    after the scene was unloaded."""
     import dataclasses
     import pickle
 
@@ -186,21 +187,29 @@ def test_instance_ids_are_rendered_on_first_read() -> None:
     try:
         pose = _start(s)
         sid = scene_id("val", 0)
-        obs = s.reset_to(sid, pose)
-        assert isinstance(obs, DeferredObservation) and obs.instance_pending
+        first = s.reset_to(sid, pose)
+        assert isinstance(first, DeferredObservation) and first.instance_pending
         renderer = s._renderer
         assert isinstance(renderer, GLRenderer)
         rgb, depth, ids = renderer.render(pose)
-        assert np.array_equal(obs.rgb, rgb) and np.array_equal(obs.depth, depth)
-        assert np.array_equal(obs.instance, ids) and not obs.instance_pending
-        assert obs.instance is obs.instance  # computed once
-        back = pickle.loads(pickle.dumps(s.render_at(pose)))
+        assert np.array_equal(first.rgb, rgb) and np.array_equal(first.depth, depth)
+        unread = s.render_at(pose)  # the first frame's ids were not read: deferred again
+        assert unread.instance_pending
+        assert np.array_equal(unread.instance, ids) and not unread.instance_pending
+        assert unread.instance is unread.instance  # computed once
+        read_next = s.render_at(pose)  # the consumer reads ids: they come in the same pass
+        assert not read_next.instance_pending and np.array_equal(read_next.instance, ids)
+        back = pickle.loads(pickle.dumps(read_next))
         assert type(back) is Observation and np.array_equal(back.instance, ids)
-        moved = dataclasses.replace(s.render_at(pose), pose=Pose(0.0, 0.0, 0.0))
+        moved = dataclasses.replace(read_next, pose=Pose(0.0, 0.0, 0.0))
         assert moved.pose == Pose(0.0, 0.0, 0.0) and np.array_equal(moved.instance, ids)
-        unread = s.render_at(pose)
+        again = s.render_at(pose)
+        assert not again.instance_pending  # the last frame's ids were read
+        skipped = s.render_at(pose)  # ``again``'s were not: deferred
+        assert skipped.instance_pending
         s.load_scene(scene_id("val", 1))
         with pytest.raises(RuntimeError, match="before its scene was unloaded"):
-            _ = unread.instance
+            _ = skipped.instance
+        assert first.instance_pending  # never read, never drawn
     finally:
         s.close()

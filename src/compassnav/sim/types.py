@@ -223,9 +223,11 @@ class DeferredObservation(Observation):
         self.pose = pose
         self._instance: np.ndarray | None = instance
         self._instance_fn: Callable[[], np.ndarray] | None = instance_fn
+        self.instance_read = False  # whether a consumer has read the ids (tells a simulator what its consumer reads)
 
     @property
     def instance(self) -> np.ndarray:  # type: ignore[override]
+        self.instance_read = True
         if self._instance_fn is not None:
             self._instance = self._instance_fn()
             self._instance_fn = None

@@ -8,6 +8,7 @@ the scene id and cached, so an evaluation that revisits a scene pays for it once
 from __future__ import annotations
 
 import math
+import weakref
 from collections import OrderedDict
 from collections.abc import Sequence
 from functools import partial
@@ -75,6 +76,7 @@ class ProceduralSimulator:
         self._kinematics: Kinematics | None = None
         self._fields = DistanceFieldCache()
         self._pose = Pose(0.0, 0.0, 0.0)
+        self._last_frame: weakref.ref[DeferredObservation] | None = None  # whether its ids were read picks the next pass
 
     # ----------------------------------------------------------------- scene state
     @property
@@ -183,12 +185,25 @@ class ProceduralSimulator:
         if renderer is None:
             raise RuntimeError("no scene loaded: call reset() or reset_to() first")
         if isinstance(renderer, GLRenderer):
-            # ids in a pass of their own, drawn only if read (GenData's ObjectNav never does):
-            # the three-target pass costs ~15% more than colour + depth on llvmpipe
-            rgb, depth = renderer.render_color_depth(pose)
-            return DeferredObservation(rgb, depth, pose, partial(_instance_ids, renderer, renderer.generation, pose))
+            return self._render_gl(renderer, pose)
         rgb, depth, instance = renderer.render(pose)
         return Observation(rgb=rgb, depth=depth, instance=instance, pose=pose)
+
+    def _render_gl(self, renderer: GLRenderer, pose: Pose) -> DeferredObservation:
+        """A gl frame, its ids drawn as the consumer reads them: a consumer that read the last
+        frame's ids (evaluation's stop input) gets them in the same pass (three targets); one
+        that did not (GenData's ObjectNav decisions) gets colour + depth, the ids drawn in a pass
+        of their own only if read after all (the three-target pass costs ~15% more than
+        colour + depth on llvmpipe; the ids pass alone ~1/3 of a frame)."""
+        last = self._last_frame() if self._last_frame is not None else None
+        if last is not None and last.instance_read:
+            rgb, depth, instance = renderer.render(pose)
+            obs = DeferredObservation(rgb, depth, pose, instance=instance)
+        else:
+            rgb, depth = renderer.render_color_depth(pose)
+            obs = DeferredObservation(rgb, depth, pose, partial(_instance_ids, renderer, renderer.generation, pose))
+        self._last_frame = weakref.ref(obs)
+        return obs
 
     def geodesic_distance(self, points: np.ndarray, goal_points: np.ndarray) -> np.ndarray:
         field = self._fields.get(self.navgrid, np.asarray(goal_points, dtype=np.float64))
