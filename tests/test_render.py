@@ -396,3 +396,19 @@ def test_set_mesh_draws_what_a_fresh_renderer_draws(room):
             assert np.array_equal(a, b)
     with pytest.raises(RuntimeError, match="after close"):
         moved.set_mesh(room)
+
+
+def test_deferred_ids_may_be_read_from_another_thread(room):
+    """Passes are serialised: an ids pass from a worker thread (a deferred read) while the
+    main thread renders gives the same arrays as when alone."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    cam = authors_camera(240, 135)
+    poses = [ANALYTIC_POSE, Pose(4.0, 3.0, -2.5), Pose(2.5, 1.0, 2.0)] * 4
+    with GLRenderer(room, cam) as r:
+        want = [r.render(p) for p in poses]
+        with ThreadPoolExecutor(2) as pool:
+            ids = list(pool.map(r.render_instance, poses))
+            frames = [r.render_color_depth(p) for p in poses]
+        for (rgb, depth, inst), got_ids, (rgb2, depth2) in zip(want, ids, frames, strict=True):
+            assert np.array_equal(inst, got_ids) and np.array_equal(rgb, rgb2) and np.array_equal(depth, depth2)

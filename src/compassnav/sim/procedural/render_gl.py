@@ -17,6 +17,8 @@ not recovered from the non-linear depth buffer.
 
 from __future__ import annotations
 
+import threading
+
 import numpy as np
 
 from compassnav.sim.mesh import Material, SceneMesh
@@ -147,6 +149,7 @@ class GLRenderer:
         import moderngl
 
         ctx = self._ctx
+        self._lock = threading.Lock()
         self._per_material = per_material
         self._programs: dict[tuple[str, int], object] = {}  # compiled once per context, kept across meshes
         self._progs: dict[int, object] = {}  # material -> its specialised program (this mesh's)
@@ -195,7 +198,7 @@ class GLRenderer:
     def _load_mesh(self, mesh: SceneMesh) -> None:
         """Upload ``mesh`` (replacing the previous one) and bind the programs it needs."""
         ctx = self._ctx
-        with ctx:
+        with self._lock, ctx:
             for obj in [*self._vaos.values(), *self._vaos_cd.values(), *self._vaos_ids.values(), *self._buffers]:
                 obj.release()
             for table in (self._progs, self._vaos, self._progs_cd, self._vaos_cd, self._progs_ids, self._vaos_ids):
@@ -277,7 +280,8 @@ class GLRenderer:
         if self._closed:
             raise RuntimeError("GLRenderer.render called after close()")
         eye, _, _, forward = self.camera.world_axes(pose)
-        with self._ctx:  # make this renderer's context current (restored on exit)
+        # one pass at a time: a deferred ids read may come from another thread than the frame's
+        with self._lock, self._ctx:  # make this renderer's context current (restored on exit)
             fbo.use()
             # one clear for all attachments: 0.0 is also integer 0 and "no hit" depth
             fbo.clear(*self._clear, 0.0, depth=1.0)
