@@ -92,7 +92,7 @@ def material_runs(mesh: SceneMesh, faces: np.ndarray) -> list[tuple[int, int, in
     material (ids outside the pattern table count as PLAIN, as the shader reads them).
 
     Drawing the runs in order, each with its material's specialised program, draws the
-    faces in exactly the order of one draw call, so the picture is the same bit for bit."""
+    faces in exactly the order of one draw call: the same surfaces win every pixel."""
     if not len(faces):
         return []
     mat = mesh.material[faces[:, 0]].astype(np.int64)

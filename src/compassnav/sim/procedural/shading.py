@@ -288,9 +288,11 @@ def material_fragment_shader(material: int, instance: bool = True) -> str:
 
     The same formulas as :data:`FRAGMENT_SHADER`, with the Pattern as compile-time
     constants: the compiler folds the terms a material does not use (a factor 0 or 1, an
-    addend 0), so plain faces skip the cells, noise and highlight. The pixels are the same,
-    bit for bit (``tests/test_render.py`` compares the two); llvmpipe shades a 960x540
-    frame ~20% faster drawn material by material."""
+    addend 0), so plain faces skip the cells, noise and highlight. Depth and ids are the
+    generic shader's bit for bit, colours too but for a rare last-bit rounding where a fold
+    is not exact in floating point (``mix(a, b, 1.0) -> b``; ``tests/test_render.py``
+    compares the two); llvmpipe shades a 960x540 frame ~20% faster drawn material by material.
+    ``instance=False``: colour and depth only (the ids pass is :data:`INSTANCE_FRAGMENT_SHADER`)."""
     if not 0 <= material < NUM_MATERIALS:
         material = Material.PLAIN  # the generic shader's fallback for unknown ids
     text = _FRAGMENT_TEMPLATE.replace(_PATTERN_PLACEHOLDER, _pattern_constants(material))
