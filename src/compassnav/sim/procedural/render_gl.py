@@ -1,9 +1,11 @@
 """``gl`` renderer: moderngl on a headless EGL context (Mesa llvmpipe on CPU machines).
 
-Why this design (measured in FACTS.md, 2 CPU cores): one draw call into a framebuffer
-with three colour attachments (RGBA8 colour, R32F z-depth, R32I instance id) gives
-RGB + depth + segmentation in a single rasterisation pass, ~3x faster than the
-ray-casting fallback. The mesh is uploaded once; the framebuffer is allocated once and
+Why this design (measured in FACTS.md, 2 CPU cores): one rasterisation pass into a
+framebuffer with three colour attachments (RGBA8 colour, R32F z-depth, R32I instance id)
+gives RGB + depth + segmentation at once, ~3x faster than the ray-casting fallback. The
+faces are drawn in their occluders-first order as runs of one material, each run with a
+program whose pattern is folded in at compile time (:func:`shading.material_fragment_shader`):
+the same pixels as one draw call of the generic shader, ~20% less shading work on llvmpipe. The mesh is uploaded once; the framebuffer is allocated once and
 reused; each frame is read back straight into fresh numpy arrays (``read_into``), so
 memory stays flat over thousands of frames and callers may keep the arrays.
 
@@ -15,21 +17,29 @@ not recovered from the non-linear depth buffer.
 
 from __future__ import annotations
 
+import threading
+
 import numpy as np
 
-from compassnav.sim.mesh import SceneMesh
+from compassnav.sim.mesh import Material, SceneMesh
 from compassnav.sim.procedural.shading import (
     BACKGROUND_RGB,
     FAR_M,
     FRAGMENT_SHADER,
+    INSTANCE_FRAGMENT_SHADER,
+    MATERIAL_VERTEX_SHADER,
     NEAR_M,
+    NUM_MATERIALS,
     VERTEX_SHADER,
+    material_fragment_shader,
 )
 from compassnav.sim.types import Camera, CameraIntrinsics, Pose
 
 EGL_BACKEND = "egl"  # moderngl otherwise tries X11 first and fails headless
 _RGB_CHANNELS = 3
 _HORIZONTAL_NZ = 0.9  # |normal z| above this: a floor or ceiling face (drawn last)
+_GENERIC = -1  # program key of the generic shader (``per_material=False``)
+_IDS = -2  # program key of the instance-only shader
 
 
 def gl_driver(info: dict[str, object]) -> str:
@@ -77,11 +87,34 @@ def occluders_first(mesh: SceneMesh) -> np.ndarray:
     return np.ascontiguousarray(mesh.faces[np.argsort(rank, kind="stable")], dtype=np.uint32)
 
 
+def material_runs(mesh: SceneMesh, faces: np.ndarray) -> list[tuple[int, int, int]]:
+    """``(material, first index, index count)`` of each run of consecutive ``faces`` with one
+    material (ids outside the pattern table count as PLAIN, as the shader reads them).
+
+    Drawing the runs in order, each with its material's specialised program, draws the
+    faces in exactly the order of one draw call: the same surfaces win every pixel."""
+    if not len(faces):
+        return []
+    mat = mesh.material[faces[:, 0]].astype(np.int64)
+    mat = np.where((mat >= 0) & (mat < NUM_MATERIALS), mat, Material.PLAIN)
+    starts = np.flatnonzero(np.r_[True, mat[1:] != mat[:-1]])
+    ends = np.r_[starts[1:], len(mat)]
+    corners = faces.shape[1]
+    return [(int(mat[a]), int(a) * corners, int(b - a) * corners) for a, b in zip(starts, ends, strict=True)]
+
+
 class GLRenderer:
     """Rasterises a :class:`SceneMesh` from agent poses: ``render(pose) -> (rgb, depth, instance)``.
 
     ``rgb`` is (H, W, 3) uint8, ``depth`` (H, W) float32 metres along the optical axis
     (0 = no surface), ``instance`` (H, W) int32 object ids (0 = structure or nothing).
+    ``per_material=False`` draws with the one generic shader (the reference the
+    specialised programs are tested against: same pixels, slower).
+
+    ``render_color_depth`` and ``render_instance`` split the frame in two passes over the
+    same faces in the same order: a consumer that never reads the ids (GenData's ObjectNav
+    decisions) skips the third render target, ~15% of a frame on llvmpipe; the ids pass
+    alone costs a third of a frame. The arrays equal those of ``render``.
     """
 
     name = "gl"
@@ -91,7 +124,7 @@ class GLRenderer:
     def intrinsics(self) -> CameraIntrinsics:
         return self.camera.intrinsics
 
-    def __init__(self, mesh: SceneMesh, camera: Camera):
+    def __init__(self, mesh: SceneMesh, camera: Camera, *, per_material: bool = True):
         try:
             import moderngl
         except ImportError as exc:  # pragma: no cover - moderngl is a core dependency
@@ -105,89 +138,177 @@ class GLRenderer:
         self.camera = camera
         self._closed = True  # until every GL object exists: __del__ must not close half an object
         try:
-            self._setup(mesh, camera.intrinsics)
+            self._setup(mesh, camera.intrinsics, per_material)
         except Exception:
             self._ctx.release()
             raise
         self._closed = False
 
-    def _setup(self, mesh: SceneMesh, intrinsics: CameraIntrinsics) -> None:
-        """Compile the shaders, upload the mesh once and allocate the framebuffer."""
+    def _setup(self, mesh: SceneMesh, intrinsics: CameraIntrinsics, per_material: bool) -> None:
+        """Allocate the framebuffers, then upload the mesh (:meth:`set_mesh`)."""
         import moderngl
 
         ctx = self._ctx
+        self._lock = threading.Lock()
+        self._per_material = per_material
+        self._programs: dict[tuple[str, int], object] = {}  # compiled once per context, kept across meshes
+        self._progs: dict[int, object] = {}  # material -> its specialised program (this mesh's)
+        self._vaos: dict[int, object] = {}
+        self._progs_cd: dict[int, object] = {}  # the same without the ids output
+        self._vaos_cd: dict[int, object] = {}
+        self._progs_ids: dict[int, object] = {}  # the ids pass (one program)
+        self._vaos_ids: dict[int, object] = {}
+        self._buffers: list = []
+        self._runs: list[tuple[int, int, int]] = []
+        self.generation = 0  # bumped by set_mesh: what a deferred ids read checks it still draws
         with ctx:  # several renderers may live in one process: make ours current
             self.driver = gl_driver(ctx.info)
             ctx.enable(moderngl.DEPTH_TEST)
-            self._prog = ctx.program(vertex_shader=VERTEX_SHADER, fragment_shader=FRAGMENT_SHADER)
-            self._buffers = []
-            self._vao = None
-            self._num_indices = 0
-            if mesh.num_triangles:
-                ids = np.stack(
-                    [mesh.instance.astype(np.int32), mesh.material.astype(np.int32)], axis=1
-                )
-                arrays = [
-                    (mesh.positions.astype(np.float32), "3f", "in_position"),
-                    (mesh.normals.astype(np.float32), "3f", "in_normal"),
-                    (mesh.colors.astype(np.uint8), "3f1", "in_color"),  # u8 normalised to [0, 1]
-                    (ids, "2i", "in_ids"),
-                ]
-                content = []
-                for data, fmt, name in arrays:
-                    buf = ctx.buffer(np.ascontiguousarray(data).tobytes())
-                    self._buffers.append(buf)
-                    content.append((buf, fmt, name))
-                index = ctx.buffer(occluders_first(mesh).tobytes())
-                self._buffers.append(index)
-                self._vao = ctx.vertex_array(
-                    self._prog, content, index_buffer=index, index_element_size=4
-                )
-                self._num_indices = int(mesh.faces.size)
             size = (intrinsics.width, intrinsics.height)
             self._color = ctx.texture(size, 4, dtype="f1")
             self._depth = ctx.texture(size, 1, dtype="f4")
             self._instance = ctx.texture(size, 1, dtype="i4")
             self._zbuffer = ctx.depth_renderbuffer(size)
             self._fbo = ctx.framebuffer([self._color, self._depth, self._instance], self._zbuffer)
+            self._fbo_cd = ctx.framebuffer([self._color, self._depth], self._zbuffer)
+            self._fbo_ids = ctx.framebuffer([self._instance], self._zbuffer)
             self._clear = tuple(c / 255.0 for c in BACKGROUND_RGB)
+        self._load_mesh(mesh)
+
+    def set_mesh(self, mesh: SceneMesh) -> None:
+        """Draw ``mesh`` from now on, in the same context: the programs compiled for earlier
+        meshes are kept (a new scene costs an upload, not a context and its shaders)."""
+        if self._closed:
+            raise RuntimeError("GLRenderer.set_mesh called after close()")
+        self._load_mesh(mesh)
+
+    def _program(self, kind: str, material: int):
+        key = (kind, material)
+        prog = self._programs.get(key)
+        if prog is None:
+            if kind == "generic":
+                vertex, fragment = VERTEX_SHADER, FRAGMENT_SHADER
+            elif kind == "ids":
+                vertex, fragment = MATERIAL_VERTEX_SHADER, INSTANCE_FRAGMENT_SHADER
+            else:
+                vertex, fragment = MATERIAL_VERTEX_SHADER, material_fragment_shader(material, instance=kind == "full")
+            prog = self._programs[key] = self._ctx.program(vertex_shader=vertex, fragment_shader=fragment)
+        return prog
+
+    def _load_mesh(self, mesh: SceneMesh) -> None:
+        """Upload ``mesh`` (replacing the previous one) and bind the programs it needs."""
+        ctx = self._ctx
+        with self._lock, ctx:
+            for obj in [*self._vaos.values(), *self._vaos_cd.values(), *self._vaos_ids.values(), *self._buffers]:
+                obj.release()
+            for table in (self._progs, self._vaos, self._progs_cd, self._vaos_cd, self._progs_ids, self._vaos_ids):
+                table.clear()
+            self._buffers, self._runs = [], []
+            self.generation += 1
+            if not mesh.num_triangles:
+                return
+            ids = np.stack([mesh.instance.astype(np.int32), mesh.material.astype(np.int32)], axis=1)
+            arrays = [
+                (mesh.positions.astype(np.float32), "3f", "in_position"),
+                (mesh.normals.astype(np.float32), "3f", "in_normal"),
+                (mesh.colors.astype(np.uint8), "3f1", "in_color"),  # u8 normalised to [0, 1]
+                (ids, "2i", "in_ids"),
+            ]
+            content = []
+            for data, fmt, name in arrays:
+                buf = ctx.buffer(np.ascontiguousarray(data).tobytes())
+                self._buffers.append(buf)
+                content.append((buf, fmt, name))
+            faces = occluders_first(mesh)
+            index = ctx.buffer(faces.tobytes())
+            self._buffers.append(index)
+
+            def bind(key: int, prog, progs: dict[int, object], vaos: dict[int, object]) -> None:
+                progs[key] = prog
+                # skip_errors: a pass that reads fewer attributes (the ids pass) binds only its own
+                vaos[key] = ctx.vertex_array(prog, content, index_buffer=index, index_element_size=4,
+                                             skip_errors=True)
+
+            # one program per material drawn (the pattern folded in at compile time), the
+            # faces' order kept: a run of one material is one draw call
+            if not self._per_material:
+                self._runs = [(_GENERIC, 0, int(faces.size))]
+                bind(_GENERIC, self._program("generic", _GENERIC), self._progs, self._vaos)
+                return
+            self._runs = material_runs(mesh, faces)
+            for m in sorted({run[0] for run in self._runs}):
+                bind(m, self._program("full", m), self._progs, self._vaos)
+                bind(m, self._program("color_depth", m), self._progs_cd, self._vaos_cd)
+            bind(_IDS, self._program("ids", _IDS), self._progs_ids, self._vaos_ids)
 
     def render(self, pose: Pose) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        if self._closed:
-            raise RuntimeError("GLRenderer.render called after close()")
-        eye, _, _, forward = self.camera.world_axes(pose)
-        with self._ctx:  # make this renderer's context current (restored on exit)
-            return self._draw(pose, eye, forward)
-
-    def _draw(
-        self, pose: Pose, eye: np.ndarray, forward: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """RGB, depth and instance ids in one pass."""
         h, w = self.camera.intrinsics.height, self.camera.intrinsics.width
-        fbo = self._fbo
-        fbo.use()
-        # one clear for all attachments: 0.0 is also integer 0 and "no hit" depth
-        fbo.clear(*self._clear, 0.0, depth=1.0)
-        if self._vao is not None:
-            mvp = view_projection(pose, self.camera)
-            self._prog["u_mvp"].write(mvp.T.astype(np.float32).tobytes())  # GLSL is column-major
-            self._prog["u_eye"].value = tuple(eye)
-            self._prog["u_forward"].value = tuple(forward)
-            self._vao.render(vertices=self._num_indices)
         rgb = np.empty((h, w, _RGB_CHANNELS), np.uint8)
         depth = np.empty((h, w), np.float32)
         instance = np.empty((h, w), np.int32)
-        fbo.read_into(rgb, components=_RGB_CHANNELS, attachment=0, dtype="f1")
-        fbo.read_into(depth, components=1, attachment=1, dtype="f4")
-        fbo.read_into(instance, components=1, attachment=2, dtype="i4")
+        self._pass(pose, self._fbo, self._progs, self._vaos, self._runs,
+                   [(rgb, _RGB_CHANNELS, 0, "f1"), (depth, 1, 1, "f4"), (instance, 1, 2, "i4")])
         return rgb, depth, instance
+
+    def render_color_depth(self, pose: Pose) -> tuple[np.ndarray, np.ndarray]:
+        """``render(pose)[:2]`` without drawing the instance ids."""
+        if not self._progs_cd:  # the generic reference program, or an empty mesh
+            rgb, depth, _ = self.render(pose)
+            return rgb, depth
+        h, w = self.camera.intrinsics.height, self.camera.intrinsics.width
+        rgb = np.empty((h, w, _RGB_CHANNELS), np.uint8)
+        depth = np.empty((h, w), np.float32)
+        self._pass(pose, self._fbo_cd, self._progs_cd, self._vaos_cd, self._runs,
+                   [(rgb, _RGB_CHANNELS, 0, "f1"), (depth, 1, 1, "f4")])
+        return rgb, depth
+
+    def render_instance(self, pose: Pose) -> np.ndarray:
+        """``render(pose)[2]``: the same faces in the same order, ids only."""
+        if not self._progs_ids:
+            return self.render(pose)[2]
+        h, w = self.camera.intrinsics.height, self.camera.intrinsics.width
+        instance = np.empty((h, w), np.int32)
+        whole = [(_IDS, 0, sum(count for _, _, count in self._runs))]
+        self._pass(pose, self._fbo_ids, self._progs_ids, self._vaos_ids, whole, [(instance, 1, 0, "i4")])
+        return instance
+
+    def _pass(self, pose: Pose, fbo, progs: dict, vaos: dict, runs: list[tuple[int, int, int]],
+              reads: list[tuple[np.ndarray, int, int, str]]) -> None:
+        """Clear ``fbo``, draw ``runs`` with ``progs`` and read its attachments into ``reads``'
+        arrays ((array, components, attachment, dtype))."""
+        if self._closed:
+            raise RuntimeError("GLRenderer.render called after close()")
+        eye, _, _, forward = self.camera.world_axes(pose)
+        # one pass at a time: a deferred ids read may come from another thread than the frame's
+        with self._lock, self._ctx:  # make this renderer's context current (restored on exit)
+            fbo.use()
+            # one clear for all attachments: 0.0 is also integer 0 and "no hit" depth
+            fbo.clear(*self._clear, 0.0, depth=1.0)
+            if runs:
+                mvp = view_projection(pose, self.camera).T.astype(np.float32).tobytes()  # GLSL is column-major
+                for prog in progs.values():
+                    prog["u_mvp"].write(mvp)
+                    if prog.get("u_eye", None) is not None:  # the ids pass has no shading uniforms
+                        prog["u_eye"].value = tuple(eye)
+                        prog["u_forward"].value = tuple(forward)
+                for key, first, count in runs:
+                    vaos[key].render(vertices=count, first=first)
+            for array, components, attachment, dtype in reads:
+                fbo.read_into(array, components=components, attachment=attachment, dtype=dtype)
+
+    @property
+    def closed(self) -> bool:
+        return self._closed
 
     def close(self) -> None:
         """Free GPU objects and the context; safe to call twice."""
         if self._closed:
             return
         self._closed = True
-        objs = [self._fbo, self._zbuffer, self._color, self._depth, self._instance]
-        objs += ([self._vao] if self._vao is not None else []) + self._buffers + [self._prog]
+        objs = [*self._vaos.values(), *self._vaos_cd.values(), *self._vaos_ids.values(), *self._buffers]
+        objs += [self._fbo, self._fbo_cd, self._fbo_ids, self._zbuffer, self._color, self._depth, self._instance]
+        objs += list(self._programs.values())
         with self._ctx:
             for obj in objs:
                 obj.release()

@@ -8,8 +8,10 @@ the scene id and cached, so an evaluation that revisits a scene pays for it once
 from __future__ import annotations
 
 import math
+import weakref
 from collections import OrderedDict
 from collections.abc import Sequence
+from functools import partial
 
 import numpy as np
 
@@ -18,10 +20,12 @@ from compassnav.sim.geodesic import DistanceFieldCache
 from compassnav.sim.kinematics import Kinematics
 from compassnav.sim.navgrid import NavigableGrid
 from compassnav.sim.procedural.house import House, generate_house
+from compassnav.sim.procedural.render_gl import GLRenderer
 from compassnav.sim.procedural.renderer import make_renderer, render_info
 from compassnav.sim.procedural.scenes import SplitScenes, house_seed, parse_scene_id
 from compassnav.sim.types import (
     Camera,
+    DeferredObservation,
     Episode,
     Observation,
     Pose,
@@ -31,6 +35,16 @@ from compassnav.sim.types import (
 )
 
 HOUSE_CACHE_SIZE = 4  # houses kept in memory per simulator (each ~1-5 MB of mesh + grids)
+
+
+def _instance_ids(renderer: GLRenderer, generation: int, pose: Pose) -> np.ndarray:
+    """The deferred ids of a frame: its renderer must still draw its scene (same mesh generation)."""
+    if renderer.closed or renderer.generation != generation:
+        raise RuntimeError(
+            "the instance ids of this observation were not read before its scene was unloaded "
+            "(they are rendered on first read): read obs.instance before loading another scene"
+        )
+    return renderer.render_instance(pose)
 
 
 def build_house(scene_id: str, config: SimConfig, build_mesh: bool = True) -> House:
@@ -62,6 +76,7 @@ class ProceduralSimulator:
         self._kinematics: Kinematics | None = None
         self._fields = DistanceFieldCache()
         self._pose = Pose(0.0, 0.0, 0.0)
+        self._last_frame: weakref.ref[DeferredObservation] | None = None  # whether its ids were read picks the next pass
 
     # ----------------------------------------------------------------- scene state
     @property
@@ -129,10 +144,15 @@ class ProceduralSimulator:
         if scene_id == self._scene_id and self._house is not None:
             return
         house = self.load_house(scene_id)
-        if self._renderer is not None:
-            self._renderer.close()
-            self._renderer = None  # a failing make_renderer must not leave a closed one behind
-        self._renderer = make_renderer(house.mesh, self._camera, self.config.renderer)
+        if isinstance(self._renderer, GLRenderer):
+            # same camera, same context: upload the new house, keep the compiled programs
+            # (a new context and its shaders cost ~80 ms a scene)
+            self._renderer.set_mesh(house.mesh)
+        else:
+            if self._renderer is not None:
+                self._renderer.close()
+                self._renderer = None  # a failing make_renderer must not leave a closed one behind
+            self._renderer = make_renderer(house.mesh, self._camera, self.config.renderer)
         self._kinematics = Kinematics(house.navgrid, self.config.agent)
         self._house = house
         self._scene_id = scene_id
@@ -161,10 +181,29 @@ class ProceduralSimulator:
         return self.render_at(self._pose)
 
     def render_at(self, pose: Pose) -> Observation:
-        if self._renderer is None:
+        renderer = self._renderer
+        if renderer is None:
             raise RuntimeError("no scene loaded: call reset() or reset_to() first")
-        rgb, depth, instance = self._renderer.render(pose)
+        if isinstance(renderer, GLRenderer):
+            return self._render_gl(renderer, pose)
+        rgb, depth, instance = renderer.render(pose)
         return Observation(rgb=rgb, depth=depth, instance=instance, pose=pose)
+
+    def _render_gl(self, renderer: GLRenderer, pose: Pose) -> DeferredObservation:
+        """A gl frame, its ids drawn as the consumer reads them: a consumer that read the last
+        frame's ids (evaluation's stop input) gets them in the same pass (three targets); one
+        that did not (GenData's ObjectNav decisions) gets colour + depth, the ids drawn in a pass
+        of their own only if read after all (the three-target pass costs ~15% more than
+        colour + depth on llvmpipe; the ids pass alone ~1/3 of a frame)."""
+        last = self._last_frame() if self._last_frame is not None else None
+        if last is not None and last.instance_read:
+            rgb, depth, instance = renderer.render(pose)
+            obs = DeferredObservation(rgb, depth, pose, instance=instance)
+        else:
+            rgb, depth = renderer.render_color_depth(pose)
+            obs = DeferredObservation(rgb, depth, pose, partial(_instance_ids, renderer, renderer.generation, pose))
+        self._last_frame = weakref.ref(obs)
+        return obs
 
     def geodesic_distance(self, points: np.ndarray, goal_points: np.ndarray) -> np.ndarray:
         field = self._fields.get(self.navgrid, np.asarray(goal_points, dtype=np.float64))
