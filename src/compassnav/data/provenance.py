@@ -21,7 +21,7 @@ if TYPE_CHECKING:
     from compassnav.sim.mesh import SceneMesh
     from compassnav.sim.navgrid import NavigableGrid
 
-PACKAGES = ("numpy", "Pillow", "pyarrow", "scikit-fmm", "moderngl", "embreex", "numba")
+PACKAGES = ("numpy", "Pillow", "opencv-python-headless", "pyarrow", "scikit-fmm", "moderngl", "embreex", "numba")
 """Distributions whose versions can change a sample's bytes (images, labels, files)."""
 
 FONT_PROBE_SIZE_PX = 16  # any size: the overlay opens the same file at every size
