@@ -204,3 +204,29 @@ def test_serve_config_defaults_are_the_papers() -> None:
     assert cfg.sim.camera.width == 1920 and cfg.sim.camera.hfov_deg == 131.0
     with pytest.raises(ValueError, match="oracle"):
         create_app(ServeConfig(policy="oracle"))  # a real robot has no ground truth
+
+
+@pytest.mark.slow
+def test_a_local_checkpoint_serves_the_policy_and_the_stop_agent(tmp_path: Path) -> None:
+    import compassnav.train.tiny as tiny
+
+    ckpt = tiny.build_tiny_model(tmp_path / "model", seed=0)
+    camera = {"width": 96, "height": 72}
+    cfg = ServeConfig.model_validate({"sim": {"camera": camera}, "policy": f"local:{ckpt}", "stop": f"local:{ckpt}",
+                                      "local": {"path": str(ckpt), "max_new_tokens": 24}})
+    sim = make_simulator(cfg.sim)
+    ep = scene_episode(sim, "val", 0, "objectnav", 0, cfg.sim.episodes)
+    obs = sim.reset_to(ep.scene_id, ep.start)
+    app = create_app(cfg)
+    with TestClient(app) as c:
+        sids = [c.post("/v1/sessions", json={"goal": "chair"}).json()["session_id"] for _ in range(2)]
+        for sid in sids:
+            r = c.post(f"/v1/sessions/{sid}/step", files=step_files(obs))
+            assert r.status_code == 200, r.text
+            d = r.json()
+            offered = [k["id"] for k in d["candidates"]]
+            assert d["candidate_id"] in [*offered, -3] and d["invalid"] == (d["candidate_id"] == -3)
+            assert d["stop_response"] is not None and not d["stop"]  # a first "stop" gives the default arrows
+        metrics = c.get("/metrics").text
+    assert 'compassnav_model_latency_seconds_count{agent="stop"} 2.0' in metrics
+    sim.close()
