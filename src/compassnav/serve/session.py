@@ -65,6 +65,11 @@ class NavSession:
         self.last_used = time.monotonic()
         self._lock = threading.Lock()
 
+    @property
+    def busy(self) -> bool:
+        """A step is being computed (the session must not expire under it)."""
+        return self._lock.locked()
+
     def close(self) -> None:
         self.navigator.close()
         self.navigator.policy.close()
@@ -141,7 +146,7 @@ class SessionStore:
         now = time.monotonic()
         with self._lock:
             old = [k for k, s in self._sessions.items()
-                   if now - s.last_used > self.ttl_s and not s._lock.locked()]
+                   if now - s.last_used > self.ttl_s and not s.busy]
             gone = [self._sessions.pop(k) for k in old]
         for s in gone:
             s.close()
