@@ -25,6 +25,7 @@ import numpy as np
 import rclpy
 from geometry_msgs.msg import Twist
 from nav_msgs.msg import Odometry
+from rclpy.duration import Duration
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
@@ -48,6 +49,11 @@ REFUSAL_LOG_PERIOD_S = 5.0
 """An unusable stream is reported at most this often (not at its 30 Hz)."""
 STATUS_QOS = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL, reliability=ReliabilityPolicy.RELIABLE)
 """The end-of-navigation status is latched, so a node that subscribes late still hears it."""
+STATUS_DELIVERY_S = 3.0
+"""How long :meth:`RosRobot.finish` waits for a listener of the status to match and to
+acknowledge it: a latched message lives only as long as its publisher, and the relay
+usually exits right after finishing (with nobody listening, it waits this long once)."""
+STATUS_POLL_S = 0.02
 
 
 def _clip(v: float, limit: float) -> float:
@@ -114,6 +120,11 @@ class RosRobot:
         """Publish ``reason`` on the status topic (latched: a late subscriber hears it)."""
         self.node.get_logger().info(f"navigation ended: {reason}")
         self._status.publish(String(data=reason))
+        deadline = time.monotonic() + STATUS_DELIVERY_S
+        while self._status.get_subscription_count() == 0 and time.monotonic() < deadline:
+            time.sleep(STATUS_POLL_S)
+        left = max(0.0, deadline - time.monotonic())
+        self._status.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9)))
 
     # -- lifecycle -------------------------------------------------------------------------
     def close(self) -> None:
