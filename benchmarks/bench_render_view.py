@@ -1,6 +1,7 @@
 """gl frame cost at the authors' view (issue 9): the generic shader in one pass (the
-renderer before issue 9 item 6), the per-material programs in one pass, and the colour +
-depth pass GenData's ObjectNav frames use (instance ids deferred), in one process.
+renderer before issue 9 item 6), the per-material programs in one pass, the colour +
+depth pass GenData's ObjectNav frames use (instance ids deferred), and that pass with back
+faces culled (what the simulator renders houses with), in one process.
 
     python benchmarks/bench_render_view.py [--width 960 --height 540] [--houses 3] [--poses 10]
 
@@ -33,7 +34,8 @@ def main() -> None:
     args = ap.parse_args()
     cam = Camera(CameraIntrinsics(args.width, args.height, math.radians(131.0)), 1.5, -0.45)
     rng = np.random.default_rng(0)
-    names = ("generic, one pass", "per material, one pass", "per material, colour + depth")
+    names = ("generic, one pass", "per material, one pass", "per material, colour + depth",
+             "per material, colour + depth, back faces culled")
     cpu = dict.fromkeys(names, 0.0)
     frames = 0
     for seed in range(args.houses):
@@ -41,8 +43,9 @@ def main() -> None:
         free = house.navgrid.free_points()
         poses = [Pose(float(x), float(y), float(rng.uniform(-math.pi, math.pi)))
                  for x, y in free[rng.choice(len(free), args.poses, replace=False)]]
-        with GLRenderer(house.mesh, cam, per_material=False) as generic, GLRenderer(house.mesh, cam) as special:
-            calls = (generic.render, special.render, special.render_color_depth)
+        with GLRenderer(house.mesh, cam, per_material=False) as generic, GLRenderer(house.mesh, cam) as special, \
+                GLRenderer(house.mesh, cam, cull_back_faces=True) as culled:
+            calls = (generic.render, special.render, special.render_color_depth, culled.render_color_depth)
             for fn in calls:
                 fn(poses[0])  # shader variants compile on first use
             for pose in poses:

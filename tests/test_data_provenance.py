@@ -31,9 +31,10 @@ PINNED: dict[str, dict] = {
     # renderer, the sha256 of the fixed run's first shard. Re-pin by copying the values
     # a failing test prints.
     "compassnav-gendata/0.4": {  # gl draws material by material (rare 1-level colour roundings differ from 0.3)
+        # and culls back faces (1e-6 of the pixels differ, where primitives interpenetrate)
         "house": "3c38fc2a69fc2699f20b99ac6c2ff26b1535984c56b74581c32aaddf8513b0d9",
         "shard": {
-            "gl": "f3596e6a915eb59460cfe79922a984434678deeac2f38c2eafe659cc0fbdd164",
+            "gl": "895359e1983b2a8084b3af4686f398235907156c4edeee24740294e51bccda82",
             "ray": "74dfcfc2478de25881e35df5bc12b1925a5021c138eca979490f80b28b83fe8b",
         },
     },

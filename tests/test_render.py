@@ -189,7 +189,8 @@ def test_gl_and_ray_agree_on_real_houses():
         house = generate_house(seed)
         free = house.navgrid.free_points()
         ids = {0} | {o.id for o in house.objects}
-        with GLRenderer(house.mesh, Camera(intr, CAM_H)) as gl, RayRenderer(house.mesh, Camera(intr, CAM_H)) as ray:
+        with GLRenderer(house.mesh, Camera(intr, CAM_H), cull_back_faces=True) as gl, \
+                RayRenderer(house.mesh, Camera(intr, CAM_H)) as ray:
             agree, ddiff, seen = [], [], set()
             for x, y in free[rng.choice(len(free), 12, replace=False)]:
                 pose = Pose(float(x), float(y), float(rng.uniform(-math.pi, math.pi)))
@@ -301,7 +302,7 @@ def test_gl_and_ray_agree_on_real_houses_at_the_authors_view():
     for seed in (3, 11):
         house = generate_house(seed)
         free = house.navgrid.free_points()
-        with GLRenderer(house.mesh, cam) as gl, RayRenderer(house.mesh, cam) as ray:
+        with GLRenderer(house.mesh, cam, cull_back_faces=True) as gl, RayRenderer(house.mesh, cam) as ray:
             agree, ddiff = [], []
             for x, y in free[rng.choice(len(free), 12, replace=False)]:
                 pose = Pose(float(x), float(y), float(rng.uniform(-math.pi, math.pi)))

@@ -124,7 +124,11 @@ class GLRenderer:
     def intrinsics(self) -> CameraIntrinsics:
         return self.camera.intrinsics
 
-    def __init__(self, mesh: SceneMesh, camera: Camera, *, per_material: bool = True):
+    def __init__(self, mesh: SceneMesh, camera: Camera, *, per_material: bool = True, cull_back_faces: bool = False):
+        """``cull_back_faces``: skip the faces seen from behind before they are rasterised
+        (~20% of a llvmpipe frame at the authors' view). Only for meshes of closed primitives
+        wound counter-clockwise seen from outside, as the procedural houses (a surface meant
+        to be seen from its back, such as the inside of one box room, would vanish)."""
         try:
             import moderngl
         except ImportError as exc:  # pragma: no cover - moderngl is a core dependency
@@ -138,13 +142,13 @@ class GLRenderer:
         self.camera = camera
         self._closed = True  # until every GL object exists: __del__ must not close half an object
         try:
-            self._setup(mesh, camera.intrinsics, per_material)
+            self._setup(mesh, camera.intrinsics, per_material, cull_back_faces)
         except Exception:
             self._ctx.release()
             raise
         self._closed = False
 
-    def _setup(self, mesh: SceneMesh, intrinsics: CameraIntrinsics, per_material: bool) -> None:
+    def _setup(self, mesh: SceneMesh, intrinsics: CameraIntrinsics, per_material: bool, cull_back_faces: bool) -> None:
         """Allocate the framebuffers, then upload the mesh (:meth:`set_mesh`)."""
         import moderngl
 
@@ -164,6 +168,11 @@ class GLRenderer:
         with ctx:  # several renderers may live in one process: make ours current
             self.driver = gl_driver(ctx.info)
             ctx.enable(moderngl.DEPTH_TEST)
+            if cull_back_faces:
+                ctx.enable(moderngl.CULL_FACE)
+                # the projection flips y (row 0 = image top), which mirrors the winding on
+                # screen: faces wound counter-clockwise seen from outside arrive clockwise
+                ctx.front_face, ctx.cull_face = "cw", "back"
             size = (intrinsics.width, intrinsics.height)
             self._color = ctx.texture(size, 4, dtype="f1")
             self._depth = ctx.texture(size, 1, dtype="f4")
