@@ -128,8 +128,7 @@ def phase_overhead(cfg: ServeConfig, frames: list[Frame], steps: int, profile_ro
             def new_session() -> NavSession:  # as the app's POST /v1/sessions builds one
                 nav = Navigator(agents.policy("bench"), agents.stop(), cfg.rules, History(cfg.history), cam.camera(),
                                 "objectnav", "chair", cfg.apm, None)
-                return NavSession("bench", cam.camera(), cfg.sim.agent, nav, cfg.apm, cfg.explored_map,
-                                  cfg.limits.explored_map_size_m)
+                return NavSession("bench", nav, cfg.sim.agent, cfg.explored_map, cfg.limits.explored_map_size_m)
 
             session = new_session()
 

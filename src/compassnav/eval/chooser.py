@@ -57,14 +57,15 @@ class EvalChooser:
     # -- one decision ---------------------------------------------------------------------
     def choose(self, view: DecisionView) -> Choice | None:
         pick = greedy_picker(self.greedy, view) if self.greedy is not None else None
-        d = self.navigator.decide(view.observation.rgb, view.pose, view.candidates, self._truth(view), pick)
+        truth = self._truth(view)
+        d = self.navigator.decide(view.observation.rgb, view.pose, view.candidates, truth, pick)
         t = self.tally
         t.stop_calls += 1
         t.stop_yes += int(d.stop_answer.stop)
         t.stop_unparsed += int(not d.stop_answer.parsed)
         t.default_arrow_steps += int(d.default_arrows)
         t.invalid += int(d.invalid)
-        self._log_step(view, d)
+        self._log_step(view, d, truth.goal_distance)
         return d.choice
 
     def observed(self, step: DecisionStep) -> None:
@@ -79,7 +80,7 @@ class EvalChooser:
         self.log.record(self.pending)
         self.pending = {}
 
-    def _log_step(self, view: DecisionView, d: Decision) -> None:
+    def _log_step(self, view: DecisionView, d: Decision, goal_distance: float) -> None:
         nav, out, ans, choice = d.nav, d.output, d.stop_answer, d.choice
         k = view.step
         chosen = choice.candidate_id
@@ -90,7 +91,7 @@ class EvalChooser:
         rec = {
             "step": k,
             "pose": [round(v, 4) for v in view.pose.to_list()],
-            "goal_distance": _r(self.oracle.goal_distance(view.pose)),
+            "goal_distance": _r(goal_distance),
             "candidates": [{"id": c.id, "r": _r(c.r), "theta": _r(c.theta), "distance": _r(dist)}
                            for c, dist in zip(nav.candidates, nav.distances or [], strict=True)],
             "optimal_id": view.optimal_id,

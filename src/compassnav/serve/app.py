@@ -232,8 +232,8 @@ def create_app(cfg: ServeConfig, token: str | None = None, cache_dir: Path | Non
         navigator = Navigator(agents.policy(sid), agents.stop(), cfg.rules, History(cfg.history), cam_cfg.camera(),
                               req.task, goal, cfg.apm, goal_rgb,
                               offer_turn_around_always=truth is not None and truth.greedy is not None)
-        session = NavSession(sid, cam_cfg.camera(), cfg.sim.agent, navigator, cfg.apm, cfg.explored_map,
-                             limits.explored_map_size_m, oracle if truth is not None else None, truth)
+        session = NavSession(sid, navigator, cfg.sim.agent, cfg.explored_map, limits.explored_map_size_m,
+                             oracle if truth is not None else None, truth)
         try:
             store.add(session)
         except SessionLimit as exc:

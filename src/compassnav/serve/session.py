@@ -23,7 +23,7 @@ import numpy as np
 
 from compassnav.decision.apm import perceive
 from compassnav.decision.choice import DecisionView
-from compassnav.decision.config import ActionProposalConfig, ExploredMapConfig
+from compassnav.decision.config import ExploredMapConfig
 from compassnav.decision.controller import translate
 from compassnav.decision.explore_map import ExploredMap
 from compassnav.decision.oracle import optimal_id
@@ -53,11 +53,12 @@ class StepResult:
 
 
 class NavSession:
-    def __init__(self, session_id: str, camera: Camera, agent: AgentConfig, navigator: Navigator,
-                 apm: ActionProposalConfig, explored_cfg: ExploredMapConfig, map_size_m: float,
-                 oracle: SimOracle | None = None, truth: EpisodeTruth | None = None) -> None:
-        self.id, self.camera, self.agent, self.navigator = session_id, camera, agent, navigator
-        self.apm = apm.for_agent(agent.radius)
+    def __init__(self, session_id: str, navigator: Navigator, agent: AgentConfig, explored_cfg: ExploredMapConfig,
+                 map_size_m: float, oracle: SimOracle | None = None, truth: EpisodeTruth | None = None) -> None:
+        """``navigator`` decides (its camera is the robot's); ``agent`` is the robot's body."""
+        self.id, self.navigator, self.agent = session_id, navigator, agent
+        self.camera: Camera = navigator.camera
+        self.apm = navigator.apm.for_agent(agent.radius)
         self.explored_cfg, self.map_size_m = explored_cfg, map_size_m
         self.oracle, self.truth = oracle, truth
         self.explored: ExploredMap | None = None  # centred on the first pose the robot reports
