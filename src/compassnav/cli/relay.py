@@ -166,5 +166,5 @@ def _sim_robot_http(relay_url: str, split: str, episode: int, seed: int, sim_con
 
 def _summary(base, reason: str) -> None:  # noqa: ANN001 (SimBase)
     d = base.goal_distance()
-    typer.echo(json.dumps({"reason": reason, "goal_distance": round(d, 4), "success": bool(d < base.sim.success_distance),
+    typer.echo(json.dumps({"reason": reason, "goal_distance": round(d, 4), "success": base.success(),
                            "pose": [round(v, 4) for v in base.pose.to_list()], "collisions": base.collisions}))

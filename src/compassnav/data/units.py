@@ -14,6 +14,7 @@ from typing import Any
 
 from compassnav.data.counts import SampleCounts
 from compassnav.data.schema import RFTSample
+from compassnav.rollout.measures import mean_measures
 
 
 @dataclass
@@ -56,7 +57,7 @@ def aggregate(stats: list[dict[str, Any]]) -> tuple[dict[str, Any], dict[str, in
     for s in stats:
         for k, v in s.get("filtered", {}).items():
             filters[k] = filters.get(k, 0) + int(v)
-    n = len(ok)
+    rollout = mean_measures(ok, ("success", "spl"))
     counts = {
         "units": len(stats),
         "units_failed": sum(s.get("error") is not None for s in stats),
@@ -69,7 +70,7 @@ def aggregate(stats: list[dict[str, Any]]) -> tuple[dict[str, Any], dict[str, in
         "primitive_steps": sum(s["primitive_steps"] for s in ok),
         # SR / SPL of the rollouts that made the data (oracle-greedy or teacher choices with
         # the oracle's automatic stop): a data-quality figure, not a navigation benchmark's SR
-        "rollout_sr": (sum(bool(s["success"]) for s in ok) / n) if n else 0.0,
-        "rollout_spl": (sum(float(s["spl"]) for s in ok) / n) if n else 0.0,
+        "rollout_sr": rollout["success"],
+        "rollout_spl": rollout["spl"],
     }
     return counts, filters

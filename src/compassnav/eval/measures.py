@@ -30,6 +30,7 @@ from compassnav.rollout.measures import (
     PathLength,
     SoftSPL,
     Success,
+    within_success_distance,
 )
 from compassnav.rollout.runner import Outcome, Rollout
 
@@ -101,7 +102,7 @@ class LenientSuccess(Success):
 
     def update(self, state: EpisodeState, done: Mapping[str, Measure]) -> None:
         ended = self.rollout is not None and self.rollout.outcome in LENIENT_ENDINGS
-        within = done["distance_to_goal"].value < state.success_distance
+        within = within_success_distance(done["distance_to_goal"].value, state.success_distance)
         self.value = float((state.stopped or ended) and within)
 
 

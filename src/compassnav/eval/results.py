@@ -12,28 +12,27 @@ from collections import Counter
 from typing import Any
 
 from compassnav.eval.measures import OUTCOME_LABELS
+from compassnav.rollout.measures import mean_measures
 
 PERCENT = 100.0
 
 
-def _mean(rows: list[dict[str, Any]], key: str) -> float:
-    return sum(float(r[key]) for r in rows) / len(rows) if rows else 0.0
-
-
 def summarize(rows: list[dict[str, Any]]) -> dict[str, Any]:
-    n = len(rows)
     decisions = sum(r["decisions"] for r in rows)
+    means = mean_measures(rows, ("success", "spl", "soft_spl", "distance_to_goal", "path_length", "decisions",
+                                 "primitive_steps", "stop_calls"))
     return {
-        "episodes": n,
-        "sr": _mean(rows, "success"),
-        "spl": _mean(rows, "spl"),
-        "soft_spl": _mean(rows, "soft_spl"),
-        "distance_to_goal": _mean(rows, "distance_to_goal"),
-        "path_length": _mean(rows, "path_length"),
-        "decisions": _mean(rows, "decisions"),
-        "primitive_steps": _mean(rows, "primitive_steps"),
+        "episodes": len(rows),
+        "sr": means["success"],
+        "spl": means["spl"],
+        "soft_spl": means["soft_spl"],
+        "distance_to_goal": means["distance_to_goal"],
+        "path_length": means["path_length"],
+        "decisions": means["decisions"],
+        "primitive_steps": means["primitive_steps"],
+        # per decision, not per episode: the invalid answers over all decisions of the rows
         "invalid_rate": sum(r["invalid"] for r in rows) / decisions if decisions else 0.0,
-        "stop_calls": _mean(rows, "stop_calls"),
+        "stop_calls": means["stop_calls"],
     }
 
 

@@ -8,7 +8,8 @@ rule (:mod:`compassnav.eval.chooser`). Implementations:
 * :class:`ModelStop`: a model behind a :class:`~compassnav.policy.model.Generator`; an
   unparsable answer (or none at all) counts as "continue" and is flagged for the log
   (the authors' parser crashes there);
-* :class:`OracleStop`: stop when within the success distance *and* a goal instance is
+* :class:`OracleStop`: stop when within the success distance
+  (:func:`~compassnav.rollout.measures.within_success_distance`) *and* a goal instance is
   visible in the instance mask (at least ``min_goal_pixels`` pixels) - for ablations;
 * :class:`NeverStop`: always continue (the episode ends by the budget).
 """
@@ -22,6 +23,7 @@ import numpy as np
 
 from compassnav.policy.base import Prompt, parse_choice
 from compassnav.policy.model import Generator
+from compassnav.rollout.measures import within_success_distance
 
 STOP_ANSWER = 1
 CONTINUE_ANSWER = 0
@@ -36,7 +38,7 @@ class StopInput:
     prompt: Prompt
     goal_image: np.ndarray | None = None
     goal_distance: float = float("inf")  # oracle: min(geodesic, Euclidean) to the nearest view point
-    success_distance: float = 1.0
+    success_distance: float | None = None  # oracle: the simulator's (SimConfig.success_distance), never a copy
     instance: np.ndarray | None = None  # oracle: per-pixel object ids
     goal_object_ids: tuple[int, ...] = ()
 
@@ -82,7 +84,9 @@ class OracleStop:
         return int(np.count_nonzero(hits)) >= self.min_goal_pixels
 
     def ask(self, inp: StopInput) -> StopAnswer:
-        stop = inp.goal_distance < inp.success_distance and self.visible(inp)
+        if inp.success_distance is None:
+            raise ValueError("the oracle stop needs the simulator's success distance")
+        stop = within_success_distance(inp.goal_distance, inp.success_distance) and self.visible(inp)
         return StopAnswer(f"<answer>{STOP_ANSWER if stop else CONTINUE_ANSWER}</answer>", stop)
 
     def close(self) -> None:

@@ -17,6 +17,8 @@ from compassnav.rollout.measures import (
     SoftSPL,
     Success,
     default_measures,
+    mean_measures,
+    within_success_distance,
 )
 from compassnav.rollout.oracle_agent import (
     OracleAgentConfig,
@@ -43,6 +45,8 @@ __all__ = [
     "Start",
     "Success",
     "default_measures",
+    "mean_measures",
     "oracle_greedy",
     "summarize",
+    "within_success_distance",
 ]

@@ -10,22 +10,35 @@ Definitions (habitat-lab's, with the paper's success radius; FACTS.md):
 * ``distance_to_goal``: min(geodesic, Euclidean) metres from the agent to the nearest goal
   view point (the authors' scoring), recomputed only when the agent moved;
 * ``success``: 1 if the episode ended with STOP within the success distance (an oracle
-  rollout's automatic stop counts as its STOP), else 0;
+  rollout's automatic stop counts as its STOP), else 0; "within" is
+  :func:`within_success_distance`, the one success test of the package;
 * ``path_length``: metres the agent actually travelled (sum of its primitive displacements);
 * ``spl``: S * l / max(l, p), l = the episode's start geodesic, p = ``path_length``;
 * ``soft_spl``: max(0, 1 - d / l) * l / max(l, p) with the final ``distance_to_goal`` d.
+
+Over many episodes a measure is averaged by :func:`mean_measures` (SR is the mean of
+``success``, SPL the mean of ``spl``): evaluation's results and a dataset's rollout SR /
+SPL average the same way.
 """
 
 from __future__ import annotations
 
 import math
 from abc import ABC, abstractmethod
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
-from typing import ClassVar
+from typing import Any, ClassVar
 
 from compassnav.decision.oracle import EpisodeOracle
 from compassnav.sim.types import Episode, Pose
+
+
+def within_success_distance(distance: float, success_distance: float) -> bool:
+    """The success test: ``distance`` (min(geodesic, Euclidean) metres to the nearest goal
+    view point, :meth:`EpisodeOracle.goal_distance`) is strictly below ``success_distance``
+    (the paper's "within 1 m"; habitat-lab's ``distance_to_target < success_distance``).
+    Measures, the oracle's automatic stop, the oracle Stop Agent and the relay all ask this."""
+    return bool(distance < success_distance)
 
 
 @dataclass
@@ -75,7 +88,7 @@ class Success(Measure):
         self.value = 0.0
 
     def update(self, state: EpisodeState, done: Mapping[str, Measure]) -> None:
-        within = done["distance_to_goal"].value < state.success_distance
+        within = within_success_distance(done["distance_to_goal"].value, state.success_distance)
         self.value = float(state.stopped and within)
 
 
@@ -153,3 +166,11 @@ class Measures:
 
     def values(self) -> dict[str, float]:
         return {name: m.value for name, m in self._items.items()}
+
+
+def mean_measures(episodes: Sequence[Mapping[str, Any]], names: Iterable[str]) -> dict[str, float]:
+    """The mean of each measure in ``names`` over per-episode records (``success`` as 0/1):
+    the one averaging of the package (habitat-lab's benchmark means each metric over the
+    episodes). No episodes: every mean is 0."""
+    n = len(episodes)
+    return {name: sum(float(e[name]) for e in episodes) / n if n else 0.0 for name in names}

@@ -34,7 +34,7 @@ from compassnav.decision.choice import Chooser, DecisionStep, DecisionView
 from compassnav.decision.controller import Execution, execute, replay
 from compassnav.decision.explore_map import ExploredMap, ExploredMapConfig
 from compassnav.decision.oracle import EpisodeOracle, optimal_id
-from compassnav.rollout.measures import EpisodeState, Measures
+from compassnav.rollout.measures import EpisodeState, Measures, within_success_distance
 from compassnav.sim.geodesic import DistanceFieldCache
 from compassnav.sim.protocol import Simulator
 from compassnav.sim.types import Episode, Observation, Pose
@@ -96,7 +96,7 @@ class Rollout:
         self.measures.reset(state)
         while True:
             pose = self.pose
-            if self.auto_stop and self.measures["distance_to_goal"] < sim.success_distance:
+            if self.auto_stop and within_success_distance(self.measures["distance_to_goal"], sim.success_distance):
                 self._end(Outcome.STOPPED, state)
                 return
             if self.steps_used >= cfg.max_primitive_steps:
