@@ -206,7 +206,7 @@ def test_level_camera_traces_columns_as_before():
         walls = [(math.cos(a), math.sin(a), c) for a, c in zip(rng.uniform(-1.2, 1.2, 3), rng.uniform(0.8, 4.0, 3), strict=True)]
         d = sanitize_depth(analytic_depth(cam, walls))
         d[rng.random(d.shape) < 0.05] = 0.0  # holes: the window rule matters
-        got = free_ranges(d, cam, trace_rays(cam, thetas), 0.2).free
+        got = free_ranges(d, cam, trace_rays(cam, thetas), 0.2, 4, 3).free  # column_reference's window rule
         np.testing.assert_allclose(got, column_reference(d, k, 0.88, cols, 0.2), rtol=1e-12, atol=0)
 
 

@@ -171,7 +171,7 @@ def test_export_easyr1_config_uses_easyr1_keys_and_our_reward(tmp_path: Path, to
     from compassnav.data.exports import check_export
 
     res = CliRunner().invoke(app, ["train", "export-config", "--stack", "easyr1", "--data", str(toy),
-                                   "--out", str(tmp_path), "--set", "reward.kind=binary"])
+                                   "--out", str(tmp_path), "--set", "rft.reward.kind=binary"])
     assert res.exit_code == 0, res.output
     cfg = yaml.safe_load((tmp_path / "easyr1" / "config.yaml").read_text())
     assert set(cfg) == {"data", "algorithm", "worker", "trainer"}

@@ -111,10 +111,21 @@ class ActionProposalConfig(StrictModel):
 
 
 class ExploredMapConfig(StrictModel):
+    """The explored map (paper App. C.1): its raster, its range, and the floor trace that
+    finds the observed floor (VLMNav's, the same rule as the APM's rays)."""
+
     px_per_m: float = Field(100.0, gt=1.0, le=1000.0, description="map resolution (VLMNav map_scale: 100 px/m)")
     max_range: float = Field(2.0, gt=0.0, le=20.0, description="observed floor within this range is explored (paper App. C.1: 2 m)")
     num_columns: int = Field(64, ge=4, le=4096, description="image columns traced per frame to build the explored fan")
     height_tolerance: float = Field(0.2, gt=0.0, le=2.0, description="floor if |height| below this (VLMNav: 0.2 m)")
+    window: int = Field(4, ge=1, le=64, description="a fan ray stops at the first window of this many pixels ... (VLMNav: 4)")
+    min_navigable: int = Field(3, ge=1, le=64, description="... with fewer than this many floor pixels (VLMNav: <= 2 stops)")
+
+    @model_validator(mode="after")
+    def _window_holds_the_floor(self) -> ExploredMapConfig:
+        if self.min_navigable > self.window:
+            raise ValueError(f"min_navigable ({self.min_navigable}) must not exceed window ({self.window})")
+        return self
 
 
 class GreedyPolicyConfig(StrictModel):

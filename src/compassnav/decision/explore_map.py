@@ -40,6 +40,14 @@ HEADING_LINE_M = 0.4
 AGENT_DOT_MIN_PX = 2
 """The dot never shrinks below this many pixels on a coarse map."""
 
+EXPLORED_RGB = (160, 160, 160)
+BACKGROUND_RGB = (20, 20, 20)
+"""Colours of :meth:`ExploredMap.to_image`: explored floor light grey on a near-black rest."""
+
+NAVGRID_MARGIN_M = 1.0
+"""Metres :meth:`ExploredMap.for_navgrid` adds on each side of the navigable grid, so the fan
+marked from an edge cell stays on the map near the agent (marks beyond the map are clipped)."""
+
 
 @dataclass
 class ExploredMap:
@@ -73,7 +81,8 @@ class ExploredMap:
         return cls(np.zeros((h, w), dtype=bool), (xmin, ymin), cfg)
 
     @classmethod
-    def for_navgrid(cls, grid: NavigableGrid, config: ExploredMapConfig | None = None, margin: float = 1.0) -> ExploredMap:
+    def for_navgrid(cls, grid: NavigableGrid, config: ExploredMapConfig | None = None,
+                    margin: float = NAVGRID_MARGIN_M) -> ExploredMap:
         """A map covering a scene's navigable grid plus ``margin`` metres each side."""
         h, w = grid.shape
         x0, y0 = grid.origin
@@ -81,8 +90,10 @@ class ExploredMap:
         return cls.empty(bounds, config)
 
     @classmethod
-    def around(cls, pose: Pose, size_m: float = 50.0, config: ExploredMapConfig | None = None) -> ExploredMap:
-        """A square map centred on ``pose`` (VLMNav: 5000 px = 50 m around the start)."""
+    def around(cls, pose: Pose, size_m: float, config: ExploredMapConfig | None = None) -> ExploredMap:
+        """A square map of ``size_m`` metres centred on ``pose``, for a world without a known
+        extent (VLMNav: 5000 px = 50 m around the start; the server's
+        ``limits.explored_map_size_m``)."""
         half = size_m / 2.0
         return cls.empty((pose.x - half, pose.y - half, pose.x + half, pose.y + half), config)
 
@@ -131,11 +142,14 @@ class ExploredMap:
         d = depth_image(depth, camera)
         cols = np.unique(np.linspace(0, camera.width - 1, self.config.num_columns).round().astype(np.int64))
         thetas = bottom_edge_thetas(camera, cols)  # the rays through the bottom edge's columns
-        ranges = free_ranges(d, camera, trace_rays(camera, thetas), self.config.height_tolerance).free
+        cfg = self.config
+        ranges = free_ranges(d, camera, trace_rays(camera, thetas), cfg.height_tolerance, cfg.window,
+                             cfg.min_navigable).free
         self.mark_fan(pose, thetas, ranges)
 
     # -- drawing -------------------------------------------------------------------------
-    def to_image(self, pose: Pose | None = None, explored_rgb=(160, 160, 160), background_rgb=(20, 20, 20)) -> np.ndarray:
+    def to_image(self, pose: Pose | None = None, explored_rgb: tuple[int, int, int] = EXPLORED_RGB,
+                 background_rgb: tuple[int, int, int] = BACKGROUND_RGB) -> np.ndarray:
         """(H, W, 3) uint8 top-down image, +y up; the agent drawn as a red dot and heading."""
         img = np.empty(self.explored.shape + (3,), dtype=np.uint8)
         img[...] = np.asarray(background_rgb, dtype=np.uint8)

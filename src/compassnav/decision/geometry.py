@@ -161,8 +161,8 @@ def free_ranges(
     camera: Camera,
     trace: RayTrace,
     height_tolerance: float,
-    window: int = 4,
-    min_navigable: int = 3,
+    window: int,
+    min_navigable: int,
 ) -> FreeRanges:
     """:class:`FreeRanges` of each traced ray.
 
@@ -173,7 +173,9 @@ def free_ranges(
     the length is the distance of the last floor sample before the stop. A ray whose
     first sample is not floor (an obstacle nearer than the nearest visible floor), or
     that has fewer than ``window`` samples in view, has length 0.
-    Bad depth values (NaN, inf, 0, negative) are no return.
+    Bad depth values (NaN, inf, 0, negative) are no return. The three thresholds are the
+    caller's config fields (``ActionProposalConfig`` for the APM, ``ExploredMapConfig`` for
+    the explored map; both default to VLMNav's 0.2 m, 4 and 3).
     """
     k = trace.count.shape[0]
     if k == 0 or trace.rows.shape[0] == 0:

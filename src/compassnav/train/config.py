@@ -137,21 +137,28 @@ class RFTConfig(RunSettings):
 
 
 class ExportSettings(StrictModel):
-    """What ``train export-config`` writes besides the recipe's defaults."""
+    """What ``train export-config`` needs beyond the recipe: where the models are, the
+    cluster, and the frameworks' own limits (the authors' EasyR1 config). The recipe itself
+    (LoRA, batches, epochs, the response budget, the reward) is read from ``sft`` and
+    ``rft``, the same configs ``train sft`` / ``train rft`` take, never repeated here."""
 
     model_path: str = "Qwen/Qwen2.5-VL-7B-Instruct"
     sft_model_path: str = "saves/compassnav-sft/merged"
-    n_gpus_per_node: int = Field(8, ge=1)
+    n_gpus_per_node: int = Field(8, ge=1, description="GPUs per node (the paper: 8; SFT's batch 8 GPUs x 8 x 2 = 128)")
     nnodes: int = Field(1, ge=1)
-    max_prompt_length: int = 7000
-    max_response_length: int = 2024
-    max_pixels: int = 5_000_000
-    rollout_batch_size: int = 512
-    total_epochs: int = 15
+    max_prompt_length: int = Field(7000, ge=1, description="EasyR1 data.max_prompt_length (the authors' config)")
+    max_pixels: int = Field(5_000_000, ge=1, description="image resolution cap (the authors' EasyR1 and LLaMA-Factory configs)")
+    rollout_batch_size: int = Field(512, ge=1, description="EasyR1 data.rollout_batch_size (the authors' config)")
     experiment_name: str = "compassnav_grpo"
-    per_device_train_batch_size: int = 8  # SFT: 8 GPUs x 8 x 2 = 128
-    gradient_accumulation_steps: int = 2
-    reward: RewardConfig = RewardConfig()
+    sft: SFTConfig = SFTConfig()
+    rft: RFTConfig = RFTConfig()
+
+    @field_validator("rft")
+    @classmethod
+    def _whole_epochs(cls, v: RFTConfig) -> RFTConfig:
+        if not float(v.num_train_epochs).is_integer():
+            raise ValueError(f"EasyR1 counts whole epochs; rft.num_train_epochs is {v.num_train_epochs}")
+        return v
 
 
 def matches_vision_tower(name: str) -> bool:

@@ -22,7 +22,7 @@ from typing import Any
 import yaml
 
 from compassnav.reward.adapters import adapter_path
-from compassnav.train.config import ExportSettings, RFTConfig, SFTConfig
+from compassnav.train.config import LM_PROJECTIONS, ExportSettings
 
 STACKS = ("easyr1", "llamafactory")
 FORMAT_TEMPLATE = "{{ content | trim }}\n"
@@ -68,13 +68,13 @@ def accelerate_config(num_processes: int, ds_path: str) -> dict[str, Any]:
 
 
 def easyr1_config(s: ExportSettings, data_dir: str, template: str) -> dict[str, Any]:
-    rft = RFTConfig()
-    r = s.reward
+    rft = s.rft
+    r = rft.reward
     return {
         "data": {
             "train_files": data_dir, "val_files": data_dir,
             "prompt_key": "problem", "answer_key": "answer", "image_key": "images",
-            "max_prompt_length": s.max_prompt_length, "max_response_length": s.max_response_length,
+            "max_prompt_length": s.max_prompt_length, "max_response_length": rft.max_completion_length,
             "rollout_batch_size": s.rollout_batch_size, "val_batch_size": s.rollout_batch_size,
             "format_prompt": template, "shuffle": True, "seed": 1,
             "max_pixels": s.max_pixels, "min_pixels": 3136, "filter_overlong_prompts": True,
@@ -86,14 +86,14 @@ def easyr1_config(s: ExportSettings, data_dir: str, template: str) -> dict[str, 
         "worker": {
             "actor": {
                 "global_batch_size": rft.global_batch_size,
-                "micro_batch_size_per_device_for_update": 4,
+                "micro_batch_size_per_device_for_update": rft.per_device_train_batch_size,
                 "micro_batch_size_per_device_for_experience": 16,
                 "max_grad_norm": 1.0,
                 "padding_free": True,
                 "model": {"model_path": s.sft_model_path, "enable_gradient_checkpointing": True,
                           "trust_remote_code": False, "freeze_vision_tower": False},
                 "optim": {"lr": rft.learning_rate, "weight_decay": rft.weight_decay, "strategy": "adamw",
-                          "lr_warmup_ratio": 0.0},
+                          "lr_warmup_ratio": rft.warmup_ratio},
                 "fsdp": {"enable_full_shard": True, "enable_cpu_offload": False},
                 "offload": {"offload_params": True, "offload_optimizer": True},
             },
@@ -108,7 +108,7 @@ def easyr1_config(s: ExportSettings, data_dir: str, template: str) -> dict[str, 
             },
         },
         "trainer": {
-            "total_epochs": s.total_epochs, "max_steps": None, "project_name": "compassnav",
+            "total_epochs": int(rft.num_train_epochs), "max_steps": None, "project_name": "compassnav",
             "experiment_name": s.experiment_name, "logger": ["file"], "nnodes": s.nnodes,
             "n_gpus_per_node": s.n_gpus_per_node, "val_freq": 5, "val_before_train": False,
             "save_freq": 5, "save_limit": 3, "save_checkpoint_path": f"checkpoints/{s.experiment_name}",
@@ -118,21 +118,21 @@ def easyr1_config(s: ExportSettings, data_dir: str, template: str) -> dict[str, 
 
 
 def llamafactory_config(s: ExportSettings, dataset_dir: str, ds_path: str) -> dict[str, Any]:
-    sft = SFTConfig()
+    sft = s.sft
     return {
         "model_name_or_path": s.model_path,
         "image_max_pixels": s.max_pixels,
         "trust_remote_code": True,
         "stage": "sft", "do_train": True, "finetuning_type": "lora",
         "lora_rank": sft.lora.r, "lora_alpha": sft.lora.alpha, "lora_dropout": sft.lora.dropout,
-        "lora_target": "q_proj,k_proj,v_proj,o_proj,gate_proj,up_proj,down_proj",
+        "lora_target": ",".join(LM_PROJECTIONS),
         "freeze_vision_tower": True,
         "dataset": "compassnav", "dataset_dir": dataset_dir, "template": "qwen2_vl",
         "cutoff_len": sft.max_length, "preprocessing_num_workers": 16,
         "output_dir": "saves/compassnav-sft/lora", "logging_steps": 10, "save_steps": 500,
         "plot_loss": True, "overwrite_output_dir": True, "report_to": "none",
-        "per_device_train_batch_size": s.per_device_train_batch_size,
-        "gradient_accumulation_steps": s.gradient_accumulation_steps,
+        "per_device_train_batch_size": sft.per_device_train_batch_size,
+        "gradient_accumulation_steps": sft.gradient_accumulation_steps,
         "learning_rate": sft.learning_rate, "num_train_epochs": sft.num_train_epochs,
         "lr_scheduler_type": sft.lr_scheduler_type,
         "warmup_steps": sft.warmup_ratio,  # transformers 5: a float < 1 is a ratio (warmup_ratio is gone)
