@@ -89,3 +89,24 @@ def test_bad_arguments_and_an_unreachable_ray_cluster_fail_fast(tmp_path: Path) 
     with pytest.raises(RayUnreachable):
         run_eval(load_config(EvalConfig, None, []), 2, out, ray_address="127.0.0.1:1", progress=False)
     assert not out.exists()
+
+
+def test_the_pool_stands_on_nothing_of_compassnav_and_both_users_stand_on_it() -> None:
+    """Any layer may import the pool: it imports no other compassnav module, and data
+    generation and evaluation have no pool of their own."""
+    import ast  # noqa: PLC0415
+
+    import compassnav  # noqa: PLC0415
+
+    pkg = Path(compassnav.__file__).parent
+
+    def imports(path: Path) -> set[str]:
+        tree = ast.parse(path.read_text())
+        return ({n.module for n in ast.walk(tree) if isinstance(n, ast.ImportFrom) and n.module}
+                | {a.name for n in ast.walk(tree) if isinstance(n, ast.Import) for a in n.names})
+
+    for path in sorted((pkg / "workers").glob("*.py")):
+        assert {m for m in imports(path) if m.startswith("compassnav") and not m.startswith("compassnav.workers")} == set()
+    for user in ("data/parallel.py", "eval/run.py"):
+        mods = imports(pkg / user)
+        assert "compassnav.workers" in mods and not mods & {"multiprocessing", "concurrent.futures", "ray"}, user

@@ -41,13 +41,17 @@ def run(
 ) -> None:
     """Evaluate a policy and a Stop Agent on ObjectNav / IIN episodes: SR, SPL, soft SPL,
     outcomes; writes RUN_DIR/results.json, results.md and episodes.jsonl."""
-    from compassnav.eval.run import RESULTS_FILE, TABLE_FILE, run_eval
+    from compassnav.eval.run import RESULTS_FILE, TABLE_FILE, WorkerDied, run_eval
 
     sets = [f"task={task}", f"split={split}", f"policy={policy}", f"stop={stop}", f"seed={seed}"]
     if lenient:
         sets.append("rules.lenient=true")
     cfg = _config(config, [*override, *sets])
-    results = run_eval(cfg, episodes, out, workers=workers, ray_address=ray_address, resume=resume, progress=progress)
+    try:
+        results = run_eval(cfg, episodes, out, workers=workers, ray_address=ray_address, resume=resume,
+                           progress=progress)
+    except WorkerDied as exc:  # as `data generate`: one line, exit 1, what was written is kept
+        fail(str(exc), code=1)
     o = results["overall"]
     typer.echo((out / TABLE_FILE).read_text(encoding="utf-8"))
     typer.echo(f"SR {o['sr']:.3f}  SPL {o['spl']:.3f}  soft SPL {o['soft_spl']:.3f}  over {o['episodes']} episodes "
