@@ -146,9 +146,9 @@ class ExportSettings(StrictModel):
     sft_model_path: str = "saves/compassnav-sft/merged"
     n_gpus_per_node: int = Field(8, ge=1, description="GPUs per node (the paper: 8; SFT's batch 8 GPUs x 8 x 2 = 128)")
     nnodes: int = Field(1, ge=1)
-    max_prompt_length: int = Field(7000, ge=1, description="EasyR1 data.max_prompt_length (the authors' config)")
-    max_pixels: int = Field(5_000_000, ge=1, description="image resolution cap (the authors' EasyR1 and LLaMA-Factory configs)")
-    rollout_batch_size: int = Field(512, ge=1, description="EasyR1 data.rollout_batch_size (the authors' config)")
+    max_prompt_length: int = Field(7000, ge=1, description="EasyR1 data.max_prompt_length (the authors' EasyR1 fork: 7,000 tokens)")
+    max_pixels: int = Field(5_000_000, ge=1, description="image resolution cap (the authors' EasyR1 fork: 5,000,000)")
+    rollout_batch_size: int = Field(512, ge=1, description="EasyR1 data.rollout_batch_size (EasyR1's default at the authors' time: 512)")
     experiment_name: str = "compassnav_grpo"
     sft: SFTConfig = SFTConfig()
     rft: RFTConfig = RFTConfig()
