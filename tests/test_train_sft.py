@@ -80,3 +80,27 @@ def test_resume_after_kill_continues_the_step_count_and_the_curve(tmp_path: Path
     assert [r["step"] for r in read_metrics(out)] == [1, 2, 3, 4]  # step 3 logged once, after resume
     state = json.loads((Path(checkpoint_to_resume(out)) / "trainer_state.json").read_text())
     assert state["global_step"] == 4
+
+
+def test_a_resumed_full_fine_tune_ends_with_the_weights_of_an_uninterrupted_run(
+        tmp_path: Path, tiny: Path, toy: Path) -> None:
+    """transformers writes checkpoints in the hub layout (``model.layers.*``) and resumed them
+    onto ``model.language_model.layers.*`` non-strictly: a resumed full fine-tune went on from
+    the base weights. The resumed run must end bit for bit where the uninterrupted one does."""
+    from safetensors.torch import load_file
+
+    from compassnav.train.sft import build_sft_trainer, run_sft
+
+    cfg = load_config(SFTConfig, None, [*FAST, "max_steps=4", "save_steps=2", "logging_steps=1"])
+    whole = run_sft(cfg, toy, tiny, tmp_path / "whole")
+    trainer, _ = build_sft_trainer(cfg, toy, tiny, tmp_path / "killed")
+    trainer.add_callback(_Kill(3))
+    with pytest.raises(KeyboardInterrupt):
+        trainer.train()
+    resumed = run_sft(cfg, toy, tiny, tmp_path / "killed", resume=True)
+    a = load_file(str(Path(whole["merged"]) / "model.safetensors"))
+    b = load_file(str(Path(resumed["merged"]) / "model.safetensors"))
+    base = load_file(str(tiny / "model.safetensors"))
+    assert a.keys() == b.keys()
+    assert all((a[k] == b[k]).all() for k in a), [k for k in a if not (a[k] == b[k]).all()][:5]
+    assert any((a[k] != base[k]).any() for k in a)  # it did train

@@ -26,6 +26,7 @@ from compassnav.train.runs import (
     prepare_run,
     train_and_save,
     use_cpu_threads,
+    with_exact_resume,
 )
 
 
@@ -79,7 +80,7 @@ def build_rft_trainer(cfg: RFTConfig, data: Path, model_dir: Path, out: Path, *,
         reward_weights=weights,
         log_completions=False,
     )
-    trainer = GRPOTrainer(
+    trainer = with_exact_resume(GRPOTrainer)(
         model=model,
         reward_funcs=funcs,
         args=args,

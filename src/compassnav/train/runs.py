@@ -54,6 +54,38 @@ def prepare_run(out: Path, cfg: RunSettings, resume: bool) -> None:
     cfg_path.write_text(yaml.safe_dump(snapshot, sort_keys=False))
 
 
+def with_exact_resume(trainer_cls: type) -> type:
+    """``trainer_cls`` whose resume loads a full fine-tune's checkpoint weights exactly.
+
+    transformers writes a checkpoint in the model's original (hub) layout (Qwen2.5-VL:
+    ``model.layers.*``) but ``Trainer._load_from_checkpoint`` reads it back with a plain,
+    non-strict ``load_state_dict`` on the model's own names (``model.language_model.layers.*``):
+    every key missed, a warning was printed, and the resumed run silently went on from the
+    base weights. Here the checkpoint is read with ``from_pretrained`` (which converts the
+    layout) and copied in strictly. PEFT checkpoints (adapters) keep transformers' own path.
+    """
+    cached = _EXACT_RESUME.get(trainer_cls)
+    if cached is not None:
+        return cached
+
+    def _load_from_checkpoint(self, resume_from_checkpoint: str, model=None) -> None:
+        target = self.model if model is None else model
+        if hasattr(target, "peft_config"):
+            return trainer_cls._load_from_checkpoint(self, resume_from_checkpoint, model)
+        model_cls = type(self.accelerator.unwrap_model(target))
+        saved = model_cls.from_pretrained(resume_from_checkpoint, dtype=target.dtype)
+        target.load_state_dict(saved.state_dict(), strict=True)
+        return None
+
+    cls = type(trainer_cls.__name__, (trainer_cls,), {
+        "_load_from_checkpoint": _load_from_checkpoint, "__doc__": trainer_cls.__doc__})
+    _EXACT_RESUME[trainer_cls] = cls
+    return cls
+
+
+_EXACT_RESUME: dict[type, type] = {}
+
+
 def use_cpu_threads(threads: int | None) -> None:
     """On a CPU-only machine, run torch with ``threads`` intra-op threads (None: leave it)."""
     import torch

@@ -21,6 +21,7 @@ from compassnav.train.runs import (
     prepare_run,
     train_and_save,
     use_cpu_threads,
+    with_exact_resume,
 )
 
 
@@ -50,7 +51,7 @@ def build_sft_trainer(cfg: SFTConfig, data: Path, model_dir: Path, out: Path, *,
         completion_only_loss=True,
         gradient_checkpointing=cfg.gradient_checkpointing,
     )
-    trainer = SFTTrainer(
+    trainer = with_exact_resume(SFTTrainer)(
         model=model,
         args=args,
         train_dataset=dataset,
