@@ -104,3 +104,50 @@ def test_a_resumed_full_fine_tune_ends_with_the_weights_of_an_uninterrupted_run(
     assert a.keys() == b.keys()
     assert all((a[k] == b[k]).all() for k in a), [k for k in a if not (a[k] == b[k]).all()][:5]
     assert any((a[k] != base[k]).any() for k in a)  # it did train
+
+
+
+def test_a_diverging_run_fails_in_one_line_naming_the_step(tmp_path: Path, tiny: Path, toy: Path) -> None:
+    """learning_rate=1e300 used to end with exit 0 and a model of NaNs."""
+    from typer.testing import CliRunner
+
+    from compassnav.cli.main import app
+
+    out = tmp_path / "run"
+    sets = [s for item in FAST if not item.startswith("learning_rate") for s in ("--set", item)]
+    res = CliRunner().invoke(app, ["train", "sft", "--data", str(toy), "--model", str(tiny), "--out", str(out),
+                                   *sets, "--set", "learning_rate=1e300", "--set", "warmup_ratio=0",
+                                   "--set", "max_steps=6", "--set", "save_steps=1"])
+    assert res.exit_code == 1, res.output
+    assert "error: training diverged at step 1: weight " in res.output and "Traceback" not in res.output
+    assert "no checkpoint was written before it" in res.output
+    assert not (out / "merged").exists() and not (out / "summary.json").exists()
+
+
+class _Blowup(TrainerCallback):
+    """From step ``at`` on, every optimizer step runs at an absurd learning rate."""
+
+    def __init__(self, at: int) -> None:
+        self.at = at
+
+    def on_step_begin(self, args, state, control, optimizer=None, **kwargs):
+        if state.global_step + 1 >= self.at:
+            for group in optimizer.param_groups:
+                group["lr"] = 1e300
+
+
+def test_divergence_mid_run_keeps_the_finite_checkpoints_before_it(tmp_path: Path, tiny: Path, toy: Path) -> None:
+    from safetensors.torch import load_file
+
+    from compassnav.train.guards import TrainingDiverged
+    from compassnav.train.sft import build_sft_trainer
+
+    cfg = load_config(SFTConfig, None, [*FAST, "max_steps=6", "save_steps=1", "logging_steps=1", "merge=false"])
+    trainer, _ = build_sft_trainer(cfg, toy, tiny, tmp_path / "run")
+    trainer.add_callback(_Blowup(3))
+    with pytest.raises(TrainingDiverged, match=r"at step 3: .*checkpoint-2 "):
+        trainer.train()
+    kept = sorted((tmp_path / "run" / "checkpoints").glob("checkpoint-*"))
+    assert [p.name for p in kept] == ["checkpoint-1", "checkpoint-2"]
+    for ckpt in kept:
+        assert all(bool(t.isfinite().all()) for t in load_file(str(ckpt / "model.safetensors")).values())

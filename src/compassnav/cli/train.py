@@ -30,6 +30,17 @@ def _config(model, path: Path | None, overrides: list[str]):
         fail(str(exc))
 
 
+def _trained(run) -> None:
+    """Print a run's summary; a run that diverged or trained nothing is one line, exit 1."""
+    from compassnav.train.guards import TrainingDiverged
+    from compassnav.train.runs import NoTrainingStepsError
+
+    try:
+        _print(run())
+    except (TrainingDiverged, NoTrainingStepsError) as exc:
+        fail(str(exc), code=1)
+
+
 def _print(obj) -> None:
     typer.echo(json.dumps(obj, indent=2, default=str))
 
@@ -54,7 +65,8 @@ def sft(data: Path = DataOption, model: Path = ModelOption, out: Path = OutOptio
     from compassnav.train.config import SFTConfig
     from compassnav.train.sft import run_sft
 
-    _print(run_sft(_config(SFTConfig, config, override), data, model, out, resume=resume))
+    cfg = _config(SFTConfig, config, override)
+    _trained(lambda: run_sft(cfg, data, model, out, resume=resume))
 
 
 @app.command("rft")
@@ -65,7 +77,8 @@ def rft(data: Path = DataOption, model: Path = ModelOption, out: Path = OutOptio
     from compassnav.train.config import RFTConfig
     from compassnav.train.rft import run_rft
 
-    _print(run_rft(_config(RFTConfig, config, override), data, model, out, resume=resume))
+    cfg = _config(RFTConfig, config, override)
+    _trained(lambda: run_rft(cfg, data, model, out, resume=resume))
 
 
 @app.command("evaluate")

@@ -47,6 +47,7 @@ def build_rft_trainer(cfg: RFTConfig, data: Path, model_dir: Path, out: Path, *,
     """
     from trl import GRPOConfig, GRPOTrainer
 
+    from compassnav.train.guards import FiniteGuard
     from compassnav.train.metrics import MetricsCallback
 
     check_model_dir(model_dir)
@@ -87,7 +88,7 @@ def build_rft_trainer(cfg: RFTConfig, data: Path, model_dir: Path, out: Path, *,
         train_dataset=dataset,
         processing_class=processor,
         peft_config=lora,
-        callbacks=[MetricsCallback(out)],
+        callbacks=[MetricsCallback(out), FiniteGuard()],
     )
     return trainer, processor
 

@@ -30,6 +30,7 @@ def build_sft_trainer(cfg: SFTConfig, data: Path, model_dir: Path, out: Path, *,
     from trl import SFTConfig as TrlSFTConfig
     from trl import SFTTrainer
 
+    from compassnav.train.guards import FiniteGuard
     from compassnav.train.metrics import MetricsCallback
 
     check_model_dir(model_dir)
@@ -57,7 +58,7 @@ def build_sft_trainer(cfg: SFTConfig, data: Path, model_dir: Path, out: Path, *,
         train_dataset=dataset,
         processing_class=processor,
         peft_config=lora,
-        callbacks=[MetricsCallback(out)],
+        callbacks=[MetricsCallback(out), FiniteGuard()],
     )
     return trainer, processor
 
