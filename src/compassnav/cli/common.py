@@ -93,3 +93,22 @@ def load_sim_config(path: Path | None, overrides: list[str]):
         return load_config(SimConfig, path, overrides)
     except ConfigError as exc:
         fail(str(exc))
+
+
+def typed(ctx: typer.Context, name: str) -> bool:
+    """Whether option ``name`` was given on the command line (not left at its default).
+    Compared by name: typer may bring its own copy of click's ParameterSource enum."""
+    return getattr(ctx.get_parameter_source(name), "name", None) == "COMMANDLINE"
+
+
+def command_config(ctx: typer.Context, model, path: Path | None, overrides: list[str],
+                   options: dict[str, tuple[str, object]]):
+    """A command's config with the README's precedence: the model's defaults < the ``--config``
+    file < the options typed on the command line < ``--set``. ``options`` maps an option's
+    parameter name to ``(config key, value)``; an option left at its default is not applied,
+    so it never overrides the file. Bad keys or values: one line, exit 2."""
+    explicit = [f"{key}={value}" for name, (key, value) in options.items() if typed(ctx, name)]
+    try:
+        return load_config(model, path, [*explicit, *overrides])
+    except ConfigError as exc:
+        fail(str(exc))

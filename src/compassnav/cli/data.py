@@ -16,7 +16,7 @@ from pathlib import Path
 
 import typer
 
-from compassnav.cli.common import fail, user_errors
+from compassnav.cli.common import command_config, fail, user_errors
 
 app = typer.Typer(no_args_is_help=True, add_completion=False)
 
@@ -24,23 +24,12 @@ ConfigOpt = typer.Option(None, "--config", help="YAML GenDataConfig file")
 SetOpt = typer.Option([], "--set", "-s", help="dotted override, e.g. sim.camera.width=320 (repeatable)")
 
 
-def _typed(ctx: typer.Context, name: str) -> bool:
-    """Whether option ``name`` was given on the command line (not left at its default).
-    Compared by name: typer may bring its own copy of click's ParameterSource enum."""
-    return getattr(ctx.get_parameter_source(name), "name", None) == "COMMANDLINE"
-
-
 def _gen_config(ctx: typer.Context, config: Path | None, overrides: list[str], **fields):
     """The run's GenDataConfig: defaults < config file < the given ``fields`` options that
     were typed on the command line < ``--set``."""
-    from compassnav.config import ConfigError, load_config  # noqa: PLC0415
     from compassnav.data.config import GenDataConfig  # noqa: PLC0415
 
-    explicit = [f"{k}={v}" for k, v in fields.items() if _typed(ctx, k)]
-    try:
-        return load_config(GenDataConfig, config, explicit + list(overrides))
-    except ConfigError as exc:
-        fail(str(exc))
+    return command_config(ctx, GenDataConfig, config, overrides, {k: (k, v) for k, v in fields.items()})
 
 
 def _finish(out: Path, manifest: dict) -> None:

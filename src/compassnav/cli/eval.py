@@ -6,24 +6,22 @@ from pathlib import Path
 
 import typer
 
-from compassnav.cli.common import ConfigOption, OverrideOption, fail, user_errors
+from compassnav.cli.common import ConfigOption, OverrideOption, command_config, fail, user_errors
 
 app = typer.Typer(no_args_is_help=True, add_completion=False)
 
 
-def _config(config: Path | None, overrides: list[str]):
-    from compassnav.config import ConfigError, load_config
+def _config(ctx: typer.Context, config: Path | None, overrides: list[str], options: dict[str, tuple[str, object]]):
+    """The EvalConfig with the README's precedence (typed options only override the file)."""
     from compassnav.eval.config import EvalConfig
 
-    try:
-        return load_config(EvalConfig, config, overrides)
-    except ConfigError as exc:
-        fail(str(exc))
+    return command_config(ctx, EvalConfig, config, overrides, options)
 
 
 @app.command("run")
 @user_errors
 def run(
+    ctx: typer.Context,
     task: str = typer.Option("objectnav", help="objectnav or iin"),
     split: str = typer.Option("val", help="scene split: train, val or test"),
     episodes: int = typer.Option(20, min=1, help="episodes to evaluate"),
@@ -43,10 +41,9 @@ def run(
     outcomes; writes RUN_DIR/results.json, results.md and episodes.jsonl."""
     from compassnav.eval.run import RESULTS_FILE, TABLE_FILE, run_eval
 
-    sets = [f"task={task}", f"split={split}", f"policy={policy}", f"stop={stop}", f"seed={seed}"]
-    if lenient:
-        sets.append("rules.lenient=true")
-    cfg = _config(config, [*override, *sets])
+    cfg = _config(ctx, config, override, {
+        "task": ("task", task), "split": ("split", split), "policy": ("policy", policy), "stop": ("stop", stop),
+        "seed": ("seed", seed), "lenient": ("rules.lenient", lenient)})
     results = run_eval(cfg, episodes, out, workers=workers, ray_address=ray_address, resume=resume, progress=progress)
     o = results["overall"]
     typer.echo((out / TABLE_FILE).read_text(encoding="utf-8"))
@@ -57,6 +54,7 @@ def run(
 @app.command("decisions")
 @user_errors
 def decisions(
+    ctx: typer.Context,
     dataset: Path = typer.Argument(..., help="a Compass-Data RFT dataset directory (compassnav data generate)"),  # noqa: B008
     policy: str = typer.Option("oracle", help="oracle | random | forward | openai:URL[#MODEL] | local:DIR"),
     out: Path = typer.Option(..., "--out", help="folder for decisions.json and decisions.jsonl"),  # noqa: B008
@@ -69,7 +67,7 @@ def decisions(
     mean regret (metres), invalid rate; overall, by category and by certainty bucket."""
     from compassnav.eval.decisions import evaluate_decisions
 
-    cfg = _config(config, [*override, f"policy={policy}", f"seed={seed}"])
+    cfg = _config(ctx, config, override, {"policy": ("policy", policy), "seed": ("seed", seed)})
     summary = evaluate_decisions(dataset, cfg, out, limit=limit)
     o = summary["overall"]
     typer.echo(f"{o['samples']} samples: top-1 {o['top1']:.3f}  reward {o['reward']:.3f}  regret {o['regret_m']:.3f} m  "

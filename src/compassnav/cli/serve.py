@@ -8,7 +8,7 @@ from pathlib import Path
 
 import typer
 
-from compassnav.cli.common import ConfigOption, OverrideOption, fail, user_errors
+from compassnav.cli.common import ConfigOption, OverrideOption, command_config, fail, user_errors
 
 LOOPBACK_NAMES = ("localhost",)
 
@@ -25,6 +25,7 @@ def is_loopback(host: str) -> bool:
 
 @user_errors
 def serve(
+    ctx: typer.Context,
     policy: str = typer.Option("forward", help="random | forward | openai:URL[#MODEL] | local:DIR "
                                "(oracle: only with --oracle-sim)"),
     stop: str = typer.Option("never", help="Stop Agent: never | openai:URL[#MODEL] | local:DIR (oracle: --oracle-sim)"),
@@ -39,17 +40,13 @@ def serve(
 ) -> None:
     """Serve the navigation policy over HTTP: POST /v1/sessions, POST /v1/sessions/{id}/step
     (multipart rgb + 16-bit depth PNG + meta pose) -> the chosen action and its primitives."""
-    from compassnav.config import ConfigError, load_config
     from compassnav.serve.config import TOKEN_ENV, ServeConfig
 
     token = token if token is not None else os.environ.get(TOKEN_ENV) or None
     if not is_loopback(host) and not token:
         fail(f"refusing to bind {host} without a token: pass --token or set {TOKEN_ENV} (or bind 127.0.0.1)")
-    sets = [f"policy={policy}", f"stop={stop}", *(["oracle_sim=true"] if oracle_sim else [])]
-    try:
-        cfg = load_config(ServeConfig, config, [*override, *sets])
-    except ConfigError as exc:
-        fail(str(exc))
+    cfg = command_config(ctx, ServeConfig, config, override, {
+        "policy": ("policy", policy), "stop": ("stop", stop), "oracle_sim": ("oracle_sim", oracle_sim)})
     import uvicorn
 
     from compassnav.serve.app import create_app
