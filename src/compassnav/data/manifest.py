@@ -152,9 +152,13 @@ def load_table(data_dir: str | Path) -> pa.Table:
     return pa.concat_tables([read_shard(p) for p in paths])
 
 
-def iter_samples(data_dir: str | Path) -> Iterator[RFTSample]:
-    """Every sample of a dataset directory, in unit order, validated."""
-    for p in shard_paths(data_dir):
+def iter_samples(data_dir: str | Path, verify: bool = True) -> Iterator[RFTSample]:
+    """Every sample of a dataset directory, in unit order, validated. The one reader of
+    samples: training, offline evaluation and the exports all go through it, so by default
+    every shard is checked against the manifest's sha256 before the first is decoded (a
+    tampered shard is refused, not trained on). ``verify=False`` only where the caller
+    has just verified (``export``) or was told not to (``--no-verify``)."""
+    for p in shard_paths(data_dir, verify=verify):
         try:
             pf = pq.ParquetFile(p)
             for batch in pf.iter_batches(batch_size=READ_BATCH_ROWS):

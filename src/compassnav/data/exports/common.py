@@ -94,7 +94,7 @@ def safe_name(sample_id: str) -> str:
 def batches(data_dir: Path, size: int = ROW_BATCH) -> Iterator[list[RFTSample]]:
     """The dataset's samples in unit order, ``size`` at a time."""
     batch: list[RFTSample] = []
-    for s in iter_samples(data_dir):
+    for s in iter_samples(data_dir, verify=False):  # export() verified (unless --no-verify)
         batch.append(s)
         if len(batch) >= size:
             yield batch

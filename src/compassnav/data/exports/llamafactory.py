@@ -39,7 +39,7 @@ TAGS = {
 def write(data_dir: Path, out: Path) -> list[str]:
     (out / IMAGES_DIR).mkdir()
     rows = []
-    for s in iter_samples(data_dir):
+    for s in iter_samples(data_dir, verify=False):  # export() verified (unless --no-verify)
         rel = f"{IMAGES_DIR}/{safe_name(s.sample_id)}.{image_format(s.image) or 'png'}"
         (out / rel).write_bytes(s.image)
         rows.append(
