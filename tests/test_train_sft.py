@@ -151,3 +151,34 @@ def test_divergence_mid_run_keeps_the_finite_checkpoints_before_it(tmp_path: Pat
     assert [p.name for p in kept] == ["checkpoint-1", "checkpoint-2"]
     for ckpt in kept:
         assert all(bool(t.isfinite().all()) for t in load_file(str(ckpt / "model.safetensors")).values())
+
+
+def test_a_resume_beside_a_running_run_is_refused(tmp_path: Path, tiny: Path, toy: Path) -> None:
+    """Without a lock, ``--resume`` beside a running run interleaved metrics lines and
+    overwrote ``merged/`` with the other run's."""
+    import os
+    import subprocess
+    import sys
+    import time
+
+    from typer.testing import CliRunner
+
+    from compassnav.cli.main import app
+
+    out = tmp_path / "run"
+    sets = [s for item in FAST for s in ("--set", item)] + ["--set", "max_steps=100000", "--set", "save_steps=5"]
+    args = ["train", "sft", "--data", str(toy), "--model", str(tiny), "--out", str(out), *sets]
+    src = Path(__file__).resolve().parents[1] / "src"
+    proc = subprocess.Popen([sys.executable, "-m", "compassnav.cli.main", *args], env={**os.environ, "PYTHONPATH": str(src)},
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.monotonic() + 120
+        while not any((out / "checkpoints").glob("checkpoint-*")):
+            assert proc.poll() is None and time.monotonic() < deadline, "the first run did not start training"
+            time.sleep(0.2)
+        res = CliRunner().invoke(app, [*args, "--resume"])
+        assert res.exit_code == 2, res.output
+        assert f"is in use by pid {proc.pid}" in res.output and "Traceback" not in res.output
+    finally:
+        proc.kill()
+        proc.wait(timeout=30)

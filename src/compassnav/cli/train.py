@@ -31,7 +31,9 @@ def _config(model, path: Path | None, overrides: list[str]):
 
 
 def _trained(run) -> None:
-    """Print a run's summary; a run that diverged or trained nothing is one line, exit 1."""
+    """Print a run's summary; a run that diverged or trained nothing is one line, exit 1; an
+    ``--out`` another run holds is one line, exit 2."""
+    from compassnav.data.lock import DirectoryLocked
     from compassnav.train.guards import TrainingDiverged
     from compassnav.train.runs import NoTrainingStepsError
 
@@ -39,6 +41,8 @@ def _trained(run) -> None:
         _print(run())
     except (TrainingDiverged, NoTrainingStepsError) as exc:
         fail(str(exc), code=1)
+    except DirectoryLocked as exc:
+        fail(str(exc))
 
 
 def _print(obj) -> None:

@@ -17,6 +17,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
+from compassnav.data.lock import exclusive
 from compassnav.reward.adapters.trl import make_trl_reward_func
 from compassnav.train.config import RFTConfig
 from compassnav.train.datasets import TrainDataError, rft_dataset
@@ -97,5 +98,6 @@ def run_rft(cfg: RFTConfig, data: Path, model_dir: Path, out: Path, *, resume: b
             merge: bool = True) -> dict[str, Any]:
     """Train; save the adapter (LoRA) and the merged policy ``OUT/merged``; a summary."""
     out = Path(out)
-    trainer, processor = build_rft_trainer(cfg, data, model_dir, out, resume=resume)
-    return train_and_save(trainer, processor, out, "rft", resume=resume, lora=cfg.lora.enabled, merge=merge)
+    with exclusive(out, "training run"):  # a --resume beside a running run is refused
+        trainer, processor = build_rft_trainer(cfg, data, model_dir, out, resume=resume)
+        return train_and_save(trainer, processor, out, "rft", resume=resume, lora=cfg.lora.enabled, merge=merge)

@@ -13,6 +13,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
+from compassnav.data.lock import exclusive
 from compassnav.train.config import SFTConfig
 from compassnav.train.datasets import sft_dataset
 from compassnav.train.models import check_model_dir, load_model, peft_config
@@ -66,5 +67,6 @@ def build_sft_trainer(cfg: SFTConfig, data: Path, model_dir: Path, out: Path, *,
 def run_sft(cfg: SFTConfig, data: Path, model_dir: Path, out: Path, *, resume: bool = False) -> dict[str, Any]:
     """Train, save the adapter and (``cfg.merge``) the merged checkpoint; returns a summary."""
     out = Path(out)
-    trainer, processor = build_sft_trainer(cfg, data, model_dir, out, resume=resume)
-    return train_and_save(trainer, processor, out, "sft", resume=resume, lora=cfg.lora.enabled, merge=cfg.merge)
+    with exclusive(out, "training run"):  # a --resume beside a running run is refused
+        trainer, processor = build_sft_trainer(cfg, data, model_dir, out, resume=resume)
+        return train_and_save(trainer, processor, out, "sft", resume=resume, lora=cfg.lora.enabled, merge=cfg.merge)
