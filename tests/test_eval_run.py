@@ -18,7 +18,7 @@ from compassnav.config import load_config
 from compassnav.eval.config import EvalConfig
 from compassnav.eval.episode import TIMING_KEYS
 from compassnav.eval.run import run_eval
-from compassnav.eval.store import RunDirError
+from compassnav.eval.store import LINE_DIGEST, RunDirError
 
 SMALL = ["sim.camera.width=160", "sim.camera.height=120", "artifacts.frames=false", "artifacts.video=false",
          "artifacts.trajectory_map=false"]
@@ -32,7 +32,8 @@ def cfg(*extra: str) -> EvalConfig:
 
 def lines(run: Path) -> list[dict]:
     rows = [json.loads(x) for x in (run / "episodes.jsonl").read_text().splitlines()]
-    return sorted(({k: v for k, v in r.items() if k not in TIMING_KEYS} for r in rows), key=lambda r: r["index"])
+    return sorted(({k: v for k, v in r.items() if k not in (*TIMING_KEYS, LINE_DIGEST)} for r in rows),
+                  key=lambda r: r["index"])
 
 
 @pytest.fixture(scope="module")
@@ -136,3 +137,31 @@ def test_an_episode_file_of_another_split_is_refused(tmp_path: Path) -> None:
         sim.close()
     with pytest.raises(ValueError, match="not in split 'val'"):
         run_eval(cfg(f"episodes_file={path}"), 1, tmp_path / "run", progress=False)
+
+
+def _edit_first_line(run: Path, key: str, value) -> None:
+    path = run / "episodes.jsonl"
+    rows = path.read_text().splitlines()
+    rec = json.loads(rows[0])
+    rec[key] = value
+    path.write_text("\n".join([json.dumps(rec), *rows[1:]]) + "\n")
+
+
+def test_resume_and_report_refuse_an_edited_or_damaged_line(tmp_path: Path) -> None:
+    """An SPL of 7.5 written into episodes.jsonl used to give an overall SPL of 1.42."""
+    from typer.testing import CliRunner
+
+    from compassnav.cli.main import app
+
+    out = tmp_path / "run"
+    run_eval(cfg(), 2, out, progress=False)
+    _edit_first_line(out, "spl", 7.5)
+    sets = [x for s in SMALL for x in ("--set", s)]
+    res = CliRunner().invoke(app, ["eval", "run", "--episodes", "3", "--out", str(out), "--resume", "--no-progress", *sets])
+    assert res.exit_code == 2, res.output
+    assert f"{out / 'episodes.jsonl'}:1: does not match the digest" in res.output and "Traceback" not in res.output
+    res = CliRunner().invoke(app, ["eval", "report", str(out)])
+    assert res.exit_code == 2 and "episodes.jsonl:1: does not match the digest" in res.output, res.output
+    (out / "episodes.jsonl").write_text('{"index": 0, "spl"\n')  # damaged, with its newline: not a torn tail
+    res = CliRunner().invoke(app, ["eval", "run", "--episodes", "3", "--out", str(out), "--resume", "--no-progress", *sets])
+    assert res.exit_code == 2 and "episodes.jsonl:1: not a JSON line" in res.output, res.output

@@ -236,3 +236,12 @@ def test_rft_set_smaller_than_one_optimizer_step_is_refused(tmp_path: Path, tiny
 
     with pytest.raises(TrainDataError, match="global_batch_size"):
         build_rft_trainer(RFTConfig(), toy, tiny, tmp_path / "rft")
+
+
+def test_a_damaged_metrics_line_is_named_with_its_file_and_line(tmp_path: Path) -> None:
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "metrics.jsonl").write_text('{"step": 1, "reward": 0.1}\n{"step": 2, "rew\n')
+    res = CliRunner().invoke(app, ["train", "plot", str(run), "--out", str(tmp_path / "x.png")])
+    assert res.exit_code == 2 and f"{run / 'metrics.jsonl'}:2: not a JSON line" in res.output, res.output
+    assert "Traceback" not in res.output

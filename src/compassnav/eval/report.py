@@ -19,7 +19,7 @@ from typing import Any
 from PIL import Image
 
 from compassnav.eval.run import RESULTS_FILE, TABLE_FILE
-from compassnav.eval.store import EPISODES_FILE
+from compassnav.eval.store import EPISODES_FILE, read_episode_lines
 
 REPORT_DIR = "report"
 MAX_EPISODES = 48
@@ -126,7 +126,7 @@ def write_report(run_dir: str | Path, max_episodes: int = MAX_EPISODES) -> Path:
     if not (run / RESULTS_FILE).is_file():
         raise ValueError(f"{run} has no {RESULTS_FILE}: run `compassnav eval run --out {run}` first")
     results = json.loads((run / RESULTS_FILE).read_text(encoding="utf-8"))
-    eps = [json.loads(line) for line in (run / EPISODES_FILE).read_text(encoding="utf-8").splitlines() if line.strip()]
+    eps, _ = read_episode_lines(run / EPISODES_FILE)
     eps = sorted(eps, key=lambda e: e["index"])[:max_episodes]
     cards, viewer = [], {}
     for ep in eps:

@@ -6,10 +6,15 @@ before the next episode counts as done, so a kill leaves at most one torn last l
 there are skipped; a line per episode index (the first wins if a crash ever wrote one
 twice). The run's config is kept beside it (``config.json``) and a resumed run must
 present the same one (``episodes`` may grow).
+
+Each line carries the sha256 of its own content (:data:`LINE_DIGEST`), and every reader
+(:func:`read_episode_lines`: resume, the report) checks it: a line edited by hand (an SPL of
+7.5 gave an overall SPL of 1.42) or damaged is refused naming the file and the line.
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 from pathlib import Path
@@ -18,6 +23,8 @@ from typing import Any
 EPISODES_FILE = "episodes.jsonl"
 CONFIG_FILE = "config.json"
 GROWABLE_KEYS = ("episodes",)
+LINE_DIGEST = "line_sha256"
+"""Key of each line's digest: sha256 of the line's JSON without it (sorted keys)."""
 
 
 class RunDirError(ValueError):
@@ -31,6 +38,45 @@ def _fsync_write(path: Path, data: bytes) -> None:
         fh.flush()
         os.fsync(fh.fileno())
     os.replace(tmp, path)
+
+
+class EpisodeFileError(RunDirError):
+    """A line of ``episodes.jsonl`` is not what the run wrote (damaged or edited)."""
+
+
+def _canonical(record: dict[str, Any]) -> bytes:
+    return json.dumps(record, ensure_ascii=False, sort_keys=True).encode()
+
+
+def seal(record: dict[str, Any]) -> bytes:
+    """One ``episodes.jsonl`` line: the record plus the digest of its content."""
+    digest = hashlib.sha256(_canonical(record)).hexdigest()
+    return _canonical({**record, LINE_DIGEST: digest}) + b"\n"
+
+
+def _unseal(line: bytes, where: str) -> dict[str, Any]:
+    try:
+        rec = json.loads(line)
+    except (ValueError, RecursionError) as exc:
+        raise EpisodeFileError(f"{where}: not a JSON line ({exc})") from None
+    if not isinstance(rec, dict):
+        raise EpisodeFileError(f"{where}: not a JSON object")
+    digest = rec.pop(LINE_DIGEST, None)
+    if digest != hashlib.sha256(_canonical(rec)).hexdigest():
+        raise EpisodeFileError(f"{where}: does not match the digest the run wrote (edited or damaged); "
+                               "restore the line, or delete it and --resume to rerun that episode")
+    if not isinstance(rec.get("index"), int) or isinstance(rec.get("index"), bool):
+        raise EpisodeFileError(f"{where}: no integer 'index'")
+    return rec
+
+
+def read_episode_lines(path: Path) -> tuple[list[dict[str, Any]], int]:
+    """The verified records of an ``episodes.jsonl`` and the length in bytes of a torn last
+    line (a kill mid-write: no newline yet), which the caller may cut off."""
+    raw = Path(path).read_bytes()
+    *lines, tail = raw.split(b"\n")
+    records = [_unseal(line, f"{path}:{n}") for n, line in enumerate(lines, 1) if line.strip()]
+    return records, len(tail)
 
 
 class EpisodeStore:
@@ -55,15 +101,12 @@ class EpisodeStore:
     def _load(self) -> None:
         if not self.path.exists():
             return
-        raw = self.path.read_bytes()
-        *lines, tail = raw.split(b"\n")
-        for line in lines:
-            if line.strip():
-                rec = json.loads(line)
-                self.results.setdefault(int(rec["index"]), rec)
-        if tail:  # killed mid-write: drop the fragment (its episode reruns)
+        records, torn = read_episode_lines(self.path)
+        for rec in records:
+            self.results.setdefault(rec["index"], rec)
+        if torn:  # killed mid-write: drop the fragment (its episode reruns)
             with open(self.path, "r+b") as fh:
-                fh.truncate(len(raw) - len(tail))
+                fh.truncate(self.path.stat().st_size - torn)
                 fh.flush()
                 os.fsync(fh.fileno())
 
@@ -71,7 +114,7 @@ class EpisodeStore:
         return set(self.results)
 
     def append(self, result: dict[str, Any]) -> None:
-        line = (json.dumps(result, ensure_ascii=False, sort_keys=True) + "\n").encode()
+        line = seal(result)
         fd = os.open(self.path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
         try:
             written = os.write(fd, line)

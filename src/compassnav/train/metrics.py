@@ -36,11 +36,31 @@ def normalise(logs: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
+class MetricsFileError(ValueError):
+    """A line of ``metrics.jsonl`` is not a JSON object with an integer ``step``."""
+
+
+def _rows(path: Path) -> list[dict[str, Any]]:
+    """The rows of a metrics file; a damaged line is an error naming the file and line."""
+    rows = []
+    for n, line in enumerate(path.read_text(encoding="utf-8", errors="replace").splitlines(), 1):
+        if not line.strip():
+            continue
+        try:
+            row = json.loads(line)
+        except (ValueError, RecursionError) as exc:
+            raise MetricsFileError(f"{path}:{n}: not a JSON line ({exc})") from None
+        if not isinstance(row, dict) or not isinstance(row.get("step"), int):
+            raise MetricsFileError(f"{path}:{n}: not a metrics row (a JSON object with an integer 'step')")
+        rows.append(row)
+    return rows
+
+
 def read_metrics(run_dir: Path) -> list[dict[str, Any]]:
     path = Path(run_dir) / METRICS
     if not path.is_file():
         raise FileNotFoundError(f"{str(path)!r} does not exist: is {str(run_dir)!r} a training run?")
-    return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+    return _rows(path)
 
 
 class MetricsCallback(TrainerCallback):
@@ -51,11 +71,8 @@ class MetricsCallback(TrainerCallback):
 
     def on_train_begin(self, args, state, control, **kwargs):
         if self.path.is_file():  # a resumed run: keep the curve up to the checkpoint
-            kept = [
-                line for line in self.path.read_text().splitlines()
-                if line.strip() and json.loads(line).get("step", 0) <= state.global_step
-            ]
-            self.path.write_text("".join(line + "\n" for line in kept))
+            kept = [row for row in _rows(self.path) if row["step"] <= state.global_step]
+            self.path.write_text("".join(json.dumps(row) + "\n" for row in kept))
 
     def on_log(self, args, state, control, logs=None, **kwargs):
         if not logs or not state.is_world_process_zero or "train_runtime" in logs:
