@@ -218,6 +218,43 @@ def test_decompression_bombs_are_refused_from_the_header(client, frames, part, b
     assert part in e["message"]
 
 
+def png_with_inflating_tail(pixels: np.ndarray, tail_bytes: int) -> bytes:
+    """A valid 16-bit grayscale PNG of ``pixels`` whose IDAT goes on, after the image's rows,
+    with ``tail_bytes`` of compressed zeros (about 1000:1): libpng inflated all of it."""
+
+    def chunk(kind: bytes, data: bytes) -> bytes:
+        return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data) & 0xFFFFFFFF)
+
+    h, w = pixels.shape
+    rows = b"".join(b"\0" + pixels[y].astype(">u2").tobytes() for y in range(h))
+    z = zlib.compressobj(9)
+    stream = z.compress(rows) + z.flush(zlib.Z_FULL_FLUSH)
+    block = 1 << 24
+    unit = z.compress(b"\0" * block) + z.flush(zlib.Z_FULL_FLUSH)  # byte-aligned, history reset: repeatable
+    stream += unit * (tail_bytes // block) + z.flush()
+    ihdr = struct.pack(">IIBBBBB", w, h, 16, 0, 0, 0, 0)
+    return b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", ihdr) + chunk(b"IDAT", stream) + chunk(b"IEND", b"")
+
+
+def test_a_png_whose_idat_inflates_past_its_rows_costs_only_its_rows(client, frames):
+    """A depth PNG of the camera's size with 4 GB of zeros compressed after its rows (4 MB on
+    the wire) cost tens of seconds of CPU per request: only the header's rows are inflated."""
+    from compassnav.serve.images import decode_depth
+
+    mm = np.clip(np.nan_to_num(frames.obs[0].depth) * 1000, 0, 65535).astype(np.uint16)
+    data = png_with_inflating_tail(mm, 4 << 30)
+    assert len(data) < 8 << 20
+    t0 = time.perf_counter()
+    depth = decode_depth(data, (W, H), W * H)
+    assert time.perf_counter() - t0 < 2.0
+    assert np.array_equal(depth, mm.astype(np.float32) / np.float32(1000.0))
+    sid = new_session(client)
+    t0 = time.perf_counter()
+    r = client.post(f"/v1/sessions/{sid}/step", files=frames.files(depth=data), headers=AUTH)
+    assert r.status_code == 200, r.text
+    assert time.perf_counter() - t0 < 5.0
+
+
 def test_depth_must_be_a_16_bit_single_channel_png_of_the_camera_size(client, frames):
     sid = new_session(client)
     url = f"/v1/sessions/{sid}/step"

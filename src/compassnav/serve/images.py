@@ -4,8 +4,12 @@ millimetres (0 = no return), the convention of ROS depth cameras (``16UC1``).
 Decoding is defensive: the format is sniffed from the bytes (never from a client's
 file name or content type) and PIL reads the header's size and mode, checked against the
 limit and the session's camera *before* any pixel is decompressed, so a decompression bomb
-costs a few bytes of parsing; OpenCV then decodes the pixels (twice as fast as PIL at
-1920x1080). Every refusal is an :class:`ImageError` with a message for the client.
+costs a few bytes of parsing. JPEG pixels are decoded by OpenCV (about twice as fast as
+PIL at 1920x1080). PNG pixels are decoded by PIL, which stops inflating once the header's
+rows are filled: libpng (OpenCV) goes on inflating whatever follows in the IDAT stream to
+check its checksum, so a PNG of the camera's size whose IDAT carried a few megabytes of
+compressed zeros cost tens of seconds of CPU per request (benchmarks/README.md, bench_serve).
+Every refusal is an :class:`ImageError` with a message for the client.
 """
 
 from __future__ import annotations
@@ -63,11 +67,24 @@ def _open(data: bytes, what: str, formats: tuple[str, ...], size: tuple[int, int
     return img
 
 
-def _pixels(data: bytes, what: str, flags: int, size: tuple[int, int]) -> np.ndarray:
-    arr = cv2.imdecode(np.frombuffer(data, dtype=np.uint8), flags)
-    if arr is None or arr.shape[1::-1] != tuple(size):  # truncated or corrupt pixel data
-        raise ImageError(f"{what} could not be decoded (truncated or corrupt pixel data)")
-    return arr
+CORRUPT = "could not be decoded (truncated or corrupt pixel data)"
+
+
+def _jpeg_pixels(data: bytes, what: str, size: tuple[int, int]) -> np.ndarray:
+    """(H, W, 3) uint8 RGB of a JPEG, decoded by OpenCV."""
+    bgr = cv2.imdecode(np.frombuffer(data, dtype=np.uint8), cv2.IMREAD_COLOR)
+    if bgr is None or bgr.shape[1::-1] != tuple(size):
+        raise ImageError(f"{what} {CORRUPT}")
+    return cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
+
+
+def _png_pixels(img: Image.Image, what: str) -> np.ndarray:
+    """The pixels of an opened PNG, decoded by PIL: it inflates only the header's rows."""
+    try:
+        img.load()
+    except (OSError, SyntaxError, ValueError, EOFError) as exc:  # truncated or corrupt IDAT
+        raise ImageError(f"{what} {CORRUPT} ({type(exc).__name__})") from None
+    return np.asarray(img)
 
 
 def decode_rgb(data: bytes, size: tuple[int, int] | None, max_pixels: int, what: str = "rgb") -> np.ndarray:
@@ -75,8 +92,12 @@ def decode_rgb(data: bytes, size: tuple[int, int] | None, max_pixels: int, what:
     img = _open(data, what, RGB_FORMATS, size, max_pixels)
     if img.mode not in ("RGB", "L", "RGBA", "P"):
         raise ImageError(f"{what} has mode {img.mode}; send 8-bit RGB")
-    bgr = _pixels(data, what, cv2.IMREAD_COLOR, img.size)
-    return cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
+    if img.format == "JPEG":
+        return _jpeg_pixels(data, what, img.size)
+    pixels = _png_pixels(img, what)
+    if img.mode != "RGB":
+        pixels = np.asarray(img.convert("RGB"))
+    return np.ascontiguousarray(pixels, dtype=np.uint8)
 
 
 def decode_depth(data: bytes, size: tuple[int, int], max_pixels: int) -> np.ndarray:
@@ -84,8 +105,8 @@ def decode_depth(data: bytes, size: tuple[int, int], max_pixels: int) -> np.ndar
     img = _open(data, "depth", ("PNG",), size, max_pixels)
     if img.mode not in ("I;16", "I;16B", "I;16L"):
         raise ImageError(f"depth has mode {img.mode}; send a 16-bit grayscale PNG of millimetres")
-    mm = _pixels(data, "depth", cv2.IMREAD_UNCHANGED, size)
-    if mm.dtype != np.uint16 or mm.ndim != 2:
+    mm = _png_pixels(img, "depth")
+    if mm.dtype.kind != "u" or mm.dtype.itemsize != 2 or mm.ndim != 2:
         raise ImageError("depth must be one channel of 16-bit millimetres")
     return mm.astype(np.float32) / np.float32(MM_PER_M)
 
