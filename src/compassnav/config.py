@@ -33,6 +33,9 @@ MAX_CONFIG_BYTES = 1 << 20
 """Largest config file read (real ones are a few KB)."""
 SHOWN_INPUT_CHARS = 120
 """Most characters of an offending value an error message shows."""
+MAX_CONFIG_DEPTH = 32
+"""Deepest nesting of mappings and lists in a config file (real ones nest 3-4 levels): a
+20000-deep file used to end in a RecursionError with a 1004-line traceback."""
 
 
 class StrictModel(BaseModel):
@@ -45,14 +48,24 @@ class StrictModel(BaseModel):
 
 
 class _SafeNoAliasLoader(yaml.SafeLoader):
-    """``yaml.SafeLoader`` without aliases and duplicate keys."""
+    """``yaml.SafeLoader`` without aliases and duplicate keys, nesting at most
+    :data:`MAX_CONFIG_DEPTH` levels."""
+
+    _depth = 0
 
     def compose_node(self, parent, index):  # noqa: ANN001, ANN201
         if self.check_event(yaml.AliasEvent):
             event = self.peek_event()
             raise yaml.composer.ComposerError(None, None, "YAML aliases (*name) are not allowed in a config",
                                               event.start_mark)
-        return super().compose_node(parent, index)
+        if self._depth >= MAX_CONFIG_DEPTH:
+            raise yaml.composer.ComposerError(None, None, f"nested deeper than {MAX_CONFIG_DEPTH} levels",
+                                              self.peek_event().start_mark)
+        self._depth += 1
+        try:
+            return super().compose_node(parent, index)
+        finally:
+            self._depth -= 1
 
     def construct_mapping(self, node, deep=False):  # noqa: ANN001, ANN201
         seen: set[Any] = set()
