@@ -22,3 +22,11 @@ def test_bad_input_is_a_one_line_error(args: list[str], message: str) -> None:
     assert result.exit_code == 2, result.output
     assert message in result.output
     assert "Traceback" not in result.output
+
+
+@pytest.mark.parametrize("args", [["--policy", "local:/nonexistent"], ["--stop", "local:/nonexistent"]])
+def test_serve_refuses_a_local_model_that_is_no_checkpoint_in_one_line(args: list[str]) -> None:
+    result = CliRunner().invoke(app, ["serve", "--port", "0", *args])
+    assert result.exit_code == 2, result.output
+    assert "/nonexistent is not a checkpoint directory" in result.output
+    assert "Traceback" not in result.output and len(result.output.splitlines()) == 1

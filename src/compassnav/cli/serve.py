@@ -11,6 +11,8 @@ import typer
 from compassnav.cli.common import ConfigOption, OverrideOption, command_config, fail, user_errors
 
 LOOPBACK_NAMES = ("localhost",)
+CHECKPOINT_CONFIG = "config.json"
+"""What every save_pretrained checkpoint directory holds."""
 
 
 def is_loopback(host: str) -> bool:
@@ -21,6 +23,17 @@ def is_loopback(host: str) -> bool:
         return ipaddress.ip_address(host).is_loopback
     except ValueError:
         return False  # a host name: it may resolve to anything
+
+
+def check_local_checkpoints(specs: dict[str, str]) -> None:
+    """Refuse a ``local:DIR`` that is no checkpoint directory before uvicorn starts: the
+    models load in the app's startup, where a failure was uvicorn's traceback."""
+    from compassnav.policy.spec import parse_spec
+
+    for option, text in specs.items():
+        spec = parse_spec(text, ("oracle", "random", "forward", "never", "openai", "local"))
+        if spec.kind == "local" and not (Path(spec.target) / CHECKPOINT_CONFIG).is_file():
+            fail(f"{option} {text}: {spec.target} is not a checkpoint directory (no {CHECKPOINT_CONFIG})")
 
 
 @user_errors
@@ -47,6 +60,7 @@ def serve(
         fail(f"refusing to bind {host} without a token: pass --token or set {TOKEN_ENV} (or bind 127.0.0.1)")
     cfg = command_config(ctx, ServeConfig, config, override, {
         "policy": ("policy", policy), "stop": ("stop", stop), "oracle_sim": ("oracle_sim", oracle_sim)})
+    check_local_checkpoints({"--policy": cfg.policy, "--stop": cfg.stop})
     import uvicorn
 
     from compassnav.serve.app import create_app
