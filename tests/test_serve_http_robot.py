@@ -123,3 +123,64 @@ def test_an_unreachable_server_ends_the_run_and_tells_the_robot(relay_side: Http
     finally:
         robot.halt()
         thread.join(LINK_WAIT_S)
+
+
+class _MisbehavingServer:
+    """A real HTTP server on 127.0.0.1 that answers the API with replies of the wrong shape."""
+
+    def __init__(self, session_reply: dict, step_reply: dict) -> None:
+        import json
+        from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
+
+        class Handler(BaseHTTPRequestHandler):
+            def do_POST(self) -> None:  # noqa: N802
+                self.rfile.read(int(self.headers.get("Content-Length", 0)))
+                body = json.dumps(step_reply if self.path.endswith("/step") else session_reply).encode()
+                self.send_response(200 if self.path.endswith("/step") else 201)
+                self.send_header("Content-Type", "application/json")
+                self.send_header("Content-Length", str(len(body)))
+                self.end_headers()
+                self.wfile.write(body)
+
+            def do_DELETE(self) -> None:  # noqa: N802
+                self.send_response(204)
+                self.end_headers()
+
+            def log_message(self, *args) -> None:
+                pass
+
+        self.httpd = ThreadingHTTPServer(("127.0.0.1", 0), Handler)
+        self.url = f"http://127.0.0.1:{self.httpd.server_address[1]}"
+        threading.Thread(target=self.httpd.serve_forever, daemon=True).start()
+
+    def close(self) -> None:
+        self.httpd.shutdown()
+        self.httpd.server_close()
+
+
+GOOD_SESSION = {"session_id": "s1", "goal": "chair", "camera": {}, "expires_in_s": 60.0,
+                "agent": {"turn_deg": 30.0, "forward_step": 0.25}}
+
+
+@pytest.mark.parametrize(("session_reply", "step_reply", "message"), [
+    ({k: v for k, v in GOOD_SESSION.items() if k != "agent"}, {}, r"not a SessionReply \(agent: Field required"),
+    (GOOD_SESSION, {"step": 0, "stop": False, "candidate_id": 1, "primitives": []}, r"not a StepReply \(action: "),
+    (GOOD_SESSION, {"step": 0, "stop": False, "candidate_id": 1, "primitives": [],
+                    "action": {"r": "far", "theta": 0.0}}, r"not a StepReply \(action\.r: "),
+])
+def test_a_reply_of_the_wrong_shape_stops_the_robot_in_one_line(relay_side: HttpRobot, base: SimBase,
+                                                                 session_reply: dict, step_reply: dict,
+                                                                 message: str) -> None:
+    """The relay trusted the server's replies: ``KeyError: 'agent'`` / ``'action'``."""
+    robot, thread, outcome = _drive(relay_side, base)
+    server = _MisbehavingServer(session_reply, step_reply)
+    try:
+        with ServerClient(server.url, timeout_s=5.0) as client, pytest.raises(ServerError, match=message):
+            Relay(relay_side, client, RelayConfig()).run(instruction="find the chair")
+        assert relay_side.command == (0.0, 0.0)
+        thread.join(LINK_WAIT_S)
+        assert outcome == {"reason": "error"}
+    finally:
+        server.close()
+        robot.halt()
+        thread.join(LINK_WAIT_S)

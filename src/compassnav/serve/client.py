@@ -21,6 +21,7 @@ from typing import Any
 import httpx
 import numpy as np
 
+from compassnav.serve import replies
 from compassnav.serve.images import encode_depth, encode_rgb
 
 API = "/v1"
@@ -105,10 +106,10 @@ class ServerClient:
         body.update({k: v for k, v in optional.items() if v is not None})
         if goal_image is not None:
             body["goal_image"] = base64.b64encode(goal_image).decode("ascii")
-        data = self._request("POST", f"{API}/sessions", json=body).json()
-        agent = data["agent"]
-        return Session(data["session_id"], data["goal"], data["camera"], float(agent["turn_deg"]),
-                       float(agent["forward_step"]), float(data["expires_in_s"]))
+        path = f"{API}/sessions"
+        data = self._checked(replies.SessionReply, self._request("POST", path, json=body), f"POST {path}")
+        return Session(data.session_id, data.goal, data.camera, data.agent.turn_deg, data.agent.forward_step,
+                       data.expires_in_s)
 
     def step(self, session_id: str, rgb: np.ndarray, depth_m: np.ndarray, pose: tuple[float, float, float],
              rgb_format: str = "jpeg") -> StepReply:
@@ -118,11 +119,11 @@ class ServerClient:
             "depth": ("depth.png", encode_depth(depth_m), "image/png"),
         }
         meta = {"meta": json.dumps({"pose": [float(v) for v in pose], "return_image": False})}  # a form field
-        data = self._request("POST", f"{API}/sessions/{session_id}/step", files=files, data=meta).json()
-        action = data["action"]
-        return StepReply(int(data["step"]), bool(data["stop"]), int(data["candidate_id"]), float(action["r"]),
-                         float(action["theta"]), list(data["primitives"]), str(data.get("response", "")),
-                         bool(data.get("invalid", False)), data)
+        path = f"{API}/sessions/{session_id}/step"
+        resp = self._request("POST", path, files=files, data=meta)
+        data = self._checked(replies.StepReply, resp, f"POST {path}")
+        return StepReply(data.step, data.stop, data.candidate_id, data.action.r, data.action.theta,
+                         list(data.primitives), data.response, data.invalid, resp.json())
 
     def close_session(self, session_id: str) -> None:
         """``DELETE /v1/sessions/{id}``; an already expired session (404) is not an error."""
@@ -133,6 +134,20 @@ class ServerClient:
                 raise
 
     # -- internals -------------------------------------------------------------------------
+    @staticmethod
+    def _checked(model: type, resp: httpx.Response, what: str):
+        """The reply's JSON validated as ``model``; a :class:`ServerError` otherwise, so the
+        relay stops the robot with one line instead of a ``KeyError``."""
+        try:
+            data = resp.json()
+        except ValueError:
+            raise ServerError(f"{what}: the server's reply is not JSON ({resp.text[:80]!r})",
+                              status=resp.status_code) from None
+        try:
+            return replies.check_reply(model, data, what)
+        except replies.ReplyShapeError as exc:
+            raise ServerError(str(exc), status=resp.status_code) from None
+
     def _request(self, method: str, path: str, **kwargs: Any) -> httpx.Response:
         delay = self.backoff_s
         for attempt in range(self.retries + 1):
