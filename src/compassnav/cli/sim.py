@@ -7,6 +7,7 @@ from pathlib import Path
 import typer
 
 from compassnav.cli.common import ConfigOption, OverrideOption, fail, load_sim_config, user_errors
+from compassnav.cli.render import render as render_frame
 
 PROCEDURAL_ONLY = "the embedded procedural houses (backend: procedural)"
 
@@ -67,3 +68,6 @@ def episodes(
     sim_config = _procedural_config(config, override)
     path, n = build_episode_set(task, split, count, seed, out, sim_config, num_scenes=scenes)
     typer.echo(f"wrote {n} {task} episodes to {path}")
+
+
+app.command("render")(render_frame)
