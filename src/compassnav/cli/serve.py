@@ -8,9 +8,11 @@ from pathlib import Path
 
 import typer
 
-from compassnav.cli.common import ConfigOption, OverrideOption, fail, user_errors
+from compassnav.cli.common import ConfigOption, OverrideOption, command_config, fail, user_errors
 
 LOOPBACK_NAMES = ("localhost",)
+CHECKPOINT_CONFIG = "config.json"
+"""What every save_pretrained checkpoint directory holds."""
 
 
 def is_loopback(host: str) -> bool:
@@ -23,8 +25,20 @@ def is_loopback(host: str) -> bool:
         return False  # a host name: it may resolve to anything
 
 
+def check_local_checkpoints(specs: dict[str, str]) -> None:
+    """Refuse a ``local:DIR`` that is no checkpoint directory before uvicorn starts: the
+    models load in the app's startup, where a failure was uvicorn's traceback."""
+    from compassnav.policy.spec import parse_spec
+
+    for option, text in specs.items():
+        spec = parse_spec(text, ("oracle", "random", "forward", "never", "openai", "local"))
+        if spec.kind == "local" and not (Path(spec.target) / CHECKPOINT_CONFIG).is_file():
+            fail(f"{option} {text}: {spec.target} is not a checkpoint directory (no {CHECKPOINT_CONFIG})")
+
+
 @user_errors
 def serve(
+    ctx: typer.Context,
     policy: str = typer.Option("forward", help="random | forward | openai:URL[#MODEL] | local:DIR "
                                "(oracle: only with --oracle-sim)"),
     stop: str = typer.Option("never", help="Stop Agent: never | openai:URL[#MODEL] | local:DIR (oracle: --oracle-sim)"),
@@ -39,17 +53,14 @@ def serve(
 ) -> None:
     """Serve the navigation policy over HTTP: POST /v1/sessions, POST /v1/sessions/{id}/step
     (multipart rgb + 16-bit depth PNG + meta pose) -> the chosen action and its primitives."""
-    from compassnav.config import ConfigError, load_config
     from compassnav.serve.config import TOKEN_ENV, ServeConfig
 
     token = token if token is not None else os.environ.get(TOKEN_ENV) or None
     if not is_loopback(host) and not token:
         fail(f"refusing to bind {host} without a token: pass --token or set {TOKEN_ENV} (or bind 127.0.0.1)")
-    sets = [f"policy={policy}", f"stop={stop}", *(["oracle_sim=true"] if oracle_sim else [])]
-    try:
-        cfg = load_config(ServeConfig, config, [*override, *sets])
-    except ConfigError as exc:
-        fail(str(exc))
+    cfg = command_config(ctx, ServeConfig, config, override, {
+        "policy": ("policy", policy), "stop": ("stop", stop), "oracle_sim": ("oracle_sim", oracle_sim)})
+    check_local_checkpoints({"--policy": cfg.policy, "--stop": cfg.stop})
     import uvicorn
 
     from compassnav.serve.app import create_app

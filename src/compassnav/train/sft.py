@@ -13,6 +13,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
+from compassnav.data.lock import exclusive
 from compassnav.train.config import SFTConfig
 from compassnav.train.datasets import sft_dataset
 from compassnav.train.models import check_model_dir, load_model, peft_config
@@ -21,6 +22,7 @@ from compassnav.train.runs import (
     prepare_run,
     train_and_save,
     use_cpu_threads,
+    with_exact_resume,
 )
 
 
@@ -29,6 +31,7 @@ def build_sft_trainer(cfg: SFTConfig, data: Path, model_dir: Path, out: Path, *,
     from trl import SFTConfig as TrlSFTConfig
     from trl import SFTTrainer
 
+    from compassnav.train.guards import FiniteGuard
     from compassnav.train.metrics import MetricsCallback
 
     check_model_dir(model_dir)
@@ -50,13 +53,13 @@ def build_sft_trainer(cfg: SFTConfig, data: Path, model_dir: Path, out: Path, *,
         completion_only_loss=True,
         gradient_checkpointing=cfg.gradient_checkpointing,
     )
-    trainer = SFTTrainer(
+    trainer = with_exact_resume(SFTTrainer)(
         model=model,
         args=args,
         train_dataset=dataset,
         processing_class=processor,
         peft_config=lora,
-        callbacks=[MetricsCallback(out)],
+        callbacks=[MetricsCallback(out), FiniteGuard()],
     )
     return trainer, processor
 
@@ -64,5 +67,6 @@ def build_sft_trainer(cfg: SFTConfig, data: Path, model_dir: Path, out: Path, *,
 def run_sft(cfg: SFTConfig, data: Path, model_dir: Path, out: Path, *, resume: bool = False) -> dict[str, Any]:
     """Train, save the adapter and (``cfg.merge``) the merged checkpoint; returns a summary."""
     out = Path(out)
-    trainer, processor = build_sft_trainer(cfg, data, model_dir, out, resume=resume)
-    return train_and_save(trainer, processor, out, "sft", resume=resume, lora=cfg.lora.enabled, merge=cfg.merge)
+    with exclusive(out, "training run"):  # a --resume beside a running run is refused
+        trainer, processor = build_sft_trainer(cfg, data, model_dir, out, resume=resume)
+        return train_and_save(trainer, processor, out, "sft", resume=resume, lora=cfg.lora.enabled, merge=cfg.merge)
