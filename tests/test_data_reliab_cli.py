@@ -68,6 +68,34 @@ def test_signal_stops_workers_and_exits_with_the_usual_code(tmp_path: Path, sig:
         time.sleep(0.1)
 
 
+EVAL_SMALL = ["-s", "sim.camera.width=160", "-s", "sim.camera.height=120", "-s", "artifacts.frames=false",
+              "-s", "artifacts.video=false", "--no-progress"]
+PARENT_DEATH_S = 10.0
+"""How long the workers of a killed parent may outlive it (the kernel kills them at once)."""
+
+
+@pytest.mark.slow  # each run spawns two workers
+@pytest.mark.parametrize("command", [
+    ["data", "generate", "--episodes", "40", "--workers", "2", "--quiet", *SMALL],
+    ["eval", "run", "--episodes", "40", "--workers", "2", *EVAL_SMALL],
+])
+def test_workers_die_with_a_parent_killed_by_sigkill(tmp_path: Path, command: list[str]) -> None:
+    """``kill -9`` of the parent left its workers running (450 MB each), still writing files."""
+    proc = popen(*command, "--out", tmp_path / "out", start_new_session=True)
+    deadline = time.monotonic() + SPAWN_WAIT_S
+    while len(_children(proc.pid)) < 2:
+        assert time.monotonic() < deadline and proc.poll() is None, proc.communicate()
+        time.sleep(0.1)
+    time.sleep(WORKERS_BUSY_S)
+    kids = _children(proc.pid)
+    proc.kill()
+    proc.communicate(timeout=SPAWN_WAIT_S)
+    deadline = time.monotonic() + PARENT_DEATH_S
+    while any(_alive(k) for k in kids):
+        assert time.monotonic() < deadline, f"workers outlived their parent: {[k for k in kids if _alive(k)]}"
+        time.sleep(0.1)
+
+
 # ---------------------------------------------------------------- 10, 14, 15. configs
 def test_yaml_alias_bomb_is_refused_fast_without_echo(tmp_path: Path) -> None:
     bomb = tmp_path / "bomb.yaml"

@@ -26,11 +26,14 @@ the worker count (callers order them by item). What the pool guarantees in every
 
 from __future__ import annotations
 
+import ctypes
 import multiprocessing as mp
 import os
 import signal
 import socket
+import sys
 import threading
+import time
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
@@ -124,8 +127,35 @@ def _run_in_process(spec: RunnerSpec[R], items: list[int]) -> Iterator[R]:
 _RUNNER: Runner | None = None
 
 
-def _init_worker(spec: RunnerSpec, render_threads: int) -> None:
+PR_SET_PDEATHSIG = 1
+"""prctl(2) option: the signal the kernel sends this process when its parent dies."""
+PARENT_POLL_S = 0.5
+"""Where prctl is missing (not Linux), how often a worker checks that its parent lives."""
+
+
+def die_with_parent(parent_pid: int) -> None:
+    """End this worker when the process that started it dies, however it died: a ``kill -9``
+    of the parent left its workers running (450 MB each) and writing episode files that a
+    resume then raced. On Linux the kernel sends SIGKILL (``PR_SET_PDEATHSIG``); elsewhere a
+    daemon thread polls the parent's pid."""
+    if sys.platform.startswith("linux"):
+        libc = ctypes.CDLL(None, use_errno=True)
+        if libc.prctl(PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0) != 0:
+            raise OSError(ctypes.get_errno(), "prctl(PR_SET_PDEATHSIG) failed")
+    else:
+        def watch() -> None:
+            while os.getppid() == parent_pid:
+                time.sleep(PARENT_POLL_S)
+            os._exit(1)
+
+        threading.Thread(target=watch, name="parent-watch", daemon=True).start()
+    if os.getppid() != parent_pid:  # the parent died before the line above took effect
+        os._exit(1)
+
+
+def _init_worker(spec: RunnerSpec, render_threads: int, parent_pid: int) -> None:
     global _RUNNER
+    die_with_parent(parent_pid)
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle: one message, not N
     pin_render_threads(render_threads)
     _RUNNER = spec.make()
@@ -171,7 +201,7 @@ def _run_processes(spec: RunnerSpec[R], items: list[int], workers: int) -> Itera
     window = WINDOW_PER_WORKER * workers
     with _workers_ignore_sigint():  # the pool spawns its processes on the first submits
         pool = ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn"), initializer=_init_worker,
-                                   initargs=(spec, (os.cpu_count() or 1) // workers))
+                                   initargs=(spec, (os.cpu_count() or 1) // workers, os.getpid()))
 
         def submit(item: int) -> Future:
             return pool.submit(_run_in_worker, item)
