@@ -8,7 +8,7 @@ import numpy as np
 from PIL import Image
 
 from compassnav.data import GENERATOR_VERSION
-from compassnav.data.prompts import render_prompt
+from compassnav.prompts import render_prompt
 from compassnav.data.schema import CandidateRecord, Provenance, RFTSample, SFTSample
 from compassnav.data.writer import UnitResult, UnitStats
 

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from compassnav.data.prompts import raw_template, render_prompt, template_version
+from compassnav.prompts import raw_template, render_prompt, template_version
 
 PAPER = Path(__file__).resolve().parent / "data" / "paper_prompts.tex"
 """The paper's Appendix prompt tables, shipped with the tests (its header says where

@@ -188,7 +188,7 @@ def test_episodes_file_generates_and_bugs_propagate(tmp_path: Path, monkeypatch)
 @pytest.mark.parametrize("command", ["generate", "distill"])
 def test_precedence_defaults_config_flags_set(tmp_path: Path, monkeypatch, command: str) -> None:
     import compassnav.data.generate as gen
-    import compassnav.data.teacher as teacher
+    import compassnav.data.distill as distill
 
     seen = []
 
@@ -197,7 +197,7 @@ def test_precedence_defaults_config_flags_set(tmp_path: Path, monkeypatch, comma
         raise ValueError("captured")
 
     monkeypatch.setattr(gen, "generate_dataset", capture)
-    monkeypatch.setattr(teacher, "distill_dataset", capture)
+    monkeypatch.setattr(distill, "distill_dataset", capture)
     cfg = tmp_path / "c.yaml"
     cfg.write_text("task: iin\nsplit: val\n")
     base = [command, "--out", tmp_path / "o", "--quiet", "--config", cfg]
@@ -212,7 +212,7 @@ def test_precedence_defaults_config_flags_set(tmp_path: Path, monkeypatch, comma
 def test_iin_distillation_shows_the_teacher_the_composite_view(tmp_path: Path) -> None:
     from compassnav.config import load_config
     from compassnav.data.config import GenDataConfig, TeacherConfig
-    from compassnav.data.teacher import distill_dataset
+    from compassnav.data.distill import distill_dataset
     from compassnav.data.writer import iter_samples
     from test_data_reliab_teacher import _serve
 

@@ -14,12 +14,10 @@ import pytest
 
 from compassnav.config import load_config
 from compassnav.data.config import GenDataConfig, TeacherConfig
-from compassnav.data.teacher import (
-    ResponseCache,
-    TeacherClient,
-    TeacherUnavailable,
-    distill_dataset,
-)
+from compassnav.data.distill import distill_dataset
+from compassnav.data.teacher import TeacherClient
+from compassnav.endpoint import NoReply as TeacherUnavailable
+from compassnav.endpoint import ResponseCache
 from compassnav.data.writer import iter_samples, read_manifest
 
 # habitat's benchmark view: the distill test needs a first-arrow teacher to fail some episodes,
@@ -197,12 +195,13 @@ def test_distill_cli_bad_option_is_one_line(tmp_path: Path, option: str, value: 
 
 
 def test_distill_cli_teacher_refusal_is_a_clear_error(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    import compassnav.data.teacher as teacher
+    import compassnav.data.distill as distill
+    from compassnav.endpoint import EndpointRefused
 
     def refuse(*args, **kwargs):
-        raise teacher.TeacherError("teacher answered HTTP 404: model 'm' not found")
+        raise EndpointRefused("teacher answered HTTP 404: model 'm' not found")
 
-    monkeypatch.setattr(teacher, "distill_dataset", refuse)
+    monkeypatch.setattr(distill, "distill_dataset", refuse)
     res = _distill_cli(tmp_path)
     assert res.exit_code == 2 and "HTTP 404" in res.output and "Traceback" not in res.output
 
@@ -239,7 +238,7 @@ def test_distill_episode_failure_propagates_and_only_declared_skips_are_counted(
 
 
 def test_distill_teacher_refusal_stops_the_run() -> None:
-    from compassnav.data.teacher import TeacherError
+    from compassnav.endpoint import EndpointRefused as TeacherError
 
     with pytest.raises(TeacherError):
         _agent_failing_with(TeacherError("HTTP 401")).run_unit(_Runner(), 0)

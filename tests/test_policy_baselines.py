@@ -15,7 +15,7 @@ from compassnav.decision.config import ActionProposalConfig
 from compassnav.policy import PolicyInput, Prompt, make_policy, parse_choice, parse_spec
 from compassnav.policy.baselines import ForwardPolicy, OraclePolicy, RandomPolicy
 from compassnav.policy.history import History, HistoryConfig, PastStep
-from compassnav.policy.openai import answer_choice_regex
+from compassnav.prompts import answer_choice_regex
 from compassnav.policy.rules import default_arrows, offered
 from compassnav.policy.stop import NeverStop, OracleStop, StopInput
 from compassnav.sim.types import Pose

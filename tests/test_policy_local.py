@@ -1,5 +1,5 @@
 """The local transformers policy on the tiny offline model (``compassnav.train.tiny``) with
-masked decoding (``compassnav.policy.decoding``). Skipped until those modules and the
+masked decoding (``compassnav.models.decoding``). Skipped until those modules and the
 ``[train]`` extra are installed; the answer must be one of the offered ids."""
 
 from __future__ import annotations
@@ -11,7 +11,7 @@ import pytest
 import torch  # noqa: F401  (installed by make test: the [dev,train] extras)
 import transformers  # noqa: F401  (installed by make test: the [dev,train] extras)
 
-import compassnav.policy.decoding  # noqa: F401  (imports transformers)
+import compassnav.models.decoding  # noqa: F401  (imports transformers)
 import compassnav.train.tiny as tiny
 from compassnav.config import load_config  # noqa: E402
 from compassnav.decision.actions import Candidate, PolarAction, turn_around_candidate  # noqa: E402

@@ -8,7 +8,7 @@ import pytest
 import torch
 import transformers  # noqa: F401  (installed by make test: the [dev,train] extras)
 
-from compassnav.policy.decoding import AnswerChoiceLogitsProcessor, answer_choice_regex  # noqa: E402
+from compassnav.models.decoding import AnswerChoiceLogitsProcessor, answer_choice_regex  # noqa: E402
 from compassnav.train.tiny import build_tokenizer  # noqa: E402
 
 

@@ -71,6 +71,7 @@ def test_distances_reach_the_reward_from_the_dataset_column(tmp_path: Path, sft_
 def test_grpo_mean_reward_rises_on_a_fixed_toy_set(tmp_path: Path, sft_model: Path, best1: Path) -> None:
     """Full fine-tune (KL against a frozen copy of the SFT model): the training reward
     rises, and the policy learns the nearest candidate (masked greedy decoding)."""
+    from compassnav.models.generation import GenerationConfig
     from compassnav.train.evaluate import evaluate_models
     from compassnav.train.metrics import read_metrics
     from compassnav.train.rft import run_rft
@@ -83,6 +84,7 @@ def test_grpo_mean_reward_rises_on_a_fixed_toy_set(tmp_path: Path, sft_model: Pa
     assert {"reward_accuracy_mean", "reward_accuracy_std", "reward_format_mean", "reward_format_std"} <= set(rows[0])
     first, last = sum(rewards[:4]) / 4, sum(rewards[-4:]) / 4
     assert last > first + 0.05, rewards
-    ev = evaluate_models({"sft": sft_model, "rft": Path(summary["merged"])}, best1, max_new_tokens=8, masked=True)
+    ev = evaluate_models({"sft": sft_model, "rft": Path(summary["merged"])}, best1,
+                         generation=GenerationConfig(max_new_tokens=8, masked=True))
     assert ev["rft"]["top1_agreement"] > ev["sft"]["top1_agreement"] + 0.3, ev
     assert ev["rft"]["mean_reward"] > ev["sft"]["mean_reward"], ev

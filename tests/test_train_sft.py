@@ -36,6 +36,7 @@ def toy(tmp_path_factory) -> Path:
 
 @pytest.mark.slow
 def test_sft_loss_falls_and_the_answer_format_is_learnt(tmp_path: Path, tiny: Path, toy: Path) -> None:
+    from compassnav.models.generation import GenerationConfig
     from compassnav.train.evaluate import evaluate_models
     from compassnav.train.metrics import read_metrics
     from compassnav.train.sft import run_sft
@@ -45,7 +46,7 @@ def test_sft_loss_falls_and_the_answer_format_is_learnt(tmp_path: Path, tiny: Pa
     losses = [r["loss"] for r in read_metrics(tmp_path / "run")]
     assert len(losses) == 40 and summary["global_step"] == 40
     assert sum(losses[-4:]) / 4 < 0.25 * sum(losses[:4]) / 4, losses
-    ev = evaluate_models({"base": tiny, "sft": Path(summary["merged"])}, toy, max_new_tokens=10)
+    ev = evaluate_models({"base": tiny, "sft": Path(summary["merged"])}, toy, generation=GenerationConfig(max_new_tokens=10, masked=False))
     assert ev["base"]["format_rate"] == 0.0
     assert ev["sft"]["format_rate"] >= 0.9 and ev["sft"]["invalid_rate"] <= 0.1, ev
 

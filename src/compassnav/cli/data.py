@@ -213,7 +213,9 @@ def distill(
 
     from compassnav.data.config import TeacherConfig  # noqa: PLC0415
     from compassnav.data.lock import DirectoryLocked  # noqa: PLC0415
-    from compassnav.data.teacher import ResponseCache, TeacherClient, TeacherError, distill_dataset  # noqa: PLC0415
+    from compassnav.data.distill import distill_dataset  # noqa: PLC0415
+    from compassnav.data.teacher import TeacherClient  # noqa: PLC0415
+    from compassnav.endpoint import EndpointRefused, ResponseCache  # noqa: PLC0415
     from compassnav.data.writer import OutputDirError  # noqa: PLC0415
 
     try:
@@ -236,7 +238,7 @@ def distill(
                                    resume=resume, on_unit=on_unit, client=client)
     except (OutputDirError, DirectoryLocked) as exc:
         fail(str(exc))
-    except TeacherError as exc:  # e.g. HTTP 401 / 404: wrong key, URL or model name
+    except EndpointRefused as exc:  # e.g. HTTP 401 / 404: wrong key, URL or model name
         fail(f"{exc} (check --teacher-url, --model and the API key)")
     finally:
         if progress:

@@ -78,10 +78,12 @@ def evaluate(
     masked: bool = typer.Option(False, "--masked", help="constrain answers to valid candidate ids"),
 ) -> None:
     """Offline decision evaluation: top-1 agreement with the oracle, mean reward, invalid rate."""
+    from compassnav.models.generation import GenerationConfig
     from compassnav.train.evaluate import evaluate_models
 
     names = {f"{p.parent.name}/{p.name}" if p.name == "merged" else p.name: p for p in model}
-    _print(evaluate_models(names, data, max_samples=max_samples, max_new_tokens=max_new_tokens, masked=masked))
+    _print(evaluate_models(names, data, max_samples=max_samples,
+                           generation=GenerationConfig(max_new_tokens=max_new_tokens, masked=masked)))
 
 
 @app.command("plot")

@@ -16,6 +16,7 @@ from pydantic import Field
 from compassnav.config import StrictModel
 from compassnav.data.filters import FilterConfig
 from compassnav.decision.config import GreedyPolicyConfig
+from compassnav.endpoint.config import EndpointConfig
 from compassnav.rollout.runner import RolloutConfig
 from compassnav.sim.config import SimConfig
 
@@ -66,16 +67,11 @@ class GenDataConfig(StrictModel):
     )
 
 
-class TeacherConfig(StrictModel):
+class TeacherConfig(EndpointConfig):
     """The teacher VLM endpoint for SFT distillation (paper §3.2: QVQ-72B acting as the
-    policy). Any OpenAI-compatible ``/chat/completions`` server works (vLLM, SGLang...)."""
+    policy). Any OpenAI-compatible ``/chat/completions`` server works (vLLM, SGLang...);
+    the connection, retry and sampling settings are the endpoint layer's
+    (:class:`~compassnav.endpoint.config.EndpointConfig`)."""
 
-    url: str = Field("http://127.0.0.1:8000/v1", description="base URL; /chat/completions is appended")
-    model: str = "Qwen/QVQ-72B-Preview"
-    api_key_env: str = Field("OPENAI_API_KEY", description="environment variable holding the key, if any")
-    timeout_s: float = Field(120.0, gt=0.0)
-    retries: int = Field(3, ge=0, le=20, description="retries on timeouts, connection errors, 429 and 5xx")
-    backoff_s: float = Field(1.0, ge=0.0, description="first retry delay, doubled each time")
+    model: str = Field("Qwen/QVQ-72B-Preview", description="model name sent with each request")
     malformed_retries: int = Field(1, ge=0, le=10, description="re-asks when the answer is not <answer>k</answer>")
-    temperature: float = Field(0.0, ge=0.0, le=2.0)
-    max_tokens: int = Field(2048, ge=16)

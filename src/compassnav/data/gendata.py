@@ -30,7 +30,7 @@ from compassnav.data import GENERATOR_VERSION
 from compassnav.data.ambiguity import is_ambiguous
 from compassnav.data.config import GenDataConfig
 from compassnav.data.filters import GoalImageFilter, loop_check
-from compassnav.data.prompts import render_prompt
+from compassnav.prompts import render_prompt
 from compassnav.data.schema import CandidateRecord, Provenance, RFTSample
 from compassnav.data.writer import UnitResult, UnitStats
 from compassnav.decision.actions import Candidate

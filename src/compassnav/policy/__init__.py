@@ -2,8 +2,8 @@
 
 A :class:`~compassnav.policy.base.Policy` answers one decision (annotated image, prompt,
 offered candidates -> response text and chosen id); baselines (:mod:`.baselines`), any
-OpenAI-compatible endpoint (:mod:`.openai`) and a local transformers checkpoint
-(:mod:`.local`, masked multiple-choice decoding in :mod:`.decoding`) implement it. The Stop Agent is :mod:`.stop`, prompt history variants are
+OpenAI-compatible endpoint (:mod:`.openai`, on :mod:`compassnav.endpoint`) and a local
+transformers checkpoint (:mod:`.local`, on :mod:`compassnav.models`) implement it. The Stop Agent is :mod:`.stop`, prompt history variants are
 :mod:`.history`, the CLI's spec strings :mod:`.spec`. Importing this package loads no
 model stack (torch, transformers, httpx are imported when a model policy is built).
 """

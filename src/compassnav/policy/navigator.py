@@ -29,7 +29,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from compassnav.data.prompts import render_prompt
+from compassnav.prompts import render_prompt
 from compassnav.decision.actions import TURN_AROUND_ID, Candidate, PolarAction
 from compassnav.decision.choice import DEFAULT_MOVE_ID, Choice, DecisionView
 from compassnav.decision.config import ActionProposalConfig

@@ -2,7 +2,8 @@
 EasyR1 / LLaMA-Factory at scale (paper §4.3 and Appendix "Training Configurations").
 
 One concept per module: :mod:`.config` (typed configs, no torch), :mod:`.tiny` (an offline
-tiny Qwen2.5-VL), :mod:`.models` (loading, LoRA targets, merge), :mod:`.datasets`
+tiny Qwen2.5-VL), :mod:`.models` (LoRA targets, merge; loading and generation are
+:mod:`compassnav.models`), :mod:`.datasets`
 (Compass-Data as trainer rows), :mod:`.sft`, :mod:`.rft`, :mod:`.metrics`
 (``metrics.jsonl``), :mod:`.runs` (run directories, resume), :mod:`.evaluate` (offline
 decision evaluation), :mod:`.export` (cluster configs), :mod:`.plot`, :mod:`.toy`,

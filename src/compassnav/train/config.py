@@ -15,6 +15,7 @@ from typing import Literal
 from pydantic import Field, field_validator, model_validator
 
 from compassnav.config import StrictModel
+from compassnav.prompts.answers import MAX_RESPONSE_TOKENS
 from compassnav.reward.config import RewardConfig
 
 LM_PROJECTIONS = ("q_proj", "k_proj", "v_proj", "o_proj", "gate_proj", "up_proj", "down_proj")
@@ -114,7 +115,7 @@ class RFTConfig(RunSettings):
     per_device_train_batch_size: int = Field(
         4, ge=1, description="completions per micro-batch (the paper's micro-batch 4)"
     )
-    max_completion_length: int = Field(2024, ge=1)
+    max_completion_length: int = Field(MAX_RESPONSE_TOKENS, ge=1)  # paper Appendix: max response 2,024
     loss_type: str = "grpo"
 
     @model_validator(mode="after")
@@ -144,7 +145,7 @@ class ExportSettings(StrictModel):
     n_gpus_per_node: int = Field(8, ge=1)
     nnodes: int = Field(1, ge=1)
     max_prompt_length: int = 7000
-    max_response_length: int = 2024
+    max_response_length: int = MAX_RESPONSE_TOKENS  # paper Appendix: max response 2,024
     max_pixels: int = 5_000_000
     rollout_batch_size: int = 512
     total_epochs: int = 15

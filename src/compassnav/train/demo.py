@@ -21,6 +21,9 @@ from compassnav.train.config import RFTConfig, SFTConfig
 DEMO_SUMMARY = "training_demo.json"
 DEMO_SAMPLES = 24
 DEMO_EVAL_SAMPLES = 16
+DEMO_ANSWER_TOKENS = 12
+"""Tokens per answer in the demo's evaluation: enough for <answer>k</answer> on CPU (the full
+budget, 2,024 tokens, is for real models)."""
 SFT_OVERRIDES = [
     "target=action-only", "lora.enabled=false", "learning_rate=2e-2", "max_steps=60",
     "per_device_train_batch_size=4", "gradient_accumulation_steps=1", "save_steps=30", "progress_bar=false",
@@ -39,6 +42,7 @@ def run_training_demo(rft_dataset: Path, out: Path, *, sft_overrides: list[str] 
     A finished demo in ``out`` is returned as is; an unfinished one is redone.
     ``sft_overrides`` / ``rft_overrides`` are ``--set`` style overrides on top of the demo's.
     """
+    from compassnav.models.generation import GenerationConfig
     from compassnav.train.evaluate import evaluate_models
     from compassnav.train.rft import run_rft
     from compassnav.train.sft import run_sft
@@ -68,8 +72,10 @@ def run_training_demo(rft_dataset: Path, out: Path, *, sft_overrides: list[str] 
 
     t = time.perf_counter()
     models = {"base": base, "sft": Path(sft["merged"]), "rft": Path(rft["merged"])}
-    evaluation = evaluate_models(models, rft_dataset, max_samples=DEMO_EVAL_SAMPLES, max_new_tokens=12)
-    masked = evaluate_models(models, rft_dataset, max_samples=DEMO_EVAL_SAMPLES, max_new_tokens=12, masked=True)
+    free = GenerationConfig(max_new_tokens=DEMO_ANSWER_TOKENS, masked=False)
+    evaluation = evaluate_models(models, rft_dataset, max_samples=DEMO_EVAL_SAMPLES, generation=free)
+    masked = evaluate_models(models, rft_dataset, max_samples=DEMO_EVAL_SAMPLES,
+                             generation=free.model_copy(update={"masked": True}))
     for name, m in masked.items():
         evaluation[name]["top1_agreement_masked"] = m["top1_agreement"]
         evaluation[name]["mean_reward_masked"] = m["mean_reward"]

@@ -3,8 +3,10 @@
 Per model: top-1 agreement with the oracle (the answer is a nearest candidate), the mean
 overall reward (0.9 x accuracy + 0.1 x format, the training reward), and the invalid
 rate (no readable answer, or an id that is not a candidate). Greedy decoding by default
-(the paper evaluates with N = 1); ``masked`` constrains the answer to valid ids with
-:class:`compassnav.policy.decoding.AnswerChoiceLogitsProcessor`.
+(the paper evaluates with N = 1), masked to the valid ids and within the authors' response
+budget unless told otherwise: the defaults are those of
+:class:`compassnav.models.generation.GenerationConfig`, the same as the local policy's,
+and generation is the same function (:func:`compassnav.models.generation.generate_texts`).
 """
 
 from __future__ import annotations
@@ -13,45 +15,19 @@ import math
 from pathlib import Path
 from typing import Any
 
+from compassnav.models.generation import ChatRequest, GenerationConfig, generate_texts
 from compassnav.reward.config import RewardConfig
 from compassnav.reward.scoring import score_batch
 from compassnav.train.datasets import rft_rows
 
 
-def generate_answers(model, processor, rows: list[dict[str, Any]], *, max_new_tokens: int = 32,
-                     batch_size: int = 8, masked: bool = False, temperature: float = 0.0) -> list[str]:
-    import torch
-    from transformers import LogitsProcessorList
-
-    from compassnav.policy.decoding import AnswerChoiceLogitsProcessor
+def generate_answers(model, processor, rows: list[dict[str, Any]], generation: GenerationConfig | None = None) -> list[str]:
+    """Each row's answer from the one local generation function (masked to the row's
+    candidate ids when ``generation.masked``)."""
     from compassnav.train.datasets import _pil
 
-    tok = processor.tokenizer
-    tok.padding_side = "left"
-    model.eval()
-    texts: list[str] = []
-    for start in range(0, len(rows), batch_size):
-        chunk = rows[start:start + batch_size]
-        prompts = [processor.apply_chat_template(r["prompt"], tokenize=False, add_generation_prompt=True) for r in chunk]
-        images = [_pil(r["images"][0]) for r in chunk]
-        batch = processor(text=prompts, images=images, return_tensors="pt", padding=True)
-        kwargs: dict[str, Any] = dict(max_new_tokens=max_new_tokens, pad_token_id=tok.pad_token_id)
-        kwargs.update(do_sample=True, temperature=temperature) if temperature > 0 else kwargs.update(do_sample=False)
-        outs = []
-        with torch.no_grad():
-            if masked:  # valid ids differ per sample: one row at a time
-                for i, r in enumerate(chunk):
-                    one = {k: v[i:i + 1] for k, v in batch.items() if k in ("input_ids", "attention_mask", "mm_token_type_ids")}
-                    one.update(pixel_values=processor(text=[prompts[i]], images=[images[i]], return_tensors="pt")["pixel_values"],
-                               image_grid_thw=batch["image_grid_thw"][i:i + 1])
-                    proc = AnswerChoiceLogitsProcessor(tok, list(range(r["num_candidates"])))
-                    g = model.generate(**one, logits_processor=LogitsProcessorList([proc]), **kwargs)
-                    outs.append(g[0, one["input_ids"].shape[1]:])
-            else:
-                g = model.generate(**batch, **kwargs)
-                outs = list(g[:, batch["input_ids"].shape[1]:])
-        texts += [tok.decode(o, skip_special_tokens=True) for o in outs]
-    return texts
+    requests = [ChatRequest(r["prompt"], [_pil(r["images"][0])], list(range(r["num_candidates"]))) for r in rows]
+    return generate_texts(model, processor, requests, generation)
 
 
 def decision_metrics(texts: list[str], rows: list[dict[str, Any]], reward: RewardConfig | None = None) -> dict[str, float]:
@@ -77,10 +53,10 @@ def decision_metrics(texts: list[str], rows: list[dict[str, Any]], reward: Rewar
 
 
 def evaluate_models(models: dict[str, Path], data: Path, *, max_samples: int | None = None,
-                    max_new_tokens: int = 32, masked: bool = False, max_pixels: int | None = None,
+                    generation: GenerationConfig | None = None, max_pixels: int | None = None,
                     reward: RewardConfig | None = None, cpu_threads: int | None = 1) -> dict[str, dict[str, float]]:
     """``{name: metrics}`` for each checkpoint directory, side by side on the same samples."""
-    from compassnav.train.models import load_model
+    from compassnav.models.checkpoint import load_model
     from compassnav.train.runs import use_cpu_threads
 
     use_cpu_threads(cpu_threads)
@@ -88,6 +64,6 @@ def evaluate_models(models: dict[str, Path], data: Path, *, max_samples: int | N
     results = {}
     for name, path in models.items():
         model, processor = load_model(Path(path), max_pixels)
-        texts = generate_answers(model, processor, rows, max_new_tokens=max_new_tokens, masked=masked)
+        texts = generate_answers(model, processor, rows, generation)
         results[name] = decision_metrics(texts, rows, reward)
     return results

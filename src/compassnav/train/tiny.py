@@ -5,8 +5,8 @@
 a byte-level BPE tokenizer trained here with ``tokenizers`` on the project's prompt
 templates (Qwen2's pre-tokenizer regex, so digits are one token each; Qwen's special
 tokens and ids-by-name; the Qwen2-VL chat template with ``{% generation %}`` markers).
-Nothing is downloaded. :class:`ImageOnlyQwenVLProcessor` is Qwen2.5-VL's processor
-without its video processor, which needs torchvision (unusable beside CPU torch here).
+Nothing is downloaded. The processor saved with it is
+:class:`compassnav.models.processor.ImageOnlyQwenVLProcessor`.
 """
 
 from __future__ import annotations
@@ -18,10 +18,10 @@ from transformers import (
     PreTrainedTokenizerFast,
     Qwen2_5_VLConfig,
     Qwen2_5_VLForConditionalGeneration,
-    Qwen2_5_VLProcessor,
 )
 from transformers.models.qwen2_vl.image_processing_pil_qwen2_vl import Qwen2VLImageProcessorPil
-from transformers.processing_utils import ProcessorMixin
+
+from compassnav.models.processor import ImageOnlyQwenVLProcessor
 
 QWEN_SPLIT = (
     r"(?i:'s|'t|'re|'ve|'m|'ll|'d)|[^\r\n\p{L}\p{N}]?\p{L}+|\p{N}| ?[^\s\p{L}\p{N}]+[\r\n]*"
@@ -62,24 +62,9 @@ CHAT_TEMPLATE = (
 ``return_assistant_tokens_mask`` (TRL's ``assistant_only_loss``) works."""
 
 
-class ImageOnlyQwenVLProcessor(Qwen2_5_VLProcessor):
-    """Qwen2.5-VL's processor with an image processor and a tokenizer only.
-
-    ``Qwen2_5_VLProcessor`` insists on a video processor, which needs torchvision; the
-    navigation policy sees one image per decision and never a video.
-    """
-
-    def __init__(self, image_processor=None, tokenizer=None, chat_template=None, **kwargs):
-        self.image_token = getattr(tokenizer, "image_token", None) or "<|image_pad|>"
-        self.video_token = getattr(tokenizer, "video_token", None) or "<|video_pad|>"
-        self.image_token_id = tokenizer.convert_tokens_to_ids(self.image_token)
-        self.video_token_id = tokenizer.convert_tokens_to_ids(self.video_token)
-        ProcessorMixin.__init__(self, image_processor, tokenizer, chat_template=chat_template)
-
-
 def _corpus() -> list[str]:
     """Text the tokenizer learns from: every prompt template and the answer formats."""
-    from compassnav.data.prompts import NAV_TASKS, render_prompt
+    from compassnav.prompts import NAV_TASKS, render_prompt
 
     texts = []
     for task in NAV_TASKS:
@@ -158,7 +143,7 @@ def tiny_config(tokenizer: PreTrainedTokenizerFast) -> Qwen2_5_VLConfig:
 def build_tiny_model(out: Path, seed: int = 0) -> Path:
     """Write a tiny Qwen2.5-VL checkpoint (model, tokenizer, image processor) to ``out``.
 
-    Deterministic for a ``seed``; reload it with :func:`compassnav.train.models.load_model`
+    Deterministic for a ``seed``; reload it with :func:`compassnav.models.checkpoint.load_model`
     or plain ``from_pretrained``.
     """
     import torch

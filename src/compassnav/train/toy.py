@@ -1,6 +1,6 @@
 """A fixed toy Compass-Data-RFT set for tests and benchmarks (no simulator needed).
 
-Real prompts (``compassnav.data.prompts``), small seeded PNG observations, and distance
+Real prompts (``compassnav.prompts``), small seeded PNG observations, and distance
 vectors in which candidate ``best`` is always the nearest with a varying gap, so a short
 GRPO run has a signal a tiny model can pick up. Written with the real
 :class:`~compassnav.data.writer.DatasetWriter`, so it reads like any generated set.
@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from compassnav.data import GENERATOR_VERSION
-from compassnav.data.prompts import render_prompt
+from compassnav.prompts import render_prompt
 from compassnav.data.schema import CandidateRecord, Provenance, RFTSample
 from compassnav.data.writer import DatasetWriter, UnitResult, UnitStats
 

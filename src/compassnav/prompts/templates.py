@@ -42,7 +42,7 @@ class _Template:
 
 @lru_cache(maxsize=1)
 def _load() -> tuple[str, dict[str, _Template]]:
-    root = resources.files(__name__)
+    root = resources.files(__package__)
     spec = yaml.safe_load((root / "templates.yaml").read_text(encoding="utf-8"))
     digest = hashlib.sha256()
     templates: dict[str, _Template] = {}
@@ -111,4 +111,3 @@ def render_prompt(task: str, goal: str, num_actions: int | None = None) -> Promp
         raise ValueError(f"template {task!r} needs {exc} which was not provided") from exc
 
 
-__all__ = ["Prompt", "render_prompt", "goal_display_name", "template_version", "raw_template", "NAV_TASKS", "STOP_TASKS"]

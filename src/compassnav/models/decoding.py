@@ -12,7 +12,9 @@ Two forms of the same constraint:
   (``SamplingParams(structured_outputs=StructuredOutputsParams(regex=...))``), which
   match the whole completion.
 
-Imports ``torch`` and ``transformers``: import this module only where they are installed.
+The answer grammar itself (tags, ids, regex) is :mod:`compassnav.prompts.answers`, shared
+with the chat endpoint's request mask. Imports ``torch`` and ``transformers``: import
+this module only where they are installed.
 """
 
 from __future__ import annotations
@@ -22,7 +24,7 @@ from collections.abc import Sequence
 import torch
 from transformers import LogitsProcessor
 
-from compassnav.policy.answers import CLOSE, OPEN, answer_choice_regex, valid_strings
+from compassnav.prompts.answers import CLOSE, OPEN, answer_choice_regex, valid_strings
 
 _TAIL_TOKENS = 24  # generated tokens decoded per step: enough for "<answer>" + id + close
 

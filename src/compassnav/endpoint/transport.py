@@ -1,12 +1,14 @@
-"""The teacher's HTTP transport: one POST with a deadline and a size limit, retried with a
-capped backoff inside a per-step time budget.
+"""One chat-completions POST with a deadline and a size limit, retried with a capped
+backoff inside a per-step time budget (the distillation teacher's and the ``openai``
+policy's transport alike).
 
 Why each bound: httpx's ``timeout`` limits each socket read, so a reply that trickles in
 a byte at a time never times out; a backoff that doubles without a cap turns
 ``--retries 20`` into days per step; a 50 MB reply is neither a chat completion nor
 something to keep in a cache. Every way a step can fail to get a reply ends in
-:class:`TeacherUnavailable` (transient: the unit is retried by ``--resume``) or
-:class:`TeacherError` (the endpoint refuses: retrying cannot help).
+:class:`NoReply` (transient: distillation's ``--resume`` retries the unit, the policy
+counts an invalid answer) or :class:`EndpointRefused` (the endpoint refuses: retrying
+cannot help).
 """
 
 from __future__ import annotations
@@ -21,18 +23,18 @@ from typing import Any
 MAX_BACKOFF_S = 30.0
 """Longest wait between two attempts, whatever the doubling or a server's Retry-After."""
 MAX_RESPONSE_BYTES = 1 << 20
-"""Largest reply body accepted (a 2048-token chat completion is ~10 KB)."""
+"""Largest reply body accepted (a 2,024-token chat completion is ~10 KB)."""
 DEFAULT_STEP_BUDGET_S = 900.0
 """Total time one decision step may spend on requests, retries and waits (at least one
 request's timeout): past it the step gives up and its unit is recorded as failed."""
 ERROR_TEXT_CHARS = 300
 
 
-class TeacherError(RuntimeError):
-    """The teacher endpoint refused the request for a reason retrying cannot fix."""
+class EndpointRefused(RuntimeError):
+    """The endpoint refused the request for a reason retrying cannot fix (4xx other than 429)."""
 
 
-class TeacherUnavailable(RuntimeError):
+class NoReply(RuntimeError):
     """No usable reply within the retries and the step's time budget (transient)."""
 
 
@@ -45,7 +47,9 @@ class _Retry(Exception):
 
 
 @dataclass
-class TeacherCounters:
+class EndpointCounters:
+    """What the requests of a run met (kept in the run's manifest or results)."""
+
     requests: int = 0
     cache_hits: int = 0
     timeouts: int = 0  # read timeouts and total deadlines passed
@@ -76,7 +80,7 @@ class Transport:
     """POSTs a chat-completions body; returns the assistant text or raises."""
 
     def __init__(self, client: Any, endpoint: str, timeout_s: float, retries: int, backoff_s: float,
-                 counters: TeacherCounters, sleep: Callable[[float], None] = time.sleep,
+                 counters: EndpointCounters, sleep: Callable[[float], None] = time.sleep,
                  max_bytes: int = MAX_RESPONSE_BYTES) -> None:
         import httpx  # noqa: PLC0415
 
@@ -111,14 +115,14 @@ class Transport:
             raise _Retry("http_errors", f"{type(exc).__name__}: {exc}") from None
         raw = b"".join(chunks)
         if status >= 400:
-            raise TeacherError(f"teacher answered HTTP {status}: {raw[:ERROR_TEXT_CHARS].decode(errors='replace')}")
+            raise EndpointRefused(f"endpoint answered HTTP {status}: {raw[:ERROR_TEXT_CHARS].decode(errors='replace')}")
         try:
             return str(json.loads(raw)["choices"][0]["message"]["content"] or "")
         except (ValueError, KeyError, IndexError, TypeError):
             raise _Retry("bad_bodies", "HTTP 200 whose body is not a chat completion") from None
 
     def post(self, body: dict[str, Any], step_deadline: float) -> str:
-        """The reply text; :class:`TeacherUnavailable` once the retries or the step's time
+        """The reply text; :class:`NoReply` once the retries or the step's time
         budget (``step_deadline``, a ``time.monotonic()`` value) run out."""
         delay, wait, why = self.backoff_s, 0.0, "the step time budget was spent before the request"
         for attempt in range(self.retries + 1):
@@ -139,4 +143,4 @@ class Transport:
                 else:  # the server said when: that long, up to the cap
                     wait = exc.retry_after
         self.counters.gave_up += 1
-        raise TeacherUnavailable(f"teacher at {self.endpoint} gave no usable reply: {why}")
+        raise NoReply(f"endpoint {self.endpoint} gave no usable reply: {why}")
