@@ -8,9 +8,9 @@ import numpy as np
 from PIL import Image
 
 from compassnav.data import GENERATOR_VERSION
-from compassnav.prompts import render_prompt
 from compassnav.data.schema import CandidateRecord, Provenance, RFTSample, SFTSample
 from compassnav.data.writer import UnitResult, UnitStats
+from compassnav.prompts import render_prompt
 
 
 def png(seed: int, size: tuple[int, int] = (32, 24)) -> bytes:

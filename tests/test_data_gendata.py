@@ -16,8 +16,8 @@ from compassnav.config import ConfigError, load_config
 from compassnav.data.config import GenDataConfig
 from compassnav.data.generate import generate_dataset
 from compassnav.data.parallel import UnitRunner
-from compassnav.prompts import goal_display_name
 from compassnav.data.writer import iter_samples, shard_paths
+from compassnav.prompts import goal_display_name
 
 SMALL = ["sim.camera.res_factor=12", "split=val", "units_per_shard=2"]
 

@@ -187,8 +187,8 @@ def test_episodes_file_generates_and_bugs_propagate(tmp_path: Path, monkeypatch)
 # ---------------------------------------------------------------- 17. precedence
 @pytest.mark.parametrize("command", ["generate", "distill"])
 def test_precedence_defaults_config_flags_set(tmp_path: Path, monkeypatch, command: str) -> None:
-    import compassnav.data.generate as gen
     import compassnav.data.distill as distill
+    import compassnav.data.generate as gen
 
     seen = []
 

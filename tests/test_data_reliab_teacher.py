@@ -14,9 +14,9 @@ import pytest
 
 from compassnav.data.config import TeacherConfig
 from compassnav.data.teacher import TeacherClient
+from compassnav.data.writer import read_manifest
 from compassnav.endpoint import MAX_BACKOFF_S, ResponseCache
 from compassnav.endpoint import NoReply as TeacherUnavailable
-from compassnav.data.writer import read_manifest
 from reliab_helpers import SMALL, assert_one_line_error, cli, edit_manifest, generate, invoke
 from test_data_fixtures import png
 

@@ -16,9 +16,9 @@ from compassnav.config import load_config
 from compassnav.data.config import GenDataConfig, TeacherConfig
 from compassnav.data.distill import distill_dataset
 from compassnav.data.teacher import TeacherClient
+from compassnav.data.writer import iter_samples, read_manifest
 from compassnav.endpoint import NoReply as TeacherUnavailable
 from compassnav.endpoint import ResponseCache
-from compassnav.data.writer import iter_samples, read_manifest
 
 # habitat's benchmark view: the distill test needs a first-arrow teacher to fail some episodes,
 # which it does there (under the authors' wide view it succeeded in all four)

@@ -15,9 +15,9 @@ from compassnav.decision.config import ActionProposalConfig
 from compassnav.policy import PolicyInput, Prompt, make_policy, parse_choice, parse_spec
 from compassnav.policy.baselines import ForwardPolicy, OraclePolicy, RandomPolicy
 from compassnav.policy.history import History, HistoryConfig, PastStep
-from compassnav.prompts import answer_choice_regex
 from compassnav.policy.rules import default_arrows, offered
 from compassnav.policy.stop import NeverStop, OracleStop, StopInput
+from compassnav.prompts import answer_choice_regex
 from compassnav.sim.types import Pose
 
 POSE = Pose(0.0, 0.0, 0.0)

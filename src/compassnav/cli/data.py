@@ -212,11 +212,11 @@ def distill(
     from pydantic import ValidationError  # noqa: PLC0415
 
     from compassnav.data.config import TeacherConfig  # noqa: PLC0415
-    from compassnav.data.lock import DirectoryLocked  # noqa: PLC0415
     from compassnav.data.distill import distill_dataset  # noqa: PLC0415
+    from compassnav.data.lock import DirectoryLocked  # noqa: PLC0415
     from compassnav.data.teacher import TeacherClient  # noqa: PLC0415
-    from compassnav.endpoint import EndpointRefused, ResponseCache  # noqa: PLC0415
     from compassnav.data.writer import OutputDirError  # noqa: PLC0415
+    from compassnav.endpoint import EndpointRefused, ResponseCache  # noqa: PLC0415
 
     try:
         tcfg = TeacherConfig(url=teacher_url, model=model, timeout_s=timeout, retries=retries)

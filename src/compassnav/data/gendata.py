@@ -30,7 +30,6 @@ from compassnav.data import GENERATOR_VERSION
 from compassnav.data.ambiguity import is_ambiguous
 from compassnav.data.config import GenDataConfig
 from compassnav.data.filters import GoalImageFilter, loop_check
-from compassnav.prompts import render_prompt
 from compassnav.data.schema import CandidateRecord, Provenance, RFTSample
 from compassnav.data.writer import UnitResult, UnitStats
 from compassnav.decision.actions import Candidate
@@ -39,6 +38,7 @@ from compassnav.decision.explore_map import ExploredMap
 from compassnav.decision.goal_view import goal_photo
 from compassnav.decision.greedy import GreedyPolicy, PolicyState
 from compassnav.decision.overlay import compose_iin, draw_candidates
+from compassnav.prompts import render_prompt
 from compassnav.reward.functions import certainty
 from compassnav.rollout.oracle_agent import greedy_policy
 from compassnav.rollout.runner import EpisodeRunner, Outcome, Start

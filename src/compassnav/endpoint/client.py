@@ -18,7 +18,12 @@ from typing import Any
 
 from compassnav.endpoint.cache import EndpointSetupError, ResponseCache, request_key
 from compassnav.endpoint.config import EndpointConfig
-from compassnav.endpoint.transport import DEFAULT_STEP_BUDGET_S, MAX_RESPONSE_BYTES, EndpointCounters, Transport
+from compassnav.endpoint.transport import (
+    DEFAULT_STEP_BUDGET_S,
+    MAX_RESPONSE_BYTES,
+    EndpointCounters,
+    Transport,
+)
 
 URL_SCHEMES = ("http", "https")
 COMPLETIONS_PATH = "/chat/completions"

@@ -8,8 +8,19 @@ package loads no torch or transformers: :mod:`.decoding` and :mod:`.processor` i
 them at module level and are imported when a model is loaded or run.
 """
 
-from compassnav.models.checkpoint import QWEN25_VL, ModelDirError, check_model_dir, load_model, load_processor
-from compassnav.models.generation import ChatRequest, GenerationConfig, chat_messages, generate_texts
+from compassnav.models.checkpoint import (
+    QWEN25_VL,
+    ModelDirError,
+    check_model_dir,
+    load_model,
+    load_processor,
+)
+from compassnav.models.generation import (
+    ChatRequest,
+    GenerationConfig,
+    chat_messages,
+    generate_texts,
+)
 
 __all__ = [
     "QWEN25_VL",

@@ -16,7 +16,12 @@ from pathlib import Path
 import numpy as np
 from pydantic import Field
 
-from compassnav.models.generation import ChatRequest, GenerationConfig, chat_messages, generate_texts
+from compassnav.models.generation import (
+    ChatRequest,
+    GenerationConfig,
+    chat_messages,
+    generate_texts,
+)
 from compassnav.policy.base import Prompt
 
 

@@ -29,7 +29,6 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from compassnav.prompts import render_prompt
 from compassnav.decision.actions import TURN_AROUND_ID, Candidate, PolarAction
 from compassnav.decision.choice import DEFAULT_MOVE_ID, Choice, DecisionView
 from compassnav.decision.config import ActionProposalConfig
@@ -40,6 +39,7 @@ from compassnav.policy.base import Policy, PolicyInput, PolicyOutput, Prompt, an
 from compassnav.policy.history import History, PastStep
 from compassnav.policy.rules import EpisodeRules, default_arrows, offered, single_call
 from compassnav.policy.stop import StopAgent, StopAnswer, StopInput
+from compassnav.prompts import render_prompt
 from compassnav.sim.types import Camera, Pose
 
 STOP_TASK = {"objectnav": "stop_objectnav", "iin": "stop_iin"}

@@ -25,7 +25,15 @@ import numpy as np
 from PIL import Image
 from pydantic import Field
 
-from compassnav.endpoint import ChatClient, EndpointConfig, Masking, NoReply, ResponseCache, chat_body, validate_endpoint
+from compassnav.endpoint import (
+    ChatClient,
+    EndpointConfig,
+    Masking,
+    NoReply,
+    ResponseCache,
+    chat_body,
+    validate_endpoint,
+)
 from compassnav.policy.base import Prompt
 
 

@@ -8,7 +8,13 @@ policies, training and the model and endpoint layers all import it, so no two of
 hold their own copy of a prompt or of the answer format.
 """
 
-from compassnav.prompts.answers import CLOSE, MAX_RESPONSE_TOKENS, OPEN, answer_choice_regex, valid_strings
+from compassnav.prompts.answers import (
+    CLOSE,
+    MAX_RESPONSE_TOKENS,
+    OPEN,
+    answer_choice_regex,
+    valid_strings,
+)
 from compassnav.prompts.templates import (
     NAV_TASKS,
     STOP_TASKS,

@@ -8,7 +8,13 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
-from compassnav.models.checkpoint import QWEN25_VL, ModelDirError, check_model_dir, load_model, load_processor
+from compassnav.models.checkpoint import (
+    QWEN25_VL,
+    ModelDirError,
+    check_model_dir,
+    load_model,
+    load_processor,
+)
 from compassnav.train.config import LoraSettings, matches_vision_tower
 
 __all__ = ["QWEN25_VL", "ModelDirError", "check_model_dir", "load_model", "load_processor", "lora_targets",

@@ -14,9 +14,9 @@ from pathlib import Path
 import numpy as np
 
 from compassnav.data import GENERATOR_VERSION
-from compassnav.prompts import render_prompt
 from compassnav.data.schema import CandidateRecord, Provenance, RFTSample
 from compassnav.data.writer import DatasetWriter, UnitResult, UnitStats
+from compassnav.prompts import render_prompt
 
 
 def _png(rng: np.random.Generator, size: tuple[int, int]) -> bytes:
