@@ -37,15 +37,14 @@ from compassnav.decision.choice import Choice, DecisionStep, DecisionView
 from compassnav.decision.explore_map import ExploredMap
 from compassnav.decision.goal_view import goal_photo
 from compassnav.decision.greedy import GreedyPolicy, PolicyState
-from compassnav.decision.overlay import compose_iin, draw_candidates
-from compassnav.prompts import render_prompt
+from compassnav.decision.model_input import model_input
 from compassnav.reward.functions import certainty
 from compassnav.rollout.oracle_agent import greedy_policy
 from compassnav.rollout.runner import EpisodeRunner, Outcome, Start
 from compassnav.sim.framememo import FrameMemo
 from compassnav.sim.geodesic import DistanceFieldCache
 from compassnav.sim.protocol import Simulator
-from compassnav.sim.types import Episode, Observation, Pose
+from compassnav.sim.types import Episode, Pose
 
 POSE_KEY_DECIMALS = 4
 """A state is identified by its pose rounded to 0.1 mm / 1e-4 rad: grid kinematics reproduce
@@ -211,16 +210,12 @@ class GenDataAgent:
     def fields(self) -> DistanceFieldCache:
         return self.runner.fields
 
-    def image(self, obs: Observation, cands: list[Candidate], goal_rgb: np.ndarray | None) -> bytes:
-        img = draw_candidates(obs.rgb, cands, self.sim.camera)
-        if goal_rgb is not None:
-            img = compose_iin(img, goal_rgb)
-        return encode_image(img, self.cfg)
-
     def sample(self, ctx: EpisodeContext, traj: Trajectory, view: DecisionView, g: float) -> RFTSample:
-        """The RFT sample of one decision (the paper's data contract, DESIGN.md)."""
+        """The RFT sample of one decision (the paper's data contract): the model input is
+        :func:`~compassnav.decision.model_input.model_input`'s, the Navigator's builder."""
         ep, obs = ctx.episode, view.observation
-        prompt = render_prompt(ep.task, ep.goal_category, len(view.candidates))
+        shown = model_input(obs.rgb, view.candidates, self.sim.camera, ep.task, ep.goal_category, ctx.goal_rgb)
+        prompt = shown.prompt
         return RFTSample(
             sample_id=f"{ep.episode_id}/{traj.branch}/{view.step:03d}",
             episode_id=ep.episode_id,
@@ -228,7 +223,7 @@ class GenDataAgent:
             step=view.step,
             task=ep.task,
             goal=ep.goal_category,
-            image=self.image(obs, view.candidates, ctx.goal_rgb),
+            image=encode_image(shown.image, self.cfg),
             goal_image=ctx.goal_png,
             candidates=[
                 CandidateRecord(c.id, c.r, c.theta, (float(c.landing[0]), float(c.landing[1])), c.explored, d)

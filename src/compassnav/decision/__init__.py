@@ -4,7 +4,9 @@ Depth -> candidate polar actions (:mod:`.apm`), the explored map (:mod:`.explore
 numbered arrows on the image (:mod:`.overlay`), turn-then-move execution
 (:mod:`.controller`, Algorithm 1), the oracle's geodesic annotation of every
 candidate (:mod:`.oracle`), what a chooser sees and answers (:mod:`.choice`), the
-oracle-greedy chooser (:mod:`.greedy`) and every setting of these (:mod:`.config`).
+oracle-greedy chooser (:mod:`.greedy`), the model input of a decision (:mod:`.model_input`:
+the overlay and the prompt, one builder for data and policy) and every setting of these
+(:mod:`.config`).
 """
 
 from compassnav.decision.actions import (
@@ -39,6 +41,7 @@ from compassnav.decision.controller import (
 )
 from compassnav.decision.explore_map import ExploredMap
 from compassnav.decision.greedy import GreedyPolicy, PolicyState
+from compassnav.decision.model_input import ModelInput, model_input
 from compassnav.decision.oracle import (
     DistanceLookup,
     EpisodeOracle,
@@ -65,6 +68,7 @@ __all__ = [
     "DecisionView",
     "GreedyPolicy",
     "GreedyPolicyConfig",
+    "ModelInput",
     "PolicyState",
     "dry_run",
     "replay",
@@ -82,6 +86,7 @@ __all__ = [
     "draw_candidates",
     "execute",
     "landing_points",
+    "model_input",
     "num_primitive_steps",
     "optimal_id",
     "project_candidates",

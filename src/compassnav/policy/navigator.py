@@ -5,8 +5,9 @@ At each decision :class:`Navigator` is given the raw frame, the pose and the APM
 candidates, and
 
 1. offers them with the turn-around cooldown applied (:func:`~compassnav.policy.rules.offered`);
-2. draws them on the frame (IIN: beside the goal image) and renders the paper's prompt,
-   plus the history variant;
+2. draws them on the frame (IIN: beside the goal image) and renders the paper's prompt
+   with the builder GenData records its samples with
+   (:func:`~compassnav.decision.model_input.model_input`), plus the history variant;
 3. asks the Stop Agent on the raw frame and the policy on the annotated one (in parallel
    for a model Stop Agent, as the authors);
 4. applies the stop protocol: STOP, or the default arrows after a first "stop" of the
@@ -33,8 +34,9 @@ from compassnav.decision.actions import TURN_AROUND_ID, Candidate, PolarAction
 from compassnav.decision.choice import DEFAULT_MOVE_ID, Choice, DecisionView
 from compassnav.decision.config import ActionProposalConfig
 from compassnav.decision.greedy import GreedyPolicy
+from compassnav.decision.model_input import model_input
 from compassnav.decision.oracle import optimal_id
-from compassnav.decision.overlay import compose_iin, draw_candidates
+from compassnav.decision.overlay import compose_iin
 from compassnav.policy.base import Policy, PolicyInput, PolicyOutput, Prompt, answer_text
 from compassnav.policy.history import History, PastStep
 from compassnav.policy.rules import EpisodeRules, default_arrows, offered, single_call
@@ -131,12 +133,11 @@ class Navigator:
         return compose_iin(rgb, self.goal_rgb) if self.goal_rgb is not None else rgb
 
     def _nav_input(self, rgb: np.ndarray, cands: list[Candidate], dists: list[float | None] | None) -> PolicyInput:
-        img = draw_candidates(rgb, cands, self.camera)
-        arrows = sum(1 for c in cands if c.id != TURN_AROUND_ID)
-        p = render_prompt(self.task, self.goal_category, arrows + 1)
-        prompt, frames = self.history.apply(Prompt(p.system, p.user))
-        self.frame = img
-        return PolicyInput(self.composite(img), prompt, cands, dists, self.goal_rgb, frames)
+        """The model input GenData records for this state (one builder), plus the history variant."""
+        shown = model_input(rgb, cands, self.camera, self.task, self.goal_category, self.goal_rgb)
+        prompt, frames = self.history.apply(Prompt(shown.prompt.system, shown.prompt.user))
+        self.frame = shown.view
+        return PolicyInput(shown.image, prompt, cands, dists, self.goal_rgb, frames)
 
     def _stop_input(self, rgb: np.ndarray, truth: GroundTruth | None) -> StopInput:
         if truth is None:
