@@ -225,3 +225,130 @@ def test_nothing_outside_sim_probes_a_simulator() -> None:
     hits = [h for path in sorted(PACKAGE.rglob("*.py")) if "sim" not in path.relative_to(PACKAGE).parts[:1]
             for h in _probes(path)]
     assert hits == []
+
+
+# -- the subpackage graph: every import, lazy ones inside functions included ------------------
+# An arrow a -> b: some module of compassnav/a imports something of compassnav/b, at module
+# level or inside a function (a lazy import is still a dependency: it only runs later).
+
+
+def _subpackage_of(module: str) -> str | None:
+    parts = module.split(".")
+    return parts[1] if parts[0] == "compassnav" and len(parts) > 1 else None
+
+
+def _all_imports(path: Path) -> set[str]:
+    """Every compassnav module ``path`` imports, anywhere in it (relative imports resolved)."""
+    rel = path.relative_to(PACKAGE)
+    package = ".".join(("compassnav", *rel.parts[:-1]))
+    found: set[str] = set()
+    for node in ast.walk(ast.parse(path.read_text(), filename=str(path))):
+        if isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = package.split(".")[: len(package.split(".")) - node.level + 1]
+                found.add(".".join(base + ([node.module] if node.module else [])))
+            elif node.module:
+                found.add(node.module)
+        elif isinstance(node, ast.Import):
+            found.update(alias.name for alias in node.names)
+    return {m for m in found if m == "compassnav" or m.startswith("compassnav.")}
+
+
+def _subpackage_graph() -> dict[str, dict[str, list[str]]]:
+    """``{a: {b: [files of a importing b]}}`` over compassnav's subpackages (a top-level
+    module such as ``config.py`` is its own node)."""
+    graph: dict[str, dict[str, list[str]]] = {}
+    for path in sorted(PACKAGE.rglob("*.py")):
+        rel = path.relative_to(PACKAGE)
+        src = rel.parts[0].removesuffix(".py")
+        graph.setdefault(src, {})
+        for module in _all_imports(path):
+            dst = _subpackage_of(module)
+            if dst is not None and dst != src:
+                graph[src].setdefault(dst, []).append(str(rel))
+    return graph
+
+
+def _reaches(graph: dict[str, dict[str, list[str]]], start: str) -> dict[str, str]:
+    """Every subpackage ``start`` depends on, directly or not -> the one it was reached from."""
+    via: dict[str, str] = {}
+    stack = [start]
+    while stack:
+        here = stack.pop()
+        for dst in sorted(graph.get(here, {})):
+            if dst not in via:
+                via[dst] = here
+                stack.append(dst)
+    return via
+
+
+def _cycles(graph: dict[str, dict[str, list[str]]]) -> list[str]:
+    """One line per subpackage that reaches itself, naming the path back."""
+    out = []
+    for start in sorted(graph):
+        via = _reaches(graph, start)
+        if start in via:
+            chain, here = [start], via[start]
+            while here != start:
+                chain.append(here)
+                here = via[here]
+            out.append(" <- ".join([*chain, start]))
+    return out
+
+
+def test_the_subpackage_graph_sees_lazy_imports_and_finds_a_cycle() -> None:
+    """The walk counts imports inside functions (``compassnav train evaluate`` imports the
+    model layer only inside its command) and the cycle finder reports a circle it is given."""
+    graph = _subpackage_graph()
+    assert "rollout" in graph["data"] and "endpoint" in graph["policy"] and "models" in graph["train"]
+    assert "cli/train.py" in graph["cli"]["models"]
+    assert not any(m.startswith("compassnav.models") for m in _runtime_imports("compassnav.cli.train"))  # lazy only
+    toy = {"a": {"b": ["a/x.py"]}, "b": {"c": ["b/y.py"]}, "c": {"a": ["c/z.py"]}, "d": {"a": ["d/w.py"]}}
+    assert _cycles(toy) == ["a <- c <- b <- a", "b <- a <- c <- b", "c <- b <- a <- c"]
+    assert _cycles({"a": {"b": ["a/x.py"]}, "b": {}}) == []
+
+
+def test_policy_imports_no_data() -> None:
+    """A runtime policy does not stand on the dataset generator: nothing policy/ imports,
+    directly or through another subpackage, lazily or not, is compassnav.data."""
+    graph = _subpackage_graph()
+    assert "data" not in graph["policy"], graph["policy"].get("data")
+    assert "data" not in _reaches(graph, "policy")
+
+
+def test_train_and_policy_do_not_import_each_other() -> None:
+    """Both stand on the model layer (compassnav.models), not on each other."""
+    graph = _subpackage_graph()
+    assert ("policy" in graph["train"], "train" in graph["policy"]) == (False, False), (
+        graph["train"].get("policy"), graph["policy"].get("train"))
+    assert "policy" not in _reaches(graph, "train") and "train" not in _reaches(graph, "policy")
+
+
+def test_no_import_circle_between_subpackages() -> None:
+    assert _cycles(_subpackage_graph()) == []
+
+
+LOW_LAYERS = {"prompts": {"config"}, "endpoint": {"config", "prompts"}, "models": {"config", "prompts"}}
+"""The low layers and all they may import: prompts (templates, the answer grammar) is a
+leaf; the chat endpoint and the model layer stand on it only (data -> endpoint,
+policy -> models and endpoint, train -> models)."""
+
+
+def test_the_endpoint_and_model_layers_sit_below_data_policy_and_train() -> None:
+    graph = _subpackage_graph()
+    assert {name: set(graph[name]) - allowed for name, allowed in LOW_LAYERS.items()} == dict.fromkeys(LOW_LAYERS, set())
+    assert "endpoint" in graph["data"] and "models" not in graph["data"]
+    assert "models" in graph["policy"] and "endpoint" in graph["policy"] and "models" in graph["train"]
+
+
+def test_importing_the_endpoint_and_model_layers_loads_no_heavy_stack() -> None:
+    """httpx, torch and transformers come with a client or a loaded checkpoint, not with the
+    import (the policy and eval configs import both layers)."""
+    code = (
+        "import sys\n"
+        "import compassnav.endpoint, compassnav.models, compassnav.prompts, compassnav.policy.openai, "
+        "compassnav.policy.local, compassnav.data.distill\n"
+        f"print(','.join(m for m in {(*HEAVY_OPTIONAL, 'httpx')!r} if m in sys.modules))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == ""
