@@ -13,7 +13,14 @@ import pytest
 
 from compassnav.data.config import TeacherConfig
 from compassnav.data.teacher import TeacherClient
-from compassnav.endpoint import EndpointConfig, EndpointSetupError, ResponseCache, chat_body, completions_url, image_url
+from compassnav.endpoint import (
+    EndpointConfig,
+    EndpointSetupError,
+    ResponseCache,
+    chat_body,
+    completions_url,
+    image_url,
+)
 from compassnav.policy.base import Prompt
 from compassnav.policy.openai import OpenAIConfig, OpenAIGenerator, jpeg_bytes
 from compassnav.prompts import MAX_RESPONSE_TOKENS
