@@ -352,3 +352,31 @@ def test_importing_the_endpoint_and_model_layers_loads_no_heavy_stack() -> None:
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == ""
+
+
+def _module_graph() -> dict[str, dict[str, list[str]]]:
+    """``{module: {module it imports: [its file]}}`` over every compassnav module, every
+    import counted (lazy ones too); ``from a.b import name`` is an arrow to ``a.b`` (or to
+    ``a.b.name`` when that is a module), and a module's own parent packages are left out
+    (importing a submodule runs them; that is no dependency of the design)."""
+    graph: dict[str, dict[str, list[str]]] = {}
+    for path in sorted(PACKAGE.rglob("*.py")):
+        rel = path.relative_to(PACKAGE).with_suffix("")
+        parts = rel.parts[:-1] if rel.name == "__init__" else rel.parts
+        name = ".".join(("compassnav", *parts))
+        graph.setdefault(name, {})
+        for module in _all_imports(path):
+            while module and _module_path(module) is None:  # a name imported from a module
+                module = module.rpartition(".")[0]
+            if module and module != name and not name.startswith(module + "."):
+                graph[name].setdefault(module, []).append(str(path.relative_to(PACKAGE)))
+    return graph
+
+
+def test_no_import_circle_between_modules() -> None:
+    """Inside a subpackage too (data/teacher.py and data/distill.py imported each other):
+    distillation's run is in distill.py, which stands on teacher.py, not the reverse."""
+    graph = _module_graph()
+    assert "compassnav.data.teacher" in graph["compassnav.data.distill"]
+    assert "compassnav.data.distill" not in graph["compassnav.data.teacher"]
+    assert _cycles(graph) == []
