@@ -1,6 +1,6 @@
-"""The model layer's one set of generation defaults: the local policy, offline evaluation,
-RFT and the EasyR1 export all answer within the same response budget (the authors'
-2,024 tokens), greedy and masked unless told otherwise. No torch needed."""
+"""The model layer's one set of generation defaults: the local policy, offline evaluation
+and RFT all answer within the same response budget (the authors' 2,024 tokens), greedy
+and masked unless told otherwise. No torch needed."""
 
 from __future__ import annotations
 
@@ -9,14 +9,14 @@ import inspect
 from compassnav.models import GenerationConfig
 from compassnav.policy.local import LocalConfig
 from compassnav.prompts import MAX_RESPONSE_TOKENS
-from compassnav.train.config import ExportSettings, RFTConfig
+from compassnav.train.config import RFTConfig
 from compassnav.train.evaluate import evaluate_models, generate_answers
 
 
 def test_one_response_budget() -> None:
     assert MAX_RESPONSE_TOKENS == 2024  # paper Appendix "Training Configurations": max response 2,024
     assert GenerationConfig().max_new_tokens == LocalConfig().max_new_tokens == MAX_RESPONSE_TOKENS
-    assert RFTConfig().max_completion_length == ExportSettings().max_response_length == MAX_RESPONSE_TOKENS
+    assert RFTConfig().max_completion_length == MAX_RESPONSE_TOKENS
 
 
 def test_the_local_policy_and_evaluation_share_the_generation_defaults() -> None:

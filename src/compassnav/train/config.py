@@ -145,7 +145,7 @@ class ExportSettings(StrictModel):
     n_gpus_per_node: int = Field(8, ge=1)
     nnodes: int = Field(1, ge=1)
     max_prompt_length: int = 7000
-    max_response_length: int = MAX_RESPONSE_TOKENS  # paper Appendix: max response 2,024
+    max_response_length: int = 2024
     max_pixels: int = 5_000_000
     rollout_batch_size: int = 512
     total_epochs: int = 15
