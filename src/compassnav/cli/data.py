@@ -201,9 +201,11 @@ def distill(
     from pydantic import ValidationError  # noqa: PLC0415
 
     from compassnav.data.config import TeacherConfig  # noqa: PLC0415
+    from compassnav.data.distill import distill_dataset  # noqa: PLC0415
     from compassnav.data.lock import DirectoryLocked  # noqa: PLC0415
-    from compassnav.data.teacher import ResponseCache, TeacherClient, TeacherError, distill_dataset  # noqa: PLC0415
+    from compassnav.data.teacher import TeacherClient  # noqa: PLC0415
     from compassnav.data.writer import OutputDirError  # noqa: PLC0415
+    from compassnav.endpoint import EndpointRefused, ResponseCache  # noqa: PLC0415
 
     try:
         tcfg = TeacherConfig(url=teacher_url, model=model, timeout_s=timeout, retries=retries)
@@ -225,7 +227,7 @@ def distill(
                                    resume=resume, on_unit=on_unit, client=client)
     except (OutputDirError, DirectoryLocked) as exc:
         fail(str(exc))
-    except TeacherError as exc:  # e.g. HTTP 401 / 404: wrong key, URL or model name
+    except EndpointRefused as exc:  # e.g. HTTP 401 / 404: wrong key, URL or model name
         fail(f"{exc} (check --teacher-url, --model and the API key)")
     finally:
         if progress:
