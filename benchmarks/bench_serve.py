@@ -51,7 +51,7 @@ import numpy as np
 from compassnav.serve.config import ServeConfig
 from compassnav.serve.images import decode_depth, decode_rgb, encode_depth, encode_rgb
 from compassnav.sim import make_simulator
-from compassnav.sim.episodes import scene_episode
+from compassnav.sim.episodes import split_episode
 from compassnav.sim.types import Pose
 
 HOST = "127.0.0.1"
@@ -88,7 +88,7 @@ def render_frames(cfg: ServeConfig, n: int) -> list[Frame]:
     """``n`` frames of the first val episode at the server's default camera (real renderer)."""
     sim = make_simulator(cfg.sim)
     try:
-        ep = scene_episode(sim, "val", 0, "objectnav", 0, cfg.sim.episodes)
+        ep = split_episode(sim, "val", 0, "objectnav", 0, cfg.sim.episodes)
         sim.reset_to(ep.scene_id, ep.start)
         frames = []
         for i in range(n):

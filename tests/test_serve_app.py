@@ -32,7 +32,7 @@ from compassnav.serve.config import ServeConfig
 from compassnav.serve.images import encode_depth, encode_rgb
 from compassnav.serve.schema import goal_from_instruction
 from compassnav.sim import SimConfig, make_simulator
-from compassnav.sim.episodes import scene_episode
+from compassnav.sim.episodes import split_episode
 from compassnav.sim.types import Observation, Pose, PrimitiveAction
 
 SMALL_CAMERA = {"width": 160, "height": 120}
@@ -53,7 +53,7 @@ def step_files(obs: Observation, return_image: bool = False) -> dict:
 def world():
     cfg = serve_cfg()
     sim = make_simulator(cfg.sim)
-    ep = scene_episode(sim, "val", 0, "objectnav", 0, cfg.sim.episodes)
+    ep = split_episode(sim, "val", 0, "objectnav", 0, cfg.sim.episodes)
     yield cfg, sim, ep
     sim.close()
 
@@ -215,7 +215,7 @@ def test_a_local_checkpoint_serves_the_policy_and_the_stop_agent(tmp_path: Path)
     cfg = ServeConfig.model_validate({"sim": {"camera": camera}, "policy": f"local:{ckpt}", "stop": f"local:{ckpt}",
                                       "local": {"path": str(ckpt), "max_new_tokens": 24}})
     sim = make_simulator(cfg.sim)
-    ep = scene_episode(sim, "val", 0, "objectnav", 0, cfg.sim.episodes)
+    ep = split_episode(sim, "val", 0, "objectnav", 0, cfg.sim.episodes)
     obs = sim.reset_to(ep.scene_id, ep.start)
     app = create_app(cfg)
     with TestClient(app) as c:

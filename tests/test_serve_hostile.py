@@ -36,7 +36,7 @@ from compassnav.serve.app import create_app
 from compassnav.serve.config import TOKEN_ENV, ServeConfig
 from compassnav.serve.images import encode_depth, encode_rgb
 from compassnav.sim import make_simulator
-from compassnav.sim.episodes import scene_episode
+from compassnav.sim.episodes import split_episode
 from compassnav.sim.types import Pose
 
 SRC = Path(__file__).resolve().parents[1] / "src"
@@ -72,7 +72,7 @@ class Frames:
         cfg = ServeConfig.model_validate(BASE)
         sim = make_simulator(cfg.sim)
         try:
-            ep = scene_episode(sim, "val", 0, "objectnav", 0, cfg.sim.episodes)
+            ep = split_episode(sim, "val", 0, "objectnav", 0, cfg.sim.episodes)
             sim.reset_to(ep.scene_id, ep.start)
             self.obs = [sim.render_at(Pose(ep.start.x, ep.start.y, ep.start.yaw + k * np.pi / 3)) for k in range(4)]
         finally:

@@ -139,9 +139,70 @@ def load_config(model: type[M], path: str | Path | None = None, overrides: list[
     try:
         return model.model_validate(data)
     except ValidationError as exc:
-        problems = "; ".join(
-            f"{'.'.join(str(x) for x in err['loc']) or '<root>'}: {err['msg']}"
-            + (f" (got {_shown(err['input'])})" if "input" in err and not isinstance(err["input"], dict) else "")
-            for err in exc.errors()
-        )
+        problems = "; ".join(_problem(model, err) for err in exc.errors())
         raise ConfigError(f"invalid {model.__name__}: {problems}") from exc
+
+
+def _problem(model: type[BaseModel], err: Any) -> str:
+    """One validation error as text; an unknown key names its whole dotted path and, when
+    the key exists under another root, the spelling this model takes."""
+    loc = [str(x) for x in err["loc"]]
+    if err["type"] == "extra_forbidden":
+        return "; ".join(_unknown_key(model, key) for key in _leaf_keys(loc, err.get("input")))
+    got = f" (got {_shown(err['input'])})" if "input" in err and not isinstance(err["input"], dict) else ""
+    return f"{'.'.join(loc) or '<root>'}: {err['msg']}{got}"
+
+
+def _leaf_keys(loc: list[str], value: Any) -> list[str]:
+    """The dotted keys a refused section held (``sim`` holding ``{camera: {width: 1}}`` ->
+    ``sim.camera.width``): what the user typed, not where validation stopped."""
+    if isinstance(value, dict) and value:
+        return [k for name, v in value.items() for k in _leaf_keys([*loc, str(name)], v)]
+    return [".".join(loc)]
+
+
+def _sub_model(model: type[BaseModel], name: str) -> type[BaseModel] | None:
+    """The config model of section ``name`` of ``model`` (None: a plain field or no field)."""
+    field = model.model_fields.get(name)
+    if field is None:
+        return None
+    candidates = [field.annotation, *getattr(field.annotation, "__args__", ())]
+    return next((c for c in candidates if isinstance(c, type) and issubclass(c, BaseModel)), None)
+
+
+def _is_key(model: type[BaseModel], parts: list[str]) -> bool:
+    """Whether the dotted key ``parts`` names a field (or section) of ``model``."""
+    node: type[BaseModel] | None = model
+    for i, part in enumerate(parts):
+        if node is None or part not in node.model_fields:
+            return False
+        if i < len(parts) - 1:
+            node = _sub_model(node, part)
+    return True
+
+
+def _section_paths(model: type[BaseModel], depth: int = 3) -> list[list[str]]:
+    """Dotted paths of ``model``'s sections, shallowest first, down to ``depth`` levels."""
+    paths: list[list[str]] = []
+    frontier: list[tuple[list[str], type[BaseModel]]] = [([], model)]
+    for _ in range(depth):
+        frontier = [([*path, name], sub) for path, node in frontier for name in node.model_fields
+                    if (sub := _sub_model(node, name)) is not None]
+        paths.extend(path for path, _ in frontier)
+    return paths
+
+
+def root_name(model: type[BaseModel]) -> str:
+    """How messages name a config root: ``SimConfig`` -> "the sim config"."""
+    stem = model.__name__.removesuffix("Config") or model.__name__
+    return f"the {stem.lower()} config ({model.__name__})"
+
+
+def _unknown_key(model: type[BaseModel], key: str) -> str:
+    """``unknown key 'sim.camera.width'`` plus, where the key exists under another root (the
+    ``--set`` roots differ per command), the spelling this command takes."""
+    parts = key.split(".")
+    tries = [parts[i:] for i in range(1, len(parts)) if _is_key(model, parts[i:])]  # a prefix too many
+    tries += [[*path, *parts] for path in _section_paths(model) if _is_key(model, [*path, *parts])]  # one missing
+    hint = f": try {'.'.join(min(tries, key=len))!r}" if tries else ""
+    return f"unknown key {key!r} (this command's --set keys start at {root_name(model)}{hint})"

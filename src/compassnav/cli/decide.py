@@ -24,7 +24,9 @@ def _pixel(cid: int, pixels: dict, turn_around: tuple[int, int], offset: int) ->
 @user_errors
 def decide(
     split: str = typer.Option("val", help="scene split: train, val or test"),
-    episode: int = typer.Option(0, min=0, help="episode index: one episode sampled in scene <index> of the split"),
+    episode: str = typer.Option("0", help="episode index of the split, numbered as eval run numbers them "
+                                "(u: episode u % k of scene u // k, k its default episodes_per_scene), or an episode id "
+                                "(SCENE:TASK:SEED:INDEX, as eval run's episodes.jsonl names it)"),
     steps: int = typer.Option(20, min=1, help="decisions to run (stops earlier on success or at 500 primitive steps)"),
     out: Path = typer.Option("out/decide", help="folder for the per-step overlay images"),  # noqa: B008
     json_out: bool = typer.Option(False, "--json", help="print one JSON object per step"),
@@ -53,7 +55,7 @@ def decide(
         turn_around_anchor,
     )
     from compassnav.rollout import OracleAgentConfig, oracle_greedy
-    from compassnav.sim.episodes import scene_episode
+    from compassnav.sim.episodes import resolve_episode
     from compassnav.sim.factory import make_simulator
     from compassnav.sim.geodesic import DistanceFieldCache
 
@@ -63,9 +65,9 @@ def decide(
     sim = make_simulator(sim_config)
     cache = DistanceFieldCache()
     try:
-        ep = scene_episode(sim, split, episode, task, seed, sim_config.episodes, cache)  # bad index: a one-line error
+        ep = resolve_episode(sim, split, episode, task, seed, sim_config.episodes, cache)  # bad index: one line
         goal_img = None
-        if task == "iin" and ep.goal_image_pose is not None:
+        if ep.task == "iin" and ep.goal_image_pose is not None:
             goal_img = goal_photo(sim.render_at(ep.goal_image_pose), sim.camera,
                                   sim_config.episodes.goal_image_hfov_deg).rgb
         out.mkdir(parents=True, exist_ok=True)
@@ -117,6 +119,6 @@ def decide(
                 }
                 typer.echo(json.dumps(obj))
         if not json_out:
-            typer.echo(f"wrote {n} decision images to {out}")
+            typer.echo(f"wrote {n} decision images of episode {ep.episode_id} to {out}")
     finally:
         sim.close()

@@ -42,8 +42,9 @@ def relay(
     robot: str = typer.Option("ros", help="ros (a ROS 2 node) or http (a plain HTTP robot calls the relay)"),
     token: str | None = typer.Option(None, envvar="COMPASSNAV_TOKEN", help="the server's bearer token"),
     port: int | None = typer.Option(None, help="http robot: the port the relay listens on (default: http.port)"),
-    oracle_episode: str | None = typer.Option(None, help="SPLIT:INDEX: a simulator episode, for a server run "
-                                              "with --policy oracle beside the simulator (tests, demos)"),
+    oracle_episode: str | None = typer.Option(None, help="SPLIT:INDEX: a simulator episode (numbered as eval run, "
+                                              "decide and sim-robot number them), for a server run with --policy "
+                                              "oracle beside the simulator (tests, demos)"),
     ros_arg: list[str] = typer.Option([], "--ros-arg", help="an rclpy argument after --ros-args (repeatable), "  # noqa: B006
                                       "e.g. --ros-arg -p --ros-arg odom_topic:=/wheel/odom"),
     json_out: bool = typer.Option(False, "--json", help="print one JSON object per decision and one at the end"),
@@ -113,7 +114,8 @@ def sim_robot(
     robot: str = typer.Option("ros", help="ros (publish on ROS 2 topics) or http (call a relay's robot interface)"),
     relay_url: str = typer.Option("http://127.0.0.1:8765", help="http: the relay's robot interface"),
     split: str = typer.Option("val", help="scene split of the episode"),
-    episode: int = typer.Option(0, min=0, help="episode index (as compassnav decide --episode)"),
+    episode: str = typer.Option("0", help="episode index of the split or an episode id (as compassnav decide "
+                                "--episode; numbered as eval run numbers them)"),
     seed: int = typer.Option(0, min=0, help="episode sampling seed"),
     camera_rate_hz: float = typer.Option(5.0, min=0.1, help="ros: RGB-D frames per second"),
     duration: float | None = typer.Option(None, min=0.0, help="ros: end after this many seconds "
@@ -146,7 +148,7 @@ def sim_robot(
             _summary(node.base, reason)
 
 
-def _sim_robot_http(relay_url: str, split: str, episode: int, seed: int, sim_config) -> None:  # noqa: ANN001
+def _sim_robot_http(relay_url: str, split: str, episode: str, seed: int, sim_config) -> None:  # noqa: ANN001
     from compassnav.serve.http_sim_robot import HttpSimRobot, HttpSimRobotConfig, RobotLinkError
     from compassnav.serve.sim_base import SimBase
 
@@ -166,5 +168,5 @@ def _sim_robot_http(relay_url: str, split: str, episode: int, seed: int, sim_con
 
 def _summary(base, reason: str) -> None:  # noqa: ANN001 (SimBase)
     d = base.goal_distance()
-    typer.echo(json.dumps({"reason": reason, "goal_distance": round(d, 4), "success": bool(d < base.sim.success_distance),
+    typer.echo(json.dumps({"episode_id": base.episode.episode_id, "reason": reason, "goal_distance": round(d, 4), "success": bool(d < base.sim.success_distance),
                            "pose": [round(v, 4) for v in base.pose.to_list()], "collisions": base.collisions}))

@@ -57,13 +57,23 @@ def episodes(
     count: int = typer.Option(50, min=1, help="number of episodes"),
     seed: int = typer.Option(0, min=0, help="sampling seed"),
     out: Path = typer.Option(Path("episodes.json.gz"), help="habitat-style json.gz to write"),
-    scenes: int = typer.Option(10, min=1, help="number of scenes of the split to draw episodes from"),
+    per_scene: int | None = typer.Option(None, min=1, help="episodes per scene (default: eval run's "
+                                         "episodes_per_scene, so the set is what eval run runs)"),
+    scenes: int | None = typer.Option(None, min=1, help="instead of --per-scene: spread the episodes over this "
+                                      "many scenes (as many per scene as it takes)"),
+    scene_offset: int = typer.Option(0, min=0, help="first scene of the split"),
     config: Path | None = ConfigOption,
     override: list[str] = OverrideOption,
 ) -> None:
-    """Sample an episode set and write it in habitat's ObjectNav json.gz layout."""
-    from compassnav.sim.procedural.episode_sets import build_episode_set
+    """Sample episodes 0 .. count-1 of the split, numbered as every command numbers them
+    (episode u: episode u % k of scene offset + u // k), and write them in habitat's
+    ObjectNav json.gz layout. Prints the episode ids and the eval run settings that run
+    the same episodes without the file."""
+    from compassnav.sim.procedural.episode_sets import build_episode_set, per_scene_for
 
     sim_config = _procedural_config(config, override)
-    path, n = build_episode_set(task, split, count, seed, out, sim_config, num_scenes=scenes)
-    typer.echo(f"wrote {n} {task} episodes to {path}")
+    k = per_scene_for(count, scenes, per_scene)
+    path, eps = build_episode_set(task, split, count, seed, out, sim_config, per_scene=k, scene_offset=scene_offset)
+    typer.echo(f"wrote {len(eps)} {task} episodes to {path}: episodes 0-{len(eps) - 1} of split {split} with "
+               f"episodes_per_scene={k} scene_offset={scene_offset} seed={seed}, "
+               f"ids {eps[0].episode_id} .. {eps[-1].episode_id}")

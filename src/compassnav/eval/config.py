@@ -22,6 +22,7 @@ from compassnav.policy.spec import PolicySpec, StopSpec
 from compassnav.policy.stop import MIN_GOAL_PIXELS
 from compassnav.rollout.runner import RolloutConfig
 from compassnav.sim.config import SimConfig
+from compassnav.sim.episodes import EPISODES_PER_SCENE
 
 
 class ArtifactConfig(StrictModel):
@@ -38,7 +39,8 @@ class ArtifactConfig(StrictModel):
 class EvalConfig(StrictModel):
     task: Literal["objectnav", "iin"] = "objectnav"
     split: Literal["train", "val", "test"] = "val"
-    episodes_per_scene: int = Field(2, ge=1, le=1000, description="episode u is episode u % k of scene u // k")
+    episodes_per_scene: int = Field(EPISODES_PER_SCENE, ge=1, le=1000,
+                                    description="episode u is episode u % k of scene u // k (sim.episodes.split_episode)")
     scene_offset: int = Field(0, ge=0, description="first scene index of the split")
     episodes_file: str | None = Field(None, description="habitat-style json.gz episodes (their scenes must be in `split`)")
     seed: int = Field(0, ge=0, description="episode sampling and random-policy seed")

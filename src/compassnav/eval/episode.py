@@ -67,21 +67,18 @@ class EpisodeEvaluator:
             if index >= len(self._file):
                 raise ValueError(f"{cfg.episodes_file} has {len(self._file)} episodes; index {index} asked for")
             return self._file[index]
-        from compassnav.sim.episodes import sample_iin_episodes, sample_objectnav_episodes  # noqa: PLC0415
+        from compassnav.sim.episodes import episode_address, scene_episodes  # noqa: PLC0415
 
+        # the one addressing of every command (sim.episodes.split_episode), a scene's sample kept
         k = cfg.episodes_per_scene
         scenes = self.sim.scenes(cfg.split)
-        pos = cfg.scene_offset + index // k
+        pos, j = episode_address(index, k, cfg.scene_offset)
         if pos >= len(scenes):
             raise ValueError(f"episode {index} needs scene {pos} of split {cfg.split!r}, which has {len(scenes)}")
         sid = scenes[pos]
         if self._scene is None or self._scene[0] != sid:
-            self.sim.load_scene(sid)
-            sample = sample_iin_episodes if cfg.task == "iin" else sample_objectnav_episodes
-            eps = sample(sid, self.sim.navgrid, self.sim.objects, k, cfg.seed, cfg.sim.episodes, cache=self.fields,
-                         success_distance=self.sim.success_distance)
-            self._scene = (sid, eps)
-        return self._scene[1][index % k]
+            self._scene = (sid, scene_episodes(self.sim, sid, cfg.task, k, cfg.seed, cfg.sim.episodes, self.fields))
+        return self._scene[1][j]
 
     # -- one run -----------------------------------------------------------------------------
     def run(self, index: int) -> dict[str, Any]:

@@ -1,8 +1,8 @@
 """The ground truth of a server started beside the simulator it serves (``oracle_sim``).
 
 Only for tests and the simulated robot loop: a session names one of the simulator's
-episodes (``oracle_episode``: scene ``index`` of ``split``, the episode ``compassnav
-decide`` runs), and every step is annotated with the oracle's distances, the goal distance
+episodes (``oracle_episode``: episode ``index`` of ``split``, numbered as ``eval run``,
+``decide`` and ``sim-robot`` number them: :func:`~compassnav.sim.episodes.split_episode`), and every step is annotated with the oracle's distances, the goal distance
 and the instance mask rendered at the reported pose, so the oracle policy (the
 oracle-greedy rule of GenData and evaluation) and the oracle stop can run. A real robot
 has none of this; the server refuses ``oracle`` specs without ``oracle_sim``.
@@ -19,7 +19,7 @@ from compassnav.policy.navigator import GroundTruth
 from compassnav.rollout.oracle_agent import greedy_policy
 from compassnav.rollout.runner import EpisodeRunner, RolloutConfig
 from compassnav.serve.config import ServeConfig
-from compassnav.sim.episodes import scene_episode
+from compassnav.sim.episodes import split_episode
 from compassnav.sim.geodesic import DistanceFieldCache
 from compassnav.sim.types import Episode, Pose
 
@@ -51,7 +51,7 @@ class SimOracle:
 
     def episode(self, split: str, index: int, task: str) -> EpisodeTruth:
         with self._lock:
-            ep = scene_episode(self.sim, split, index, task, self.cfg.seed, self.cfg.sim.episodes, self.runner.fields)
+            ep = split_episode(self.sim, split, index, task, self.cfg.seed, self.cfg.sim.episodes, self.runner.fields)
             oracle = self.runner.oracle(ep)
             greedy = greedy_policy(self.runner, oracle, self.cfg.greedy) if self.cfg.policy == "oracle" else None
             return EpisodeTruth(ep, oracle, greedy)

@@ -47,7 +47,8 @@ class CameraSpec(StrictModel):
 
 class OracleEpisode(StrictModel):
     split: Literal["train", "val", "test"] = "val"
-    index: int = Field(0, ge=0, description="scene index of the split (the episode `compassnav decide` runs)")
+    index: int = Field(0, ge=0, description="episode index of the split, numbered as `eval run`, `decide` and "
+                       "`sim-robot` number them (compassnav.sim.episodes.split_episode)")
 
 
 class SessionRequest(StrictModel):

@@ -2,9 +2,9 @@
 :class:`~compassnav.serve.ros.sim_robot.SimRobot` (ROS 2) and
 :class:`~compassnav.serve.http_sim_robot.HttpSimRobot` (plain HTTP) put on the wire.
 
-It loads one ObjectNav episode (:func:`~compassnav.sim.episodes.scene_episode`: the one
-``compassnav decide --split S --episode I --seed K`` runs and a server beside a simulator
-serves as ``oracle_episode``), stands at its
+It loads one ObjectNav episode (:func:`~compassnav.sim.episodes.resolve_episode`: an index
+numbered as ``eval run``, ``compassnav decide --split S --episode I --seed K`` and a server's
+``oracle_episode`` number them, or an episode id), stands at its
 start, integrates velocity commands like a differential-drive base (yaw by the turn rate;
 position through the simulator's collision-aware kinematics, which stop or slide at
 walls), renders RGB-D at its pose, and measures the distance to the goal with the
@@ -21,7 +21,7 @@ import threading
 
 from compassnav.rollout import EpisodeRunner
 from compassnav.sim.config import SimConfig
-from compassnav.sim.episodes import scene_episode
+from compassnav.sim.episodes import resolve_episode
 from compassnav.sim.factory import make_simulator
 from compassnav.sim.geodesic import DistanceFieldCache
 from compassnav.sim.types import Observation, Pose, wrap_angle
@@ -30,12 +30,19 @@ from compassnav.sim.types import Observation, Pose, wrap_angle
 class SimBase:
     """One episode's simulated base. Call :meth:`close` to release the simulator."""
 
-    def __init__(self, sim_config: SimConfig | None = None, split: str = "val", episode: int = 0,
+    def __init__(self, sim_config: SimConfig | None = None, split: str = "val", episode: int | str = 0,
                  seed: int = 0) -> None:
         self.sim_config = sim_config if sim_config is not None else SimConfig()
         self.sim = make_simulator(self.sim_config)
         cache = DistanceFieldCache()
-        self.episode = scene_episode(self.sim, split, episode, "objectnav", seed, self.sim_config.episodes, cache)
+        try:
+            self.episode = resolve_episode(self.sim, split, str(episode), "objectnav", seed, self.sim_config.episodes,
+                                           cache)
+            if self.episode.task != "objectnav":
+                raise ValueError(f"episode {self.episode.episode_id}: the simulated robot runs ObjectNav episodes")
+        except ValueError:
+            self.sim.close()
+            raise
         self._oracle = EpisodeRunner(self.sim, fields=cache).oracle(self.episode)
         self.sim.reset_to(self.episode.scene_id, self.episode.start)
         self._pose = self.episode.start

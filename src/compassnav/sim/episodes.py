@@ -17,6 +17,7 @@ from __future__ import annotations
 import math
 import zlib
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -171,7 +172,7 @@ def _make_episode(task, scene_id, goal_set, field, start, yaw, index, seed, rng)
     euclid = float(_euclidean(np.asarray(start, dtype=np.float64)[None], vps)[0])
     image_pose = _goal_image_pose(objs[0], rng) if task == "iin" else None
     return Episode(
-        episode_id=f"{scene_id}:{task}:{seed}:{index:05d}",
+        episode_id=str(EpisodeRef(scene_id, task, int(seed), index)),
         scene_id=scene_id,
         task=task,
         start=pose,
@@ -279,28 +280,105 @@ def sample_iin_episodes(
     )
 
 
-def scene_episode(sim: Simulator, split: str, index: int, task: str, seed: int, config: EpisodeConfig,
-                  cache: DistanceFieldCache | None = None) -> Episode:
-    """The one episode sampled in scene ``index`` of ``split`` (loads that scene): what
-    ``compassnav decide --episode`` runs and what a server beside a simulator serves."""
-    if task not in ("objectnav", "iin"):
-        raise ValueError(f"unknown task {task!r}; expected objectnav or iin")
-    scenes = sim.scenes(split)
-    if not 0 <= index < len(scenes):
-        raise ValueError(f"split {split!r} has {len(scenes)} scenes; episode {index} asked for")
-    sim.load_scene(scenes[index])
+# -- addressing: one meaning of "episode u of a split" for every command -------------------
+
+EPISODES_PER_SCENE = 2
+"""k of the addressing: episode ``u`` of a split is episode ``u % k`` of scene ``u // k``
+(``eval run``'s default ``episodes_per_scene``; docs/architecture.md, "Episode addressing")."""
+
+
+@dataclass(frozen=True)
+class EpisodeRef:
+    """What an episode id says: ``<scene_id>:<task>:<seed>:<index within the scene>``.
+
+    An id names one episode whatever ``episodes_per_scene`` a run used: a scene's episodes
+    are drawn in order from one stream, so its ``j``-th episode is the same in any sample of
+    more than ``j`` episodes (:func:`scene_episodes`)."""
+
+    scene_id: str
+    task: str
+    seed: int
+    index: int
+
+    def __str__(self) -> str:
+        return f"{self.scene_id}:{self.task}:{self.seed}:{self.index:05d}"
+
+    @classmethod
+    def parse(cls, text: str) -> EpisodeRef:
+        parts = text.rsplit(":", 3)
+        if len(parts) != 4 or not parts[0] or parts[1] not in TASKS or not (parts[2].isdigit() and parts[3].isdigit()):
+            raise ValueError(f"episode id {text!r}: expected SCENE:TASK:SEED:INDEX with TASK one of {TASKS}, "
+                             "e.g. procedural/val/00000:objectnav:0:00001")
+        return cls(parts[0], parts[1], int(parts[2]), int(parts[3]))
+
+
+def episode_address(index: int, per_scene: int = EPISODES_PER_SCENE, scene_offset: int = 0) -> tuple[int, int]:
+    """(scene position in the split, episode index within that scene) of episode ``index``."""
+    if index < 0 or per_scene < 1 or scene_offset < 0:
+        raise ValueError(f"episode {index}, {per_scene} per scene, scene offset {scene_offset}: "
+                         "expected index >= 0, per scene >= 1, offset >= 0")
+    return scene_offset + index // per_scene, index % per_scene
+
+
+def scene_episodes(sim: Simulator, scene_id: str, task: str, count: int, seed: int, config: EpisodeConfig,
+                   cache: DistanceFieldCache | None = None) -> list[Episode]:
+    """The first ``count`` episodes of ``task`` in scene ``scene_id`` for ``seed`` (loads the
+    scene): the sample every command draws a scene's episodes from."""
+    if task not in TASKS:
+        raise ValueError(f"unknown task {task!r}; expected one of {TASKS}")
+    sim.load_scene(scene_id)
     sampler = sample_objectnav_episodes if task == "objectnav" else sample_iin_episodes
-    return sampler(scenes[index], sim.navgrid, sim.objects, 1, seed, config, cache=cache,
-                   success_distance=sim.success_distance)[0]
+    return sampler(scene_id, sim.navgrid, sim.objects, count, seed, config, cache=cache,
+                   success_distance=sim.success_distance)
+
+
+def split_episode(sim: Simulator, split: str, index: int, task: str, seed: int, config: EpisodeConfig,
+                  cache: DistanceFieldCache | None = None, *, per_scene: int = EPISODES_PER_SCENE,
+                  scene_offset: int = 0) -> Episode:
+    """Episode ``index`` of ``split``: episode ``index % per_scene`` of scene ``scene_offset +
+    index // per_scene``, as ``eval run`` numbers them (``sim episodes``, ``decide``,
+    ``sim-robot`` and a server's ``oracle_episode`` too)."""
+    pos, j = episode_address(index, per_scene, scene_offset)
+    scenes = sim.scenes(split)
+    if pos >= len(scenes):
+        raise ValueError(f"episode {index} ({per_scene} per scene from scene {scene_offset}) needs scene {pos} "
+                         f"of split {split!r}, which has {len(scenes)} (0..{len(scenes) - 1})")
+    return scene_episodes(sim, scenes[pos], task, j + 1, seed, config, cache)[j]
+
+
+def episode_by_id(sim: Simulator, episode_id: str, config: EpisodeConfig,
+                  cache: DistanceFieldCache | None = None) -> Episode:
+    """The episode an id names (:class:`EpisodeRef`), re-sampled in its scene."""
+    ref = EpisodeRef.parse(episode_id)
+    ep = scene_episodes(sim, ref.scene_id, ref.task, ref.index + 1, ref.seed, config, cache)[ref.index]
+    if ep.episode_id != str(ref):
+        raise ValueError(f"episode id {episode_id!r} resolved to {ep.episode_id!r}")
+    return ep
+
+
+def resolve_episode(sim: Simulator, split: str, episode: str, task: str, seed: int, config: EpisodeConfig,
+                    cache: DistanceFieldCache | None = None) -> Episode:
+    """``--episode`` of the CLI: an index (:func:`split_episode` of ``split``, ``task`` and
+    ``seed``) or an episode id (which carries its own scene, task and seed)."""
+    text = str(episode).strip()
+    if text.isdigit():
+        return split_episode(sim, split, int(text), task, seed, config, cache)
+    return episode_by_id(sim, text, config, cache)
 
 
 __all__ = [
     "CATEGORY_TO_TASK_ID",
     "DEFAULT_SUCCESS_DISTANCE",
+    "EPISODES_PER_SCENE",
     "GOAL_CATEGORIES",
     "TASKS",
+    "EpisodeRef",
+    "episode_address",
+    "episode_by_id",
     "facing_yaw",
+    "resolve_episode",
     "sample_iin_episodes",
     "sample_objectnav_episodes",
-    "scene_episode",
+    "scene_episodes",
+    "split_episode",
 ]

@@ -45,7 +45,8 @@ class SimRobotConfig(StrictModel):
     topics (the :class:`~compassnav.serve.ros.bridge.RosBridgeConfig` defaults)."""
 
     split: str = Field("val", description="scene split of the episode: train, val or test")
-    episode: int = Field(0, ge=0, description="episode index: the one episode sampled in scene <index> of the split")
+    episode: int | str = Field(0, description="episode index of the split (numbered as eval run numbers them: "
+                               "compassnav.sim.episodes.split_episode) or an episode id")
     seed: int = Field(0, ge=0, description="episode sampling seed (compassnav decide's --seed)")
     node_name: str = Field("compassnav_sim_robot", description="the ROS node's name")
     camera_rate_hz: float = Field(5.0, gt=0.0, le=60.0, description="RGB-D frames per second")
