@@ -17,7 +17,8 @@ Prints, for a 25 m x 25 m floor at 5 cm (500 x 500 cells) with walls, door gaps 
   house's obstacle raster, and the free-cell geometry of the navigable grid).
 
 Run: ``.venv/bin/python benchmarks/bench_geodesic.py [--pairs 300] [--houses 3]``.
-FACTS.md anchors: fmm field ~30 ms, mean error 0.9%, pyastar2d 451 queries/s.
+Pre-project anchors (docs/architecture.md, "Measured"): fmm field ~30 ms, mean error 0.9%,
+pyastar2d 451 queries/s.
 """
 
 from __future__ import annotations
@@ -41,14 +42,14 @@ from compassnav.sim.geodesic_reference import (
 )
 from compassnav.sim.navgrid import NavigableGrid
 
-SIZE_M = 25.0  # FACTS.md benchmark: 25 m house
+SIZE_M = 25.0  # the pre-project anchors' 25 m house (docs/architecture.md, "Measured")
 CELL_M = 0.05  # 5 cm cells -> 500 x 500
 AGENT_RADIUS_M = 0.18  # habitat ObjectNav
 ROOM_M = 5.0  # rooms of a 5 x 5 grid
 DOOR_M = 1.0  # HouseConfig.door_width
 WALL_M = 0.12  # HouseConfig.wall_thickness
-GOAL_SET_SIZE = 1000  # FACTS.md: a realistic goal set has ~1,000 view points
-EPISODE_QUERIES = 2500  # FACTS.md: ~2,500 candidate queries per episode
+GOAL_SET_SIZE = 1000  # a realistic goal set has ~1,000 view points (docs/architecture.md, "Measured")
+EPISODE_QUERIES = 2500  # ~2,500 candidate queries per episode (same source)
 MIN_PAIR_M = 1.0  # relative error is ill-conditioned on very short pairs
 ARC_SEGMENTS = 4  # quarter-circle segments of the grown obstacles (reference polygon)
 EXACT_LOOKUPS = 20_000  # exact lookups timed (each is a few visibility walks, ~10 us)

@@ -21,7 +21,7 @@ was offered is collected, grouped by decision. The episode's candidates are anno
   exact Euclidean distance transform to them as heuristic
   (:class:`~compassnav.sim.geodesic_reference.NearestGoalAStar`; same lengths);
 * with pyastar2d per (candidate, view point), if installed (``pip install pyastar2d``): a
-  speed reference only, its diagonal costs 1 and it cuts corners (FACTS.md).
+  speed reference only, its diagonal costs 1 and it cuts corners (docs/architecture.md, "Measured").
 
 A* is slow, so it runs on ``--astar-decisions`` decisions per episode (all of their
 candidates); its per-episode time is the measured mean time per candidate times the

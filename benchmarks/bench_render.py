@@ -4,8 +4,8 @@ Renders the same navigable poses of one procedural house with both backends at
 320x240 and 640x480 in one process, prints frames per second (RGB + depth + instance
 per frame) and the gl/ray ratio, then renders a few thousand frames with each gl
 size and checks that resident memory stays flat (the issue's targets: gl >= 200 FPS at
-320x240 and >= 80 FPS at 640x480 on a 2-core machine; FACTS.md has the baseline
-figures of the alternatives).
+320x240 and >= 80 FPS at 640x480 on a 2-core machine; docs/architecture.md, "Measured",
+has the pre-project figures of the alternatives).
 
     python benchmarks/bench_render.py [--seed 8] [--poses 200] [--memory-frames 3000]
 """
@@ -31,7 +31,7 @@ SIZES = ((320, 240), (640, 480))
 BACKENDS = ("gl", "ray")
 TARGET_FPS = {("gl", 320, 240): 200.0, ("gl", 640, 480): 80.0}
 WARMUP_FRAMES = 5  # first frames pay for shader / numba compilation and page faults
-DEFAULT_SEED = 8  # 9 rooms, 36 objects, ~7k triangles: like the FACTS.md house
+DEFAULT_SEED = 8  # 9 rooms, 36 objects, ~7k triangles: like the pre-project house (docs/architecture.md)
 MEMORY_GROWTH_LIMIT_MB = 20.0  # "flat": well under one frame's worth per 100 frames
 PAGE_MB = os.sysconf("SC_PAGE_SIZE") / 2**20
 

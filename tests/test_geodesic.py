@@ -26,7 +26,7 @@ from compassnav.sim.procedural.house import GOAL_CATEGORIES, generate_house
 
 CELL = 0.05
 RADIUS = 0.18
-MEAN_REL_ERROR_TARGET = 0.015  # issue 2 / FACTS.md: fmm order 2 at 5 cm measures ~0.9%
+MEAN_REL_ERROR_TARGET = 0.015  # issue 2; fmm order 2 at 5 cm: benchmarks/README.md, "Geodesic distance"
 EXACT_TOLERANCE_M = 1e-6
 """Lookups are exact on the free-cell geometry: what is left is floating point (~1e-15 m)."""
 FMM_BIAS_FLOOR = 1e-3

@@ -1,5 +1,5 @@
 """The serve layer's import boundaries: only serve/ros/ imports rclpy, and serve/ imports
-nothing of eval/, data/ or train/ (DESIGN.md: serve -> policy -> decision -> sim)."""
+nothing of eval/, data/ or train/ (docs/architecture.md, "Layers": serve -> policy)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""The Compass-Data sample contract (DESIGN.md, "Data contract") and its parquet form.
+"""The Compass-Data sample contract (docs/architecture.md, "Data contract") and its parquet form.
 
 One RFT sample is one decision point: the overlaid observation, every candidate action
 with its geodesic distance to the goal, the optimal id and the certainty g_t, the prompt,

@@ -1,6 +1,6 @@
 """Every configuration of the decision layer, with the paper's and VLMNav's values.
 
-One place for the decision space's settings (DESIGN.md): the Action Proposal Module
+One place for the decision space's settings (docs/architecture.md, "Layers"): the Action Proposal Module
 (paper App. C.1, following VLMNav), the explored map, and the oracle-greedy choice rule
 (App. C.2). Each field says what it is and where its default comes from; results of
 tuning live in ``benchmarks/README.md``. What belongs to the simulated agent (radius,

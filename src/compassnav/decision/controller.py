@@ -41,7 +41,8 @@ def translate(action: PolarAction, agent: AgentConfig | None = None) -> list[Pri
 
 
 def num_primitive_steps(action: PolarAction, agent: AgentConfig | None = None) -> int:
-    """The action's cost in primitive steps, ceil(|theta|/turn) + ceil(r/step) (DESIGN.md)."""
+    """The action's cost in primitive steps, ceil(|theta|/turn) + ceil(r/step)
+    (docs/architecture.md, "Primitive actions and their cost")."""
     return len(translate(action, agent))
 
 

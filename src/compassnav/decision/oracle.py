@@ -4,8 +4,9 @@ Compass-Data labels *every* candidate, not only the best one (paper §3.1, App. 
 each landing point (computed from the current pose, as the paper does) gets its
 shortest-path distance to the nearest goal view point. The paper runs an A* planner per
 candidate; here one multi-source distance field per goal set answers all candidates of
-the whole episode with vectorised lookups (FACTS.md: ~33 ms per episode against 7-23 s
-of per-candidate A*, and closer to the exact geodesic). Unreachable points -> ``None``.
+the whole episode with vectorised lookups (benchmarks/README.md, "Oracle annotation":
+bench_oracle.py measures 33 ms per episode against ~18 s of per-candidate A*, and exact where
+8-connected A* is ~4.8% long). Unreachable points -> ``None``.
 
 The turn-around action (id 0) does not move the agent, so its landing point is the
 current position and its distance is the agent's own distance to the goal.
@@ -136,7 +137,7 @@ class EpisodeOracle:
 
     def goal_distance(self, pose: Pose) -> float:
         """min(geodesic, Euclidean) metres from ``pose`` to the nearest goal point: the
-        authors' success distance (FACTS.md); the Euclidean term matters only where the
+        authors' success distance (docs/architecture.md, "From the authors' code"); the Euclidean term matters only where the
         straight line is shorter than the grid path, right next to a goal."""
         p = np.array([[pose.x, pose.y]])
         geo = float(self.distance(p)[0])

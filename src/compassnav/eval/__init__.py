@@ -1,4 +1,4 @@
-"""Navigation evaluation (DESIGN.md, layer ``eval/``): episodes run on the shared runner
+"""Navigation evaluation (docs/architecture.md, "Layers": ``eval/``): episodes run on the shared runner
 with a policy and a Stop Agent, SR / SPL and the evaluation measures, offline decision
 evaluation over Compass-Data, results tables, trajectory maps, videos and the HTML report.
 

@@ -1,12 +1,12 @@
-"""The authors' episode rules around the policy (FACTS.md, "The authors' navigation loop").
+"""The authors' episode rules around the policy (docs/architecture.md, "From the authors' code").
 
 * the Stop Agent protocol: ``two_call`` (their code: a first "stop" replaces the arrows
   with the default arrows for that step, a second consecutive "stop" ends the episode) or
   ``single_call`` (the first "stop" ends it); ``auto`` (default) is ``two_call`` for a model
   Stop Agent and ``single_call`` for the oracle stop: the second call guards against a
   model's false positives, while the ground truth needs no confirmation and the detour the
-  default arrows force on it only lowers SPL (measured: oracle + oracle stop on 8 val
-  episodes, SPL 0.43 with two calls, 0.63 with one, SR 100% both);
+  default arrows force on it only lowers SPL (benchmarks/README.md, "Evaluation":
+  the oracle stop under both protocols);
 * the default arrows: four arrows of 1.5 m at +-0.7 x HFOV/2 and +-11.5 deg (VLMNav's
   fallback), numbered left to right, with the turn-around as action 0;
 * the turn-around cooldown: action 0 is offered only when 3 or more decisions have passed

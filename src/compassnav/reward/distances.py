@@ -36,7 +36,7 @@ MAX_WRAPPER_DEPTH = 4
 trainer may wrap that once more. Deeper nesting is a dataset bug, not a shape to search."""
 
 TURN_AROUND_ID = 0
-"""Candidate id of the turn-around action (DESIGN.md data contract)."""
+"""Candidate id of the turn-around action (docs/architecture.md, "Data contract")."""
 
 
 class DistanceFormatError(ValueError):

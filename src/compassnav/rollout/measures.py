@@ -5,7 +5,8 @@ the reliability tests and evaluation all read these. As in habitat-lab
 (``habitat/tasks/nav/nav.py``), a measure may depend on others (``requires``), which are
 updated before it; :class:`Measures` checks the order once, when it is built.
 
-Definitions (habitat-lab's, with the paper's success radius; FACTS.md):
+Definitions (habitat-lab's, with the paper's success radius; docs/architecture.md, "From
+habitat-lab" and "From the authors' code"):
 
 * ``distance_to_goal``: min(geodesic, Euclidean) metres from the agent to the nearest goal
   view point (the authors' scoring), recomputed only when the agent moved;

@@ -2,8 +2,8 @@
 
 Every consumer of the paper's decision loop runs this loop: GenData (the oracle-greedy
 chooser plus its recorder and backtracking), teacher distillation (a teacher chooser),
-``compassnav decide`` and evaluation. One iteration is one decision (FACTS.md, "The
-authors' navigation loop"):
+``compassnav decide`` and evaluation. One iteration is one decision (docs/architecture.md,
+"From the authors' code"):
 
 1. **perceive**: update the explored map with the frame, propose candidates (APM) and
    annotate each with its geodesic distance (oracle);

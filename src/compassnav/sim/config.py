@@ -13,8 +13,8 @@ from compassnav.config import StrictModel
 from compassnav.sim.types import Camera, CameraIntrinsics
 
 VIEW_PROFILES: dict[str, dict[str, dict[str, object]]] = {
-    # The authors' decision view (their Navigation/ config, FACTS.md "The authors'
-    # navigation loop"): the model was trained and evaluated on this camera.
+    # The authors' decision view (their Navigation/ config; docs/architecture.md, "The
+    # decision view"): the model was trained and evaluated on this camera.
     "compassnav": {
         "camera": {"width": 1920, "height": 1080, "hfov_deg": 131.0, "height_m": 1.5, "pitch_rad": -0.45},
         "agent": {"radius": 0.17, "allow_sliding": True},
@@ -30,7 +30,7 @@ turn 30 deg (the field defaults). A profile fills only the fields a config leave
 ``camera.width`` / ``camera.height`` come from the profile divided by ``camera.res_factor``."""
 
 DEFAULT_PROFILE = "compassnav"
-"""The decision view by default (DESIGN.md): the authors'."""
+"""The decision view by default: the authors' (docs/architecture.md, "The decision view")."""
 
 ViewProfile = Literal["compassnav", "habitat-objectnav"]
 

@@ -1,6 +1,7 @@
 """Conversions between compassnav's frame and habitat's, for episode files.
 
-compassnav (DESIGN.md): ground plane (x, y), z up, yaw counter-clockwise from +x.
+compassnav (docs/architecture.md, "Frames, units, angles"): ground plane (x, y), z up, yaw
+counter-clockwise from +x.
 habitat-sim: y up, the agent looks along its local -z; a position is ``[x, height, z]`` and
 a rotation is a quaternion ``[qx, qy, qz, qw]`` (habitat's episode files store quaternion
 coefficients in this order, ``quaternion.as_float_array`` reversed to x, y, z, w).

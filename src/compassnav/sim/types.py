@@ -1,6 +1,6 @@
 """Value types every simulator backend speaks.
 
-Frame convention (see DESIGN.md): ground plane (x, y) in metres, z up, yaw in radians
+Frame convention (docs/architecture.md, "Frames, units, angles"): ground plane (x, y) in metres, z up, yaw in radians
 counter-clockwise from +x. Grids are indexed ``[row, col]`` with row along +y and col
 along +x; cell ``(i, j)`` has its centre at ``origin + ((j + 0.5) * cell, (i + 0.5) * cell)``.
 """

@@ -1,7 +1,7 @@
 """``gl`` renderer: moderngl on a headless EGL context (Mesa llvmpipe on CPU machines).
 
-Why this design (measured in FACTS.md, 2 CPU cores): one rasterisation pass into a
-framebuffer with three colour attachments (RGBA8 colour, R32F z-depth, R32I instance id)
+Why this design (benchmarks/README.md, "Rendering": bench_render.py on 2 CPU cores): one
+rasterisation pass into a framebuffer with three colour attachments (RGBA8 colour, R32F z-depth, R32I instance id)
 gives RGB + depth + segmentation at once, ~3x faster than the ray-casting fallback. The
 faces are drawn in their occluders-first order as runs of one material, each run with a
 program whose pattern is folded in at compile time (:func:`shading.material_fragment_shader`):

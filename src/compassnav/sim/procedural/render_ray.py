@@ -2,8 +2,8 @@
 
 Why it exists: it needs no system libraries, so it is the fallback where EGL/Mesa is
 missing, and an independent implementation of the same camera that tests compare
-the ``gl`` backend against (FACTS.md: 100% instance agreement, 0 mm median depth
-difference). It is 3-6x slower than ``gl`` (benchmarks/bench_render.py); embree holds
+the ``gl`` backend against (``tests/test_render.py``). It is 3-6x slower than ``gl``
+(benchmarks/README.md, "Rendering": bench_render.py, which also gives the agreement); embree holds
 the GIL, so scale it with processes, not threads. Importing this module makes numba's
 workqueue threading layer the process default unless NUMBA_THREADING_LAYER is set.
 
@@ -26,7 +26,7 @@ from compassnav.sim.mesh import Material, SceneMesh
 from compassnav.sim.procedural import shading as sh
 from compassnav.sim.types import Camera, CameraIntrinsics, Pose
 
-# OpenMP costs 2-5 ms per parallel call on 2 cores; workqueue halved frame times (FACTS.md)
+# numba's workqueue layer, not OpenMP: docs/architecture.md, "Measured" (threading layers)
 _USER_THREADING = "NUMBA_THREADING_LAYER" in os.environ
 os.environ.setdefault("NUMBA_THREADING_LAYER", "workqueue")
 import numba  # noqa: E402  (must follow the threading-layer default)
