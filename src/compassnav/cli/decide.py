@@ -26,7 +26,7 @@ def decide(
     split: str = typer.Option("val", help="scene split: train, val or test"),
     episode: str = typer.Option("0", help="episode index of the split, numbered as eval run numbers them "
                                 "(u: episode u % k of scene u // k, k its default episodes_per_scene), or an episode id "
-                                "(SCENE:TASK:SEED:INDEX, as eval run's episodes.jsonl names it)"),
+                                "(SCENE:TASK:SEED:INDEX, as eval run's episodes.jsonl names it; it carries its own task and seed)"),
     steps: int = typer.Option(20, min=1, help="decisions to run (stops earlier on success or at 500 primitive steps)"),
     out: Path = typer.Option("out/decide", help="folder for the per-step overlay images"),  # noqa: B008
     json_out: bool = typer.Option(False, "--json", help="print one JSON object per step"),

@@ -9,6 +9,10 @@ so a start 0.7 m from a view point through a wall would score success and SPL 1 
 per goal set. Instance-Image-Goal (Krantz et al., habitat's InstanceImageNav) fixes one
 instance and adds the pose its goal image is rendered from: a view point facing the object.
 
+Addressing is one for every command (:func:`split_episode`; docs/architecture.md, "Episode
+addressing"): episode ``u`` of a split is episode ``u % k`` of scene ``u // k``, and an episode
+id ``SCENE:TASK:SEED:J`` (:class:`EpisodeRef`) names one episode on its own.
+
 Saving and loading in habitat's ObjectNav json.gz layout is :mod:`compassnav.sim.episode_files`.
 """
 
