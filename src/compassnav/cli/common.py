@@ -15,7 +15,9 @@ import typer
 from compassnav.config import ConfigError, load_config
 
 ConfigOption = typer.Option(None, "--config", help="YAML config file")
-OverrideOption = typer.Option([], "--set", "-s", help="dotted override, e.g. camera.width=320 (repeatable)")
+OverrideOption = typer.Option([], "--set", "-s", help="dotted override of this command's config (repeatable): keys "
+                              "start at its root, e.g. camera.width=320 for sim, decide and sim-robot, "
+                              "sim.camera.width=320 for data and eval")
 
 
 def fail(message: str, code: int = 2) -> NoReturn:
