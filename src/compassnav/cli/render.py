@@ -40,7 +40,7 @@ def parse_pose(text: str) -> tuple[float, float, float]:
 @user_errors
 def render(
     split: str = typer.Option("val", help="scene split: train, val or test"),
-    episode: int = typer.Option(0, min=0, help="episode index (as `compassnav decide --episode`)"),
+    episode: str = typer.Option("0", help="episode index of the split or episode id, as `compassnav decide --episode`"),
     task: str = typer.Option("objectnav", help="objectnav or iin (iin: session.json carries the goal image)"),
     seed: int = typer.Option(0, min=0, help="episode sampling seed"),
     pose: str | None = typer.Option(None, help="X,Y,YAW in the episode's house instead of its start"),
@@ -50,7 +50,7 @@ def render(
 ) -> None:
     """Render one frame as a robot would send it to `compassnav serve`."""
     from compassnav.serve.images import encode_depth, encode_rgb
-    from compassnav.sim.episodes import scene_episode
+    from compassnav.sim.episodes import resolve_episode
     from compassnav.sim.factory import make_simulator
     from compassnav.sim.types import Pose
 
@@ -60,15 +60,15 @@ def render(
     sim_config = load_sim_config(config, override)
     sim = make_simulator(sim_config)
     try:
-        ep = scene_episode(sim, split, episode, task, seed, sim_config.episodes)
+        ep = resolve_episode(sim, split, episode, task, seed, sim_config.episodes)
         sim.reset_to(ep.scene_id, ep.start)
         where = Pose(*at) if at is not None else ep.start
         obs = sim.render_at(where)
-        session = {"task": task, "goal": ep.goal_category, "camera": {
+        session = {"task": ep.task, "goal": ep.goal_category, "camera": {
             "width": sim.camera.width, "height": sim.camera.image_height,
             "hfov_deg": math.degrees(sim.camera.intrinsics.hfov), "height_m": sim.camera.height,
             "pitch": sim.camera.pitch}}
-        if task == "iin" and ep.goal_image_pose is not None:
+        if ep.task == "iin" and ep.goal_image_pose is not None:
             from compassnav.decision.goal_view import goal_photo
 
             photo = goal_photo(sim.render_at(ep.goal_image_pose), sim.camera, sim_config.episodes.goal_image_hfov_deg)
