@@ -1,4 +1,4 @@
-"""Navigation policies and the Stop Agent (DESIGN.md, layer ``policy/``).
+"""Navigation policies and the Stop Agent (docs/architecture.md, layer ``policy/``).
 
 A :class:`~compassnav.policy.base.Policy` answers one decision (annotated image, prompt,
 offered candidates -> response text and chosen id); baselines (:mod:`.baselines`), any

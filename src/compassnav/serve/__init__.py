@@ -1,4 +1,4 @@
-"""Deployment (DESIGN.md, layer ``serve/``): the navigation server (a robot's frame and
+"""Deployment (docs/architecture.md, layer ``serve/``): the navigation server (a robot's frame and
 pose in, the paper's decision and Algorithm 1's primitives out), and the robot side: the
 relay, the ROS 2 bridge and a simulated ROS 2 robot.
 
