@@ -165,3 +165,20 @@ def test_resume_and_report_refuse_an_edited_or_damaged_line(tmp_path: Path) -> N
     (out / "episodes.jsonl").write_text('{"index": 0, "spl"\n')  # damaged, with its newline: not a torn tail
     res = CliRunner().invoke(app, ["eval", "run", "--episodes", "3", "--out", str(out), "--resume", "--no-progress", *sets])
     assert res.exit_code == 2 and "episodes.jsonl:1: not a JSON line" in res.output, res.output
+
+
+def test_more_episodes_than_the_split_holds_is_refused_before_anything_is_written(tmp_path: Path) -> None:
+    """``--episodes 10**12`` grew memory by ~180 MB/s with no output."""
+    import resource
+
+    from typer.testing import CliRunner
+
+    from compassnav.cli.main import app
+
+    before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    res = CliRunner().invoke(app, ["eval", "run", "--episodes", str(10**12), "--out", str(tmp_path / "run"),
+                                   "--no-progress"])
+    assert res.exit_code == 2, res.output
+    assert "--episodes 1000000000000: split 'val' has" in res.output and "Traceback" not in res.output
+    assert not (tmp_path / "run").exists()
+    assert resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - before < 200_000  # KiB: no index list was built

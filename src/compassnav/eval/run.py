@@ -40,6 +40,29 @@ def _evaluator(cfg_json: str, out: str) -> EpisodeEvaluator:
     return EpisodeEvaluator(EvalConfig.model_validate_json(cfg_json), Path(out))
 
 
+def check_episode_count(cfg: EvalConfig, episodes: int) -> None:
+    """Refuse more episodes than the split (or the episodes file) holds, before anything is
+    written: ``--episodes 10**12`` grew memory by ~180 MB/s building its index list."""
+    if cfg.episodes_file:
+        from compassnav.sim.episode_files import load_episodes  # noqa: PLC0415
+
+        available, where = len(load_episodes(cfg.episodes_file)), f"{cfg.episodes_file} holds"
+    else:
+        from compassnav.sim.factory import make_simulator  # noqa: PLC0415
+
+        sim = make_simulator(cfg.sim)  # loads no scene: only its catalogue is read
+        try:
+            scenes = len(sim.scenes(cfg.split))
+        finally:
+            sim.close()
+        available = max(0, scenes - cfg.scene_offset) * cfg.episodes_per_scene
+        where = (f"split {cfg.split!r} has {scenes} scenes; from scene {cfg.scene_offset} at "
+                 f"{cfg.episodes_per_scene} per scene that is")
+    if episodes > available:
+        raise ValueError(f"--episodes {episodes}: {where} {available} episodes; lower --episodes"
+                         + ("" if cfg.episodes_file else " or raise episodes_per_scene"))
+
+
 def run_eval(cfg: EvalConfig, episodes: int, out: str | Path, *, workers: int = 1, ray_address: str | None = None,
              resume: bool = False, progress: bool = True) -> dict[str, Any]:
     """Evaluate ``episodes`` episodes into ``out``; returns the aggregated results."""
@@ -49,6 +72,7 @@ def run_eval(cfg: EvalConfig, episodes: int, out: str | Path, *, workers: int = 
         raise ValueError(f"workers must be >= 1, got {workers}")
     if ray_address:
         check_ray_address(ray_address)  # seconds, before the run directory is touched
+    check_episode_count(cfg, episodes)
     out = Path(out)
     config = {**cfg.model_dump(mode="json"), "episodes": int(episodes)}
     store = EpisodeStore(out, config, resume)
