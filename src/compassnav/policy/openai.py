@@ -28,6 +28,7 @@ from pydantic import Field
 from compassnav.endpoint import (
     ChatClient,
     EndpointConfig,
+    EndpointRefused,
     Masking,
     NoReply,
     ResponseCache,
@@ -51,7 +52,21 @@ class OpenAIConfig(EndpointConfig):
 
 
 class EndpointUnavailable(ConnectionError):
-    """The endpoint answered none of the last ``max_failures_in_a_row`` requests."""
+    """The endpoint answered none of the last ``max_failures_in_a_row`` requests, or refused
+    one outright (``refused``: HTTP 401 / 404 / 400, a wrong key, URL or model name, which no
+    retry mends). ``role`` says whose endpoint it is (the navigation policy or the Stop
+    Agent: one model may serve both). Both are attributes, kept when the exception travels
+    from a worker process (BaseException pickles its ``__dict__``)."""
+
+    role = "policy"
+    refused = False
+
+    def describe(self) -> str:
+        """What a user is told (no endpoint address: a server's client must not learn it)."""
+        who = "the policy's" if self.role == "policy" else "the Stop Agent's"
+        if self.refused:
+            return f"{who} model endpoint refused the request (check its URL, model name and key)"
+        return f"{who} model endpoint gives no answer; retry later"
 
 
 def jpeg_bytes(rgb: np.ndarray, quality: int) -> bytes:
@@ -87,6 +102,11 @@ class OpenAIGenerator:
             text = self.client.post(body, self.client.deadline())
         except NoReply:
             text = None
+        except EndpointRefused as exc:  # 4xx: a wrong key, URL or model name; no retry mends it
+            refused = EndpointUnavailable(f"{self.client.endpoint} refused the request: {exc}; check the URL, "
+                                          "the model name and the key")
+            refused.refused = True
+            raise refused from None
         if text is None:
             self.failures_in_a_row += 1
             if self.failures_in_a_row >= self.cfg.max_failures_in_a_row:

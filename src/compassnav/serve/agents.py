@@ -62,6 +62,11 @@ class SharedGenerator:
         self.inner.close()
 
 
+def _as_role(exc: EndpointUnavailable, role: str) -> EndpointUnavailable:
+    exc.role = role
+    return exc
+
+
 class TimedPolicy:
     def __init__(self, inner: Policy, metrics: ServerMetrics) -> None:
         self.inner, self.metrics, self.name = inner, metrics, inner.name
@@ -71,7 +76,10 @@ class TimedPolicy:
 
     def act(self, inp: PolicyInput) -> PolicyOutput:
         with self.metrics.model_call("policy"):
-            return self.inner.act(inp)
+            try:
+                return self.inner.act(inp)
+            except EndpointUnavailable as exc:
+                raise _as_role(exc, "policy") from None
 
     def close(self) -> None:
         self.inner.close()
@@ -83,7 +91,10 @@ class TimedStop:
 
     def ask(self, inp: StopInput) -> StopAnswer:
         with self.metrics.model_call("stop"):
-            return self.inner.ask(inp)
+            try:
+                return self.inner.ask(inp)
+            except EndpointUnavailable as exc:  # one model may serve both: say whose call failed
+                raise _as_role(exc, "stop") from None
 
     def close(self) -> None:
         self.inner.close()

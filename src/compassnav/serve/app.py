@@ -314,9 +314,9 @@ def create_app(cfg: ServeConfig, token: str | None = None, cache_dir: Path | Non
             raise ApiError(422, "bad_image", str(exc)) from None
         except SessionBusy as exc:
             raise ApiError(409, "session_busy", str(exc)) from None
-        except EndpointUnavailable:  # upstream, not this server: a 502 the robot can retry, not a 500
-            log.warning("step of session %s: the model endpoint gives no answer", session_id)
-            raise ApiError(502, "model_unavailable", "the policy's model endpoint gives no answer; retry later",
+        except EndpointUnavailable as exc:  # upstream, not this server: a 502, not a 500
+            log.warning("step of session %s: %s", session_id, exc.describe())
+            raise ApiError(502, "model_refused" if exc.refused else "model_unavailable", exc.describe(),
                            {"Retry-After": str(limits.retry_after_s)}) from None
         return _reply(result, meta.return_image)
 
