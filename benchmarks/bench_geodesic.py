@@ -7,7 +7,7 @@ Prints, for a 25 m x 25 m floor at 5 cm (500 x 500 cells) with walls, door gaps 
 * vectorised lookups per second: exact (``DistanceField.lookup``) and the fmm field alone
   (``fmm_lookup``, what lookups were before),
 * relative error (mean, signed mean = bias, max) of both against the exact visibility-graph
-  shortest path (:mod:`compassnav.sim.geodesic_reference`) on random start/goal pairs, in the
+  shortest path (``tests/geodesic_reference.py``) on random start/goal pairs, in the
   free-cell geometry the grid describes (the domain lookups are exact on) and in the
   continuous C-space the grid was rasterised from (adds the grid's own discretisation),
 * per-query A*, 8-connected with sqrt(2) diagonals and no corner cutting (numba), queries per
@@ -24,22 +24,25 @@ from __future__ import annotations
 
 import argparse
 import os
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import shapely
 from shapely.geometry import box
 
-from compassnav.sim import geodesic
-from compassnav.sim.geodesic import DistanceField
-from compassnav.sim.geodesic_reference import (
+from compassnav.sim.geodesic import DistanceField, clear_geometry_cache, grid_geometry
+from compassnav.sim.navgrid import NavigableGrid
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))  # the exact reference lives with its tests
+from geodesic_reference import (  # noqa: E402
     VisibilityGraph,
     astar_8connected,
     free_region_from_grid,
     free_region_from_obstacle_grid,
     free_region_from_obstacles,
 )
-from compassnav.sim.navgrid import NavigableGrid
 
 SIZE_M = 25.0  # FACTS.md benchmark: 25 m house
 CELL_M = 0.05  # 5 cm cells -> 500 x 500
@@ -137,9 +140,9 @@ def bench_synthetic(n_pairs: int, rng) -> None:
     cells = VisibilityGraph(free_region_from_grid(grid))
     tiny = NavigableGrid(free=np.ones((8, 8), dtype=bool), origin=(0.0, 0.0), cell_size=CELL_M)
     DistanceField(tiny, tiny.free_points()[:1]).lookup(tiny.free_points())  # numba compile
-    geodesic._GEOMETRY.clear()
+    clear_geometry_cache()
     t_geo = time.perf_counter()
-    geodesic.grid_geometry(grid)
+    grid_geometry(grid)
     t_geo = time.perf_counter() - t_geo
     print(
         f"grid {grid.shape[0]}x{grid.shape[1]} @ {CELL_M * 100:.0f} cm, free {grid.free.mean():.0%}; "

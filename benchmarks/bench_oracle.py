@@ -10,7 +10,7 @@ was offered is collected, grouped by decision. The episode's candidates are anno
 * with the fast-marching field alone, as the oracle read it before exact lookups
   (``DistanceField.fmm_lookup``; its time is the fmm march + bilinear reads): the "before";
 * with per-candidate A*, 8-connected, diagonal sqrt(2), no corner cutting
-  (:func:`compassnav.sim.geodesic_reference.astar_8connected`, numba): the planner the paper
+  (:func:`astar_8connected` of ``tests/geodesic_reference.py``, numba): the planner the paper
   runs per candidate. A candidate's label is the distance to the *nearest goal view point*,
   which a single-goal planner answers with one search per (candidate, view point) pair,
   keeping the minimum; the baseline gets the one pruning that keeps the minimum exact: view
@@ -19,7 +19,7 @@ was offered is collected, grouped by decision. The episode's candidates are anno
   searches every view point;
 * with a stronger A* that needs one search per candidate: all goal cells as targets, the
   exact Euclidean distance transform to them as heuristic
-  (:class:`~compassnav.sim.geodesic_reference.NearestGoalAStar`; same lengths);
+  (:class:`NearestGoalAStar` of the reference; same lengths);
 * with pyastar2d per (candidate, view point), if installed (``pip install pyastar2d``): a
   speed reference only, its diagonal costs 1 and it cuts corners (FACTS.md).
 
@@ -28,7 +28,7 @@ candidates); its per-episode time is the measured mean time per candidate times 
 episode's candidate count.
 
 Everything is scored against the exact shortest path through the grid's free cells (the
-visibility graph of :mod:`compassnav.sim.geodesic_reference`, one-cell corridors and pinch
+visibility graph of ``tests/geodesic_reference.py``, one-cell corridors and pinch
 points included): mean relative error, signed mean (the bias), max relative error, max
 absolute error (all candidates, also those within ``MIN_REF_DISTANCE_M`` of a view point),
 and top-1 agreement (same argmin over each decision's candidates). Fields are scored on
@@ -41,25 +41,29 @@ from __future__ import annotations
 
 import argparse
 import os
+import sys
 import time
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
 from compassnav.decision.oracle import EpisodeOracle
 from compassnav.rollout import oracle_greedy
-from compassnav.sim import geodesic
 from compassnav.sim.config import SimConfig
 from compassnav.sim.episodes import sample_objectnav_episodes
-from compassnav.sim.geodesic_reference import (
+from compassnav.sim.geodesic import clear_geometry_cache, march
+from compassnav.sim.navgrid import NavigableGrid
+from compassnav.sim.procedural.scenes import scene_id
+from compassnav.sim.procedural.simulator import ProceduralSimulator
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))  # the exact reference lives with its tests
+from geodesic_reference import (  # noqa: E402
     NearestGoalAStar,
     VisibilityGraph,
     astar_8connected,
     free_region_from_grid,
 )
-from compassnav.sim.navgrid import NavigableGrid
-from compassnav.sim.procedural.scenes import scene_id
-from compassnav.sim.procedural.simulator import ProceduralSimulator
 
 MIN_REF_DISTANCE_M = 0.5
 """Relative errors are taken only where the exact distance exceeds this: a few centimetres
@@ -216,7 +220,7 @@ def main() -> None:
         goals = ep.goal_view_points
 
         def cold(goals=goals, grid=grid, pts=pts):
-            geodesic._GEOMETRY.clear()  # as for a scene's first goal set
+            clear_geometry_cache()  # as for a scene's first goal set
             return EpisodeOracle(grid, goals).distance(pts)
 
         t, d_exact = best_of(cold)
@@ -224,7 +228,7 @@ def main() -> None:
         t, _ = best_of(lambda goals=goals, grid=grid, pts=pts: EpisodeOracle(grid, goals).distance(pts))
         t_warm += t
         f = EpisodeOracle(grid, goals).field
-        t, d_fmm = best_of(lambda f=f, pts=pts: (f._march(), f.fmm_lookup(pts))[1])
+        t, d_fmm = best_of(lambda f=f, pts=pts: (march(f.grid, f.goal_points), f.fmm_lookup(pts))[1])
         t_fmm += t
         n_cands += len(pts)
         n_goals += len(goals)

@@ -114,8 +114,8 @@ def test_labels_match_the_exact_reference_on_a_real_house():
     """Candidates fanned out from random poses in a generated house, labelled for a real goal
     set: every label equals the exact shortest path through the free cells, so the optimal
     candidate is the exact one in every decision (fmm labels ran long and flipped ~1%)."""
-    from compassnav.sim.geodesic_reference import VisibilityGraph, free_region_from_grid
     from compassnav.sim.procedural.house import generate_house
+    from geodesic_reference import VisibilityGraph, free_region_from_grid
 
     house = generate_house(4, build_mesh=False)
     grid = house.navgrid

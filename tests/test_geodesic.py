@@ -12,17 +12,22 @@ from shapely.geometry import box
 from compassnav.sim.geodesic import (
     DistanceField,
     DistanceFieldCache,
+    GeometryCache,
+    clear_geometry_cache,
     geodesic_distance,
+    geometry_cache,
     grid_fingerprint,
+    grid_geometry,
+    march,
 )
-from compassnav.sim.geodesic_reference import (
+from compassnav.sim.navgrid import NavigableGrid
+from compassnav.sim.procedural.house import GOAL_CATEGORIES, generate_house
+from geodesic_reference import (
     VisibilityGraph,
     exact_geodesic,
     free_region_from_grid,
     free_region_from_obstacles,
 )
-from compassnav.sim.navgrid import NavigableGrid
-from compassnav.sim.procedural.house import GOAL_CATEGORIES, generate_house
 
 CELL = 0.05
 RADIUS = 0.18
@@ -174,6 +179,40 @@ def test_cache_reuses_fields_and_is_bounded(world):
     )
     with pytest.raises(ValueError):
         DistanceFieldCache(maxsize=0)
+
+
+def test_geometry_cache_is_public_keyed_by_content_and_clearable(world):
+    """The corner graph every field of a grid shares is reached through the public cache API
+    (benchmarks clear it to time a scene's first field cold), never a module global."""
+    _, grid, _ = world
+    pts = grid.free_points()
+    clear_geometry_cache()
+    shared = geometry_cache()
+    assert len(shared) == 0
+    geo = grid_geometry(grid)
+    copy = NavigableGrid(free=grid.free.copy(), origin=grid.origin, cell_size=grid.cell_size)
+    assert grid_geometry(copy) is geo  # same content, same geometry
+    assert DistanceField(grid, pts[:2]).geometry is geo
+    assert len(shared) == 1 and shared.hits >= 2
+    clear_geometry_cache()
+    rebuilt = grid_geometry(grid)
+    assert rebuilt is not geo
+    np.testing.assert_array_equal(rebuilt.corner_vis, geo.corner_vis)
+    np.testing.assert_array_equal(rebuilt.corner_cells, geo.corner_cells)
+    small = GeometryCache(maxsize=1)
+    other = NavigableGrid(free=np.ones((6, 6), dtype=bool), origin=(0.0, 0.0), cell_size=CELL)
+    first = small.get(grid)
+    small.get(other)  # evicts the first grid's geometry
+    assert len(small) == 1 and small.get(grid) is not first
+    assert (small.hits, small.misses) == (0, 3)
+    with pytest.raises(ValueError):
+        GeometryCache(maxsize=0)
+
+
+def test_march_is_the_fields_guide(world):
+    _, grid, _ = world
+    goals = grid.free_points()[:3]
+    np.testing.assert_array_equal(march(grid, goals), DistanceField(grid, goals).values)
 
 
 def test_reference_on_known_geometry():

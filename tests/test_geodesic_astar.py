@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from compassnav.sim.geodesic_reference import NearestGoalAStar, astar_8connected
 from compassnav.sim.navgrid import NavigableGrid
+from geodesic_reference import NearestGoalAStar, astar_8connected
 
 CELL = 0.05
 

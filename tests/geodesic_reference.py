@@ -1,6 +1,8 @@
-"""Exact Euclidean shortest paths among polygonal obstacles: the yardstick for geodesic.py.
+"""Exact Euclidean shortest paths among polygonal obstacles: the yardstick for sim/geodesic/.
 
-Not used at run time. Tests and ``benchmarks/bench_geodesic.py`` / ``bench_oracle.py``
+Not used at run time, so it lives with its users, not in the package (and shapely is a dev
+dependency only): tests import it as ``geodesic_reference`` (pytest puts tests/ on the path),
+``benchmarks/bench_geodesic.py`` / ``bench_oracle.py`` put tests/ on ``sys.path`` first. Both
 measure the distance fields of :mod:`compassnav.sim.geodesic` against it. The module also
 holds the per-query grid A* baseline those benchmarks time (8-connected, correct diagonal
 costs, no corner cutting), which is *not* exact.
@@ -331,7 +333,7 @@ def _astar(free, sr, sc, goal_mask, gr, gc, hgrid, steps):
 def astar_8connected(grid: NavigableGrid, start: np.ndarray, goal: np.ndarray) -> float:
     """Metres of the 8-connected grid path (diagonal sqrt(2), no corner cutting) from the cell of
     ``start`` to the cell of ``goal``: the per-query planner the paper runs per candidate. Its
-    step directions make it ~5% long (FACTS.md); it is a speed and error baseline."""
+    step directions make it ~5% long (``benchmarks/bench_oracle.py``); it is a speed and error baseline."""
     (sr, sc), (gr, gc) = grid.world_to_cell(np.stack([np.ravel(start), np.ravel(goal)]))
     h, w = grid.shape
     if not (0 <= sr < h and 0 <= sc < w and 0 <= gr < h and 0 <= gc < w) or not grid.free[gr, gc]:
