@@ -3,13 +3,17 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
+import pytest
 
 from compassnav.config import load_config
 from compassnav.data.config import GenDataConfig
 from compassnav.data.parallel import UnitRunner
-from compassnav.decision.goal_view import goal_photo
+from compassnav.decision.goal_view import episode_goal_photo, goal_photo
+from compassnav.sim import SimConfig, make_simulator
+from compassnav.sim.episodes import scene_episode
 from compassnav.sim.types import Camera, CameraIntrinsics, Observation, Pose
 
 
@@ -37,3 +41,23 @@ def test_iin_samples_at_the_authors_view() -> None:
         r.close()
     assert sum(res.stats.samples for res in results) > 0
     assert sum(res.stats.filtered.get("goal_image_coverage", 0) for res in results) < len(results)
+
+
+def test_an_episodes_goal_photo_is_made_in_one_place() -> None:
+    """GenData, evaluation, ``decide`` and the server's oracle episodes all call
+    ``episode_goal_photo``: the crop of the frame rendered at the episode's goal image pose."""
+    cfg = SimConfig.model_validate({"camera": {"res_factor": 16}})
+    sim = make_simulator(cfg)
+    try:
+        ep = scene_episode(sim, "val", 0, "iin", 0, cfg.episodes)
+        photo = episode_goal_photo(sim, ep, cfg.episodes)
+        want = goal_photo(sim.render_at(ep.goal_image_pose), sim.camera, cfg.episodes.goal_image_hfov_deg)
+        np.testing.assert_array_equal(photo.rgb, want.rgb)
+        np.testing.assert_array_equal(photo.instance, want.instance)
+        assert photo.rgb.shape[1] < sim.camera.width  # cropped to 79 degrees of the 131-degree view
+        wide = cfg.episodes.model_copy(update={"goal_image_hfov_deg": 160.0})
+        assert episode_goal_photo(sim, ep, wide).rgb.shape == (sim.camera.image_height, sim.camera.width, 3)
+        with pytest.raises(ValueError, match="no goal_image_pose"):
+            episode_goal_photo(sim, replace(ep, goal_image_pose=None), cfg.episodes)
+    finally:
+        sim.close()

@@ -42,7 +42,7 @@ def decide(
     import numpy as np
     from PIL import Image
 
-    from compassnav.decision.goal_view import goal_photo
+    from compassnav.decision.goal_view import episode_goal_photo
     from compassnav.decision.overlay import (
         compose_iin,
         draw_candidates,
@@ -66,8 +66,7 @@ def decide(
         ep = scene_episode(sim, split, episode, task, seed, sim_config.episodes, cache)  # bad index: a one-line error
         goal_img = None
         if task == "iin" and ep.goal_image_pose is not None:
-            goal_img = goal_photo(sim.render_at(ep.goal_image_pose), sim.camera,
-                                  sim_config.episodes.goal_image_hfov_deg).rgb
+            goal_img = episode_goal_photo(sim, ep, sim_config.episodes).rgb
         out.mkdir(parents=True, exist_ok=True)
         n = 0
         turn_around = turn_around_anchor(sim.camera.width, sim.camera.image_height)

@@ -36,7 +36,7 @@ from compassnav.data.writer import UnitResult, UnitStats
 from compassnav.decision.actions import Candidate
 from compassnav.decision.choice import Choice, DecisionStep, DecisionView
 from compassnav.decision.explore_map import ExploredMap
-from compassnav.decision.goal_view import goal_photo
+from compassnav.decision.goal_view import episode_goal_photo
 from compassnav.decision.greedy import GreedyPolicy, PolicyState
 from compassnav.decision.overlay import compose_iin, draw_candidates
 from compassnav.reward.functions import certainty
@@ -248,8 +248,7 @@ class GenDataAgent:
         if ep.goal_image_pose is None:
             raise ValueError(f"IIN episode {ep.episode_id} has no goal_image_pose")
         self.sim.load_scene(ep.scene_id)
-        gobs = goal_photo(self.sim.render_at(ep.goal_image_pose), self.sim.camera,
-                          self.cfg.sim.episodes.goal_image_hfov_deg)
+        gobs = episode_goal_photo(self.sim, ep, self.cfg.sim.episodes)
         verdict = self.goal_filter.check(gobs.rgb, gobs.instance, ep.goal_object_ids, ep.goal_category)
         if not verdict.keep:
             stats.filtered[verdict.reason or "goal_image"] = 1

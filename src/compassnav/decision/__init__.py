@@ -3,8 +3,8 @@
 Depth -> candidate polar actions (:mod:`.apm`), the explored map (:mod:`.explore_map`),
 numbered arrows on the image (:mod:`.overlay`), turn-then-move execution
 (:mod:`.controller`, Algorithm 1), the oracle's geodesic annotation of every
-candidate (:mod:`.oracle`), what a chooser sees and answers (:mod:`.choice`), the
-oracle-greedy chooser (:mod:`.greedy`) and every setting of these (:mod:`.config`).
+candidate (:mod:`.oracle`), what a chooser sees and answers (:mod:`.choice`), the IIN
+goal photo (:mod:`.goal_view`), the oracle-greedy chooser (:mod:`.greedy`) and every setting of these (:mod:`.config`).
 """
 
 from compassnav.decision.actions import (
@@ -38,6 +38,7 @@ from compassnav.decision.controller import (
     translate,
 )
 from compassnav.decision.explore_map import ExploredMap
+from compassnav.decision.goal_view import episode_goal_photo, goal_photo
 from compassnav.decision.greedy import GreedyPolicy, PolicyState
 from compassnav.decision.oracle import (
     DistanceLookup,
@@ -80,7 +81,9 @@ __all__ = [
     "cast_rays",
     "compose_iin",
     "draw_candidates",
+    "episode_goal_photo",
     "execute",
+    "goal_photo",
     "landing_points",
     "num_primitive_steps",
     "optimal_id",

@@ -14,7 +14,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from compassnav.decision.goal_view import goal_photo
+from compassnav.decision.goal_view import episode_goal_photo
 from compassnav.eval.artifacts import MAP_FILE, VIDEO_FILE, write_gif, write_map
 from compassnav.eval.chooser import EvalChooser
 from compassnav.eval.config import EvalConfig
@@ -98,10 +98,7 @@ class EpisodeEvaluator:
         goal_rgb = None
         self.sim.load_scene(ep.scene_id)
         if ep.task == "iin":
-            if ep.goal_image_pose is None:
-                raise ValueError(f"IIN episode {ep.episode_id} has no goal_image_pose")
-            goal_rgb = goal_photo(self.sim.render_at(ep.goal_image_pose), self.sim.camera,
-                                  cfg.sim.episodes.goal_image_hfov_deg).rgb
+            goal_rgb = episode_goal_photo(self.sim, ep, cfg.sim.episodes).rgb
         tally = EvalTally()
         log = StepLog(folder, cfg.artifacts)
         oracle = self.runner.oracle(ep)

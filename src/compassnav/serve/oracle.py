@@ -13,6 +13,7 @@ from __future__ import annotations
 import threading
 from dataclasses import dataclass
 
+from compassnav.decision.goal_view import episode_goal_photo
 from compassnav.decision.greedy import GreedyPolicy
 from compassnav.decision.oracle import EpisodeOracle
 from compassnav.policy.navigator import GroundTruth
@@ -58,14 +59,8 @@ class SimOracle:
 
     def goal_image(self, truth: EpisodeTruth):
         """An IIN episode's goal photo, as evaluation renders it."""
-        from compassnav.decision.goal_view import goal_photo  # noqa: PLC0415
-
-        pose = truth.episode.goal_image_pose
-        if pose is None:
-            raise ValueError(f"IIN episode {truth.episode.episode_id} has no goal image pose")
         with self._lock:
-            self.sim.load_scene(truth.episode.scene_id)
-            return goal_photo(self.sim.render_at(pose), self.sim.camera, self.cfg.sim.episodes.goal_image_hfov_deg).rgb
+            return episode_goal_photo(self.sim, truth.episode, self.cfg.sim.episodes).rgb
 
     def truth(self, t: EpisodeTruth, pose: Pose, candidates) -> GroundTruth:
         """The oracle's view of one decision at ``pose``."""
