@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from compassnav.decision import Choice, PolarAction
+from compassnav.decision import Choice, GroundTruth, PolarAction
 from compassnav.decision.oracle import EpisodeOracle
 from compassnav.rollout import (
     SPL,
@@ -19,6 +19,7 @@ from compassnav.rollout import (
     PathLength,
     RolloutConfig,
     oracle_greedy,
+    perceive_step,
     summarize,
 )
 from compassnav.sim.config import SimConfig
@@ -163,3 +164,45 @@ def test_oracle_greedy_succeeds_with_the_oracles_stop(flat):
     for o in out:  # successful: soft SPL = (1 - d / l) x SPL with the final distance d < 1 m
         assert 0.0 < o.spl <= 1.0 and o.distance_to_goal < sim.success_distance
         assert o.soft_spl <= o.spl
+
+
+def test_the_server_and_the_runner_perceive_with_one_step(flat):
+    """``perceive_step`` is the loop's perceive (the runner's view) and the server's: without
+    an oracle (a robot) the same candidates and explored map, only unannotated."""
+    sim, eps = flat
+    ep = eps[2]
+    runner = EpisodeRunner(sim)
+    oracle = runner.oracle(ep)
+    apm = runner.config.apm.for_agent(sim.kinematics.config.radius)
+    obs = sim.reset_to(ep.scene_id, ep.start)
+    start = runner.start(ep)
+    view = runner.perceive(ep, 0, obs, ep.start, start.explored, oracle, 0, apm)
+    robot_map = runner.start(ep).explored
+    seen = perceive_step(obs.depth, sim.camera, ep.start, robot_map, apm)
+    assert [c.action for c in seen.candidates] == [c.action for c in view.candidates] and seen.candidates
+    np.testing.assert_array_equal(robot_map.explored, view.explored.explored)
+    assert robot_map.explored.any()  # the frame's floor is marked
+    assert seen.distances is None and seen.optimal_id is None
+    with pytest.raises(ValueError, match="oracle"):
+        seen.view(ep, 0, obs, 0)
+    assert view.distances == oracle.annotate(view.candidates, ep.start)
+    assert view.optimal_id == min((d, c.id) for c, d in zip(view.candidates, view.distances, strict=True)
+                                  if d is not None)[1]
+
+
+def test_ground_truth_is_built_from_the_view_and_its_oracle(flat):
+    """The one builder evaluation and the server beside a simulator both call."""
+    sim, eps = flat
+    ep = eps[0]
+    runner = EpisodeRunner(sim)
+    oracle = runner.oracle(ep)
+    apm = runner.config.apm.for_agent(sim.kinematics.config.radius)
+    obs = sim.reset_to(ep.scene_id, ep.start)
+    view = runner.perceive(ep, 0, obs, ep.start, runner.start(ep).explored, oracle, 0, apm)
+    truth = GroundTruth.of(view, oracle, sim.success_distance)
+    assert truth.distances == view.distances
+    assert truth.goal_distance == oracle.goal_distance(ep.start) > 0.0
+    assert truth.success_distance == sim.success_distance
+    assert truth.instance is obs.instance
+    assert truth.goal_object_ids == tuple(ep.goal_object_ids)
+    assert truth.annotate(view.candidates, ep.start) == view.distances

@@ -4,7 +4,8 @@ Depth -> candidate polar actions (:mod:`.apm`), the explored map (:mod:`.explore
 numbered arrows on the image (:mod:`.overlay`), turn-then-move execution
 (:mod:`.controller`, Algorithm 1), the oracle's geodesic annotation of every
 candidate (:mod:`.oracle`), what a chooser sees and answers (:mod:`.choice`), the IIN
-goal photo (:mod:`.goal_view`), the oracle-greedy chooser (:mod:`.greedy`) and every setting of these (:mod:`.config`).
+goal photo (:mod:`.goal_view`), a decision's ground truth (:mod:`.truth`), the
+oracle-greedy chooser (:mod:`.greedy`) and every setting of these (:mod:`.config`).
 """
 
 from compassnav.decision.actions import (
@@ -53,6 +54,7 @@ from compassnav.decision.overlay import (
     draw_candidates,
     project_candidates,
 )
+from compassnav.decision.truth import GroundTruth
 
 __all__ = [
     "ESCAPE_ID",
@@ -65,6 +67,7 @@ __all__ = [
     "DecisionStep",
     "DecisionView",
     "GreedyPolicy",
+    "GroundTruth",
     "GreedyPolicyConfig",
     "PolicyState",
     "dry_run",

@@ -19,11 +19,12 @@ from compassnav.decision.config import ActionProposalConfig
 from compassnav.decision.greedy import GreedyPolicy
 from compassnav.decision.oracle import EpisodeOracle
 from compassnav.decision.overlay import draw_candidates
+from compassnav.decision.truth import GroundTruth
 from compassnav.eval.logs import StepLog
 from compassnav.eval.measures import EvalTally
 from compassnav.policy.base import Policy
 from compassnav.policy.history import History
-from compassnav.policy.navigator import Decision, GroundTruth, Navigator, greedy_picker
+from compassnav.policy.navigator import Decision, Navigator, greedy_picker
 from compassnav.policy.rules import EpisodeRules
 from compassnav.policy.stop import StopAgent
 from compassnav.sim.protocol import Simulator
@@ -50,14 +51,10 @@ class EvalChooser:
     def close(self) -> None:
         self.navigator.close()
 
-    def _truth(self, view: DecisionView) -> GroundTruth:
-        return GroundTruth(view.distances, self.oracle.goal_distance(view.pose), self.sim.success_distance,
-                           view.observation.instance, tuple(self.episode.goal_object_ids), self.oracle.annotate)
-
     # -- one decision ---------------------------------------------------------------------
     def choose(self, view: DecisionView) -> Choice | None:
         pick = greedy_picker(self.greedy, view) if self.greedy is not None else None
-        truth = self._truth(view)
+        truth = GroundTruth.of(view, self.oracle, self.sim.success_distance)
         d = self.navigator.decide(view.observation.rgb, view.pose, view.candidates, truth, pick)
         t = self.tally
         t.stop_calls += 1

@@ -36,6 +36,7 @@ from compassnav.decision.config import ActionProposalConfig
 from compassnav.decision.greedy import GreedyPolicy
 from compassnav.decision.oracle import optimal_id
 from compassnav.decision.overlay import compose_iin, draw_candidates
+from compassnav.decision.truth import GroundTruth
 from compassnav.policy.base import Policy, PolicyInput, PolicyOutput, Prompt, answer_text
 from compassnav.policy.history import History, PastStep
 from compassnav.policy.rules import EpisodeRules, default_arrows, offered, single_call
@@ -44,18 +45,6 @@ from compassnav.sim.types import Camera, Pose
 
 STOP_TASK = {"objectnav": "stop_objectnav", "iin": "stop_iin"}
 """The Stop Agent's prompt for each navigation task (Appendix, stop prompts)."""
-
-
-@dataclass(frozen=True)
-class GroundTruth:
-    """What a simulator knows about one decision (oracle policy, oracle stop, logs)."""
-
-    distances: list[float | None]  # geodesic metres from each candidate's landing point
-    goal_distance: float  # from the agent to the nearest goal view point
-    success_distance: float
-    instance: np.ndarray | None  # per-pixel object ids of the frame
-    goal_object_ids: tuple[int, ...]
-    annotate: Callable[[list[Candidate], Pose], list[float | None]]  # distances of other candidates (default arrows)
 
 
 @dataclass(frozen=True)

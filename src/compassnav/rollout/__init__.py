@@ -1,7 +1,8 @@
 """The one episode loop and the one set of measures.
 
 :class:`EpisodeRunner` runs any :class:`~compassnav.decision.choice.Chooser` over an
-episode (perceive -> choose -> execute -> record); :mod:`.measures` defines distance to
+episode (perceive -> choose -> execute -> record; :func:`perceive_step` is its perceive, shared
+with the server's sessions); :mod:`.measures` defines distance to
 goal, success, path length, SPL and soft SPL once, in habitat-lab's reset/update shape.
 :func:`oracle_greedy` is the oracle-greedy agent on that loop (``compassnav decide``,
 the reliability tests, GenData's root trajectory).
@@ -24,6 +25,7 @@ from compassnav.rollout.oracle_agent import (
     oracle_greedy,
     summarize,
 )
+from compassnav.rollout.perception import Perception, perceive_step
 from compassnav.rollout.runner import EpisodeRunner, Outcome, Rollout, RolloutConfig, Start
 
 __all__ = [
@@ -36,6 +38,7 @@ __all__ = [
     "OracleAgentConfig",
     "Outcome",
     "PathLength",
+    "Perception",
     "Rollout",
     "RolloutConfig",
     "RolloutSummary",
@@ -44,5 +47,6 @@ __all__ = [
     "Success",
     "default_measures",
     "oracle_greedy",
+    "perceive_step",
     "summarize",
 ]

@@ -29,12 +29,13 @@ from enum import Enum
 from pydantic import Field
 
 from compassnav.config import StrictModel
-from compassnav.decision.apm import ActionProposalConfig, perceive
+from compassnav.decision.apm import ActionProposalConfig
 from compassnav.decision.choice import Chooser, DecisionStep, DecisionView
 from compassnav.decision.controller import Execution, execute, replay
 from compassnav.decision.explore_map import ExploredMap, ExploredMapConfig
-from compassnav.decision.oracle import EpisodeOracle, optimal_id
+from compassnav.decision.oracle import EpisodeOracle
 from compassnav.rollout.measures import EpisodeState, Measures
+from compassnav.rollout.perception import perceive_step
 from compassnav.sim.geodesic import DistanceFieldCache
 from compassnav.sim.protocol import Simulator
 from compassnav.sim.types import Episode, Observation, Pose
@@ -174,10 +175,9 @@ class EpisodeRunner:
     def perceive(self, episode: Episode, step: int, obs: Observation, pose: Pose, explored: ExploredMap,
                  oracle: EpisodeOracle, steps_used: int, apm: ActionProposalConfig) -> DecisionView:
         """Update the explored map with the frame, propose candidates (``apm`` resolved for
-        the simulated agent), annotate them."""
-        cands = perceive(obs.depth, self.sim.camera, pose, explored, apm)
-        dists = oracle.annotate(cands, pose)
-        return DecisionView(episode, step, pose, obs, explored, cands, dists, optimal_id(cands, dists), steps_used)
+        the simulated agent), annotate them: :func:`~compassnav.rollout.perception.perceive_step`."""
+        seen = perceive_step(obs.depth, self.sim.camera, pose, explored, apm, oracle)
+        return seen.view(episode, step, obs, steps_used)
 
     def act(self, action, max_steps: int) -> Execution:
         """Algorithm 1 from the current pose, within ``max_steps`` primitives."""

@@ -13,10 +13,11 @@ from __future__ import annotations
 import threading
 from dataclasses import dataclass
 
+import numpy as np
+
 from compassnav.decision.goal_view import episode_goal_photo
 from compassnav.decision.greedy import GreedyPolicy
 from compassnav.decision.oracle import EpisodeOracle
-from compassnav.policy.navigator import GroundTruth
 from compassnav.rollout.oracle_agent import greedy_policy
 from compassnav.rollout.runner import EpisodeRunner, RolloutConfig
 from compassnav.serve.config import ServeConfig
@@ -62,10 +63,13 @@ class SimOracle:
         with self._lock:
             return episode_goal_photo(self.sim, truth.episode, self.cfg.sim.episodes).rgb
 
-    def truth(self, t: EpisodeTruth, pose: Pose, candidates) -> GroundTruth:
-        """The oracle's view of one decision at ``pose``."""
+    @property
+    def success_distance(self) -> float:
+        return self.sim.success_distance
+
+    def instance(self, t: EpisodeTruth, pose: Pose) -> np.ndarray:
+        """The instance mask the simulator renders at ``pose`` in ``t``'s scene (the oracle
+        stop's view; a robot's frame has none)."""
         with self._lock:
             self.sim.load_scene(t.episode.scene_id)
-            instance = self.sim.render_at(pose).instance
-        return GroundTruth(t.oracle.annotate(candidates, pose), t.oracle.goal_distance(pose),
-                           self.sim.success_distance, instance, tuple(t.episode.goal_object_ids), t.oracle.annotate)
+            return self.sim.render_at(pose).instance

@@ -3,7 +3,8 @@
 A session keeps what the paper's loop remembers between decisions (the explored map, the
 turn-around cooldown, the stop protocol's last answer, the prompt history), so a robot
 sends only its current frame and odometry pose. :meth:`NavSession.step` is one decision:
-perceive (explored map + APM, :func:`~compassnav.decision.apm.perceive`), decide
+perceive (explored map + APM, and beside a simulator the oracle's distances:
+:func:`~compassnav.rollout.perception.perceive_step`, the evaluation's own step), decide
 (:class:`~compassnav.policy.navigator.Navigator`, as evaluation), and translate the
 choice into Algorithm 1's primitives for the robot's controller. Steps of one session
 are serialised; a second concurrent step of the same session is refused (409), not
@@ -21,13 +22,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from compassnav.decision.apm import perceive
-from compassnav.decision.choice import DecisionView
 from compassnav.decision.config import ExploredMapConfig
 from compassnav.decision.controller import translate
 from compassnav.decision.explore_map import ExploredMap
-from compassnav.decision.oracle import optimal_id
+from compassnav.decision.truth import GroundTruth
 from compassnav.policy.navigator import Decision, Navigator, greedy_picker
+from compassnav.rollout.perception import perceive_step
 from compassnav.serve.oracle import EpisodeTruth, SimOracle
 from compassnav.sim.config import AgentConfig
 from compassnav.sim.types import Camera, Observation, Pose
@@ -84,18 +84,19 @@ class NavSession:
             self.last_used = time.monotonic()
             if self.explored is None:
                 self.explored = ExploredMap.around(pose, self.map_size_m, self.explored_cfg)
-            cands = perceive(depth, self.camera, pose, self.explored, self.apm)
+            beside = self.oracle is not None and self.truth is not None  # a simulator's ground truth
+            seen = perceive_step(depth, self.camera, pose, self.explored, self.apm,
+                                 self.truth.oracle if beside else None)
             truth = pick = None
-            if self.oracle is not None and self.truth is not None:
-                truth = self.oracle.truth(self.truth, pose, cands)
+            if beside:
+                obs = Observation(rgb, depth, self.oracle.instance(self.truth, pose), pose)
+                view = seen.view(self.truth.episode, self.steps, obs, 0)
+                truth = GroundTruth.of(view, self.truth.oracle, self.oracle.success_distance)
                 if self.truth.greedy is not None:
                     if self.steps:
                         self.truth.greedy.moved_to(pose)  # where the last action really left the robot
-                    obs = Observation(rgb, depth, truth.instance, pose)
-                    view = DecisionView(self.truth.episode, self.steps, pose, obs, self.explored, cands,
-                                        truth.distances, optimal_id(cands, truth.distances), 0)
                     pick = greedy_picker(self.truth.greedy, view)
-            decision = self.navigator.decide(rgb, pose, cands, truth, pick)
+            decision = self.navigator.decide(rgb, pose, seen.candidates, truth, pick)
             choice = decision.choice
             primitives = [] if choice.stop else [p.name.lower() for p in translate(choice.action, self.agent)]
             result = StepResult(self.steps, decision, primitives)
