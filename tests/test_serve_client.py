@@ -4,11 +4,14 @@ client against the real server is covered by the end-to-end tests."""
 
 from __future__ import annotations
 
+import inspect
+
 import httpx
 import numpy as np
 import pytest
 
 from compassnav.serve.client import ServerClient, ServerError
+from compassnav.serve.relay_config import ServerConfig
 
 
 def _client(handler, **kwargs) -> ServerClient:
@@ -47,3 +50,31 @@ def test_retries_run_out_into_an_error_and_an_unreachable_server_is_an_error() -
     with _client(refuse) as client, pytest.raises(ServerError, match="ConnectError") as err:
         client.health()
     assert err.value.status is None
+
+
+def test_settings_are_the_server_configs_not_literals_in_signatures() -> None:
+    """Timeout, retries, backoff and frame format have one home, ServerConfig: the client's
+    signatures repeat no value, and ``from_config`` takes them all (the relay's way)."""
+    for fn in (ServerClient.__init__, ServerClient.step, ServerClient.from_config):
+        literals = {name: p.default for name, p in inspect.signature(fn).parameters.items()
+                    if isinstance(p.default, (int, float, str)) and not isinstance(p.default, bool)}
+        assert literals == {}, fn.__qualname__
+    default = ServerConfig()
+    with _client(lambda request: httpx.Response(200, json={})) as client:
+        assert (client.retries, client.backoff_s) == (default.retries, default.backoff_s)
+        assert client._http.timeout.read == default.timeout_s
+        assert client.config.rgb_format == default.rgb_format == "jpeg"
+
+    names: list[str] = []
+
+    def step(request: httpx.Request) -> httpx.Response:
+        names.append(request.content.split(b'name="rgb"; filename="', 1)[1].split(b'"', 1)[0].decode())
+        return httpx.Response(503, json={"error": {"code": "saturated", "message": "busy"}})
+
+    cfg = ServerConfig(url="http://server", retries=1, backoff_s=0.25, timeout_s=5.0, rgb_format="png")
+    slept: list[float] = []
+    with ServerClient.from_config(cfg, sleep=slept.append, transport=httpx.MockTransport(step)) as client, \
+            pytest.raises(ServerError, match="busy"):
+        client.step("abc", np.zeros((16, 16, 3), np.uint8), np.zeros((16, 16), np.float32), (0.0, 0.0, 0.0))
+    assert names == ["rgb.png", "rgb.png"] and slept == [0.25]  # one retry after the config's backoff
+    assert client._http.timeout.read == 5.0

@@ -86,7 +86,7 @@ def relay(
                        f"{d.motion}")
 
     s = cfg.server
-    with ServerClient(s.url, s.token, s.timeout_s, s.retries, s.backoff_s) as client, _robot(kind, cfg, ros_arg) as bot:
+    with ServerClient.from_config(s) as client, _robot(kind, cfg, ros_arg) as bot:
         if kind == "http":
             typer.echo(f"waiting for the robot on http://{cfg.http.host}:{bot.port}", err=True)
         try:

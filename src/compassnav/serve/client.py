@@ -22,6 +22,7 @@ import httpx
 import numpy as np
 
 from compassnav.serve.images import encode_depth, encode_rgb
+from compassnav.serve.relay_config import ServerConfig
 
 API = "/v1"
 RETRY_STATUS = 503
@@ -69,17 +70,29 @@ class ServerClient:
     """The server's HTTP API. ``token`` is sent as ``Authorization: Bearer``; ``timeout_s``
     bounds each request (a decision on a 7B model takes seconds: keep it generous);
     503 is retried up to ``retries`` times, ``backoff_s`` doubling (or as Retry-After says).
+    A setting left None takes its :class:`~compassnav.serve.relay_config.ServerConfig`
+    default (one place for them; :meth:`from_config` takes a whole config).
     ``transport`` is httpx's (tests of the error handling pass a ``MockTransport``)."""
 
-    def __init__(self, base_url: str, token: str | None = None, timeout_s: float = 60.0, retries: int = 3,
-                 backoff_s: float = 1.0, sleep: Callable[[float], None] = time.sleep,
-                 transport: httpx.BaseTransport | None = None) -> None:
+    def __init__(self, base_url: str, token: str | None = None, timeout_s: float | None = None,
+                 retries: int | None = None, backoff_s: float | None = None,
+                 sleep: Callable[[float], None] = time.sleep, transport: httpx.BaseTransport | None = None) -> None:
+        given = {"timeout_s": timeout_s, "retries": retries, "backoff_s": backoff_s}
+        self.config = ServerConfig(url=base_url, token=token, **{k: v for k, v in given.items() if v is not None})
         headers = {"Authorization": f"Bearer {token}"} if token else {}
-        self._http = httpx.Client(base_url=base_url.rstrip("/"), headers=headers, timeout=timeout_s,
+        self._http = httpx.Client(base_url=base_url.rstrip("/"), headers=headers, timeout=self.config.timeout_s,
                                   transport=transport)
-        self.retries = retries
-        self.backoff_s = backoff_s
+        self.retries = self.config.retries
+        self.backoff_s = self.config.backoff_s
         self._sleep = sleep
+
+    @classmethod
+    def from_config(cls, cfg: ServerConfig, sleep: Callable[[float], None] = time.sleep,
+                    transport: httpx.BaseTransport | None = None) -> ServerClient:
+        """The client of the server ``cfg`` names, with its timeout, retries, backoff and frame format."""
+        client = cls(cfg.url, cfg.token, cfg.timeout_s, cfg.retries, cfg.backoff_s, sleep, transport)
+        client.config = cfg
+        return client
 
     def close(self) -> None:
         self._http.close()
@@ -111,8 +124,10 @@ class ServerClient:
                        float(agent["forward_step"]), float(data["expires_in_s"]))
 
     def step(self, session_id: str, rgb: np.ndarray, depth_m: np.ndarray, pose: tuple[float, float, float],
-             rgb_format: str = "jpeg") -> StepReply:
-        """``POST /v1/sessions/{id}/step`` with the frame, its depth (metres) and the pose."""
+             rgb_format: str | None = None) -> StepReply:
+        """``POST /v1/sessions/{id}/step`` with the frame, its depth (metres) and the pose; the
+        frame goes as ``rgb_format`` (None: the config's, JPEG by default as the authors)."""
+        rgb_format = rgb_format if rgb_format is not None else self.config.rgb_format
         files = {
             "rgb": (f"rgb.{rgb_format}", encode_rgb(rgb, rgb_format.upper()), f"image/{rgb_format}"),
             "depth": ("depth.png", encode_depth(depth_m), "image/png"),
