@@ -44,7 +44,7 @@ def decide(
     import numpy as np
     from PIL import Image
 
-    from compassnav.decision.goal_view import goal_photo
+    from compassnav.decision.goal_view import episode_goal_photo
     from compassnav.decision.overlay import (
         compose_iin,
         draw_candidates,
@@ -68,8 +68,7 @@ def decide(
         ep = resolve_episode(sim, split, episode, task, seed, sim_config.episodes, cache)  # bad index: one line
         goal_img = None
         if ep.task == "iin" and ep.goal_image_pose is not None:
-            goal_img = goal_photo(sim.render_at(ep.goal_image_pose), sim.camera,
-                                  sim_config.episodes.goal_image_hfov_deg).rgb
+            goal_img = episode_goal_photo(sim, ep, sim_config.episodes).rgb
         out.mkdir(parents=True, exist_ok=True)
         n = 0
         turn_around = turn_around_anchor(sim.camera.width, sim.camera.image_height)

@@ -3,7 +3,8 @@
 Depth -> candidate polar actions (:mod:`.apm`), the explored map (:mod:`.explore_map`),
 numbered arrows on the image (:mod:`.overlay`), turn-then-move execution
 (:mod:`.controller`, Algorithm 1), the oracle's geodesic annotation of every
-candidate (:mod:`.oracle`), what a chooser sees and answers (:mod:`.choice`), the
+candidate (:mod:`.oracle`), what a chooser sees and answers (:mod:`.choice`), the IIN
+goal photo (:mod:`.goal_view`), a decision's ground truth (:mod:`.truth`), the
 oracle-greedy chooser (:mod:`.greedy`), the model input of a decision (:mod:`.model_input`:
 the overlay and the prompt, one builder for data and policy) and every setting of these
 (:mod:`.config`).
@@ -40,6 +41,7 @@ from compassnav.decision.controller import (
     translate,
 )
 from compassnav.decision.explore_map import ExploredMap
+from compassnav.decision.goal_view import episode_goal_photo, goal_photo
 from compassnav.decision.greedy import GreedyPolicy, PolicyState
 from compassnav.decision.model_input import ModelInput, model_input
 from compassnav.decision.oracle import (
@@ -55,6 +57,7 @@ from compassnav.decision.overlay import (
     draw_candidates,
     project_candidates,
 )
+from compassnav.decision.truth import GroundTruth
 
 __all__ = [
     "ESCAPE_ID",
@@ -67,6 +70,7 @@ __all__ = [
     "DecisionStep",
     "DecisionView",
     "GreedyPolicy",
+    "GroundTruth",
     "GreedyPolicyConfig",
     "ModelInput",
     "PolicyState",
@@ -84,7 +88,9 @@ __all__ = [
     "cast_rays",
     "compose_iin",
     "draw_candidates",
+    "episode_goal_photo",
     "execute",
+    "goal_photo",
     "landing_points",
     "model_input",
     "num_primitive_steps",
