@@ -7,20 +7,9 @@ import re
 import subprocess
 from pathlib import Path
 
-import pytest
-
 ROOT = Path(__file__).resolve().parents[1]
 OUTSIDE = re.compile(rb"(?:DESIGN|FACTS)\.md|\.\./shared")
 """Citations of documents that live outside the repository."""
-
-BEING_REWRITTEN = {
-    "src/compassnav/sim/geodesic.py",
-    "src/compassnav/sim/geodesic_reference.py",
-    "src/compassnav/data/gendata.py",
-    "src/compassnav/serve/__init__.py",
-    "src/compassnav/policy/__init__.py",
-}
-"""Files other parts of issue 17 rewrite; their citations go when those land."""
 
 SECTION = re.compile(r'docs/architecture\.md,? "([^"]+)"')
 
@@ -34,15 +23,10 @@ def _citing(paths: list[str]) -> list[str]:
     return sorted(p for p in paths if OUTSIDE.search((ROOT / p).read_bytes()))
 
 
-def test_no_file_outside_the_ones_being_rewritten_cites_an_outside_document() -> None:
+def test_no_tracked_file_cites_an_outside_document() -> None:
     tracked = _tracked()
     assert "docs/architecture.md" in tracked
-    assert _citing([p for p in tracked if p not in BEING_REWRITTEN]) == []
-
-
-@pytest.mark.xfail(strict=False, reason="the files in BEING_REWRITTEN still cite; remove once they land")
-def test_no_tracked_file_cites_an_outside_document() -> None:
-    assert _citing(_tracked()) == []
+    assert _citing(tracked) == []
 
 
 def test_every_cited_architecture_section_exists() -> None:
