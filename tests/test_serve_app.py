@@ -230,3 +230,19 @@ def test_a_local_checkpoint_serves_the_policy_and_the_stop_agent(tmp_path: Path)
         metrics = c.get("/metrics").text
     assert 'compassnav_model_latency_seconds_count{agent="stop"} 2.0' in metrics
     sim.close()
+
+
+def test_an_oracle_session_refuses_a_goal_that_is_not_the_episodes(world) -> None:
+    """"find the toilet" on an episode whose goal is the TV drove to the TV and reported success."""
+    _, _, ep = world
+    other = next(c for c in ("chair", "toilet", "tv_monitor", "bed") if c != ep.goal_category)
+    server = serve_cfg(policy="oracle", stop="oracle", oracle_sim=True)
+    with TestClient(create_app(server)) as c:
+        episode = {"split": "val", "index": 0}
+        r = c.post("/v1/sessions", json={"instruction": f"find the {other.replace('_', ' ')}", "oracle_episode": episode})
+        assert r.status_code == 422 and f"not this oracle episode's goal ({ep.goal_category!r})" in r.text, r.text
+        r = c.post("/v1/sessions", json={"goal": other, "oracle_episode": episode})
+        assert r.status_code == 422, r.text
+        said = ep.goal_category.replace("_", " ")
+        r = c.post("/v1/sessions", json={"instruction": f"find the {said}", "oracle_episode": episode})
+        assert r.status_code == 201 and r.json()["goal"] == ep.goal_category, r.text

@@ -90,20 +90,41 @@ def open_session(state: ServerState, req: SessionRequest) -> SessionReply:
 
 
 def session_goal(state: ServerState, req: SessionRequest, truth: EpisodeTruth | None) -> str:
-    """The goal category: an oracle episode's, the request's ``goal``, or parsed from its instruction."""
-    if truth is not None:
-        return truth.episode.goal_category
+    """The goal category: the request's ``goal``, or parsed from its instruction; an oracle
+    episode's own when the request names none. An oracle episode whose goal is not the one
+    asked for is refused: it used to drive to the episode's goal (the TV for "find the toilet")
+    and report success."""
     limits = state.cfg.limits
     text = req.goal if req.goal is not None else req.instruction
     if text is None:
+        if truth is not None:
+            return truth.episode.goal_category
         raise ApiError(422, "invalid_request", "give the goal (e.g. \"chair\") or an instruction "
                        "(e.g. \"find the chair\")")
     if len(text) > limits.max_goal_chars:
         raise ApiError(422, "invalid_request", f"goal / instruction longer than {limits.max_goal_chars} characters")
     try:
-        return req.goal.strip() if req.goal is not None else goal_from_instruction(text)
+        goal = req.goal.strip() if req.goal is not None else goal_from_instruction(text)
     except ValueError as exc:
         raise ApiError(422, "invalid_request", str(exc)) from None
+    if truth is not None:
+        category = truth.episode.goal_category
+        if not names_category(goal, category):
+            raise ApiError(422, "invalid_request", f"the goal asked for ({goal!r}) is not this oracle episode's "
+                           f"goal ({category!r}): ask for {category!r}, or leave the goal out")
+        return category
+    return goal
+
+
+def _words(text: str) -> set[str]:
+    return set(text.lower().replace("_", " ").replace("-", " ").split())
+
+
+def names_category(goal: str, category: str) -> bool:
+    """Whether ``goal`` names ``category``: the same words, or some of them ("tv" names
+    ``tv_monitor``, "plant" names ``potted_plant``)."""
+    asked = _words(goal)
+    return bool(asked) and asked <= _words(category)
 
 
 def session_goal_image(state: ServerState, req: SessionRequest, truth: EpisodeTruth | None,
