@@ -11,6 +11,9 @@ import typer
 from compassnav.cli.common import ConfigOption, OverrideOption, command_config, fail, user_errors
 
 LOOPBACK_NAMES = ("localhost",)
+KEEP_ALIVE_S = 30
+"""How long an idle keep-alive connection between two requests is kept (a robot steps every
+second or so: it keeps its connection)."""
 CHECKPOINT_CONFIG = "config.json"
 """What every save_pretrained checkpoint directory holds."""
 
@@ -64,7 +67,10 @@ def serve(
     import uvicorn
 
     from compassnav.serve.app import create_app
+    from compassnav.serve.protocol import timed_protocol
 
     app = create_app(cfg, token)
+    # no limit_concurrency: it counted idle sockets too, and refused everyone in plain text once
+    # anyone held enough of them open; the protocol's read timeouts close those instead
     uvicorn.run(app, host=host, port=port, log_level=log_level, access_log=False,
-                timeout_keep_alive=30, limit_concurrency=cfg.limits.max_concurrent_steps * 16 + 16)
+                timeout_keep_alive=KEEP_ALIVE_S, http=timed_protocol(cfg.limits))

@@ -47,6 +47,12 @@ class LimitsConfig(StrictModel):
         50.0, gt=2.0, le=500.0, description="side of a session's square explored map, centred on its first pose "
         "(VLMNav: 50 m; at 100 px/m a 5000 x 5000 raster, 25 MB)")
     max_goal_chars: int = Field(200, ge=1, le=10_000, description="longest goal or instruction text")
+    header_timeout_s: float = Field(10.0, gt=0.0, le=600.0, description="a connection that has not sent a whole "
+                                    "request head this long after opening (or after its first byte of a next "
+                                    "request) is closed: idle and slow-header sockets cannot pile up")
+    body_timeout_s: float = Field(60.0, gt=0.0, le=3600.0, description="a request body not received in full this "
+                                  "long after its head is dropped (a 6 MB frame pair on a slow Wi-Fi link takes "
+                                  "a few seconds)")
 
 
 class ServeOpenAIConfig(OpenAIConfig):
