@@ -74,8 +74,8 @@ class HttpSimRobot:
         fmt = self.config.rgb_format
         files = {"rgb": (f"rgb.{fmt}", encode_rgb(obs.rgb, fmt.upper()), f"image/{fmt}"),
                  "depth": ("depth.png", encode_depth(obs.depth), "image/png")}
+        self.frames_sent += 1  # counted as it leaves: the relay may hold it before the POST returns
         self._post(http, "/frame", files=files, data={"meta": json.dumps({"pose": self.base.pose.to_list()})})
-        self.frames_sent += 1
 
     def _post(self, http: httpx.Client, path: str, **kwargs: object) -> dict:
         try:
