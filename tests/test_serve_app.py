@@ -246,3 +246,10 @@ def test_an_oracle_session_refuses_a_goal_that_is_not_the_episodes(world) -> Non
         said = ep.goal_category.replace("_", " ")
         r = c.post("/v1/sessions", json={"instruction": f"find the {said}", "oracle_episode": episode})
         assert r.status_code == 201 and r.json()["goal"] == ep.goal_category, r.text
+
+
+def test_a_session_offers_the_longest_move_it_commands() -> None:
+    with TestClient(create_app(serve_cfg())) as c:
+        r = c.post("/v1/sessions", json={"goal": "chair"})
+    assert r.status_code == 201, r.text
+    assert r.json()["agent"]["max_move_m"] == pytest.approx(1.75)  # r_max 1.7 m on the 0.25 m grid

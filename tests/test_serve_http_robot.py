@@ -184,3 +184,25 @@ def test_a_reply_of_the_wrong_shape_stops_the_robot_in_one_line(relay_side: Http
         server.close()
         robot.halt()
         thread.join(LINK_WAIT_S)
+
+
+def test_a_move_longer_than_the_server_offers_is_clamped(relay_side: HttpRobot, base: SimBase) -> None:
+    """A reply of r = 1000 m (4000 move_forward primitives) drove 8.9 m, until the action's
+    timeout: the relay drives at most the longest move the session offered."""
+    robot, thread, outcome = _drive(relay_side, base)
+    session = {**GOOD_SESSION, "agent": {**GOOD_SESSION["agent"], "max_move_m": 1.0}}
+    step = {"step": 0, "stop": False, "candidate_id": 1, "action": {"r": 1000.0, "theta": 0.0},
+            "primitives": ["move_forward"] * 4000}
+    server = _MisbehavingServer(session, step)
+    try:
+        start = base.pose
+        with ServerClient(server.url, timeout_s=5.0) as client:
+            result = Relay(relay_side, client, RelayConfig(max_decisions=1)).run(instruction="find the chair")
+        moved = math.hypot(base.pose.x - start.x, base.pose.y - start.y)
+        assert result.decisions[0].motion in (Phase.DONE.value, Phase.BLOCKED.value)
+        assert moved <= 1.0 + 0.06, moved
+        thread.join(LINK_WAIT_S)
+    finally:
+        server.close()
+        robot.halt()
+        thread.join(LINK_WAIT_S)

@@ -50,6 +50,7 @@ class Session:
     turn_deg: float
     forward_step: float
     expires_in_s: float
+    max_move_m: float | None = None  # the longest move the server says it commands (None: an older server)
 
 
 @dataclass(frozen=True)
@@ -122,7 +123,7 @@ class ServerClient:
         path = f"{API}/sessions"
         data = self._checked(replies.SessionReply, self._request("POST", path, json=body), f"POST {path}")
         return Session(data.session_id, data.goal, data.camera, data.agent.turn_deg, data.agent.forward_step,
-                       data.expires_in_s)
+                       data.expires_in_s, data.agent.max_move_m)
 
     def step(self, session_id: str, rgb: np.ndarray, depth_m: np.ndarray, pose: tuple[float, float, float],
              rgb_format: str | None = None) -> StepReply:

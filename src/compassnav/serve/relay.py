@@ -107,7 +107,8 @@ class Relay:
             if reply.stop:
                 decision = Decision(reply, pose, "")
             else:
-                plan = MotionPlan.from_primitives(reply.primitives, session.turn_deg, session.forward_step)
+                plan = self._clamped(MotionPlan.from_primitives(reply.primitives, session.turn_deg,
+                                                                session.forward_step), session)
                 decision = Decision(reply, pose, self.execute(plan))
             result.decisions.append(decision)
             log.info("step %d: candidate %d (r %.2f m, theta %.1f deg) %s", reply.step, reply.candidate_id,
@@ -120,6 +121,15 @@ class Relay:
             self._sleep(cfg.settle_s)
             settled = self._clock()
         return result
+
+    def _clamped(self, plan: MotionPlan, session: Session) -> MotionPlan:
+        """``plan`` with its move cut to the longest the server offers (and the relay's own
+        cap): a reply of r = 1000 m drove 8.9 m, until the action's timeout."""
+        limit = min(self.config.max_move_m, session.max_move_m or math.inf)
+        if plan.distance <= limit:
+            return plan
+        log.warning("the server commanded a %.2f m move; driving its maximum, %.2f m", plan.distance, limit)
+        return MotionPlan(plan.turn, limit)
 
     def execute(self, plan: MotionPlan) -> str:
         """Run ``plan`` to a final phase; the robot is stopped on return."""

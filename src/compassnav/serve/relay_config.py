@@ -80,3 +80,6 @@ class RelayConfig(StrictModel):
     connect_wait_s: float = Field(60.0, gt=0.0, description="longest wait for the robot's first frame and pose "
                                   "(the robot may start after the relay), s")
     max_decisions: int = Field(100, ge=1, description="decisions before the relay ends without STOP")
+    max_move_m: float = Field(2.0, gt=0.0, le=10.0, description="longest move the relay drives, metres, whatever "
+                              "a server commands (the paper's longest, r_max 1.7 m, is 1.75 m on the 0.25 m grid); "
+                              "a server that offers a shorter maximum is held to its own")

@@ -20,6 +20,7 @@ class _Reply(BaseModel):
 class AgentReply(_Reply):
     turn_deg: float = Field(gt=0)
     forward_step: float = Field(gt=0)
+    max_move_m: float | None = Field(None, gt=0, description="the longest move the server commands (newer servers)")
 
 
 class SessionReply(_Reply):

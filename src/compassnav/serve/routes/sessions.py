@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import base64
 import binascii
+import math
 
 import anyio
 import numpy as np
@@ -84,9 +85,20 @@ def open_session(state: ServerState, req: SessionRequest) -> SessionReply:
     camera = {"width": cam_cfg.width, "height": cam_cfg.height, "hfov_deg": cam_cfg.hfov_deg,
               "height_m": cam_cfg.height_m, "pitch": cam_cfg.pitch_rad}
     agent = {"turn_deg": cfg.sim.agent.turn_deg, "forward_step": cfg.sim.agent.forward_step,
-             "radius": cfg.sim.agent.radius}
+             "radius": cfg.sim.agent.radius, "max_move_m": longest_move(cfg)}
     return SessionReply(session_id=sid, task=req.task, goal=goal, camera=camera, agent=agent,
                         expires_in_s=limits.session_ttl_s)
+
+
+def longest_move(cfg) -> float:  # noqa: ANN001 (ServeConfig)
+    """The longest straight move this server ever commands (metres, on the forward-step grid
+    Algorithm 1 moves on): the APM's r_max, the default arrows, the invalid answer's default
+    move and, beside a simulator, the oracle's escape. A relay clamps to it."""
+    step = cfg.sim.agent.forward_step
+    longest = max(cfg.apm.r_max, cfg.apm.fallback_r, cfg.rules.default_move_m)
+    if cfg.oracle_sim:
+        longest = max(longest, cfg.greedy.escape_max_forward_steps * step, cfg.apm.r_min)
+    return math.ceil(longest / step - 1e-9) * step
 
 
 def session_goal(state: ServerState, req: SessionRequest, truth: EpisodeTruth | None) -> str:
