@@ -50,19 +50,28 @@ def _raise_terminated(signum, frame) -> None:  # noqa: ANN001
     raise Terminated(signum)
 
 
-def describe_os_error(exc: OSError) -> str:
+RESUME_HINT = "rerun with --resume to continue"
+"""What an interrupted run that can resume is told (data generate / distill, eval run, train)."""
+
+
+def describe_os_error(exc: OSError, resume_hint: str | None = None) -> str:
     """One line for an OSError; a full disk says so plainly."""
     if exc.errno == errno.ENOSPC:
         if exc.strerror and exc.strerror.startswith(DISK_FULL):  # the writer's own message
             return exc.strerror
         where = f" writing {exc.filename!r}" if exc.filename else ""
-        return f"{DISK_FULL}{where}: free space and rerun (generate/distill: with --resume)"
+        return f"{DISK_FULL}{where}: free space and " + (resume_hint or "rerun")
     return f"{type(exc).__name__}: {exc}"
 
 
-def user_errors(command: F) -> F:
+def user_errors(command: F | None = None, *, resume_hint: str | None = None):
     """Decorate a command so bad input ends in a one-line error instead of a traceback;
-    Ctrl-C and SIGTERM end in one line too, with the shell's usual exit codes."""
+    Ctrl-C and SIGTERM end in one line too, with the shell's usual exit codes. A command
+    whose runs resume passes ``resume_hint`` (:data:`RESUME_HINT`), which those lines add;
+    the others (serve, relay, decide, ...) say nothing of resuming."""
+    if command is None:
+        return functools.partial(user_errors, resume_hint=resume_hint)
+    kept = f"; what was completed is kept: {resume_hint}" if resume_hint else ""
 
     @functools.wraps(command)
     def run(*args, **kwargs):
@@ -73,14 +82,12 @@ def user_errors(command: F) -> F:
             if os.environ.get(DEBUG_ENV):
                 raise
             if isinstance(exc, OSError):
-                fail(describe_os_error(exc))
+                fail(describe_os_error(exc, resume_hint))
             fail(f"{exc}" if isinstance(exc, ValueError) else f"{type(exc).__name__}: {exc}")
         except KeyboardInterrupt:
-            fail("interrupted (Ctrl-C); what was completed is kept (generate/distill: rerun with --resume)",
-                 code=SIGINT_EXIT)
+            fail(f"interrupted (Ctrl-C){kept}", code=SIGINT_EXIT)
         except Terminated:
-            fail("terminated (SIGTERM); what was completed is kept (generate/distill: rerun with --resume)",
-                 code=SIGTERM_EXIT)
+            fail(f"terminated (SIGTERM){kept}", code=SIGTERM_EXIT)
         finally:
             signal.signal(signal.SIGTERM, previous)
 

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import typer
 
-from compassnav.cli.common import command_config, fail, user_errors
+from compassnav.cli.common import RESUME_HINT, command_config, fail, user_errors
 
 app = typer.Typer(no_args_is_help=True, add_completion=False)
 
@@ -78,7 +78,7 @@ def _progress():
 
 
 @app.command()
-@user_errors
+@user_errors(resume_hint=RESUME_HINT)
 def generate(
     ctx: typer.Context,
     out: Path = typer.Option(Path("data/rft"), "--out", help="output directory (must be empty unless --resume)"),
@@ -177,7 +177,7 @@ def stats(
 
 
 @app.command()
-@user_errors
+@user_errors(resume_hint=RESUME_HINT)
 def distill(
     ctx: typer.Context,
     teacher_url: str = typer.Option(..., "--teacher-url", help="OpenAI-compatible base URL, e.g. http://host:8000/v1"),

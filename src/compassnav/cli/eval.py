@@ -6,7 +6,14 @@ from pathlib import Path
 
 import typer
 
-from compassnav.cli.common import ConfigOption, OverrideOption, command_config, fail, user_errors
+from compassnav.cli.common import (
+    RESUME_HINT,
+    ConfigOption,
+    OverrideOption,
+    command_config,
+    fail,
+    user_errors,
+)
 
 app = typer.Typer(no_args_is_help=True, add_completion=False)
 
@@ -19,7 +26,7 @@ def _config(ctx: typer.Context, config: Path | None, overrides: list[str], optio
 
 
 @app.command("run")
-@user_errors
+@user_errors(resume_hint=RESUME_HINT)
 def run(
     ctx: typer.Context,
     task: str = typer.Option("objectnav", help="objectnav or iin"),

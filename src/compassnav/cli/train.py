@@ -11,7 +11,7 @@ from pathlib import Path
 
 import typer
 
-from compassnav.cli.common import ConfigOption, OverrideOption, fail, user_errors
+from compassnav.cli.common import RESUME_HINT, ConfigOption, OverrideOption, fail, user_errors
 
 app = typer.Typer(no_args_is_help=True, add_completion=False)
 
@@ -62,7 +62,7 @@ def tiny_model(
 
 
 @app.command("sft")
-@user_errors
+@user_errors(resume_hint=RESUME_HINT)
 def sft(data: Path = DataOption, model: Path = ModelOption, out: Path = OutOption, resume: bool = ResumeOption,
         config: Path | None = ConfigOption, override: list[str] = OverrideOption) -> None:
     """Stage 1: SFT with LoRA (paper defaults); --set target=action-only trains from an RFT set."""
@@ -74,7 +74,7 @@ def sft(data: Path = DataOption, model: Path = ModelOption, out: Path = OutOptio
 
 
 @app.command("rft")
-@user_errors
+@user_errors(resume_hint=RESUME_HINT)
 def rft(data: Path = DataOption, model: Path = ModelOption, out: Path = OutOption, resume: bool = ResumeOption,
         config: Path | None = ConfigOption, override: list[str] = OverrideOption) -> None:
     """Stage 2: GRPO with the gap-aware hybrid reward; --model is the merged SFT checkpoint."""
