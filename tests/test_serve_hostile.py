@@ -255,6 +255,17 @@ def test_a_png_whose_idat_inflates_past_its_rows_costs_only_its_rows(client, fra
     assert time.perf_counter() - t0 < 5.0
 
 
+def test_a_depth_png_in_metres_is_refused(client, frames):
+    """A depth PNG of metres (values up to ~5) was accepted without a word: no floor, no arrows."""
+    sid = new_session(client)
+    metres = np.clip(np.nan_to_num(frames.obs[0].depth), 0, 65).round().astype(np.uint16)
+    data = cv2.imencode(".png", metres)[1].tobytes()
+    e = err(client.post(f"/v1/sessions/{sid}/step", files=frames.files(depth=data), headers=AUTH), 422, "bad_image")
+    assert "is it in metres?" in e["message"]
+    blank = cv2.imencode(".png", np.zeros_like(metres))[1].tobytes()  # no return at all: a valid frame
+    assert client.post(f"/v1/sessions/{sid}/step", files=frames.files(depth=blank), headers=AUTH).status_code == 200
+
+
 def test_depth_must_be_a_16_bit_single_channel_png_of_the_camera_size(client, frames):
     sid = new_session(client)
     url = f"/v1/sessions/{sid}/step"

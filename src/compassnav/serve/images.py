@@ -24,6 +24,10 @@ from PIL import Image
 MM_PER_M = 1000.0
 MAX_DEPTH_MM = 65535
 """The largest depth a 16-bit PNG carries (65.535 m); farther returns are sent as 0."""
+MIN_PLAUSIBLE_FARTHEST_MM = 100
+"""A depth frame whose farthest return is nearer than this (10 cm) was sent in metres, not
+millimetres (a room 4 m deep arrives as values up to 4): refused, or every floor point would
+sit under the camera and no candidate would be offered."""
 
 RGB_FORMATS = ("JPEG", "PNG")
 PNG_COMPRESSION = 1
@@ -108,6 +112,10 @@ def decode_depth(data: bytes, size: tuple[int, int], max_pixels: int) -> np.ndar
     mm = _png_pixels(img, "depth")
     if mm.dtype.kind != "u" or mm.dtype.itemsize != 2 or mm.ndim != 2:
         raise ImageError("depth must be one channel of 16-bit millimetres")
+    farthest = int(mm.max())
+    if 0 < farthest < MIN_PLAUSIBLE_FARTHEST_MM:
+        raise ImageError(f"depth's farthest return is {farthest} mm: is it in metres? send millimetres "
+                         "(metres x 1000, 0 = no return)")
     return mm.astype(np.float32) / np.float32(MM_PER_M)
 
 
