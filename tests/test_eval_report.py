@@ -76,3 +76,39 @@ def test_report_in_headless_chromium(run_dir: Path, tmp_path: Path) -> None:
         shutil.copy(shot, run_dir / "report" / "screenshot.png")
     finally:
         driver.quit()
+
+
+@pytest.mark.skipif(CHROMIUM is None or DRIVER is None, reason="needs Debian's chromium and chromium-driver (make test installs them)")
+def test_report_says_what_it_leaves_out_filters_episodes_and_shows_ground_truth(run_dir: Path, tmp_path: Path) -> None:
+    """It silently showed only the first 48 episodes; STOP read "chosen -2"; candidates' distances were not shown."""
+    from selenium import webdriver as webdriver
+    from selenium.webdriver.chrome.service import Service
+    from selenium.webdriver.common.by import By
+    from selenium.webdriver.support.ui import Select
+
+    page = write_report(run_dir, max_episodes=1)
+    opts = webdriver.ChromeOptions()
+    opts.binary_location = CHROMIUM
+    for arg in ("--headless=new", "--no-sandbox", "--disable-gpu", "--disable-dev-shm-usage"):
+        opts.add_argument(arg)
+    driver = webdriver.Chrome(service=Service(DRIVER), options=opts)
+    try:
+        driver.get(page.as_uri())
+        assert "the first 1 of 2 episodes" in driver.find_element(By.ID, "shown").text
+        assert "--max-episodes" in driver.find_element(By.ID, "shown").text
+        rows = driver.find_elements(By.CSS_SELECTOR, "#cands tr")
+        assert len(rows) >= 2 and "ground-truth distance" in rows[0].text
+        assert any("(optimal)" in r.text for r in rows[1:])
+        cards = driver.find_elements(By.CSS_SELECTOR, ".card")
+        outcome = cards[0].get_attribute("data-outcome")
+        others = [o.get_attribute("value") for o in Select(driver.find_element(By.ID, "outcome")).options]
+        assert others == ["", outcome]
+        Select(driver.find_element(By.ID, "outcome")).select_by_value(outcome)
+        assert cards[0].is_displayed()
+        last = driver.execute_script("const s=document.getElementById('step'); s.value=s.max; "
+                                     "s.dispatchEvent(new Event('input')); return document.getElementById('info').textContent;")
+        assert " chosen -" not in last  # STOP, escape and the default move are named, not numbered
+    finally:
+        driver.quit()
+    page = write_report(run_dir)
+    assert "all 2 episodes" in page.read_text(encoding="utf-8")

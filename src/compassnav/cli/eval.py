@@ -87,11 +87,15 @@ def decisions(
 
 @app.command("report")
 @user_errors
-def report(run_dir: Path = typer.Argument(..., help="a run directory of `compassnav eval run`")) -> None:  # noqa: B008
-    """Write RUN_DIR/report/index.html: tables, per-category bars, outcomes, gallery, step viewer."""
+def report(
+    run_dir: Path = typer.Argument(..., help="a run directory of `compassnav eval run`"),  # noqa: B008
+    max_episodes: int = typer.Option(48, "--max-episodes", min=1, help="episodes on the page (the first ones)"),
+) -> None:
+    """Write RUN_DIR/report/index.html: tables, per-category bars, outcomes, gallery (filter by
+    outcome, sort), step viewer (every candidate with its ground-truth distance)."""
     from compassnav.eval.report import write_report
 
-    typer.echo(f"wrote {write_report(run_dir)}")
+    typer.echo(f"wrote {write_report(run_dir, max_episodes)}")
 
 
 @app.command("table")

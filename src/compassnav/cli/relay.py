@@ -74,6 +74,8 @@ def relay(
     if port is not None:
         cfg.http.port = port
 
+    from compassnav.decision.choice import choice_name
+
     def show(d: Decision) -> None:
         r = d.reply
         if json_out:
@@ -83,7 +85,7 @@ def relay(
         elif r.stop:
             typer.echo(f"step {r.step}: STOP")
         else:
-            typer.echo(f"step {r.step}: candidate {r.candidate_id} (r {r.r:.2f} m, theta {r.theta:+.2f} rad) "
+            typer.echo(f"step {r.step}: {choice_name(r.candidate_id)} (r {r.r:.2f} m, theta {r.theta:+.2f} rad) "
                        f"{d.motion}")
 
     s = cfg.server

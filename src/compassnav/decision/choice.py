@@ -27,6 +27,15 @@ DEFAULT_MOVE_ID = -3
 """``Choice.candidate_id`` of the authors' default move, executed when a model's answer names
 no offered candidate (their navigation loop: a 0.2 m forward move, counted as invalid)."""
 
+CHOICE_NAMES = {ESCAPE_ID: "escape (none of the arrows)", STOP_ID: "STOP",
+                DEFAULT_MOVE_ID: "default move (invalid answer)"}
+"""What a chosen id that is no offered arrow means, for people (logs, the report, the relay)."""
+
+
+def choice_name(candidate_id: int) -> str:
+    """``candidate 2``, or what a special id means (``STOP``, ``escape ...``)."""
+    return CHOICE_NAMES.get(candidate_id, f"candidate {candidate_id}")
+
 
 @dataclass
 class DecisionView:

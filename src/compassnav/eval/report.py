@@ -4,7 +4,10 @@ Everything is inside the file (images as data URIs, charts as inline SVG, a few 
 plain JavaScript, no network): the results table in the paper's layout, per-category SR /
 SPL bars, the outcome breakdown, a gallery of trajectory maps and episode GIFs, and a step
 viewer (annotated frame, prompt, response, chosen action, Stop Agent answer) per episode.
-The page holds at most ``max_episodes`` episodes (the first ones, in episode order).
+The page holds at most ``max_episodes`` episodes (the first ones, in episode order) and
+says so when the run has more (``eval report --max-episodes N``); the episode cards can be
+filtered by outcome and sorted, and the step viewer names STOP, the default move and escapes
+as such and lists every candidate with its ground-truth distance to the goal.
 """
 
 from __future__ import annotations
@@ -18,6 +21,7 @@ from typing import Any
 
 from PIL import Image
 
+from compassnav.decision.choice import CHOICE_NAMES
 from compassnav.eval.run import RESULTS_FILE, TABLE_FILE
 from compassnav.eval.store import EPISODES_FILE, read_episode_lines
 
@@ -36,16 +40,27 @@ th:first-child,td:first-child{text-align:left}.cards{display:flex;flex-wrap:wrap
 .card{border:1px solid #ddd;padding:8px;width:340px;word-break:break-all}.card img{width:100%}pre{white-space:pre-wrap;background:#f6f6f6;
 padding:6px;max-height:220px;overflow:auto;font-size:12px}#viewer img{max-width:640px;width:100%}"""
 
-JS = """const data=JSON.parse(document.getElementById('steps-data').textContent);
+JS = """const names=JSON.parse(document.getElementById('choice-names').textContent);
+const cards=[...document.querySelectorAll('.card')],box=document.querySelector('.cards');
+function arrange(){const o=document.getElementById('outcome').value,k=document.getElementById('sort').value;
+cards.sort((a,b)=>k==='index'?a.dataset.index-b.dataset.index:b.dataset[k]-a.dataset[k]);
+cards.forEach(c=>{c.style.display=(o===''||c.dataset.outcome===o)?'':'none';box.appendChild(c);});}
+document.getElementById('outcome').addEventListener('change',arrange);document.getElementById('sort').addEventListener('change',arrange);
+function chosen(id){return id in names?names[id]:'candidate '+id;}
+const data=JSON.parse(document.getElementById('steps-data').textContent);
 const sel=document.getElementById('ep'),sl=document.getElementById('step');
 function show(){const ep=data[sel.value];if(!ep||!ep.steps.length){return;}
 sl.max=ep.steps.length-1;const s=ep.steps[Math.min(sl.value,ep.steps.length-1)];
 document.getElementById('frame').src=s.frame;const ex=document.getElementById('explored');
 if(s.explored){ex.src=s.explored;ex.style.display='';}else{ex.removeAttribute('src');ex.style.display='none';}document.getElementById('info').textContent=
-'step '+s.step+' | chosen '+s.chosen_id+(s.invalid?' (invalid: default move)':'')+' | stop answer: '+
+'step '+s.step+' | chosen: '+chosen(s.chosen_id)+' | stop answer: '+
 (s.stop?'STOP':'continue')+(s.stop_parsed?'':' (unparsable)')+' | goal distance '+s.goal_distance+' m';
 document.getElementById('response').textContent=s.response===null?'(no navigation call: STOP)':s.response;
-document.getElementById('stop').textContent=s.stop_response;document.getElementById('prompt').textContent=s.prompt;}
+document.getElementById('stop').textContent=s.stop_response;document.getElementById('prompt').textContent=s.prompt;
+const best=Math.min(...(s.candidates||[]).filter(c=>c.distance!==null).map(c=>c.distance));
+document.getElementById('cands').innerHTML='<tr><th>id</th><th>r (m)</th><th>theta (rad)</th><th>ground-truth distance (m)</th></tr>'+
+(s.candidates||[]).map(c=>'<tr'+(c.id===s.chosen_id?' style="font-weight:bold"':'')+'><td>'+c.id+'</td><td>'+c.r+'</td><td>'+c.theta+
+'</td><td>'+(c.distance===null?'unreachable':c.distance+(c.distance===best?' (optimal)':''))+'</td></tr>').join('');}
 Object.keys(data).forEach(k=>{const o=document.createElement('option');o.value=k;o.textContent=k;sel.appendChild(o);});
 sel.addEventListener('change',()=>{sl.value=0;show();});sl.addEventListener('input',show);show();"""
 
@@ -106,7 +121,8 @@ def _episode(run: Path, ep: dict[str, Any]) -> tuple[str, list[dict[str, Any]]]:
     files = ep.get("files", {})
     media = "".join(f'<img alt="{k} of episode {ep["index"]}" src="{_data_uri(run / files[k])}">'
                     for k in ("map", "video") if k in files and (run / files[k]).is_file())
-    card = (f'<div class="card"><b>#{ep["index"]} {html.escape(ep["episode_id"])}</b> ({html.escape(ep["category"])})<br>'
+    card = (f'<div class="card" data-index="{ep["index"]}" data-outcome="{html.escape(ep["outcome"])}" '
+            f'data-spl="{ep["spl"]}" data-decisions="{ep["decisions"]}"><b>#{ep["index"]} {html.escape(ep["episode_id"])}</b> ({html.escape(ep["category"])})<br>'
             f'{html.escape(ep["outcome"])} - SPL {ep["spl"]:.2f}, {ep["decisions"]} decisions{media}</div>')
     steps = []
     path = run / files.get("steps", "")
@@ -115,7 +131,7 @@ def _episode(run: Path, ep: dict[str, Any]) -> tuple[str, list[dict[str, Any]]]:
         for line in path.read_text(encoding="utf-8").splitlines():
             s = json.loads(line)
             steps.append({k: s.get(k) for k in ("step", "chosen_id", "invalid", "stop", "stop_parsed", "goal_distance",
-                                                 "response", "stop_response", "prompt")}
+                                                 "response", "stop_response", "prompt", "candidates")}
                          | {"frame": _thumb(folder, s.get("frame_annotated"), THUMB_WIDTH),
                             "explored": _thumb(folder, s.get("frame_explored"), MAP_THUMB_WIDTH)})
     return card, steps
@@ -126,8 +142,13 @@ def write_report(run_dir: str | Path, max_episodes: int = MAX_EPISODES) -> Path:
     if not (run / RESULTS_FILE).is_file():
         raise ValueError(f"{run} has no {RESULTS_FILE}: run `compassnav eval run --out {run}` first")
     results = json.loads((run / RESULTS_FILE).read_text(encoding="utf-8"))
-    eps, _ = read_episode_lines(run / EPISODES_FILE)
-    eps = sorted(eps, key=lambda e: e["index"])[:max_episodes]
+    if max_episodes < 1:
+        raise ValueError(f"max_episodes must be >= 1, got {max_episodes}")
+    every, _ = read_episode_lines(run / EPISODES_FILE)
+    eps = sorted(every, key=lambda e: e["index"])[:max_episodes]
+    shown = (f"all {len(eps)} episodes" if len(eps) == len(every) else
+             f"the first {len(eps)} of {len(every)} episodes (<code>compassnav eval report --max-episodes N</code> "
+             "shows more)")
     cards, viewer = [], {}
     for ep in eps:
         card, steps = _episode(run, ep)
@@ -136,6 +157,8 @@ def write_report(run_dir: str | Path, max_episodes: int = MAX_EPISODES) -> Path:
     cfg = results["config"]
     table_md = (run / TABLE_FILE).read_text(encoding="utf-8") if (run / TABLE_FILE).is_file() else ""
     steps_json = json.dumps(viewer).replace("</", "<\\/")  # no "</script>" inside the data block
+    outcome_options = "".join(f'<option value="{html.escape(o)}">{html.escape(o)}</option>'
+                              for o in sorted({e["outcome"] for e in eps}))
     page = f"""<!DOCTYPE html><html lang="en"><head><meta charset="utf-8"><title>CompassNav evaluation</title>
 <link rel="icon" href="data:,"><style>{CSS}</style></head><body>
 <h1>CompassNav evaluation</h1>
@@ -146,11 +169,15 @@ def write_report(run_dir: str | Path, max_episodes: int = MAX_EPISODES) -> Path:
 <details><summary>Markdown table (paper layout)</summary><pre>{html.escape(table_md)}</pre></details>
 <h2>Per category</h2>{_bars(results["per_category"])}
 <h2>Outcomes</h2>{_outcomes(results["outcomes"])}
-<h2>Episodes</h2><div class="cards">{"".join(cards)}</div>
+<h2>Episodes</h2><p id="shown">This page shows {shown}.</p>
+<p>Outcome <select id="outcome"><option value="">all</option>{outcome_options}</select>
+sort by <select id="sort"><option value="index">episode</option><option value="spl">SPL</option>
+<option value="decisions">decisions</option></select></p><div class="cards">{"".join(cards)}</div>
 <h2>Step viewer</h2><div id="viewer"><select id="ep"></select> <input id="step" type="range" min="0" value="0">
 <p id="info"></p><img id="frame" alt="annotated frame"> <img id="explored" alt="explored map" style="max-width:300px"><h3>Response</h3><pre id="response"></pre>
-<h3>Stop Agent</h3><pre id="stop"></pre><details><summary>Prompt</summary><pre id="prompt"></pre></details></div>
+<h3>Candidates</h3><table id="cands"></table><h3>Stop Agent</h3><pre id="stop"></pre><details><summary>Prompt</summary><pre id="prompt"></pre></details></div>
 <script type="application/json" id="steps-data">{steps_json}</script>
+<script type="application/json" id="choice-names">{json.dumps(CHOICE_NAMES)}</script>
 <script>{JS}</script></body></html>"""
     out = run / REPORT_DIR
     out.mkdir(parents=True, exist_ok=True)

@@ -20,6 +20,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
+from compassnav.decision.choice import choice_name
 from compassnav.serve.client import ServerClient, ServerError, Session, StepReply
 from compassnav.serve.motion import MotionController, MotionPlan, Phase
 from compassnav.serve.relay_config import RelayConfig
@@ -111,7 +112,7 @@ class Relay:
                                                                 session.forward_step), session)
                 decision = Decision(reply, pose, self.execute(plan))
             result.decisions.append(decision)
-            log.info("step %d: candidate %d (r %.2f m, theta %.1f deg) %s", reply.step, reply.candidate_id,
+            log.info("step %d: %s (r %.2f m, theta %.1f deg) %s", reply.step, choice_name(reply.candidate_id),
                      reply.r, math.degrees(reply.theta), "STOP" if reply.stop else decision.motion)
             if on_decision is not None:
                 on_decision(decision)
