@@ -18,9 +18,6 @@ KNOWN_ELSEWHERE = {
     # below rollout (sim cannot import it): the episode sampler's vectorised complement,
     # "a start must not already be a success", over a batch of candidate starts
     "sim/episodes.py",
-    # serve/ is being split into route modules by its own change; its SimBase.success keeps
-    # the strict comparison until then
-    "serve/sim_base.py",
 }
 
 

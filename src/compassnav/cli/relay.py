@@ -171,5 +171,5 @@ def _sim_robot_http(relay_url: str, split: str, episode: str, seed: int, sim_con
 def _summary(base, reason: str) -> None:  # noqa: ANN001 (SimBase)
     d = base.goal_distance()
     typer.echo(json.dumps({"episode_id": base.episode.episode_id, "reason": reason, "goal_distance": round(d, 4),
-                           "success": base.success(),
+                           "success": base.success,
                            "pose": [round(v, 4) for v in base.pose.to_list()], "collisions": base.collisions}))

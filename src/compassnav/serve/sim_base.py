@@ -20,6 +20,7 @@ import math
 import threading
 
 from compassnav.rollout import EpisodeRunner
+from compassnav.rollout.measures import within_success_distance
 from compassnav.sim.config import SimConfig
 from compassnav.sim.episodes import resolve_episode
 from compassnav.sim.factory import make_simulator
@@ -79,7 +80,7 @@ class SimBase:
 
     @property
     def success(self) -> bool:
-        return self.goal_distance() < self.sim.success_distance
+        return within_success_distance(self.goal_distance(), self.sim.success_distance)
 
     def info(self) -> dict[str, object]:
         ep = self.episode
