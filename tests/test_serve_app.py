@@ -74,7 +74,7 @@ def test_a_step_is_the_decision_layers_answer(world) -> None:
         assert r.status_code == 201, r.text
         s = r.json()
         assert s["goal"] == "chair" and s["camera"]["hfov_deg"] == 131.0 and s["camera"]["pitch"] == -0.45
-        assert s["agent"] == {"turn_deg": 30.0, "forward_step": 0.25, "radius": 0.17}
+        assert s["agent"] == {"turn_deg": 30.0, "forward_step": 0.25, "radius": 0.17, "max_move_m": 1.75}
         r = c.post(f"/v1/sessions/{s['session_id']}/step", files=step_files(obs, return_image=True))
         assert r.status_code == 200, r.text
         d = r.json()
@@ -253,3 +253,19 @@ def test_a_session_offers_the_longest_move_it_commands() -> None:
         r = c.post("/v1/sessions", json={"goal": "chair"})
     assert r.status_code == 201, r.text
     assert r.json()["agent"]["max_move_m"] == pytest.approx(1.75)  # r_max 1.7 m on the 0.25 m grid
+    assert r.json()["episode_id"] is None  # no simulator episode behind a robot's session
+
+
+def test_an_oracle_session_names_its_episode_and_takes_an_id(world) -> None:
+    _, _, ep = world
+    server = serve_cfg(policy="oracle", stop="oracle", oracle_sim=True)
+    with TestClient(create_app(server)) as c:
+        by_index = c.post("/v1/sessions", json={"oracle_episode": {"split": "val", "index": 0}})
+        assert by_index.status_code == 201 and by_index.json()["episode_id"] == ep.episode_id, by_index.text
+        by_id = c.post("/v1/sessions", json={"oracle_episode": {"id": ep.episode_id}})
+        assert by_id.status_code == 201 and by_id.json()["episode_id"] == ep.episode_id, by_id.text
+        other_task = ep.episode_id.replace(":objectnav:", ":iin:")
+        r = c.post("/v1/sessions", json={"oracle_episode": {"id": other_task}})
+        assert r.status_code == 422 and "iin episode" in r.text, r.text
+        r = c.post("/v1/sessions", json={"oracle_episode": {"id": "no-such-episode"}})
+        assert r.status_code == 422 and "oracle_episode" in r.text, r.text

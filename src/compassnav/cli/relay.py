@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import json
+import re
 import time
 from pathlib import Path
 
@@ -24,13 +25,20 @@ def _robot_kind(robot: str) -> str:
     return robot
 
 
+SPLIT_INDEX = re.compile(r"^(train|val|test):(\d+)$")
+EPISODE_ID = re.compile(r"^[^:\s]+:(objectnav|iin):\d+:\d+$")
+
+
 def _oracle_episode(value: str | None) -> dict | None:
+    """``--oracle-episode``: SPLIT:INDEX, or an episode id (SCENE:TASK:SEED:J)."""
     if value is None:
         return None
-    split, _, index = value.partition(":")
-    if not index.isdigit():
-        fail(f"--oracle-episode {value!r}: expected SPLIT:INDEX, e.g. val:0")
-    return {"split": split, "index": int(index)}
+    m = SPLIT_INDEX.match(value)
+    if m:
+        return {"split": m.group(1), "index": int(m.group(2))}
+    if EPISODE_ID.match(value):
+        return {"id": value}
+    fail(f"--oracle-episode {value!r}: expected SPLIT:INDEX (e.g. val:0) or an episode id (SCENE:TASK:SEED:J)")
 
 
 @user_errors
@@ -96,8 +104,11 @@ def relay(
             result = Relay(bot, client, cfg).run(instruction, goal, episode_ref, show, photo)
         except (ServerError, RelayError) as exc:
             fail(str(exc), code=RELAY_FAILED)
-    summary = {"reason": result.reason, "goal": result.session.goal, "decisions": len(result.decisions)}
-    typer.echo(json.dumps(summary) if json_out else f"ended: {result.reason} after {len(result.decisions)} decisions")
+    summary = {"reason": result.reason, "goal": result.session.goal, "decisions": len(result.decisions),
+               "episode_id": result.session.episode_id}
+    where = f" (episode {result.session.episode_id})" if result.session.episode_id else ""
+    typer.echo(json.dumps(summary) if json_out else
+               f"ended: {result.reason} after {len(result.decisions)} decisions{where}")
 
 
 def _robot(kind: str, cfg, ros_args: list[str]):  # noqa: ANN001, ANN202 (RelayConfig -> a Robot context manager)

@@ -51,6 +51,7 @@ class Session:
     forward_step: float
     expires_in_s: float
     max_move_m: float | None = None  # the longest move the server says it commands (None: an older server)
+    episode_id: str | None = None  # an oracle session's simulator episode
 
 
 @dataclass(frozen=True)
@@ -123,7 +124,7 @@ class ServerClient:
         path = f"{API}/sessions"
         data = self._checked(replies.SessionReply, self._request("POST", path, json=body), f"POST {path}")
         return Session(data.session_id, data.goal, data.camera, data.agent.turn_deg, data.agent.forward_step,
-                       data.expires_in_s, data.agent.max_move_m)
+                       data.expires_in_s, data.agent.max_move_m, data.episode_id)
 
     def step(self, session_id: str, rgb: np.ndarray, depth_m: np.ndarray, pose: tuple[float, float, float],
              rgb_format: str | None = None) -> StepReply:

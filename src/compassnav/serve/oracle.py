@@ -21,7 +21,7 @@ from compassnav.decision.oracle import EpisodeOracle
 from compassnav.rollout.oracle_agent import greedy_policy
 from compassnav.rollout.runner import EpisodeRunner, RolloutConfig
 from compassnav.serve.config import ServeConfig
-from compassnav.sim.episodes import split_episode
+from compassnav.sim.episodes import episode_by_id, split_episode
 from compassnav.sim.geodesic import DistanceFieldCache
 from compassnav.sim.types import Episode, Pose
 
@@ -51,9 +51,16 @@ class SimOracle:
     def close(self) -> None:
         self.sim.close()
 
-    def episode(self, split: str, index: int, task: str) -> EpisodeTruth:
+    def episode(self, split: str, index: int, task: str, episode_id: str | None = None) -> EpisodeTruth:
+        """Episode ``index`` of ``split`` (as every command numbers them), or ``episode_id``."""
         with self._lock:
-            ep = split_episode(self.sim, split, index, task, self.cfg.seed, self.cfg.sim.episodes, self.runner.fields)
+            if episode_id is not None:
+                ep = episode_by_id(self.sim, episode_id, self.cfg.sim.episodes, self.runner.fields)
+                if ep.task != task:
+                    raise ValueError(f"episode {episode_id} is a {ep.task} episode, the session's task is {task}")
+            else:
+                ep = split_episode(self.sim, split, index, task, self.cfg.seed, self.cfg.sim.episodes,
+                                   self.runner.fields)
             oracle = self.runner.oracle(ep)
             greedy = greedy_policy(self.runner, oracle, self.cfg.greedy) if self.cfg.policy == "oracle" else None
             return EpisodeTruth(ep, oracle, greedy)

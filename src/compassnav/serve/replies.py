@@ -29,6 +29,7 @@ class SessionReply(_Reply):
     camera: dict[str, Any]
     agent: AgentReply
     expires_in_s: float = Field(gt=0)
+    episode_id: str | None = None
 
 
 class ActionReply(_Reply):

@@ -49,6 +49,8 @@ class OracleEpisode(StrictModel):
     split: Literal["train", "val", "test"] = "val"
     index: int = Field(0, ge=0, description="episode index of the split, numbered as `eval run`, `decide` and "
                        "`sim-robot` number them (compassnav.sim.episodes.split_episode)")
+    id: str | None = Field(None, min_length=1, max_length=200, description="an episode id (SCENE:TASK:SEED:J, as "
+                           "episodes.jsonl names it) instead of split and index")
 
 
 class SessionRequest(StrictModel):
@@ -109,6 +111,7 @@ class SessionReply(StrictModel):
     session_id: str
     task: str
     goal: str
+    episode_id: str | None = None  # an oracle session's simulator episode
     camera: dict[str, float | int]
     agent: dict[str, float]
     expires_in_s: float

@@ -65,7 +65,10 @@ def open_session(state: ServerState, req: SessionRequest) -> SessionReply:
                            "(oracle_sim)")
         if cam_cfg != default_camera:
             raise ApiError(422, "invalid_request", "an oracle_episode session uses the simulator's camera")
-        truth = oracle.episode(req.oracle_episode.split, req.oracle_episode.index, req.task)
+        try:
+            truth = oracle.episode(req.oracle_episode.split, req.oracle_episode.index, req.task, req.oracle_episode.id)
+        except ValueError as exc:  # an index past the split, a malformed or unknown id, another task's id
+            raise ApiError(422, "invalid_request", f"oracle_episode: {exc}") from None
     elif oracle is not None and cfg.needs_simulator():
         raise ApiError(422, "invalid_request", "this server's oracle policy or stop needs an oracle_episode")
     goal = session_goal(state, req, truth)
@@ -87,6 +90,7 @@ def open_session(state: ServerState, req: SessionRequest) -> SessionReply:
     agent = {"turn_deg": cfg.sim.agent.turn_deg, "forward_step": cfg.sim.agent.forward_step,
              "radius": cfg.sim.agent.radius, "max_move_m": longest_move(cfg)}
     return SessionReply(session_id=sid, task=req.task, goal=goal, camera=camera, agent=agent,
+                        episode_id=truth.episode.episode_id if truth is not None else None,
                         expires_in_s=limits.session_ttl_s)
 
 
