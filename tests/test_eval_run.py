@@ -182,3 +182,26 @@ def test_more_episodes_than_the_split_holds_is_refused_before_anything_is_writte
     assert "--episodes 1000000000000: split 'val' has" in res.output and "Traceback" not in res.output
     assert not (tmp_path / "run").exists()
     assert resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - before < 200_000  # KiB: no index list was built
+
+
+def test_a_resume_beside_a_running_evaluation_is_refused(tmp_path: Path) -> None:
+    """Without a lock, a --resume beside a running run doubled every episodes.jsonl line."""
+    from typer.testing import CliRunner
+
+    from compassnav.cli.main import app
+
+    out = tmp_path / "run"
+    sets = [x for s in SMALL for x in ("--set", s)]
+    args = ["--episodes", "20", "--out", str(out), "--no-progress", *sets]
+    proc = _cli(*args)
+    try:
+        deadline = time.monotonic() + 120
+        while not (out / "config.json").exists():
+            assert proc.poll() is None and time.monotonic() < deadline, proc.communicate()
+            time.sleep(0.05)
+        res = CliRunner().invoke(app, ["eval", "run", *args, "--resume"])
+        assert res.exit_code == 2, res.output
+        assert f"is in use by pid {proc.pid}" in res.output and "Traceback" not in res.output
+    finally:
+        proc.kill()
+        proc.wait()

@@ -46,6 +46,7 @@ def run(
 ) -> None:
     """Evaluate a policy and a Stop Agent on ObjectNav / IIN episodes: SR, SPL, soft SPL,
     outcomes; writes RUN_DIR/results.json, results.md and episodes.jsonl."""
+    from compassnav.data.lock import DirectoryLocked
     from compassnav.eval.run import RESULTS_FILE, TABLE_FILE, WorkerDied, run_eval
 
     cfg = _config(ctx, config, override, {
@@ -56,6 +57,8 @@ def run(
                            progress=progress)
     except WorkerDied as exc:  # as `data generate`: one line, exit 1, what was written is kept
         fail(str(exc), code=1)
+    except DirectoryLocked as exc:
+        fail(str(exc))
     o = results["overall"]
     typer.echo((out / TABLE_FILE).read_text(encoding="utf-8"))
     typer.echo(f"SR {o['sr']:.3f}  SPL {o['spl']:.3f}  soft SPL {o['soft_spl']:.3f}  over {o['episodes']} episodes "

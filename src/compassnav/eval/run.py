@@ -18,6 +18,7 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from compassnav.data.lock import exclusive
 from compassnav.eval.config import EvalConfig
 from compassnav.eval.results import aggregate, markdown_table
 from compassnav.eval.store import EpisodeStore, write_json
@@ -74,6 +75,12 @@ def run_eval(cfg: EvalConfig, episodes: int, out: str | Path, *, workers: int = 
         check_ray_address(ray_address)  # seconds, before the run directory is touched
     check_episode_count(cfg, episodes)
     out = Path(out)
+    with exclusive(out, "evaluation"):  # a --resume beside a running run would double every line
+        return _evaluate(cfg, episodes, out, workers, ray_address, resume, progress)
+
+
+def _evaluate(cfg: EvalConfig, episodes: int, out: Path, workers: int, ray_address: str | None, resume: bool,
+              progress: bool) -> dict[str, Any]:
     config = {**cfg.model_dump(mode="json"), "episodes": int(episodes)}
     store = EpisodeStore(out, config, resume)
     todo = [i for i in range(episodes) if i not in store.done()]
