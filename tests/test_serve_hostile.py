@@ -501,6 +501,30 @@ def test_sessions_stepping_at_once_share_no_state(frames):
         model.close()
 
 
+def test_a_timed_out_step_makes_no_further_model_call(frames):
+    """After its 504 an abandoned step went on: the Stop Agent's late first "1" brought the
+    default arrows and a second policy call for a session already closed."""
+    stop, policy = HeldModel("<answer>1</answer>"), HeldModel("<answer>1</answer>", held=False)
+    cfg = ServeConfig.model_validate({**BASE, "policy": policy.spec, "stop": stop.spec,
+                                      "openai": {"masking": "none", "retries": 0, "timeout_s": 30.0},
+                                      "limits": {"step_timeout_s": 0.5}})
+    try:
+        with TestClient(create_app(cfg, TOKEN), raise_server_exceptions=False) as c:
+            sid = new_session(c)
+            t0 = time.monotonic()
+            err(c.post(f"/v1/sessions/{sid}/step", files=frames.files(), headers=AUTH), 504, "step_timeout")
+            assert time.monotonic() - t0 < 5.0  # closing the session no longer waits for the held Stop Agent
+            calls = policy.calls
+            stop.release()  # the Stop Agent answers "1" now, after the 504
+            stop.wait_arrival()
+            time.sleep(1.0)
+            assert policy.calls == calls, "the abandoned step called the policy again"
+            assert c.get("/healthz").json()["steps_in_flight"] == 0
+    finally:
+        stop.close()
+        policy.close()
+
+
 @pytest.mark.slow
 def test_concurrent_steps_of_one_session_are_refused_not_queued(frames):
     model = HeldModel()

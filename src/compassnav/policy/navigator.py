@@ -24,6 +24,7 @@ the server (:mod:`compassnav.serve.session`) adds perception from a robot's fram
 
 from __future__ import annotations
 
+import threading
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, replace
@@ -84,6 +85,15 @@ def greedy_picker(greedy: GreedyPolicy, view: DecisionView) -> Picker:
     return pick
 
 
+class DecisionCancelled(RuntimeError):
+    """The caller gave up on the decision (a server step past its timeout)."""
+
+
+def _check(cancelled: threading.Event | None) -> None:
+    if cancelled is not None and cancelled.is_set():
+        raise DecisionCancelled("the decision was cancelled")
+
+
 class Navigator:
     """The agent of one episode: a policy and a Stop Agent under the authors' rules.
 
@@ -136,8 +146,11 @@ class Navigator:
 
     # -- one decision ---------------------------------------------------------------------
     def decide(self, rgb: np.ndarray, pose: Pose, candidates: list[Candidate], truth: GroundTruth | None = None,
-               pick: Picker | None = None) -> Decision:
-        """The choice at ``pose`` among the APM's ``candidates`` (ids as proposed)."""
+               pick: Picker | None = None, cancelled: threading.Event | None = None) -> Decision:
+        """The choice at ``pose`` among the APM's ``candidates`` (ids as proposed). A set
+        ``cancelled`` (the server gave up on this step: its 504 went out) ends the decision
+        with :class:`DecisionCancelled` before the next model call instead of making it."""
+        _check(cancelled)
         dist_of = dict(zip((c.id for c in candidates), truth.distances, strict=True)) if truth else None
         cands = offered(candidates, self.since_turn_around, self.cooldown)
         nav = self._nav_input(rgb, cands, [dist_of[c.id] for c in cands] if dist_of is not None else None)
@@ -162,6 +175,7 @@ class Navigator:
             choice = pick(nav)
             return Decision(choice, nav, PolicyOutput(choice.response or "", choice.candidate_id), ans, default_step)
         if out is None:
+            _check(cancelled)  # e.g. the Stop Agent's first "1" came back after the step's 504
             out = self.policy.act(nav)
         if out.choice is None:
             choice = Choice(DEFAULT_MOVE_ID, PolarAction(self.rules.default_move_m, 0.0), response=out.text)

@@ -76,8 +76,10 @@ class NavSession:
         self.navigator.policy.close()
         self.navigator.stop.close()
 
-    def step(self, rgb: np.ndarray, depth: np.ndarray, pose: Pose) -> StepResult:
-        """One decision on the robot's frame at ``pose`` (odometry)."""
+    def step(self, rgb: np.ndarray, depth: np.ndarray, pose: Pose,
+             cancelled: threading.Event | None = None) -> StepResult:
+        """One decision on the robot's frame at ``pose`` (odometry); ``cancelled`` (set when
+        the server gave up on the step) stops it before its next model call."""
         if not self._lock.acquire(blocking=False):
             raise SessionBusy(f"session {self.id} is already computing a step")
         try:
@@ -96,7 +98,7 @@ class NavSession:
                     if self.steps:
                         self.truth.greedy.moved_to(pose)  # where the last action really left the robot
                     pick = greedy_picker(self.truth.greedy, view)
-            decision = self.navigator.decide(rgb, pose, seen.candidates, truth, pick)
+            decision = self.navigator.decide(rgb, pose, seen.candidates, truth, pick, cancelled)
             choice = decision.choice
             primitives = [] if choice.stop else [p.name.lower() for p in translate(choice.action, self.agent)]
             result = StepResult(self.steps, decision, primitives)
@@ -137,12 +139,18 @@ class SessionStore:
             raise SessionNotFound(session_id)
         return s
 
-    def remove(self, session_id: str) -> None:
+    def remove(self, session_id: str, wait: bool = True) -> None:
+        """Close and forget a session. ``wait=False`` closes it on a thread of its own: a
+        session whose step timed out may still wait on a model call, and closing waits for
+        that call (its Stop Agent thread), which must not hold up the event loop and the 504."""
         with self._lock:
             s = self._sessions.pop(session_id, None)
         if s is None:
             raise SessionNotFound(session_id)
-        s.close()
+        if wait:
+            s.close()
+        else:
+            threading.Thread(target=s.close, name=f"close-{session_id[:8]}", daemon=True).start()
 
     def expire(self) -> None:
         now = time.monotonic()

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import base64
 import logging
+import threading
 import time
 
 import anyio
@@ -49,12 +50,14 @@ async def step(session_id: str, request: Request, state: State):
         raise ApiError(503, "saturated", f"{gate.limit} steps are being computed; retry",
                        {"Retry-After": str(limits.retry_after_s)})
 
+    cancelled = threading.Event()  # set with the 504: the abandoned thread stops at its next stage
+
     def work() -> StepResult:
         try:
             size = (session.camera.width, session.camera.image_height)
             rgb = decode_rgb(rgb_bytes, size, limits.max_image_pixels)
             depth = decode_depth(depth_bytes, size, limits.max_image_pixels)
-            return session.step(rgb, depth, Pose(*meta.pose))
+            return session.step(rgb, depth, Pose(*meta.pose), cancelled)
         finally:
             gate.leave()
 
@@ -62,6 +65,7 @@ async def step(session_id: str, request: Request, state: State):
         with anyio.fail_after(limits.step_timeout_s):
             result = await anyio.to_thread.run_sync(work, abandon_on_cancel=True, limiter=threads)
     except TimeoutError:
+        cancelled.set()
         _drop(state, session_id)
         raise ApiError(504, "step_timeout", f"the step took longer than {limits.step_timeout_s} s; the session "
                        "is closed (its state may have advanced): create a new one") from None
@@ -94,7 +98,7 @@ def _session(state: ServerState, session_id: str) -> NavSession:
 
 def _drop(state: ServerState, session_id: str) -> None:
     try:
-        state.store.remove(session_id)
+        state.store.remove(session_id, wait=False)  # its abandoned step may still wait on a model
     except SessionNotFound:
         pass  # already expired or closed by its client: nothing left to drop
 
