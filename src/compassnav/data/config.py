@@ -35,6 +35,22 @@ class BacktrackConfig(StrictModel):
     max_depth: int = Field(1, ge=1, le=4, description="1 = branch only off the greedy trajectory")
 
 
+class StopSampleConfig(StrictModel):
+    """The Stop Agent's training samples (paper §4, Appendix stop prompts): at each recorded
+    decision, and where a kept trajectory ends by the oracle's stop, the stop prompt on the
+    raw view, labelled by the oracle stop (1: within the success distance with a goal
+    instance visible, :class:`~compassnav.policy.stop.OracleStop`). Positives are rare (one
+    at most per trajectory end), so all are kept and the negatives of each unit are
+    subsampled, seeded by (run seed, unit), to ``negatives_per_positive`` per positive."""
+
+    enabled: bool = Field(True, description="write stop-*.parquet shards beside the RFT shards")
+    negatives_per_positive: float | None = Field(
+        1.0, ge=0.0,
+        description="negatives kept per positive in each unit (a unit without a positive keeps none); "
+        "None = keep every negative",
+    )
+
+
 class GenDataConfig(StrictModel):
     task: Literal["objectnav", "iin"] = "objectnav"
     split: Literal["train", "val", "test"] = "train"
@@ -60,6 +76,9 @@ class GenDataConfig(StrictModel):
         description="the oracle-greedy step choice (decision.greedy), the same rule `compassnav decide` runs",
     )
     filters: FilterConfig = FilterConfig()
+    stop_samples: StopSampleConfig = Field(
+        StopSampleConfig(), description="the Stop Agent's samples (stop-*.parquet), balanced and counted"
+    )
     max_single_choice_samples: int | None = Field(
         None, ge=0,
         description="most samples per trajectory where only the turn-around is offered (the label is then "

@@ -15,6 +15,13 @@ sharing the prefix, recorded from the branch point on, that ends as soon as it r
 state already recorded (its samples would repeat ones already written). Everything is a
 pure function of (config, seed, unit), which is what makes resume and parallel generation
 reproduce the same dataset.
+
+Beside them it records the Stop Agent's question (``stop_samples:``,
+:mod:`compassnav.data.stop_samples`) at every new state a trajectory decides at and where it
+ends by the oracle's stop: the Navigator's stop input on the raw frame, labelled by the
+oracle stop. The loop's automatic stop ends a trajectory as soon as it is within the
+success distance, so the decisions are negatives and a trajectory's end is the only state
+that can be positive; the negatives are subsampled per unit to the configured ratio.
 """
 
 from __future__ import annotations
@@ -31,20 +38,23 @@ from compassnav.data.ambiguity import is_ambiguous
 from compassnav.data.config import GenDataConfig
 from compassnav.data.filters import GoalImageFilter, loop_check
 from compassnav.data.schema import CandidateRecord, Provenance, RFTSample
+from compassnav.data.stop_samples import StopSample, balance, oracle_label
 from compassnav.data.writer import UnitResult, UnitStats
 from compassnav.decision.actions import Candidate
 from compassnav.decision.choice import Choice, DecisionStep, DecisionView
 from compassnav.decision.explore_map import ExploredMap
 from compassnav.decision.goal_view import episode_goal_photo
 from compassnav.decision.greedy import GreedyPolicy, PolicyState
-from compassnav.decision.model_input import model_input
+from compassnav.decision.model_input import model_input, stop_model_input
+from compassnav.decision.oracle import EpisodeOracle
+from compassnav.policy.stop import OracleStop
 from compassnav.reward.functions import certainty
 from compassnav.rollout.oracle_agent import greedy_policy
 from compassnav.rollout.runner import EpisodeRunner, Outcome, Start
 from compassnav.sim.framememo import FrameMemo
 from compassnav.sim.geodesic import DistanceFieldCache
 from compassnav.sim.protocol import Simulator
-from compassnav.sim.types import Episode, Pose
+from compassnav.sim.types import Episode, Observation, Pose
 
 POSE_KEY_DECIMALS = 4
 """A state is identified by its pose rounded to 0.1 mm / 1e-4 rad: grid kinematics reproduce
@@ -110,6 +120,8 @@ class Trajectory:
     escapes: int = 0  # decisions that executed the policy's escape move (no sample recorded)
     single_choice: int = 0  # single-choice samples (only the turn-around offered) recorded
     rejoined: str | None = None  # the trajectory whose recorded state this branch ran into
+    # stop samples (image not yet encoded: only the ones balancing keeps are) and their raw views
+    stops: list[tuple[StopSample, np.ndarray]] = field(default_factory=list)
 
     def record(self, pose: Pose, moved: float) -> None:
         """One executed decision: the position it was taken at and the metres it moved."""
@@ -125,6 +137,8 @@ class EpisodeContext:
     unit: int
     goal_rgb: np.ndarray | None
     goal_png: bytes | None
+    oracle: EpisodeOracle | None = None
+    stop_states: set[tuple[float, float, float]] = field(default_factory=set)  # states with a stop sample
     recorded: dict[tuple[float, float, float], Trajectory] = field(default_factory=dict)  # state -> owner
     counts: dict[str, int] = field(default_factory=dict)  # samples not recorded, by reason
 
@@ -155,6 +169,7 @@ class Recorder:
         if owner is not None and owner is not self.traj:  # a branch rejoined a recorded state
             self.traj.rejoined = owner.branch
             return None
+        self.agent.record_stop(self.ctx, self.traj, view.step, view.observation)
         choice = self.policy.choose(view)
         if not choice.escape:
             if owner is not None:  # this trajectory looped back to its own state
@@ -205,6 +220,7 @@ class GenDataAgent:
         self.seed = int(seed)
         self.runner = EpisodeRunner(self.frames, cfg.rollout, fields)
         self.goal_filter = GoalImageFilter(cfg.filters)
+        self.oracle_stop = OracleStop()  # the label: evaluation's oracle stop rule, with its defaults
 
     @property
     def fields(self) -> DistanceFieldCache:
@@ -238,6 +254,34 @@ class GenDataAgent:
             pose=(obs.pose.x, obs.pose.y, obs.pose.yaw),
         )
 
+    def record_stop(self, ctx: EpisodeContext, traj: Trajectory, step: int, obs: Observation) -> None:
+        """The Stop Agent's question at a new state (:func:`stop_model_input`, the Navigator's
+        builder) with the oracle stop's label; nothing when disabled or already recorded."""
+        key = pose_key(obs.pose)
+        if not self.cfg.stop_samples.enabled or key in ctx.stop_states:
+            return
+        assert ctx.oracle is not None
+        ctx.stop_states.add(key)
+        ep = ctx.episode
+        asked = stop_model_input(obs.rgb, ep.task, ep.goal_category, ctx.goal_rgb)
+        dist = float(ctx.oracle.goal_distance(obs.pose))
+        label = oracle_label(dist, self.sim.success_distance, lambda: obs.instance, tuple(ep.goal_object_ids),
+                             self.oracle_stop)
+        sample = StopSample(
+            sample_id=f"{ep.episode_id}/{traj.branch}/{step:03d}", episode_id=ep.episode_id, scene_id=ep.scene_id,
+            step=step, task=ep.task, goal=ep.goal_category, image=b"", label=label, goal_distance=dist,
+            system_prompt=asked.prompt.system, user_prompt=asked.prompt.user, prompt_version=asked.prompt.version,
+            provenance=Provenance(traj.branch, traj.parent, traj.branch_step, GENERATOR_VERSION, self.seed, ctx.unit),
+            pose=(obs.pose.x, obs.pose.y, obs.pose.yaw), goal_image=ctx.goal_png,
+        )
+        traj.stops.append((sample, asked.image))
+
+    def record_end(self, ctx: EpisodeContext, traj: Trajectory, rollout) -> None:
+        """Where a trajectory ended by the oracle's stop: the state the Stop Agent should stop at."""
+        if self.cfg.stop_samples.enabled and rollout.outcome is Outcome.STOPPED:
+            obs = self.sim.reset_to(ctx.episode.scene_id, rollout.pose)
+            self.record_stop(ctx, traj, rollout.start.step + rollout.decisions, obs)
+
     def goal_image(self, ep: Episode, stats: UnitStats) -> tuple[np.ndarray, bytes] | None:
         """IIN: the goal image rendered from the episode's goal view (None if filtered out)."""
         if ep.goal_image_pose is None:
@@ -267,12 +311,13 @@ class GenDataAgent:
             if goal is None:
                 return UnitResult(unit, [], stats)
             goal_rgb, goal_png = goal
-        ctx = EpisodeContext(ep, unit, goal_rgb, goal_png)
         oracle = runner.oracle(ep)
+        ctx = EpisodeContext(ep, unit, goal_rgb, goal_png, oracle)
         points: list[BranchPoint] = []
         root = Trajectory("0", None, None)
         rec = Recorder(self, ctx, root, greedy_policy(runner, oracle, cfg.greedy), points, depth=1)
         rollout = runner.rollout(ep, rec, oracle).run()
+        self.record_end(ctx, root, rollout)
         root.success = bool(rollout.measures["success"])
         stats.success = root.success
         stats.spl = rollout.measures["spl"]
@@ -305,6 +350,7 @@ class GenDataAgent:
         forced = Choice(alt, bp.candidates[alt].action)
         rec = Recorder(self, ctx, traj, policy, sub, bp.depth + 1, forced)
         rollout = self.runner.rollout(ctx.episode, rec, oracle, Start(bp.pose, bp.explored, bp.step, bp.steps_used)).run()
+        self.record_end(ctx, traj, rollout)
         if rollout.outcome is Outcome.GAVE_UP and traj.rejoined is not None:
             owner = next(t for t in trajectories if t.branch == traj.rejoined)
             traj.success = owner.success  # from the rejoined state on it is that trajectory
@@ -321,6 +367,7 @@ class GenDataAgent:
         if escapes:
             stats.filtered["escape_decision"] = escapes
         samples: list[RFTSample] = []
+        stops: list[tuple[StopSample, np.ndarray]] = []
         for traj in trajectories:
             if not traj.success and not cfg.keep_failed:
                 key = "failed_root" if traj.branch == "0" else "failed_branch"
@@ -331,6 +378,12 @@ class GenDataAgent:
                 stats.filtered[verdict.reason or "loop"] = stats.filtered.get(verdict.reason or "loop", 0) + 1
                 continue
             samples.extend(traj.samples)
+            stops.extend(traj.stops)
             stats.trajectories += 1
         stats.samples = len(samples)
-        return UnitResult(ctx.unit, samples, stats)
+        kept = balance([s for s, _ in stops], cfg.stop_samples.negatives_per_positive, self.seed, ctx.unit)
+        views = {id(s): rgb for s, rgb in stops}
+        stats.stop_positives, stats.stop_negatives = kept.positives, kept.negatives
+        stats.stop_dropped_negatives = kept.dropped_negatives
+        stop_samples = [replace(s, image=encode_image(views[id(s)], cfg)) for s in kept.samples]
+        return UnitResult(ctx.unit, samples, stats, stop_samples)

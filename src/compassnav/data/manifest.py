@@ -21,6 +21,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from compassnav.data.schema import RFTSample, row_to_sample
+from compassnav.data.stop_samples import StopSample, row_to_stop
 
 MANIFEST = "manifest.json"
 HASH_CHUNK_BYTES = 1 << 20
@@ -29,6 +30,9 @@ SHA256_HEX = re.compile(r"[0-9a-f]{64}")
 REQUIRED_KEYS = {"kind": str, "status": str, "num_units": int, "shards": list, "counts": dict}
 """Top-level manifest keys every reader relies on, with their JSON types."""
 SHARD_KEYS = {"group": int, "units": list, "rows": int, "unit_stats": list}
+SHARD_FILES = (("file", "sha256"), ("stop_file", "stop_sha256"))
+"""A shard entry's files and their digests: the samples' shard and the group's stop-sample
+shard (:mod:`compassnav.data.stop_samples`; absent when the group has none)."""
 READ_BATCH_ROWS = 256
 RUN_KEYS = ("last_run",)
 """Manifest keys describing one session (timing, host): ignored by resume and digests."""
@@ -79,16 +83,17 @@ def validate_manifest(manifest: Any, where: str) -> dict[str, Any]:
         if shard["group"] in groups:
             raise DatasetError(f"{where}: shard group {shard['group']} is listed twice")
         groups.add(shard["group"])
-        name = shard.get("file")
-        if name is None:
-            continue
-        if not isinstance(name, str) or not is_plain_name(name):
-            raise DatasetError(f"{where}: shard entry {n} names {name!r}, not a plain file name inside the dataset")
-        if name in files:
-            raise DatasetError(f"{where}: shard {name!r} is listed twice")
-        if not isinstance(shard.get("sha256"), str) or not SHA256_HEX.fullmatch(shard["sha256"]):
-            raise DatasetError(f"{where}: shard {name!r} has no valid sha256 in the manifest")
-        files.add(name)
+        for file_key, sha_key in SHARD_FILES:
+            name = shard.get(file_key)
+            if name is None:
+                continue
+            if not isinstance(name, str) or not is_plain_name(name):
+                raise DatasetError(f"{where}: shard entry {n} names {name!r}, not a plain file name inside the dataset")
+            if name in files:
+                raise DatasetError(f"{where}: shard {name!r} is listed twice")
+            if not isinstance(shard.get(sha_key), str) or not SHA256_HEX.fullmatch(shard[sha_key]):
+                raise DatasetError(f"{where}: shard {name!r} has no valid {sha_key} in the manifest")
+            files.add(name)
     return manifest
 
 
@@ -113,17 +118,19 @@ def sha256_file(path: Path) -> str:
     return h.hexdigest()
 
 
-def shard_paths(data_dir: str | Path, verify: bool = False) -> list[Path]:
-    """The dataset's shard files in unit order; ``verify`` checks each sha256 first."""
+def shard_paths(data_dir: str | Path, verify: bool = False, file_key: str = "file") -> list[Path]:
+    """The dataset's shard files in unit order; ``verify`` checks each sha256 first.
+    ``file_key="stop_file"``: the stop-sample shards instead of the samples'."""
     manifest = read_manifest(data_dir)
+    sha_key = dict(SHARD_FILES)[file_key]
     paths = []
     for shard in sorted(manifest["shards"], key=lambda s: s["group"]):
-        if not shard.get("file"):
+        if not shard.get(file_key):
             continue
-        p = Path(data_dir) / shard["file"]
+        p = Path(data_dir) / shard[file_key]
         if not p.is_file():
             raise DatasetError(f"shard {str(p)!r} listed in the manifest is missing")
-        if verify and sha256_file(p) != shard["sha256"]:
+        if verify and sha256_file(p) != shard[sha_key]:
             raise DatasetError(f"shard {str(p)!r} does not match its sha256 in the manifest (damaged or modified)")
         paths.append(p)
     return paths
@@ -131,7 +138,9 @@ def shard_paths(data_dir: str | Path, verify: bool = False) -> list[Path]:
 
 def verify_shards(data_dir: str | Path) -> list[Path]:
     """Every shard checked against the manifest (streaming sha256): what readers call
-    before decoding, so a flipped byte is refused instead of exported."""
+    before decoding, so a flipped byte is refused instead of exported. The stop-sample
+    shards are verified too; the samples' shards are returned."""
+    shard_paths(data_dir, verify=True, file_key="stop_file")
     return shard_paths(data_dir, verify=True)
 
 
@@ -164,6 +173,18 @@ def iter_samples(data_dir: str | Path, verify: bool = True) -> Iterator[RFTSampl
             for batch in pf.iter_batches(batch_size=READ_BATCH_ROWS):
                 for row in batch.to_pylist():
                     yield row_to_sample(row)
+        except (pa.ArrowException, OSError) as exc:
+            raise DatasetError(f"shard {str(p)!r} is not readable parquet: {exc}") from None
+
+
+def iter_stop_samples(data_dir: str | Path, verify: bool = True) -> Iterator[StopSample]:
+    """Every stop sample of a dataset directory (none where it has no stop shards), in unit
+    order, validated; shards checked against the manifest first, as :func:`iter_samples`."""
+    for p in shard_paths(data_dir, verify=verify, file_key="stop_file"):
+        try:
+            for batch in pq.ParquetFile(p).iter_batches(batch_size=READ_BATCH_ROWS):
+                for row in batch.to_pylist():
+                    yield row_to_stop(row)
         except (pa.ArrowException, OSError) as exc:
             raise DatasetError(f"shard {str(p)!r} is not readable parquet: {exc}") from None
 

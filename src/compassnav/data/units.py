@@ -10,11 +10,16 @@ towards the rollout SR / SPL.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from compassnav.data.counts import SampleCounts
 from compassnav.data.schema import RFTSample
 from compassnav.rollout.measures import mean_measures
+
+if TYPE_CHECKING:
+    from compassnav.data.stop_samples import StopSample
+
+STOP_COUNTS = ("stop_positives", "stop_negatives", "stop_dropped_negatives")
 
 
 @dataclass
@@ -40,6 +45,10 @@ class UnitStats:
     ambiguous_points: int = 0  # written samples whose decision is ambiguous
     single_choice: int = 0  # written samples offering only the turn-around
     filtered: dict[str, int] = field(default_factory=dict)
+    # stop samples (data.stop_samples): positives and negatives written, negatives dropped by balancing
+    stop_positives: int = 0
+    stop_negatives: int = 0
+    stop_dropped_negatives: int = 0
     error: str | None = None  # a unit that failed (transient: retried by --resume, run not complete)
     skipped: str | None = None  # an expected, deterministic skip (parallel.UnitSkipped), with its reason
 
@@ -49,6 +58,7 @@ class UnitResult:
     unit: int
     samples: list[RFTSample]
     stats: UnitStats
+    stop_samples: list[StopSample] = field(default_factory=list)  # the Stop Agent's, balanced
 
 
 def aggregate(stats: list[dict[str, Any]]) -> tuple[dict[str, Any], dict[str, int]]:
@@ -65,6 +75,7 @@ def aggregate(stats: list[dict[str, Any]]) -> tuple[dict[str, Any], dict[str, in
         # the written-sample counts (counts.py): a trajectory never spans two units, so
         # the per-unit counts add up to the dataset's
         **{k: sum(int(s.get(k, 0)) for s in stats) for k in SampleCounts().as_dict()},
+        **{k: sum(int(s.get(k, 0)) for s in stats) for k in STOP_COUNTS},
         "branches_run": sum(s["branches_run"] for s in ok),
         "branches_succeeded": sum(s["branches_succeeded"] for s in ok),
         "primitive_steps": sum(s["primitive_steps"] for s in ok),

@@ -61,13 +61,14 @@ from compassnav.data.manifest import (  # noqa: F401  (re-exported: the readers'
     verify_shards,
 )
 from compassnav.data.schema import SCHEMA_VERSION, samples_to_table
+from compassnav.data.stop_samples import STOP_KIND, stops_to_table
 from compassnav.data.units import UnitResult, UnitStats, aggregate  # noqa: F401  (re-exported)
 
 IDENTITY_KEYS = ("format", "kind", "generator_version", "seed", "num_units", "units_per_shard", "config", "environment")
 """Manifest keys a resumed run must match exactly (``environment`` only where recorded)."""
 _SHOWN_CHARS = 200  # of a differing value in a resume error
 _SHOWN_KEYS = 8  # differing keys named in a resume error
-TEMP_FILE = re.compile(r"\.(manifest\.json|(rft|sft)-\d{5}-of-\d{5}\.parquet)\.\d+\.tmp")
+TEMP_FILE = re.compile(r"\.(manifest\.json|(rft|sft|stop)-\d{5}-of-\d{5}\.parquet)\.\d+\.tmp")
 """The temp files :func:`~compassnav.data.atomic.fsync_write` makes (``.<final name>.<pid>.tmp``): the only
 files besides the manifest and its shards a run deletes."""
 
@@ -153,12 +154,12 @@ class DatasetWriter:
             old = read_manifest(self.out)  # strict JSON, every key resume relies on
             self._check_identity(old)
             for shard in old["shards"]:
-                if shard.get("file"):
-                    self._owned.add(shard["file"])
+                for key in ("file", "stop_file"):
+                    if shard.get(key):
+                        self._owned.add(shard[key])
                 if any(st.get("error") for st in shard["unit_stats"]):
                     continue  # a failed unit: run the shard again
-                path = self.out / shard["file"] if shard.get("file") else None
-                if path is not None and (not path.is_file() or sha256_file(path) != shard["sha256"]):
+                if not _intact(self.out, shard, "file", "sha256") or not _intact(self.out, shard, "stop_file", "stop_sha256"):
                     continue  # missing or damaged: regenerate that group
                 self._shards[int(shard["group"])] = shard
         self.write_manifest()  # before the first shard: a run killed during it can resume
@@ -228,17 +229,26 @@ class DatasetWriter:
             "unit_stats": [asdict(r.stats) for r in results],
         }
         if samples:
-            table = samples_to_table(samples, kind=self.kind)
-            sink = io.BytesIO()
-            pq.write_table(table, sink, compression="zstd", row_group_size=256)
-            data = sink.getvalue()
-            fsync_write(self.out / name, data)
-            entry["file"] = name
-            entry["sha256"] = hashlib.sha256(data).hexdigest()
+            entry["file"], entry["sha256"] = name, self._write_table(name, samples_to_table(samples, kind=self.kind))
         elif name in self._owned:  # an earlier attempt's shard of this group, now empty
             (self.out / name).unlink(missing_ok=True)
+        stops = [s for r in results for s in r.stop_samples]
+        stop_name = f"{STOP_KIND}-{g:05d}-of-{self.num_shards:05d}.parquet"
+        if stops:  # the Stop Agent's samples: a shard set of their own, the RFT shard unchanged
+            entry["stop_file"], entry["stop_rows"] = stop_name, len(stops)
+            entry["stop_sha256"] = self._write_table(stop_name, stops_to_table(stops))
+        elif stop_name in self._owned:
+            (self.out / stop_name).unlink(missing_ok=True)
         self._shards[g] = entry
         self.write_manifest()
+
+    def _write_table(self, name: str, table) -> str:
+        """Write one shard atomically; returns its sha256."""
+        sink = io.BytesIO()
+        pq.write_table(table, sink, compression="zstd", row_group_size=256)
+        data = sink.getvalue()
+        fsync_write(self.out / name, data)
+        return hashlib.sha256(data).hexdigest()
 
     def manifest(self) -> dict[str, Any]:
         shards = [self._shards[g] for g in sorted(self._shards)]
@@ -274,6 +284,12 @@ class DatasetWriter:
                 raise RuntimeError(f"writer closed with {len(missing)} units missing (first: {missing[:5]})")
         self.write_manifest()
         return self.manifest()
+
+
+def _intact(out: Path, shard: dict[str, Any], file_key: str, sha_key: str) -> bool:
+    """A resumed shard entry's file (if it has one) is there with its recorded sha256."""
+    name = shard.get(file_key)
+    return not name or ((out / name).is_file() and sha256_file(out / name) == shard.get(sha_key))
 
 
 def _utc_now() -> str:

@@ -34,7 +34,7 @@ from compassnav.decision.actions import TURN_AROUND_ID, Candidate, PolarAction
 from compassnav.decision.choice import DEFAULT_MOVE_ID, Choice, DecisionView
 from compassnav.decision.config import ActionProposalConfig
 from compassnav.decision.greedy import GreedyPolicy
-from compassnav.decision.model_input import model_input
+from compassnav.decision.model_input import STOP_TASK, model_input, stop_model_input
 from compassnav.decision.oracle import optimal_id
 from compassnav.decision.overlay import compose_iin
 from compassnav.decision.truth import GroundTruth
@@ -42,11 +42,9 @@ from compassnav.policy.base import Policy, PolicyInput, PolicyOutput, Prompt, an
 from compassnav.policy.history import History, PastStep
 from compassnav.policy.rules import EpisodeRules, default_arrows, offered, single_call
 from compassnav.policy.stop import StopAgent, StopAnswer, StopInput
-from compassnav.prompts import render_prompt
 from compassnav.sim.types import Camera, Pose
 
-STOP_TASK = {"objectnav": "stop_objectnav", "iin": "stop_iin"}
-"""The Stop Agent's prompt for each navigation task (Appendix, stop prompts)."""
+__all__ = ["STOP_TASK", "Decision", "Navigator", "Picker", "greedy_picker"]
 
 
 @dataclass(frozen=True)
@@ -108,8 +106,6 @@ class Navigator:
         self.model_stop = stop.is_model
         self._pool = ThreadPoolExecutor(1) if (self.model_stop and rules.concurrent_stop) else None
         self.single_call = single_call(rules.stop_protocol, self.model_stop)
-        s = render_prompt(STOP_TASK[task], goal_category)
-        self.stop_prompt = Prompt(s.system, s.user)
 
     def close(self) -> None:
         if self._pool is not None:
@@ -129,9 +125,12 @@ class Navigator:
         return PolicyInput(shown.image, prompt, cands, dists, self.goal_rgb, frames)
 
     def _stop_input(self, rgb: np.ndarray, truth: GroundTruth | None) -> StopInput:
+        """The Stop Agent's question GenData records for this state (one builder)."""
+        asked = stop_model_input(rgb, self.task, self.goal_category, self.goal_rgb)
+        prompt = Prompt(asked.prompt.system, asked.prompt.user)
         if truth is None:
-            return StopInput(self.composite(rgb), self.stop_prompt, self.goal_rgb)
-        return StopInput(self.composite(rgb), self.stop_prompt, self.goal_rgb, truth.goal_distance,
+            return StopInput(asked.image, prompt, self.goal_rgb)
+        return StopInput(asked.image, prompt, self.goal_rgb, truth.goal_distance,
                          truth.success_distance, truth.instance, truth.goal_object_ids)
 
     # -- one decision ---------------------------------------------------------------------
