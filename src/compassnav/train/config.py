@@ -82,6 +82,11 @@ class SFTConfig(RunSettings):
         description="full: the teacher's <think>...</think><answer>k</answer>; action-only: "
         "<answer>k</answer> (an RFT set's optimal answers work, so no teacher is needed)",
     )
+    stop: Literal["include", "exclude"] = Field(
+        "include",
+        description="include: also train the Stop Agent's answers on the set's stop samples (one model "
+        "navigates and stops, used as --stop local:DIR); exclude: navigation rows only",
+    )
     lora: LoraSettings = LoraSettings()
     learning_rate: float = Field(2e-4, gt=0.0)
     lr_scheduler_type: str = "cosine"

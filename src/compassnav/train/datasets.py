@@ -7,6 +7,12 @@ the image, and the reward's inputs as columns: ``distances`` (every candidate's 
 distance by id, None = unreachable) and ``optimal_id``. TRL hands those columns to the
 reward function (``compassnav.reward.adapters.trl``) for every completion.
 
+SFT trains the navigation answers and the Stop Agent's in one model (``stop: include``):
+beside a navigation row per sample, a stop row per stop sample of the set
+(:mod:`compassnav.data.stop_samples`: the Appendix stop prompt on the raw view, the
+completion ``<answer>1</answer>`` = stop / ``<answer>0</answer>`` = continue, the format
+:class:`~compassnav.policy.stop.ModelStop` parses). :class:`SFTMix` counts what went in.
+
 Bad input is refused here, before a model is loaded, with a message naming the problem.
 """
 
@@ -14,10 +20,13 @@ from __future__ import annotations
 
 import io
 import math
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
+from compassnav.data.manifest import iter_stop_samples
 from compassnav.data.schema import RFTSample, SFTSample
+from compassnav.data.stop_samples import STOP_ANSWER, StopSample
 from compassnav.data.writer import iter_samples, read_manifest
 from compassnav.reward.answer import parse_answer
 
@@ -42,7 +51,10 @@ def _samples(data_dir: Path, max_samples: int | None) -> list[RFTSample]:
     return out
 
 
-def prompt_messages(s: RFTSample) -> list[dict[str, Any]]:
+StopRows = Literal["include", "exclude"]
+
+
+def prompt_messages(s: RFTSample | StopSample) -> list[dict[str, Any]]:
     """System + user turn with the observation image first (the authors' layout)."""
     return [
         {"role": "system", "content": [{"type": "text", "text": s.system_prompt}]},
@@ -98,14 +110,50 @@ def sft_rows(data_dir: Path, target: str = "full", max_samples: int | None = Non
     rows = []
     for s in _samples(data_dir, max_samples):
         text = sft_target(s, target)
-        rows.append(
-            {
-                "prompt": prompt_messages(s),
-                "completion": [{"role": "assistant", "content": [{"type": "text", "text": text}]}],
-                "images": [s.image],
-            }
-        )
+        rows.append({"prompt": prompt_messages(s), "completion": _completion(text), "images": [s.image]})
     return rows
+
+
+def _completion(text: str) -> list[dict[str, Any]]:
+    return [{"role": "assistant", "content": [{"type": "text", "text": text}]}]
+
+
+def stop_rows(data_dir: Path, max_samples: int | None = None) -> tuple[list[dict[str, Any]], int]:
+    """The Stop Agent's prompt-completion rows of ``data_dir`` (none where it has no stop
+    samples) and how many are positives (stop)."""
+    rows, positives = [], 0
+    for s in iter_stop_samples(Path(data_dir)):
+        if max_samples is not None and len(rows) >= max_samples:
+            break
+        rows.append({"prompt": prompt_messages(s), "completion": _completion(s.answer), "images": [s.image]})
+        positives += int(s.label == STOP_ANSWER)
+    return rows, positives
+
+
+@dataclass
+class SFTMix:
+    """The SFT rows (navigation first, then stop) and the counts the run's summary keeps."""
+
+    rows: list[dict[str, Any]]
+    navigation: int
+    stop: int
+    stop_positives: int
+    stop_rows: str  # include | exclude
+
+    def counts(self) -> dict[str, Any]:
+        return {"navigation_rows": self.navigation, "stop_rows": self.stop, "stop_positives": self.stop_positives,
+                "stop_negatives": self.stop - self.stop_positives, "stop": self.stop_rows}
+
+
+def sft_mix(data_dir: Path, target: str = "full", max_samples: int | None = None,
+            stop: StopRows = "include") -> SFTMix:
+    """Navigation rows (:func:`sft_rows`) and, with ``stop="include"``, the stop rows;
+    ``max_samples`` caps each kind. The trainer shuffles the mix."""
+    if stop not in ("include", "exclude"):
+        raise TrainDataError(f"unknown stop setting {stop!r}; expected include or exclude")
+    nav = sft_rows(data_dir, target, max_samples)
+    stops, positives = stop_rows(data_dir, max_samples) if stop == "include" else ([], 0)
+    return SFTMix(nav + stops, len(nav), len(stops), positives, stop)
 
 
 def rft_rows(data_dir: Path, max_samples: int | None = None) -> list[dict[str, Any]]:
@@ -131,8 +179,8 @@ def to_dataset(rows: list[dict[str, Any]]):
     return datasets.Dataset.from_list([dict(r, images=[_pil(b) for b in r["images"]]) for r in rows])
 
 
-def sft_dataset(data_dir: Path, target: str = "full", max_samples: int | None = None):
-    return to_dataset(sft_rows(data_dir, target, max_samples))
+def sft_dataset(data_dir: Path, target: str = "full", max_samples: int | None = None, stop: StopRows = "include"):
+    return to_dataset(sft_mix(data_dir, target, max_samples, stop).rows)
 
 
 def rft_dataset(data_dir: Path, max_samples: int | None = None):

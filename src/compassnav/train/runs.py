@@ -117,7 +117,8 @@ class NoTrainingStepsError(RuntimeError):
     """A run ended without a single optimizer step: never reported as a trained model."""
 
 
-def write_summary(out: Path, stage: str, trainer, result, files: dict[str, str]) -> dict[str, Any]:
+def write_summary(out: Path, stage: str, trainer, result, files: dict[str, str],
+                  extra: dict[str, Any] | None = None) -> dict[str, Any]:
     if trainer.state.global_step == 0:
         raise NoTrainingStepsError(
             f"{stage} in {out} made 0 optimizer steps (the data is smaller than one step's batch, or "
@@ -129,13 +130,14 @@ def write_summary(out: Path, stage: str, trainer, result, files: dict[str, str])
         "train_loss": result.metrics.get("train_loss"),
         "metrics": str(Path(out) / "metrics.jsonl"),
         **files,
+        **(extra or {}),
     }
     (Path(out) / SUMMARY).write_text(json.dumps(summary, indent=2))
     return summary
 
 
 def train_and_save(trainer, processor, out: Path, stage: str, *, resume: bool, lora: bool,
-                   merge: bool) -> dict[str, Any]:
+                   merge: bool, extra: dict[str, Any] | None = None) -> dict[str, Any]:
     """Run ``trainer`` (from the last checkpoint with ``resume``), save the LoRA adapter
     (``OUT/adapter``) and, with ``merge`` or a full fine-tune, the merged checkpoint
     (``OUT/merged``); returns the run's summary. Shared by SFT and RFT."""
@@ -148,4 +150,4 @@ def train_and_save(trainer, processor, out: Path, stage: str, *, resume: bool, l
         files["adapter"] = str(out / "adapter")
     if merge or not lora:
         files["merged"] = str(merge_adapter(trainer.model, processor, out / "merged"))
-    return write_summary(out, stage, trainer, result, files)
+    return write_summary(out, stage, trainer, result, files, extra)

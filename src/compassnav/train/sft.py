@@ -15,7 +15,7 @@ from typing import Any
 
 from compassnav.data.lock import exclusive
 from compassnav.train.config import SFTConfig
-from compassnav.train.datasets import sft_dataset
+from compassnav.train.datasets import SFTMix, sft_mix, to_dataset
 from compassnav.train.models import check_model_dir, load_model, peft_config
 from compassnav.train.runs import (
     common_args,
@@ -26,8 +26,10 @@ from compassnav.train.runs import (
 )
 
 
-def build_sft_trainer(cfg: SFTConfig, data: Path, model_dir: Path, out: Path, *, resume: bool = False):
-    """Validate everything, then return ``(trainer, processor)`` ready to ``train()``."""
+def build_sft_trainer(cfg: SFTConfig, data: Path, model_dir: Path, out: Path, *, resume: bool = False,
+                      mix: SFTMix | None = None):
+    """Validate everything, then return ``(trainer, processor)`` ready to ``train()``
+    (``mix``: the rows, when the caller read them already)."""
     from trl import SFTConfig as TrlSFTConfig
     from trl import SFTTrainer
 
@@ -35,7 +37,9 @@ def build_sft_trainer(cfg: SFTConfig, data: Path, model_dir: Path, out: Path, *,
     from compassnav.train.metrics import MetricsCallback
 
     check_model_dir(model_dir)
-    dataset = sft_dataset(data, cfg.target, cfg.max_samples)  # refuses a set without answers
+    if mix is None:
+        mix = sft_mix(data, cfg.target, cfg.max_samples, cfg.stop)  # refuses a set without answers
+    dataset = to_dataset(mix.rows)
     prepare_run(out, cfg, resume)
     use_cpu_threads(cfg.cpu_threads)
     model, processor = load_model(model_dir, cfg.max_pixels)
@@ -68,5 +72,7 @@ def run_sft(cfg: SFTConfig, data: Path, model_dir: Path, out: Path, *, resume: b
     """Train, save the adapter and (``cfg.merge``) the merged checkpoint; returns a summary."""
     out = Path(out)
     with exclusive(out, "training run"):  # a --resume beside a running run is refused
-        trainer, processor = build_sft_trainer(cfg, data, model_dir, out, resume=resume)
-        return train_and_save(trainer, processor, out, "sft", resume=resume, lora=cfg.lora.enabled, merge=cfg.merge)
+        mix = sft_mix(data, cfg.target, cfg.max_samples, cfg.stop)
+        trainer, processor = build_sft_trainer(cfg, data, model_dir, out, resume=resume, mix=mix)
+        return train_and_save(trainer, processor, out, "sft", resume=resume, lora=cfg.lora.enabled, merge=cfg.merge,
+                              extra={"rows": mix.counts()})
