@@ -17,6 +17,7 @@ from compassnav.config import StrictModel
 from compassnav.data.filters import FilterConfig
 from compassnav.decision.config import GreedyPolicyConfig
 from compassnav.endpoint.config import EndpointConfig
+from compassnav.policy.stop import MIN_GOAL_PIXELS
 from compassnav.rollout.runner import RolloutConfig
 from compassnav.sim.config import SimConfig
 
@@ -48,6 +49,10 @@ class StopSampleConfig(StrictModel):
         1.0, ge=0.0,
         description="negatives kept per positive in each unit (a unit without a positive keeps none); "
         "None = keep every negative",
+    )
+    min_goal_pixels: int = Field(
+        MIN_GOAL_PIXELS, ge=1,
+        description="the label's oracle stop: goal pixels that make it visible (evaluation's min_goal_pixels default)",
     )
 
 

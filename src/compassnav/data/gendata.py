@@ -220,7 +220,7 @@ class GenDataAgent:
         self.seed = int(seed)
         self.runner = EpisodeRunner(self.frames, cfg.rollout, fields)
         self.goal_filter = GoalImageFilter(cfg.filters)
-        self.oracle_stop = OracleStop()  # the label: evaluation's oracle stop rule, with its defaults
+        self.oracle_stop = OracleStop(cfg.stop_samples.min_goal_pixels)  # the label: evaluation's oracle stop rule
 
     @property
     def fields(self) -> DistanceFieldCache:
