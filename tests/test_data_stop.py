@@ -15,7 +15,13 @@ from PIL import Image
 from compassnav.config import load_config
 from compassnav.data.config import GenDataConfig
 from compassnav.data.generate import generate_dataset
-from compassnav.data.manifest import DatasetError, iter_samples, iter_stop_samples, read_manifest, verify_shards
+from compassnav.data.manifest import (
+    DatasetError,
+    iter_samples,
+    iter_stop_samples,
+    read_manifest,
+    verify_shards,
+)
 from compassnav.data.parallel import UnitRunner
 from compassnav.data.schema import Provenance
 from compassnav.data.stop_samples import StopSample, balance, row_to_stop, stop_to_row
