@@ -181,3 +181,14 @@ def test_a_damaged_stop_shard_is_refused(datasets: dict[str, Path], tmp_path: Pa
         verify_shards(copy)
     with pytest.raises(DatasetError, match="sha256"):
         list(iter_stop_samples(copy))
+
+
+def test_data_stats_counts_the_stop_samples(datasets: dict[str, Path], tmp_path: Path) -> None:
+    from compassnav.data.stats import write_stats
+
+    st, _ = write_stats(datasets["on"], tmp_path / "stats")
+    c = read_manifest(datasets["on"])["counts"]
+    assert (st.stop_samples, st.stop_positives) == (c["stop_positives"] + c["stop_negatives"], c["stop_positives"])
+    assert st.samples == len(list(iter_samples(datasets["on"])))
+    md = (tmp_path / "stats" / "stats.md").read_text()
+    assert f"| {c['stop_positives']} / {c['stop_negatives']} ({c['stop_dropped_negatives']}) |" in md

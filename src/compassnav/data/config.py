@@ -17,8 +17,8 @@ from compassnav.config import StrictModel
 from compassnav.data.filters import FilterConfig
 from compassnav.decision.config import GreedyPolicyConfig
 from compassnav.endpoint.config import EndpointConfig
-from compassnav.policy.stop import MIN_GOAL_PIXELS
 from compassnav.rollout.runner import RolloutConfig
+from compassnav.rollout.stop_rule import MIN_GOAL_PIXELS
 from compassnav.sim.config import SimConfig
 
 
@@ -40,7 +40,8 @@ class StopSampleConfig(StrictModel):
     """The Stop Agent's training samples (paper §4, Appendix stop prompts): at each recorded
     decision, and where a kept trajectory ends by the oracle's stop, the stop prompt on the
     raw view, labelled by the oracle stop (1: within the success distance with a goal
-    instance visible, :class:`~compassnav.policy.stop.OracleStop`). Positives are rare (one
+    instance visible, :func:`~compassnav.rollout.stop_rule.oracle_stops`, the rule of
+    evaluation's oracle Stop Agent). Positives are rare (one
     at most per trajectory end), so all are kept and the negatives of each unit are
     subsampled, seeded by (run seed, unit), to ``negatives_per_positive`` per positive."""
 

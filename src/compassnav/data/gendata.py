@@ -47,7 +47,6 @@ from compassnav.decision.goal_view import episode_goal_photo
 from compassnav.decision.greedy import GreedyPolicy, PolicyState
 from compassnav.decision.model_input import model_input, stop_model_input
 from compassnav.decision.oracle import EpisodeOracle
-from compassnav.policy.stop import OracleStop
 from compassnav.reward.functions import certainty
 from compassnav.rollout.oracle_agent import greedy_policy
 from compassnav.rollout.runner import EpisodeRunner, Outcome, Start
@@ -220,7 +219,6 @@ class GenDataAgent:
         self.seed = int(seed)
         self.runner = EpisodeRunner(self.frames, cfg.rollout, fields)
         self.goal_filter = GoalImageFilter(cfg.filters)
-        self.oracle_stop = OracleStop(cfg.stop_samples.min_goal_pixels)  # the label: evaluation's oracle stop rule
 
     @property
     def fields(self) -> DistanceFieldCache:
@@ -266,7 +264,7 @@ class GenDataAgent:
         asked = stop_model_input(obs.rgb, ep.task, ep.goal_category, ctx.goal_rgb)
         dist = float(ctx.oracle.goal_distance(obs.pose))
         label = oracle_label(dist, self.sim.success_distance, lambda: obs.instance, tuple(ep.goal_object_ids),
-                             self.oracle_stop)
+                             self.cfg.stop_samples.min_goal_pixels)  # evaluation's oracle stop rule
         sample = StopSample(
             sample_id=f"{ep.episode_id}/{traj.branch}/{step:03d}", episode_id=ep.episode_id, scene_id=ep.scene_id,
             step=step, task=ep.task, goal=ep.goal_category, image=b"", label=label, goal_distance=dist,

@@ -45,6 +45,8 @@ class DatasetStats:
     counts: dict[str, Any]
     thresholds: dict[str, float] = field(default_factory=dict)
     status: str = "complete"  # the manifest's: an in-progress run's statistics are partial
+    stop_samples: int = 0  # the Stop Agent's samples in the stop shards (data.stop_samples)
+    stop_positives: int = 0  # of which labelled "stop"
 
     def summary(self) -> dict[str, Any]:
         out = asdict(self)
@@ -90,6 +92,8 @@ def compute_stats(data_dir: str | Path, verify: bool = False) -> DatasetStats:
             n_cands[int(row["num_candidates"])] += 1
             certs.append(float(row["certainty"]))
             branch_samples += row["provenance"]["branch"] != "0"
+    stop_labels = [row["label"] for p in shard_paths(data_dir, verify=verify, file_key="stop_file")
+                   for row in read_shard(p, columns=["label"]).to_pylist()]
     counted = tally.counts()
     samples = counted.samples
     cert_thr, tol = tally.thresholds.certainty_threshold, tally.thresholds.distance_tolerance
@@ -111,6 +115,8 @@ def compute_stats(data_dir: str | Path, verify: bool = False) -> DatasetStats:
         counts=dict(manifest.get("counts", {})),
         thresholds={"certainty_threshold": cert_thr, "distance_tolerance": tol},
         status=manifest["status"],
+        stop_samples=len(stop_labels),
+        stop_positives=sum(int(v == 1) for v in stop_labels),
     )
 
 
@@ -184,6 +190,7 @@ def markdown(st: DatasetStats) -> str:
         f"| certainty g_t (mean / median) | {cert.get('mean', 0):.3f} / {cert.get('median', 0):.3f} |",
         f"| ambiguous points (g_t < {st.thresholds['certainty_threshold']} or ties within {st.thresholds['distance_tolerance']} m) | {st.ambiguous_points} ({st.ambiguous_share:.1%}) |",
         f"| single-choice samples (only the turn-around offered) | {st.single_choice} ({_share(st.single_choice, st.samples):.1%}) |",
+        f"| stop samples: stop / continue (dropped negatives) | {st.stop_positives} / {st.stop_samples - st.stop_positives} ({st.counts.get('stop_dropped_negatives', 0)}) |",
         f"| data rollouts' SR / SPL (oracle stop; not a benchmark SR) | {st.counts.get('rollout_sr', 0):.3f} / {st.counts.get('rollout_spl', 0):.3f} |",
         "",
         "| category | samples | episodes |",

@@ -9,8 +9,8 @@ training reads them with :func:`compassnav.data.manifest.iter_stop_samples`.
 
 The input is the Navigator's (:func:`~compassnav.decision.model_input.stop_model_input`:
 the raw view, IIN beside the goal image, with the Appendix stop prompt); the label is
-:class:`~compassnav.policy.stop.OracleStop`'s answer for the state, the rule the oracle
-stop of evaluation applies. Balancing (:func:`balance`) keeps every positive and a seeded
+the oracle stop's answer for the state (:func:`~compassnav.rollout.stop_rule.oracle_stops`,
+the rule of evaluation's oracle Stop Agent). Balancing (:func:`balance`) keeps every positive and a seeded
 subset of the negatives of each unit.
 """
 
@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -32,9 +33,8 @@ from compassnav.data.schema import (
     SampleError,
     image_format,
 )
-from compassnav.policy.base import Prompt
-from compassnav.policy.stop import CONTINUE_ANSWER, STOP_ANSWER, OracleStop, StopInput
-from compassnav.rollout.measures import within_success_distance
+from compassnav.prompts.answers import CONTINUE_ANSWER, STOP_ANSWER
+from compassnav.rollout.stop_rule import oracle_stops
 
 STOP_KIND = "stop"
 STOP_LABELS = (CONTINUE_ANSWER, STOP_ANSWER)
@@ -82,15 +82,13 @@ class StopSample:
             raise SampleError(f"{where}: system_prompt and user_prompt must be non-empty")
 
 
-def oracle_label(goal_distance: float, success_distance: float, instance_of, goal_object_ids: tuple[int, ...],
-                 oracle: OracleStop) -> int:
-    """The oracle stop's answer for a state (1 stop, 0 continue). ``instance_of()`` gives the
-    frame's instance mask; it is read only within the success distance (where
-    :class:`OracleStop` looks at it), so the far states cost no mask."""
-    near = within_success_distance(goal_distance, success_distance)
-    inp = StopInput(np.zeros((1, 1, 3), np.uint8), Prompt("", ""), None, goal_distance, success_distance,
-                    instance_of() if near else None, goal_object_ids)
-    return STOP_ANSWER if oracle.ask(inp).stop else CONTINUE_ANSWER
+def oracle_label(goal_distance: float, success_distance: float, instance_of: Callable[[], np.ndarray | None],
+                 goal_object_ids: tuple[int, ...], min_goal_pixels: int) -> int:
+    """The oracle stop's answer for a state (1 stop, 0 continue): the rule of evaluation's
+    oracle Stop Agent (:func:`~compassnav.rollout.stop_rule.oracle_stops`). ``instance_of()``
+    gives the frame's instance mask, read only within the success distance."""
+    stop = oracle_stops(goal_distance, success_distance, instance_of, goal_object_ids, min_goal_pixels)
+    return STOP_ANSWER if stop else CONTINUE_ANSWER
 
 
 @dataclass(frozen=True)

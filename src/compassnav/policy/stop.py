@@ -10,7 +10,9 @@ rule (:mod:`compassnav.eval.chooser`). Implementations:
   (the authors' parser crashes there);
 * :class:`OracleStop`: stop when within the success distance
   (:func:`~compassnav.rollout.measures.within_success_distance`) *and* a goal instance is
-  visible in the instance mask (at least ``min_goal_pixels`` pixels) - for ablations;
+  visible in the instance mask (at least ``min_goal_pixels`` pixels) - for ablations; the
+  rule is :func:`compassnav.rollout.stop_rule.oracle_stops`, which also labels GenData's
+  stop samples (the Stop Agent's training data);
 * :class:`NeverStop`: always continue (the episode ends by the budget).
 """
 
@@ -23,13 +25,12 @@ import numpy as np
 
 from compassnav.policy.base import Prompt, parse_choice
 from compassnav.policy.model import Generator
-from compassnav.rollout.measures import within_success_distance
+from compassnav.prompts.answers import CONTINUE_ANSWER, STOP_ANSWER
+from compassnav.rollout.stop_rule import MIN_GOAL_PIXELS, goal_visible, oracle_stops
 
-STOP_ANSWER = 1
-CONTINUE_ANSWER = 0
 STOP_IDS = [CONTINUE_ANSWER, STOP_ANSWER]
-MIN_GOAL_PIXELS = 1
-"""Oracle stop: a goal instance counts as visible from this many pixels of the mask on."""
+__all__ = ["CONTINUE_ANSWER", "MIN_GOAL_PIXELS", "STOP_ANSWER", "STOP_IDS", "ModelStop", "NeverStop", "OracleStop",
+           "StopAgent", "StopAnswer", "StopInput"]
 
 
 @dataclass(frozen=True)
@@ -78,15 +79,13 @@ class OracleStop:
         self.min_goal_pixels = int(min_goal_pixels)
 
     def visible(self, inp: StopInput) -> bool:
-        if inp.instance is None or not inp.goal_object_ids:
-            raise ValueError("the oracle stop needs the instance mask and the goal object ids")
-        hits = np.isin(inp.instance, np.asarray(inp.goal_object_ids, dtype=inp.instance.dtype))
-        return int(np.count_nonzero(hits)) >= self.min_goal_pixels
+        return goal_visible(inp.instance, inp.goal_object_ids, self.min_goal_pixels)
 
     def ask(self, inp: StopInput) -> StopAnswer:
         if inp.success_distance is None:
             raise ValueError("the oracle stop needs the simulator's success distance")
-        stop = within_success_distance(inp.goal_distance, inp.success_distance) and self.visible(inp)
+        stop = oracle_stops(inp.goal_distance, inp.success_distance, lambda: inp.instance, inp.goal_object_ids,
+                            self.min_goal_pixels)
         return StopAnswer(f"<answer>{STOP_ANSWER if stop else CONTINUE_ANSWER}</answer>", stop)
 
     def close(self) -> None:

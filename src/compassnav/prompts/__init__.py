@@ -10,8 +10,10 @@ hold their own copy of a prompt or of the answer format.
 
 from compassnav.prompts.answers import (
     CLOSE,
+    CONTINUE_ANSWER,
     MAX_RESPONSE_TOKENS,
     OPEN,
+    STOP_ANSWER,
     answer_choice_regex,
     valid_strings,
 )
@@ -27,9 +29,11 @@ from compassnav.prompts.templates import (
 
 __all__ = [
     "CLOSE",
+    "CONTINUE_ANSWER",
     "MAX_RESPONSE_TOKENS",
     "NAV_TASKS",
     "OPEN",
+    "STOP_ANSWER",
     "STOP_TASKS",
     "Prompt",
     "answer_choice_regex",

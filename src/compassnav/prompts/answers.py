@@ -14,6 +14,11 @@ from collections.abc import Sequence
 
 OPEN, CLOSE = "<answer>", "</answer>"
 
+STOP_ANSWER, CONTINUE_ANSWER = 1, 0
+"""The Stop Agent's answers, as its Appendix prompt asks: "Output ONLY 1 if the robot should
+STOP. Output ONLY 0 if the robot should CONTINUE" (``<answer>1</answer>`` / ``<answer>0</answer>``).
+The Stop Agent parses them, stop samples are labelled with them, SFT trains them."""
+
 MAX_RESPONSE_TOKENS = 2024
 """The response budget of a navigation answer, in tokens: the authors' EasyR1 RFT config
 (paper, Appendix "Training Configurations": max prompt 7,000 / max response 2,024 tokens).

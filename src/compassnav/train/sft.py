@@ -72,6 +72,7 @@ def run_sft(cfg: SFTConfig, data: Path, model_dir: Path, out: Path, *, resume: b
     """Train, save the adapter and (``cfg.merge``) the merged checkpoint; returns a summary."""
     out = Path(out)
     with exclusive(out, "training run"):  # a --resume beside a running run is refused
+        check_model_dir(model_dir)  # a bad model directory is named before the data is read
         mix = sft_mix(data, cfg.target, cfg.max_samples, cfg.stop)
         trainer, processor = build_sft_trainer(cfg, data, model_dir, out, resume=resume, mix=mix)
         return train_and_save(trainer, processor, out, "sft", resume=resume, lora=cfg.lora.enabled, merge=cfg.merge,
