@@ -119,8 +119,9 @@ class Trajectory:
     escapes: int = 0  # decisions that executed the policy's escape move (no sample recorded)
     single_choice: int = 0  # single-choice samples (only the turn-around offered) recorded
     rejoined: str | None = None  # the trajectory whose recorded state this branch ran into
-    # stop samples (image not yet encoded: only the ones balancing keeps are) and their raw views
-    stops: list[tuple[StopSample, np.ndarray]] = field(default_factory=list)
+    # stop samples, their image not yet rendered: only the ones balancing keeps are (rendered
+    # again at their pose: same scene and pose, same pixels), so no unit holds all its frames
+    stops: list[StopSample] = field(default_factory=list)
 
     def record(self, pose: Pose, moved: float) -> None:
         """One executed decision: the position it was taken at and the metres it moved."""
@@ -261,18 +262,25 @@ class GenDataAgent:
         assert ctx.oracle is not None
         ctx.stop_states.add(key)
         ep = ctx.episode
-        asked = stop_model_input(obs.rgb, ep.task, ep.goal_category, ctx.goal_rgb)
+        prompt = stop_model_input(obs.rgb, ep.task, ep.goal_category, ctx.goal_rgb).prompt
         dist = float(ctx.oracle.goal_distance(obs.pose))
         label = oracle_label(dist, self.sim.success_distance, lambda: obs.instance, tuple(ep.goal_object_ids),
                              self.cfg.stop_samples.min_goal_pixels)  # evaluation's oracle stop rule
         sample = StopSample(
             sample_id=f"{ep.episode_id}/{traj.branch}/{step:03d}", episode_id=ep.episode_id, scene_id=ep.scene_id,
             step=step, task=ep.task, goal=ep.goal_category, image=b"", label=label, goal_distance=dist,
-            system_prompt=asked.prompt.system, user_prompt=asked.prompt.user, prompt_version=asked.prompt.version,
+            system_prompt=prompt.system, user_prompt=prompt.user, prompt_version=prompt.version,
             provenance=Provenance(traj.branch, traj.parent, traj.branch_step, GENERATOR_VERSION, self.seed, ctx.unit),
             pose=(obs.pose.x, obs.pose.y, obs.pose.yaw), goal_image=ctx.goal_png,
         )
-        traj.stops.append((sample, asked.image))
+        traj.stops.append(sample)
+
+    def stop_image(self, ctx: EpisodeContext, s: StopSample) -> bytes:
+        """The encoded view of a kept stop sample: its state's frame rendered again, asked as
+        the Navigator asks (:func:`stop_model_input`)."""
+        ep = ctx.episode
+        obs = self.sim.reset_to(ep.scene_id, Pose(*s.pose))
+        return encode_image(stop_model_input(obs.rgb, ep.task, ep.goal_category, ctx.goal_rgb).image, self.cfg)
 
     def record_end(self, ctx: EpisodeContext, traj: Trajectory, rollout) -> None:
         """Where a trajectory ended by the oracle's stop: the state the Stop Agent should stop at."""
@@ -365,7 +373,7 @@ class GenDataAgent:
         if escapes:
             stats.filtered["escape_decision"] = escapes
         samples: list[RFTSample] = []
-        stops: list[tuple[StopSample, np.ndarray]] = []
+        stops: list[StopSample] = []
         for traj in trajectories:
             if not traj.success and not cfg.keep_failed:
                 key = "failed_root" if traj.branch == "0" else "failed_branch"
@@ -379,9 +387,8 @@ class GenDataAgent:
             stops.extend(traj.stops)
             stats.trajectories += 1
         stats.samples = len(samples)
-        kept = balance([s for s, _ in stops], cfg.stop_samples.negatives_per_positive, self.seed, ctx.unit)
-        views = {id(s): rgb for s, rgb in stops}
+        kept = balance(stops, cfg.stop_samples.negatives_per_positive, self.seed, ctx.unit)
         stats.stop_positives, stats.stop_negatives = kept.positives, kept.negatives
         stats.stop_dropped_negatives = kept.dropped_negatives
-        stop_samples = [replace(s, image=encode_image(views[id(s)], cfg)) for s in kept.samples]
+        stop_samples = [replace(s, image=self.stop_image(ctx, s)) for s in kept.samples]
         return UnitResult(ctx.unit, samples, stats, stop_samples)

@@ -43,7 +43,7 @@ from compassnav.decision.controller import (
 from compassnav.decision.explore_map import ExploredMap
 from compassnav.decision.goal_view import episode_goal_photo, goal_photo
 from compassnav.decision.greedy import GreedyPolicy, PolicyState
-from compassnav.decision.model_input import ModelInput, model_input
+from compassnav.decision.model_input import STOP_TASK, ModelInput, model_input, stop_model_input
 from compassnav.decision.oracle import (
     DistanceLookup,
     EpisodeOracle,
@@ -60,6 +60,7 @@ from compassnav.decision.overlay import (
 from compassnav.decision.truth import GroundTruth
 
 __all__ = [
+    "STOP_TASK",
     "ESCAPE_ID",
     "STOP_ID",
     "TURN_AROUND_ID",
@@ -93,6 +94,7 @@ __all__ = [
     "goal_photo",
     "landing_points",
     "model_input",
+    "stop_model_input",
     "num_primitive_steps",
     "optimal_id",
     "project_candidates",

@@ -5,7 +5,9 @@ episode (perceive -> choose -> execute -> record; :func:`perceive_step` is its p
 with the server's sessions); :mod:`.measures` defines distance to
 goal, success, path length, SPL and soft SPL once, in habitat-lab's reset/update shape.
 :func:`oracle_greedy` is the oracle-greedy agent on that loop (``compassnav decide``,
-the reliability tests, GenData's root trajectory).
+the reliability tests, GenData's root trajectory). :mod:`.stop_rule` is the oracle stop's
+rule (within the success distance, a goal instance visible), for the oracle Stop Agent and
+the labels of GenData's stop samples.
 """
 
 from compassnav.rollout.measures import (
@@ -29,8 +31,10 @@ from compassnav.rollout.oracle_agent import (
 )
 from compassnav.rollout.perception import Perception, perceive_step
 from compassnav.rollout.runner import EpisodeRunner, Outcome, Rollout, RolloutConfig, Start
+from compassnav.rollout.stop_rule import MIN_GOAL_PIXELS, goal_visible, oracle_stops
 
 __all__ = [
+    "MIN_GOAL_PIXELS",
     "SPL",
     "DistanceToGoal",
     "EpisodeRunner",
@@ -48,8 +52,10 @@ __all__ = [
     "Start",
     "Success",
     "default_measures",
+    "goal_visible",
     "mean_measures",
     "oracle_greedy",
+    "oracle_stops",
     "perceive_step",
     "summarize",
     "within_success_distance",
