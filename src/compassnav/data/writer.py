@@ -12,6 +12,11 @@ unfinished shards are simply regenerated (they are deterministic). The final fil
 therefore byte-identical to an uninterrupted run with the same seed and config,
 whatever the parallelism or the number of interruptions.
 
+A group's stop samples (:mod:`compassnav.data.stop_samples`, GenData's Stop Agent data) go
+to a shard of their own, ``stop-GGGGG-of-NNNNN.parquet``, written and verified like the
+samples' shard and named in the same manifest entry (``stop_file``, ``stop_sha256``,
+``stop_rows``), so the samples' shard is the same bytes with or without them.
+
 What a run may touch: the manifest (written, ``in_progress``, before the first shard, so a
 run killed or out of disk during its first shard can be resumed), the shards its manifest
 lists, and its own temp files (:data:`TEMP_FILE`). Anything else in the directory, such
