@@ -44,8 +44,6 @@ from compassnav.policy.rules import EpisodeRules, default_arrows, offered, singl
 from compassnav.policy.stop import StopAgent, StopAnswer, StopInput
 from compassnav.sim.types import Camera, Pose
 
-__all__ = ["STOP_TASK", "Decision", "Navigator", "Picker", "greedy_picker"]
-
 
 @dataclass(frozen=True)
 class Decision:
