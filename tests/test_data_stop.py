@@ -192,3 +192,17 @@ def test_data_stats_counts_the_stop_samples(datasets: dict[str, Path], tmp_path:
     assert st.samples == len(list(iter_samples(datasets["on"])))
     md = (tmp_path / "stats" / "stats.md").read_text()
     assert f"| {c['stop_positives']} / {c['stop_negatives']} ({c['stop_dropped_negatives']}) |" in md
+
+
+def test_resume_regenerates_a_damaged_stop_shard(datasets: dict[str, Path], tmp_path: Path) -> None:
+    import shutil
+
+    copy = tmp_path / "copy"
+    shutil.copytree(datasets["on"], copy)
+    before = read_manifest(copy)
+    name = before["shards"][0]["stop_file"]
+    (copy / name).write_bytes(b"not parquet")
+    cfg = load_config(GenDataConfig, None, SMALL)
+    after = generate_dataset(cfg, episodes=4, seed=0, out=copy, resume=True)
+    assert after["shards"] == before["shards"] and after["counts"] == before["counts"]
+    assert verify_shards(copy) and len(list(iter_stop_samples(copy))) == len(list(iter_stop_samples(datasets["on"])))
