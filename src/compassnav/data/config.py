@@ -18,6 +18,7 @@ from compassnav.data.filters import FilterConfig
 from compassnav.decision.config import GreedyPolicyConfig
 from compassnav.endpoint.config import EndpointConfig
 from compassnav.rollout.runner import RolloutConfig
+from compassnav.rollout.stop_rule import MIN_GOAL_PIXELS
 from compassnav.sim.config import SimConfig
 
 
@@ -33,6 +34,27 @@ class BacktrackConfig(StrictModel):
     )
     max_branches_per_episode: int = Field(3, ge=0, le=64, description="alternative trajectories per episode")
     max_depth: int = Field(1, ge=1, le=4, description="1 = branch only off the greedy trajectory")
+
+
+class StopSampleConfig(StrictModel):
+    """The Stop Agent's training samples (paper §4, Appendix stop prompts): at each recorded
+    decision, and where a kept trajectory ends by the oracle's stop, the stop prompt on the
+    raw view, labelled by the oracle stop (1: within the success distance with a goal
+    instance visible, :func:`~compassnav.rollout.stop_rule.oracle_stops`, the rule of
+    evaluation's oracle Stop Agent). Positives are rare (one
+    at most per trajectory end), so all are kept and the negatives of each unit are
+    subsampled, seeded by (run seed, unit), to ``negatives_per_positive`` per positive."""
+
+    enabled: bool = Field(True, description="write stop-*.parquet shards beside the RFT shards")
+    negatives_per_positive: float | None = Field(
+        1.0, ge=0.0,
+        description="negatives kept per positive in each unit (a unit without a positive keeps none); "
+        "None = keep every negative",
+    )
+    min_goal_pixels: int = Field(
+        MIN_GOAL_PIXELS, ge=1,
+        description="the label's oracle stop: goal pixels that make it visible (evaluation's min_goal_pixels default)",
+    )
 
 
 class GenDataConfig(StrictModel):
@@ -60,6 +82,9 @@ class GenDataConfig(StrictModel):
         description="the oracle-greedy step choice (decision.greedy), the same rule `compassnav decide` runs",
     )
     filters: FilterConfig = FilterConfig()
+    stop_samples: StopSampleConfig = Field(
+        StopSampleConfig(), description="the Stop Agent's samples (stop-*.parquet), balanced and counted"
+    )
     max_single_choice_samples: int | None = Field(
         None, ge=0,
         description="most samples per trajectory where only the turn-around is offered (the label is then "
