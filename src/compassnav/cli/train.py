@@ -54,11 +54,27 @@ def _print(obj) -> None:
 def tiny_model(
     out: Path = typer.Option(..., "--out", help="directory for the checkpoint"),
     seed: int = typer.Option(0, "--seed"),
+    preset: str = typer.Option("tiny", "--preset", help="tiny (tests, demo) | small (learns on a CPU)"),
 ) -> None:
-    """Build a tiny offline Qwen2.5-VL (model + locally trained tokenizer + processor)."""
+    """Build an offline Qwen2.5-VL from a config (model + locally trained tokenizer + processor)."""
+    from compassnav.train.presets import PRESETS
     from compassnav.train.tiny import build_tiny_model
 
-    typer.echo(str(build_tiny_model(out, seed)))
+    if preset not in PRESETS:
+        fail(f"unknown --preset {preset!r}; expected one of {', '.join(PRESETS)}")
+    typer.echo(str(build_tiny_model(out, seed, preset)))
+
+
+@app.command("control")
+@user_errors
+def control(model: Path = ModelOption, out: Path = OutOption, config: Path | None = ConfigOption,
+            override: list[str] = OverrideOption) -> None:
+    """Control task whose answer only the image holds: overfit one batch, then held-out accuracy."""
+    from dataclasses import asdict
+
+    from compassnav.train.control_run import ControlConfig, run_control
+
+    _print(asdict(run_control(_config(ControlConfig, config, override), model, out)))
 
 
 @app.command("sft")

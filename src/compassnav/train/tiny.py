@@ -1,7 +1,8 @@
 """A tiny offline Qwen2.5-VL: the real architecture at toy size, for CPU runs and tests.
 
-``Qwen2_5_VLForConditionalGeneration`` from a config (hidden 64, 2 layers, 4 heads /
-2 KV heads, mrope_section [2, 3, 3]; vision depth 2, hidden 32, out_hidden_size 64) with
+``Qwen2_5_VLForConditionalGeneration`` from a config (the ``tiny`` preset: hidden 64,
+2 layers, 4 heads / 2 KV heads, mrope_section [2, 3, 3]; vision depth 2, hidden 32,
+out_hidden_size 64; other sizes from :mod:`compassnav.train.presets`) with
 a byte-level BPE tokenizer trained here with ``tokenizers`` on the project's prompt
 templates (Qwen2's pre-tokenizer regex, so digits are one token each; Qwen's special
 tokens and ids-by-name; the Qwen2-VL chat template with ``{% generation %}`` markers).
@@ -23,6 +24,8 @@ from transformers.models.qwen2_vl.image_processing_pil_qwen2_vl import Qwen2VLIm
 
 from compassnav.models.processor import ImageOnlyQwenVLProcessor
 
+from compassnav.train.presets import PRESETS, ModelSize, preset
+
 QWEN_SPLIT = (
     r"(?i:'s|'t|'re|'ve|'m|'ll|'d)|[^\r\n\p{L}\p{N}]?\p{L}+|\p{N}| ?[^\s\p{L}\p{N}]+[\r\n]*"
     r"|\s*[\r\n]+|\s+(?!\S)|\s+"
@@ -34,9 +37,9 @@ SPECIAL_TOKENS = [
     "<|box_start|>", "<|box_end|>", "<|quad_start|>", "<|quad_end|>", "<|vision_start|>",
     "<|vision_end|>", "<|vision_pad|>", "<|image_pad|>", "<|video_pad|>",
 ]
-TINY_VOCAB = 1024
-TINY_MAX_PIXELS = 28 * 28 * 16  # at most 16 image tokens after the 2x2 merge
-TINY_MIN_PIXELS = 28 * 28 * 4
+TINY_VOCAB = PRESETS["tiny"].vocab_size
+TINY_MAX_PIXELS = PRESETS["tiny"].max_pixels  # at most 16 image tokens after the 2x2 merge
+TINY_MIN_PIXELS = PRESETS["tiny"].min_pixels
 
 CHAT_TEMPLATE = (
     "{% set image_count = namespace(value=0) %}"
@@ -110,27 +113,32 @@ def build_tokenizer(vocab_size: int = TINY_VOCAB) -> PreTrainedTokenizerFast:
     return fast
 
 
-def tiny_config(tokenizer: PreTrainedTokenizerFast) -> Qwen2_5_VLConfig:
+def tiny_config(tokenizer: PreTrainedTokenizerFast, size: ModelSize | None = None) -> Qwen2_5_VLConfig:
+    """The config of a model of ``size`` (default: the ``tiny`` preset) for ``tokenizer``."""
+    size = size or PRESETS["tiny"]
     ids = {t: tokenizer.convert_tokens_to_ids(t) for t in SPECIAL_TOKENS}
     return Qwen2_5_VLConfig(
         text_config=dict(
             vocab_size=len(tokenizer),
-            hidden_size=64,
-            intermediate_size=128,
-            num_hidden_layers=2,
-            num_attention_heads=4,
-            num_key_value_heads=2,
+            hidden_size=size.hidden_size,
+            intermediate_size=size.intermediate_size,
+            num_hidden_layers=size.num_hidden_layers,
+            num_attention_heads=size.num_attention_heads,
+            num_key_value_heads=size.num_key_value_heads,
             max_position_embeddings=8192,
-            rope_parameters={"rope_type": "default", "rope_theta": 1_000_000.0, "mrope_section": [2, 3, 3]},
+            rope_parameters={"rope_type": "default", "rope_theta": 1_000_000.0, "mrope_section": size.mrope_section},
             bos_token_id=ids["<|endoftext|>"],
             eos_token_id=ids["<|im_end|>"],
             pad_token_id=ids["<|endoftext|>"],
             tie_word_embeddings=False,
+            initializer_range=size.text_init(),
         ),
         vision_config=dict(
-            depth=2, hidden_size=32, intermediate_size=64, num_heads=2, out_hidden_size=64,
-            patch_size=14, spatial_merge_size=2, temporal_patch_size=2, window_size=56,
-            fullatt_block_indexes=[1],
+            depth=size.vision_depth, hidden_size=size.vision_hidden_size,
+            intermediate_size=size.vision_intermediate_size, num_heads=size.vision_heads,
+            out_hidden_size=size.hidden_size, patch_size=14, spatial_merge_size=2, temporal_patch_size=2,
+            window_size=size.window_size, fullatt_block_indexes=[size.vision_depth - 1],
+            initializer_range=size.vision_init(),
         ),
         image_token_id=ids["<|image_pad|>"],
         video_token_id=ids["<|video_pad|>"],
@@ -140,24 +148,28 @@ def tiny_config(tokenizer: PreTrainedTokenizerFast) -> Qwen2_5_VLConfig:
     )
 
 
-def build_tiny_model(out: Path, seed: int = 0) -> Path:
-    """Write a tiny Qwen2.5-VL checkpoint (model, tokenizer, image processor) to ``out``.
+def build_tiny_model(out: Path, seed: int = 0, size: ModelSize | str = "tiny") -> Path:
+    """Write a Qwen2.5-VL checkpoint of ``size`` (a preset name or a :class:`ModelSize`;
+    model, tokenizer, image processor) to ``out``.
 
     Deterministic for a ``seed``; reload it with :func:`compassnav.models.checkpoint.load_model`
     or plain ``from_pretrained``.
     """
     import torch
 
+    name = size if isinstance(size, str) else "custom"
+    size = preset(size) if isinstance(size, str) else size
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    tokenizer = build_tokenizer()
+    tokenizer = build_tokenizer(size.vocab_size)
     torch.manual_seed(seed)
-    model = Qwen2_5_VLForConditionalGeneration(tiny_config(tokenizer))
+    model = Qwen2_5_VLForConditionalGeneration(tiny_config(tokenizer, size))
     model.generation_config.eos_token_id = tokenizer.eos_token_id
     model.generation_config.pad_token_id = tokenizer.pad_token_id
     model.save_pretrained(out)
-    image_processor = Qwen2VLImageProcessorPil(min_pixels=TINY_MIN_PIXELS, max_pixels=TINY_MAX_PIXELS)
+    image_processor = Qwen2VLImageProcessorPil(min_pixels=size.min_pixels, max_pixels=size.max_pixels)
     processor = ImageOnlyQwenVLProcessor(image_processor, tokenizer, chat_template=CHAT_TEMPLATE)
     processor.save_pretrained(out)
-    (out / "compassnav_tiny.json").write_text(json.dumps({"seed": seed, "params": model.num_parameters()}))
+    (out / "compassnav_tiny.json").write_text(json.dumps(
+        {"seed": seed, "preset": name, "size": size.model_dump(mode="json"), "params": model.num_parameters()}))
     return out
