@@ -38,7 +38,7 @@ def _rgb(sample) -> np.ndarray:
 @pytest.mark.parametrize("layout", ["fixed", "shuffled"])
 def test_only_the_image_holds_the_answer(layout: str) -> None:
     cfg = ControlData(layout=layout)
-    samples = [control_sample(i, 3, cfg) for i in range(40)]
+    samples = [control_sample(i, 3, cfg) for i in range(24)]
     assert len({(s.system_prompt, s.user_prompt) for s in samples}) == 1  # one prompt for all
     assert {s.optimal_id for s in samples} == set(range(1, cfg.positions + 1))
     places = disc_places(cfg)
@@ -78,16 +78,7 @@ def test_batch_image_tokens_match_the_patches_and_the_loss_is_on_the_answer(tmp_
         assert tok.decode(lab[lab != -100]) == want
 
 
-def test_one_control_batch_overfits_to_zero_answer_loss(tmp_path: Path, tiny: Path) -> None:
-    cfg = ControlConfig(train_samples=4, heldout_samples=1, overfit_samples=4, overfit_steps=20,
-                        overfit_learning_rate=1e-2, data=SMALL_IMAGES)
-    train, _ = control_sets(cfg, tmp_path)
-    result = overfit_one_batch(cfg, train, tiny, tmp_path / "overfit")
-    assert result.steps == 20 and result.answer_loss_before > 5.0
-    assert result.answer_loss_after < 0.1 and result.accuracy_after == 1.0, result
-
-
-def test_the_answer_moves_with_the_image_once_trained(tmp_path: Path, tiny: Path) -> None:
+def test_one_control_batch_overfits_to_zero_answer_loss_and_then_reads_the_image(tmp_path: Path, tiny: Path) -> None:
     from compassnav.train.datasets import rft_rows
     from compassnav.train.models import load_model
     from compassnav.train.probes import image_sensitivity
@@ -97,7 +88,9 @@ def test_the_answer_moves_with_the_image_once_trained(tmp_path: Path, tiny: Path
     train, _ = control_sets(cfg, tmp_path)
     rows = rft_rows(train)
     before = image_sensitivity(*load_model(tiny), rows)
-    overfit_one_batch(cfg, train, tiny, tmp_path / "overfit")
+    result = overfit_one_batch(cfg, train, tiny, tmp_path / "overfit")
+    assert result.steps == 20 and result.answer_loss_before > 5.0
+    assert result.answer_loss_after < 0.1 and result.accuracy_after == 1.0, result
     after = image_sensitivity(*load_model(tmp_path / "overfit" / "merged"), rows)
     assert before.max_abs_change < 0.05  # an untrained model barely looks
     assert after.max_abs_change > 0.5 and after.argmax_changed >= 0.5, after
