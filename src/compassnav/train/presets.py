@@ -43,6 +43,7 @@ class ModelSize(StrictModel):
     initializer_range: float | None = Field(
         None, gt=0.0, description="weight init std; null: hidden_size ** -0.5 for each tower")
     vocab_size: int = Field(1024, ge=300, description="size of the locally trained BPE vocabulary")
+    rope_theta: float = Field(1_000_000.0, gt=1.0, description="the language model's rope base (Qwen2.5-VL: 1e6)")
 
     @model_validator(mode="after")
     def _shapes_fit(self) -> ModelSize:
