@@ -55,6 +55,17 @@ def test_only_the_image_holds_the_answer(layout: str) -> None:
     assert not np.array_equal(_rgb(control_sample(0, 3, cfg)), _rgb(control_sample(0, 4, cfg)))
 
 
+def test_control_sets_are_reused_only_when_they_match(tmp_path: Path) -> None:
+    cfg = ControlConfig(train_samples=2, heldout_samples=1, data=SMALL_IMAGES)
+    train, heldout = control_sets(cfg, tmp_path)
+    stamp = (train / "manifest.json").stat().st_mtime_ns
+    assert control_sets(cfg, tmp_path) == (train, heldout)  # same config: reused, not rewritten
+    assert (train / "manifest.json").stat().st_mtime_ns == stamp
+    other = cfg.model_copy(update={"data": SMALL_IMAGES.model_copy(update={"layout": "shuffled"})})
+    with pytest.raises(ValueError, match="another control set.*config"):
+        control_sets(other, tmp_path)
+
+
 def test_batch_image_tokens_match_the_patches_and_the_loss_is_on_the_answer(tmp_path: Path, tiny: Path) -> None:
     from trl.trainer.sft_trainer import DataCollatorForVisionLanguageModeling
 

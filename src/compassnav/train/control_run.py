@@ -87,13 +87,23 @@ class ControlResult:
 
 
 def control_sets(cfg: ControlConfig, out: Path) -> tuple[Path, Path]:
-    """The train and held-out sets under ``out/data`` (written once, then reused)."""
+    """The train and held-out sets under ``out/data``: written once, then reused only
+    when they were written with the same images, size and seed (else refused)."""
+    from compassnav.data.writer import read_manifest
+
     data = Path(out) / "data"
     sets = []
     for name, n, offset in (("train", cfg.train_samples, TRAIN_SEED_OFFSET),
                             ("heldout", cfg.heldout_samples, HELDOUT_SEED_OFFSET)):
         path = data / name
-        if not (path / "manifest.json").is_file():
+        want = {"config": {"control": cfg.data.model_dump(mode="json")}, "seed": cfg.seed + offset, "num_units": n}
+        if (path / "manifest.json").is_file():
+            have = read_manifest(path)
+            diff = sorted(k for k, v in want.items() if have.get(k) != v)
+            if diff or have.get("status") != "complete":
+                raise ValueError(f"{str(path)!r} holds another control set ({', '.join(diff) or 'incomplete'} "
+                                 "differ): use another --out")
+        else:
             write_control_set(path, n, cfg.seed + offset, cfg.data)
         sets.append(path)
     return sets[0], sets[1]
