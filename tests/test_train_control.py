@@ -128,3 +128,23 @@ def test_cli_refuses_an_unknown_preset(tmp_path: Path) -> None:
     res = CliRunner().invoke(app, ["train", "control", "--model", str(tmp_path), "--out", str(tmp_path / "o"),
                                    "--set", "data.positions=12"])
     assert res.exit_code == 2 and "data.positions" in res.output
+
+
+@pytest.mark.slow
+def test_train_control_cli_runs_both_checks_and_writes_the_result(tmp_path: Path, tiny: Path) -> None:
+    import json
+
+    from compassnav.cli.main import app
+
+    out = tmp_path / "control"
+    res = CliRunner().invoke(app, ["train", "control", "--model", str(tiny), "--out", str(out),
+                                   "--set", "train_samples=8", "--set", "heldout_samples=4", "--set", "probe_samples=2",
+                                   "--set", "sft.max_steps=3", "--set", "overfit_samples=2", "--set", "overfit_steps=2",
+                                   "--set", "data.width=112", "--set", "data.height=84"])
+    assert res.exit_code == 0, res.output
+    saved = json.loads((out / "control.json").read_text())
+    result = saved["result"]
+    assert result["chance"] == 0.2 and result["steps"] == 3 and result["overfit"]["steps"] == 2
+    assert 0.0 <= result["heldout_accuracy"] <= 1.0 and result["train_samples_per_s"] > 0
+    assert saved["config"]["sft"]["lora"]["enabled"] is False and saved["config"]["sft"]["target"] == "action-only"
+    assert json.loads(res.output[res.output.index('{\n  "chance"'):])["steps"] == 3
