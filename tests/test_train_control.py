@@ -69,8 +69,8 @@ def test_control_sets_are_reused_only_when_they_match(tmp_path: Path) -> None:
 def test_batch_image_tokens_match_the_patches_and_the_loss_is_on_the_answer(tmp_path: Path, tiny: Path) -> None:
     from trl.trainer.sft_trainer import DataCollatorForVisionLanguageModeling
 
+    from compassnav.models.checkpoint import load_model
     from compassnav.train.datasets import sft_dataset
-    from compassnav.train.models import load_model
 
     cfg = ControlConfig(train_samples=4, heldout_samples=1, data=ControlData())
     train, _ = control_sets(cfg, tmp_path)
@@ -90,8 +90,8 @@ def test_batch_image_tokens_match_the_patches_and_the_loss_is_on_the_answer(tmp_
 
 
 def test_one_control_batch_overfits_to_zero_answer_loss_and_then_reads_the_image(tmp_path: Path, tiny: Path) -> None:
+    from compassnav.models.checkpoint import load_model
     from compassnav.train.datasets import rft_rows
-    from compassnav.train.models import load_model
     from compassnav.train.probes import image_sensitivity
 
     cfg = ControlConfig(train_samples=4, heldout_samples=1, overfit_samples=4, overfit_steps=20,

@@ -74,7 +74,8 @@ def control(model: Path = ModelOption, out: Path = OutOption, config: Path | Non
 
     from compassnav.train.control_run import ControlConfig, run_control
 
-    _print(asdict(run_control(_config(ControlConfig, config, override), model, out)))
+    cfg = _config(ControlConfig, config, override)
+    _trained(lambda: asdict(run_control(cfg, model, out)))
 
 
 @app.command("sft")

@@ -112,8 +112,8 @@ def control_sets(cfg: ControlConfig, out: Path) -> tuple[Path, Path]:
 def overfit_one_batch(cfg: ControlConfig, train: Path, model_dir: Path, out: Path) -> OverfitResult:
     """Train on the first ``overfit_samples`` alone (one batch, constant lr), then read
     the answer-token loss on exactly those samples, before and after."""
+    from compassnav.models.checkpoint import load_model
     from compassnav.train.datasets import rft_rows
-    from compassnav.train.models import load_model
     from compassnav.train.probes import answer_accuracy, answer_token_loss
     from compassnav.train.sft import run_sft
 
@@ -134,9 +134,10 @@ def overfit_one_batch(cfg: ControlConfig, train: Path, model_dir: Path, out: Pat
 
 def run_control(cfg: ControlConfig, model_dir: Path, out: Path) -> ControlResult:
     """Both checks; writes ``out/control.json`` and returns the result."""
+    from compassnav.models.checkpoint import check_model_dir, load_model
+    from compassnav.models.generation import GenerationConfig
     from compassnav.train.datasets import rft_rows
     from compassnav.train.evaluate import evaluate_models
-    from compassnav.train.models import check_model_dir, load_model
     from compassnav.train.probes import answer_accuracy, answer_token_loss, image_sensitivity
     from compassnav.train.sft import run_sft
 
@@ -147,8 +148,8 @@ def run_control(cfg: ControlConfig, model_dir: Path, out: Path) -> ControlResult
     summary = run_sft(cfg.sft, train, model_dir, out / "sft")
     wall = float(summary["train_runtime_s"])
     merged = Path(summary["merged"])
-    ev = evaluate_models({"control": merged}, heldout, max_new_tokens=8, max_pixels=cfg.sft.max_pixels,
-                         cpu_threads=cfg.sft.cpu_threads)["control"]
+    ev = evaluate_models({"control": merged}, heldout, generation=GenerationConfig(max_new_tokens=8),
+                         max_pixels=cfg.sft.max_pixels, cpu_threads=cfg.sft.cpu_threads)["control"]
     model, processor = load_model(merged, cfg.sft.max_pixels)
     held = rft_rows(heldout)
     sens = image_sensitivity(model, processor, held[: cfg.probe_samples])

@@ -19,7 +19,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
-from compassnav.policy.answers import OPEN
+from compassnav.prompts.answers import OPEN
 
 
 @dataclass(frozen=True)

@@ -23,7 +23,6 @@ from transformers import (
 from transformers.models.qwen2_vl.image_processing_pil_qwen2_vl import Qwen2VLImageProcessorPil
 
 from compassnav.models.processor import ImageOnlyQwenVLProcessor
-
 from compassnav.train.presets import PRESETS, ModelSize, preset
 
 QWEN_SPLIT = (
