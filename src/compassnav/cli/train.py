@@ -111,13 +111,21 @@ def evaluate(
     max_new_tokens: int = typer.Option(32, "--max-new-tokens", min=1),
     masked: bool = typer.Option(False, "--masked", help="constrain answers to valid candidate ids"),
 ) -> None:
-    """Offline decision evaluation: top-1 agreement with the oracle, mean reward, invalid rate."""
+    """Offline decision evaluation on --data: top-1 agreement with the oracle, mean reward,
+    invalid rate. The output names the scored set (split, scenes) and warns, on stderr and in
+    ``scored.warnings``, when a model was trained on some of its scenes: score held-out data
+    (a set generated from val scenes) to measure navigation, not memory."""
     from compassnav.models.generation import GenerationConfig
-    from compassnav.train.evaluate import evaluate_models
+    from compassnav.train.evaluate import evaluate_models, scored_set
 
     names = {f"{p.parent.name}/{p.name}" if p.name == "merged" else p.name: p for p in model}
-    _print(evaluate_models(names, data, max_samples=max_samples,
-                           generation=GenerationConfig(max_new_tokens=max_new_tokens, masked=masked)))
+    scored = scored_set(names, data, max_samples)
+    typer.echo(f"scoring {scored.describe()}", err=True)
+    for line in scored.warnings():
+        typer.secho(f"warning: {line}", fg=typer.colors.YELLOW, err=True)
+    results = evaluate_models(names, data, max_samples=max_samples,
+                              generation=GenerationConfig(max_new_tokens=max_new_tokens, masked=masked))
+    _print({"scored": scored.to_json(), "models": results})
 
 
 @app.command("plot")

@@ -7,11 +7,16 @@ rate (no readable answer, or an id that is not a candidate). Greedy decoding by 
 budget unless told otherwise: the defaults are those of
 :class:`compassnav.models.generation.GenerationConfig`, the same as the local policy's,
 and generation is the same function (:func:`compassnav.models.generation.generate_texts`).
+
+Every evaluation names the set it scored (:func:`scored_set`: split(s), scenes, decisions)
+and, for each model that records its training data, the scenes the two share: a score on
+a model's own training scenes is flagged, never passed off as held-out.
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
@@ -19,6 +24,11 @@ from compassnav.models.generation import ChatRequest, GenerationConfig, generate
 from compassnav.reward.config import RewardConfig
 from compassnav.reward.scoring import score_batch
 from compassnav.train.datasets import rft_rows
+from compassnav.train.heldout import DataIdentity, data_identity, shared_scenes
+
+HELD_OUT, SEEN, UNKNOWN = "held-out", "training scenes", "unknown"
+"""What a scored set is to the models scored on it: no scene of any model's training data
+(held-out), some (training scenes), or no model records its training data (unknown)."""
 
 
 def generate_answers(model, processor, rows: list[dict[str, Any]], generation: GenerationConfig | None = None) -> list[str]:
@@ -67,3 +77,36 @@ def evaluate_models(models: dict[str, Path], data: Path, *, max_samples: int | N
         texts = generate_answers(model, processor, rows, generation)
         results[name] = decision_metrics(texts, rows, reward)
     return results
+
+
+@dataclass(frozen=True)
+class ScoredSet:
+    """The decisions an evaluation scored and what they are to each model."""
+
+    data: DataIdentity
+    kind: str
+    """:data:`HELD_OUT`, :data:`SEEN` or :data:`UNKNOWN`."""
+    shared_scenes: dict[str, list[str] | None]
+    """Per model: the scored scenes it was trained on (None: it records no training data)."""
+
+    def describe(self) -> str:
+        """``"held-out: 40 decisions from 4 val scenes"``."""
+        return f"{self.kind}: {self.data.describe()}"
+
+    def warnings(self) -> list[str]:
+        return [f"{name} was trained on {len(s)} of the {len(self.data.scene_ids)} scored scenes "
+                f"({', '.join(s[:3])}{', ...' if len(s) > 3 else ''}): its score is not held-out"
+                for name, s in self.shared_scenes.items() if s]
+
+    def to_json(self) -> dict[str, Any]:
+        return {"set": self.kind, "description": self.describe(), **asdict(self.data),
+                "shared_scenes": self.shared_scenes, "warnings": self.warnings()}
+
+
+def scored_set(models: dict[str, Path], data: Path, max_samples: int | None = None) -> ScoredSet:
+    """What ``data`` (its first ``max_samples``) is to each model of ``models``."""
+    ident = data_identity(Path(data), max_samples)
+    shared = {name: shared_scenes(ident, Path(path)) for name, path in models.items()}
+    known = [s for s in shared.values() if s is not None]
+    kind = UNKNOWN if not known else SEEN if any(known) else HELD_OUT
+    return ScoredSet(ident, kind, shared)

@@ -21,6 +21,7 @@ from compassnav.data.lock import exclusive
 from compassnav.reward.adapters.trl import make_trl_reward_func
 from compassnav.train.config import RFTConfig
 from compassnav.train.datasets import TrainDataError, rft_dataset
+from compassnav.train.heldout import record_training_data
 from compassnav.train.models import check_model_dir, load_model, peft_config
 from compassnav.train.runs import (
     common_args,
@@ -100,4 +101,6 @@ def run_rft(cfg: RFTConfig, data: Path, model_dir: Path, out: Path, *, resume: b
     out = Path(out)
     with exclusive(out, "training run"):  # a --resume beside a running run is refused
         trainer, processor = build_rft_trainer(cfg, data, model_dir, out, resume=resume)
-        return train_and_save(trainer, processor, out, "rft", resume=resume, lora=cfg.lora.enabled, merge=merge)
+        summary = train_and_save(trainer, processor, out, "rft", resume=resume, lora=cfg.lora.enabled, merge=merge)
+        record_training_data(out, "rft", data, cfg.max_samples, model_dir)  # what held-out means for it
+        return summary

@@ -16,6 +16,7 @@ from typing import Any
 from compassnav.data.lock import exclusive
 from compassnav.train.config import SFTConfig
 from compassnav.train.datasets import SFTMix, sft_mix, to_dataset
+from compassnav.train.heldout import record_training_data
 from compassnav.train.models import check_model_dir, load_model, peft_config
 from compassnav.train.runs import (
     common_args,
@@ -75,5 +76,7 @@ def run_sft(cfg: SFTConfig, data: Path, model_dir: Path, out: Path, *, resume: b
         check_model_dir(model_dir)  # a bad model directory is named before the data is read
         mix = sft_mix(data, cfg.target, cfg.max_samples, cfg.stop)
         trainer, processor = build_sft_trainer(cfg, data, model_dir, out, resume=resume, mix=mix)
-        return train_and_save(trainer, processor, out, "sft", resume=resume, lora=cfg.lora.enabled, merge=cfg.merge,
-                              extra={"rows": mix.counts()})
+        summary = train_and_save(trainer, processor, out, "sft", resume=resume, lora=cfg.lora.enabled,
+                                 merge=cfg.merge, extra={"rows": mix.counts()})
+        record_training_data(out, "sft", data, cfg.max_samples, model_dir)  # what held-out means for it
+        return summary
