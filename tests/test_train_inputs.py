@@ -33,6 +33,12 @@ def toy(tmp_path_factory) -> Path:
     return write_toy_rft_set(tmp_path_factory.mktemp("toy") / "rft", samples=4)
 
 
+@pytest.fixture(scope="module")
+def toy_val(tmp_path_factory) -> Path:
+    """A held-out set for ``toy``: another scene."""
+    return write_toy_rft_set(tmp_path_factory.mktemp("toy_val") / "rft", samples=3, seed=1, scene_id="toy/1")
+
+
 def test_defaults_are_the_papers() -> None:
     sft, rft = SFTConfig(), RFTConfig()
     assert (sft.lora.r, sft.lora.alpha, sft.lora.dropout) == (64, 128, 0.05)
@@ -159,6 +165,9 @@ LLAMAFACTORY_KEYS = {
     "lora_alpha", "lora_dropout", "lora_target", "freeze_vision_tower", "dataset", "dataset_dir", "template",
     "cutoff_len", "preprocessing_num_workers", "plot_loss", "overwrite_output_dir",  # training_args.py
 }
+# transformers keys of LLaMA-Factory's range (transformers 4.55-5.8) that a newer installed
+# transformers may lack: warmup_ratio (deprecated in 5.0, removed in 5.2; LLaMA-Factory's examples use it).
+TRANSFORMERS_4_KEYS = {"warmup_ratio"}
 
 
 def _section(cfg: dict, dotted: str) -> dict:
@@ -167,10 +176,11 @@ def _section(cfg: dict, dotted: str) -> dict:
     return cfg
 
 
-def test_export_easyr1_config_uses_easyr1_keys_and_our_reward(tmp_path: Path, toy: Path) -> None:
+def test_export_easyr1_config_uses_easyr1_keys_and_our_reward(tmp_path: Path, toy: Path, toy_val: Path) -> None:
     from compassnav.data.exports import check_export
+    from compassnav.reward.adapters import adapter_path
 
-    res = CliRunner().invoke(app, ["train", "export-config", "--stack", "easyr1", "--data", str(toy),
+    res = CliRunner().invoke(app, ["train", "export-config", "--stack", "easyr1", "--data", str(toy), "--val-data", str(toy_val),
                                    "--out", str(tmp_path), "--set", "rft.reward.kind=binary"])
     assert res.exit_code == 0, res.output
     cfg = yaml.safe_load((tmp_path / "easyr1" / "config.yaml").read_text())
@@ -181,10 +191,13 @@ def test_export_easyr1_config_uses_easyr1_keys_and_our_reward(tmp_path: Path, to
     assert (cfg["data"]["prompt_key"], cfg["data"]["answer_key"], cfg["data"]["image_key"]) == ("problem", "answer", "images")
     assert cfg["data"]["max_pixels"] == 5_000_000 and cfg["worker"]["actor"]["global_batch_size"] == 128
     fn = cfg["worker"]["reward"]["reward_function"]
-    assert fn.endswith("compassnav/reward/adapters/easyr1.py:compute_score") and Path(fn.split(":")[0]).is_file()
+    # the adapter, copied into the export (paths are relative to it: no path of this machine)
+    assert fn == "easyr1/compassnav_reward.py:compute_score"
+    assert (tmp_path / fn.split(":")[0]).read_text() == Path(adapter_path("easyr1").split(":")[0]).read_text()
     assert cfg["worker"]["reward"]["reward_function_kwargs"]["kind"] == "binary"
-    assert Path(cfg["data"]["format_prompt"]).read_text().strip() == "{{ content | trim }}"
-    assert check_export(cfg["data"]["train_files"], "easyr1") == 4
+    assert (tmp_path / cfg["data"]["format_prompt"]).read_text().strip() == "{{ content | trim }}"
+    assert check_export(tmp_path / cfg["data"]["train_files"], "easyr1") == 4
+    assert check_export(tmp_path / cfg["data"]["val_files"], "easyr1") == 3  # the held-out set, not the training set
     ds = json.loads((tmp_path / "trl" / "ds_z2.json").read_text())
     assert ds["zero_optimization"]["stage"] == 2
     acc = yaml.safe_load((tmp_path / "trl" / "accelerate.yaml").read_text())
@@ -199,14 +212,14 @@ def test_export_llamafactory_config_uses_its_keys(tmp_path: Path, toy: Path) -> 
     res = CliRunner().invoke(app, ["train", "export-config", "--stack", "llamafactory", "--data", str(toy), "--out", str(tmp_path)])
     assert res.exit_code == 0, res.output
     cfg = yaml.safe_load((tmp_path / "llamafactory" / "sft.yaml").read_text())
-    hf_keys = set(Seq2SeqTrainingArguments.__dataclass_fields__)
+    hf_keys = set(Seq2SeqTrainingArguments.__dataclass_fields__) | TRANSFORMERS_4_KEYS
     assert set(cfg) - LLAMAFACTORY_KEYS <= hf_keys, sorted(set(cfg) - LLAMAFACTORY_KEYS - hf_keys)
     assert (cfg["lora_rank"], cfg["lora_alpha"], cfg["cutoff_len"], cfg["num_train_epochs"]) == (64, 128, 4096, 3.0)
     assert cfg["per_device_train_batch_size"] * cfg["gradient_accumulation_steps"] * 8 == 128
-    info = json.loads((Path(cfg["dataset_dir"]) / "dataset_info.json").read_text())
+    info = json.loads((tmp_path / cfg["dataset_dir"] / "dataset_info.json").read_text())
     assert info[cfg["dataset"]]["formatting"] == "sharegpt"
-    assert check_export(cfg["dataset_dir"], "llamafactory") == 4
-    assert Path(cfg["deepspeed"]).is_file()
+    assert check_export(tmp_path / cfg["dataset_dir"], "llamafactory") == 4
+    assert (tmp_path / cfg["deepspeed"]).is_file()
 
 
 def test_metrics_names_and_the_plot_of_several_runs(tmp_path: Path) -> None:

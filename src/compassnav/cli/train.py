@@ -147,13 +147,16 @@ def plot(
 def export_config(
     stack: str = typer.Option(..., "--stack", help="easyr1 | llamafactory"),
     data: Path = DataOption,
-    out: Path = typer.Option(..., "--out"),
+    out: Path = typer.Option(..., "--out", help="export directory: the configs' paths are relative to it"),
+    val_data: Path | None = typer.Option(
+        None, "--val-data", help="EasyR1: the held-out Compass-Data set for val_files (other scenes than --data)"),
     config: Path | None = ConfigOption,
     override: list[str] = OverrideOption,
 ) -> None:
-    """Write a ready EasyR1 (RFT) or LLaMA-Factory (SFT) config with its data export, plus an
-    accelerate / DeepSpeed ZeRO-2 config for TRL on one node."""
+    """Write a ready EasyR1 (RFT) or LLaMA-Factory (SFT) config with its data export (EasyR1:
+    and the held-out --val-data export), plus an accelerate / DeepSpeed ZeRO-2 config for TRL
+    on one node. No path in them is absolute: launch from inside --out (its README.txt)."""
     from compassnav.train.config import ExportSettings
     from compassnav.train.export import export_config as write
 
-    _print(write(stack, data, out, _config(ExportSettings, config, override)))
+    _print(write(stack, data, out, _config(ExportSettings, config, override), val_data=val_data))

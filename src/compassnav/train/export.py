@@ -11,11 +11,18 @@
   its ``dataset_info.json``;
 - both write ``trl/accelerate.yaml`` + ``trl/ds_z2.json``: one node, DeepSpeed ZeRO-2,
   for ``accelerate launch ... -m compassnav.cli.main train sft|rft``.
+
+The configs carry no path of the machine that wrote them: every file they name is given
+relative to the export directory (launch from there; ``README.txt`` says how), and the
+reward function is a copy of our EasyR1 adapter inside the export (it imports the
+installed ``compassnav``). EasyR1 validates on ``data.val_files``: that is a held-out
+export (``--val-data``, a set from other scenes), never the training set.
 """
 
 from __future__ import annotations
 
 import json
+import shutil
 from pathlib import Path
 from typing import Any
 
@@ -23,6 +30,11 @@ import yaml
 
 from compassnav.reward.adapters import adapter_path
 from compassnav.train.config import LM_PROJECTIONS, ExportSettings
+from compassnav.train.heldout import data_identity
+
+REWARD_FILE = "compassnav_reward.py"
+"""The EasyR1 adapter's copy in the export (``easyr1/compassnav_reward.py:compute_score``)."""
+DS_CONFIG = "trl/ds_z2.json"
 
 STACKS = ("easyr1", "llamafactory")
 FORMAT_TEMPLATE = "{{ content | trim }}\n"
@@ -67,12 +79,12 @@ def accelerate_config(num_processes: int, ds_path: str) -> dict[str, Any]:
     }
 
 
-def easyr1_config(s: ExportSettings, data_dir: str, template: str) -> dict[str, Any]:
+def easyr1_config(s: ExportSettings, data_dir: str, template: str, val_dir: str, reward_function: str) -> dict[str, Any]:
     rft = s.rft
     r = rft.reward
     return {
         "data": {
-            "train_files": data_dir, "val_files": data_dir,
+            "train_files": data_dir, "val_files": val_dir,
             "prompt_key": "problem", "answer_key": "answer", "image_key": "images",
             "max_prompt_length": s.max_prompt_length, "max_response_length": rft.max_completion_length,
             "rollout_batch_size": s.rollout_batch_size, "val_batch_size": s.rollout_batch_size,
@@ -102,7 +114,7 @@ def easyr1_config(s: ExportSettings, data_dir: str, template: str) -> dict[str, 
                         "val_override_config": {"temperature": 0.5, "n": 1}},
             "ref": {"fsdp": {"enable_full_shard": True, "enable_cpu_offload": True}},
             "reward": {
-                "reward_function": adapter_path("easyr1"),
+                "reward_function": reward_function,
                 "reward_function_kwargs": {"kind": r.kind, "tau": r.tau, "beta_max": r.beta_max,
                                            "w_acc": r.w_acc, "w_fmt": r.w_fmt},
             },
@@ -135,7 +147,9 @@ def llamafactory_config(s: ExportSettings, dataset_dir: str, ds_path: str) -> di
         "gradient_accumulation_steps": sft.gradient_accumulation_steps,
         "learning_rate": sft.learning_rate, "num_train_epochs": sft.num_train_epochs,
         "lr_scheduler_type": sft.lr_scheduler_type,
-        "warmup_steps": sft.warmup_ratio,  # transformers 5: a float < 1 is a ratio (warmup_ratio is gone)
+        # LLaMA-Factory's own examples' key: transformers 4.55-4.57 (which LLaMA-Factory accepts)
+        # refuses a float warmup_steps; transformers >= 5.2 dropped warmup_ratio (README: rename it)
+        "warmup_ratio": sft.warmup_ratio,
         "weight_decay": sft.weight_decay, "bf16": True, "gradient_checkpointing": True,
         "deepspeed": ds_path, "ddp_timeout": 180000000, "resume_from_checkpoint": None,
     }
@@ -143,19 +157,44 @@ def llamafactory_config(s: ExportSettings, dataset_dir: str, ds_path: str) -> di
 
 def _write_trl(out: Path, s: ExportSettings) -> list[str]:
     (out / "trl").mkdir(parents=True, exist_ok=True)
-    ds = out / "trl" / "ds_z2.json"
+    ds = out / DS_CONFIG
     ds.write_text(json.dumps(ds_zero2(), indent=2))
     acc = out / "trl" / "accelerate.yaml"
-    acc.write_text(yaml.safe_dump(accelerate_config(s.n_gpus_per_node, str(ds.resolve())), sort_keys=False))
+    acc.write_text(yaml.safe_dump(accelerate_config(s.n_gpus_per_node, DS_CONFIG), sort_keys=False))
     return [str(ds), str(acc)]
 
 
-def export_config(stack: str, data: Path, out: Path, settings: ExportSettings | None = None) -> list[str]:
-    """Write the stack's config (and its data export) under ``out``; returns the files."""
+class ValDataError(ValueError):
+    """No held-out set for EasyR1's ``val_files``, or one that shares scenes with the training data."""
+
+
+def check_held_out(data: Path, val_data: Path | None) -> None:
+    """``val_data`` must exist and share no scene with ``data`` (a score on training scenes
+    measures memory, not navigation)."""
+    if val_data is None:
+        raise ValDataError(
+            "EasyR1 validates on data.val_files: pass --val-data DIR, a Compass-Data set from held-out "
+            "scenes (e.g. compassnav data generate --split val ...); the training set is never its own validation set")
+    train, val = data_identity(Path(data)), data_identity(Path(val_data))
+    shared = sorted(set(train.scene_ids) & set(val.scene_ids))
+    if shared:
+        raise ValDataError(f"--val-data {str(val_data)!r} shares {len(shared)} scene(s) with --data "
+                           f"({', '.join(shared[:3])}{', ...' if len(shared) > 3 else ''}): it is not held-out")
+
+
+def export_config(stack: str, data: Path, out: Path, settings: ExportSettings | None = None,
+                  val_data: Path | None = None) -> list[str]:
+    """Write the stack's config (and its data export, and for EasyR1 the held-out
+    ``val_data`` export) under ``out``; returns the files. Paths in the configs are
+    relative to ``out``."""
     from compassnav.data.exports import export
 
     if stack not in STACKS:
         raise ValueError(f"unknown stack {stack!r}; expected one of {', '.join(STACKS)}")
+    if stack == "easyr1":
+        check_held_out(data, val_data)
+    elif val_data is not None:
+        raise ValDataError("--val-data is EasyR1's val_files; the LLaMA-Factory SFT config has no validation set")
     s = settings or ExportSettings()
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -163,24 +202,39 @@ def export_config(stack: str, data: Path, out: Path, settings: ExportSettings | 
     root = out / stack
     root.mkdir(exist_ok=True)
     if stack == "easyr1":
-        report = export(data, "easyr1", root / "data", overwrite=True)
+        export(data, "easyr1", root / "data", overwrite=True)
+        export(val_data, "easyr1", root / "val", overwrite=True)  # type: ignore[arg-type]
         tpl = root / "nav.jinja"
         tpl.write_text(FORMAT_TEMPLATE)
-        cfg = easyr1_config(s, str((root / "data").resolve()), str(tpl.resolve()))
-        files += [str(tpl), str(root / "data")]
+        shutil.copyfile(adapter_path("easyr1").rsplit(":", 1)[0], root / REWARD_FILE)
+        cfg = easyr1_config(s, f"{stack}/data", f"{stack}/nav.jinja", f"{stack}/val",
+                            f"{stack}/{REWARD_FILE}:compute_score")
+        files += [str(tpl), str(root / REWARD_FILE), str(root / "data"), str(root / "val")]
     else:
-        report = export(data, "llamafactory", root / "data", overwrite=True)
-        cfg = llamafactory_config(s, str((root / "data").resolve()), str((out / "trl" / "ds_z2.json").resolve()))
+        export(data, "llamafactory", root / "data", overwrite=True)
+        cfg = llamafactory_config(s, f"{stack}/data", DS_CONFIG)
         files += [str(root / "data" / "dataset_info.json")]
-    path = root / ("config.yaml" if stack == "easyr1" else "sft.yaml")
+    name = "config.yaml" if stack == "easyr1" else "sft.yaml"
+    path = root / name
     path.write_text(yaml.safe_dump(cfg, sort_keys=False))
     files.append(str(path))
-    (root / "README.txt").write_text(launch_command(stack, path) + "\n")
-    del report
+    (root / "README.txt").write_text(launch_text(stack, f"{stack}/{name}"))
     return files
 
 
-def launch_command(stack: str, config: Path) -> str:
+def launch_command(stack: str, config: str) -> str:
+    """The launch line, run from the export directory (the configs' paths are relative to it)."""
     if stack == "easyr1":
         return f"python3 -m verl.trainer.main config={config}"
     return f"FORCE_TORCHRUN=1 llamafactory-cli train {config}"
+
+
+def launch_text(stack: str, config: str) -> str:
+    where = ("EasyR1 installed (pip install -e . in its checkout) and compassnav installed: the "
+             f"reward {stack}/{REWARD_FILE} imports it" if stack == "easyr1" else "LLaMA-Factory installed")
+    note = ("" if stack == "easyr1" else
+            "\nOn transformers >= 5.2 (no warmup_ratio any more) rename warmup_ratio to warmup_steps "
+            "(a float below 1 is a ratio there).")
+    return (f"Every path in {config} is relative to the export directory (the one holding {stack}/ "
+            f"and trl/): copy it to the cluster and run from inside it, with {where}:\n\n"
+            f"    cd <export directory>\n    {launch_command(stack, config)}\n{note}\n")
