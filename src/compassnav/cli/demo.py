@@ -5,8 +5,10 @@ among, the chosen one highlighted), generates a small Compass-Data-RFT set for O
 Instance-Image-Goal navigation (dense candidate distances, backtracking branches),
 exports it to the authors' public schema and to EasyR1, writes its statistics and the
 reward analysis, evaluates the oracle, random and forward policies on val episodes (with
-the HTML report), trains the tiny offline model SFT then RFT on the ObjectNav set and
-compares base / SFT / RFT offline, and prints where everything is. Rerunning resumes
+the HTML report), trains the tiny offline model SFT then RFT on the ObjectNav set (train
+houses) and compares base / SFT / RFT offline on a held-out ObjectNav set generated from
+val houses (the table names it: "held-out: N decisions from 2 val scenes"), and prints
+where everything is. Rerunning resumes
 finished work. Frames are the authors' view (profile ``compassnav``) at 1920x1080 divided
 by ``DEMO_RES_FACTOR``, to keep the demo within a few minutes on a laptop CPU.
 """
@@ -21,6 +23,10 @@ from compassnav.cli.common import ConfigOption, OverrideOption, user_errors
 
 DEMO_OBJECTNAV_EPISODES = 16
 DEMO_IIN_EPISODES = 4
+DEMO_HELDOUT_EPISODES = 8
+DEMO_HELDOUT_SCENES = 2
+"""The held-out set the training is scored on: 8 ObjectNav episodes in 2 val houses (~25
+decisions, ~10 s on two cores); no house of it is a training house."""
 DEMO_WORKERS = 2
 DEMO_PREVIEW_SCENE = 3  # val scene shown in the preview panel
 DEMO_DECISIONS = 8  # oracle-greedy decisions drawn to show the decision space
@@ -32,13 +38,14 @@ sim.camera.res_factor=1`` gives the full resolution."""
 STEPS = 8
 
 
-def _generate(task: str, episodes: int, out: Path, workers: int, config: Path | None, overrides: list[str]) -> dict:
+def _generate(task: str, episodes: int, out: Path, workers: int, config: Path | None, overrides: list[str],
+              split: str = "train") -> dict:
     from compassnav.config import load_config
     from compassnav.data.config import GenDataConfig
     from compassnav.data.generate import generate_dataset
 
     cfg = load_config(GenDataConfig, config, [f"sim.camera.res_factor={DEMO_RES_FACTOR}", *overrides,
-                                              f"task={task}", "split=train"])
+                                              f"task={task}", f"split={split}"])
     resume = (out / "manifest.json").exists()
     return generate_dataset(cfg, episodes=episodes, seed=0, out=out, workers=workers, resume=resume)
 
@@ -75,8 +82,12 @@ def demo(
            task="objectnav", config=None, override=sim_overrides)
     console.print(f"[bold]3/{STEPS}[/] Compass-Data-RFT, ObjectNav (train houses)")
     objnav = _generate("objectnav", episodes, out / "rft-objectnav", workers, config, override)
-    console.print(f"[bold]4/{STEPS}[/] Compass-Data-RFT, Instance-Image-Goal (train houses)")
+    console.print(f"[bold]4/{STEPS}[/] Compass-Data-RFT, Instance-Image-Goal (train houses); "
+                  "a held-out ObjectNav set (val houses) to score the training on")
     iin = _generate("iin", max(1, episodes // 2), out / "rft-iin", workers, config, override)
+    per_scene = f"episodes_per_scene={-(-DEMO_HELDOUT_EPISODES // DEMO_HELDOUT_SCENES)}"
+    heldout = _generate("objectnav", DEMO_HELDOUT_EPISODES, out / "heldout-objectnav", workers, config,
+                        [*override, per_scene], split="val")
     console.print(f"[bold]5/{STEPS}[/] exports and dataset statistics")
     for fmt in DEMO_EXPORTS:
         export(out / "rft-objectnav", fmt, out / "export" / fmt, overwrite=True)
@@ -85,15 +96,17 @@ def demo(
     analyze(out=out / "reward", config=None, override=[])
     console.print(f"[bold]7/{STEPS}[/] evaluation: oracle, random and forward policies on val (oracle stop)")
     evaluation = run_eval_demo(out / "eval")
-    console.print(f"[bold]8/{STEPS}[/] training: tiny model SFT (action-only) then GRPO, compared offline")
-    training = run_training_demo(out / "rft-objectnav", out / "train")
+    console.print(f"[bold]8/{STEPS}[/] training: tiny model SFT (action-only) then GRPO, compared offline "
+                  "on the held-out set (val houses)")
+    training = run_training_demo(out / "rft-objectnav", out / "train", heldout=out / "heldout-objectnav")
 
     table = Table(title="compassnav demo")
     table.add_column("what")
     table.add_column("result")
     table.add_row("house preview", str(preview))
     table.add_row("decisions (arrows + chosen action)", str(out / "decide"))
-    for name, manifest, path in (("ObjectNav RFT", objnav, "rft-objectnav"), ("IIN RFT", iin, "rft-iin")):
+    for name, manifest, path in (("ObjectNav RFT", objnav, "rft-objectnav"), ("IIN RFT", iin, "rft-iin"),
+                                 ("ObjectNav held-out (val houses)", heldout, "heldout-objectnav")):
         counts = manifest["counts"]
         table.add_row(
             name,
@@ -106,6 +119,6 @@ def demo(
     for policy, r in evaluation.items():
         table.add_row(f"eval: {policy} + oracle stop",
                       f"SR {r['sr']:.0%}, SPL {r['spl']:.2f} over {r['episodes']} val episodes -> {r['report']}")
-    table.add_row("training (tiny model, offline decisions)", format_table(training))
+    table.add_row(f"training (tiny model, offline decisions, {training['scored']['set']})", format_table(training))
     table.add_row("frames", f"profile compassnav, 1920x1080 / res_factor {DEMO_RES_FACTOR}")
     console.print(table)
