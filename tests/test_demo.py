@@ -34,6 +34,14 @@ def test_demo_writes_dataset_stats_exports_and_reward_analysis(tmp_path: Path) -
     assert list((out / "export" / "compassnav-public").glob("*.parquet"))
     assert (out / "reward" / "figure4_reward_comparison.png").exists()
     assert "0.25" in (out / "reward" / "summary.md").read_text()
+    # the training is scored on a held-out set from val houses, and the demo says so
+    held = json.loads((out / "heldout-objectnav" / "manifest.json").read_text())
+    assert held["config"]["split"] == "val" and held["counts"]["samples"] > 0
+    scored = json.loads((out / "train" / "training_demo.json").read_text())["scored"]
+    assert scored["set"] == "held-out" and scored["splits"] == ["val"] and len(scored["scene_ids"]) == 2
+    assert all(s.startswith("procedural/val/") for s in scored["scene_ids"]) and scored["warnings"] == []
+    assert scored["description"] == f"held-out: {scored['samples']} decisions from 2 val scenes"
+    assert "held-out" in res.output  # the printed table names it (rich may wrap the line)
     # a rerun resumes: nothing is regenerated and the dataset is unchanged
     before = (out / "rft-objectnav" / "manifest.json").read_text()
     res = CliRunner().invoke(app, args)

@@ -16,5 +16,6 @@ def test_eval_demo(tmp_path: Path) -> None:
     assert all(Path(s["report"]).is_file() and s["episodes"] == 1 for s in summary.values())
     table = (tmp_path / "eval" / "comparison.md").read_text()
     assert all(f"| {p} |" in table for p in DEMO_POLICIES)
+    assert table.splitlines()[0].startswith("Scored: 1 episode of the val split")  # which set it scored
     again = run_eval_demo(tmp_path / "eval", episodes=1)  # a rerun resumes: nothing is recomputed
     assert {p: s["sr"] for p, s in again.items()} == {p: s["sr"] for p, s in summary.items()}

@@ -19,6 +19,7 @@ DEMO_POLICIES = ("oracle", "random", "forward")
 DEMO_EPISODES = 4
 DEMO_CAMERA = ["sim.camera.width=320", "sim.camera.height=240"]
 COMPARISON_FILE = "comparison.md"
+DEMO_SPLIT = "val"
 
 
 def run_eval_demo(out: Path, episodes: int = DEMO_EPISODES, workers: int = 1, progress: bool = False) -> dict[str, Any]:
@@ -27,11 +28,14 @@ def run_eval_demo(out: Path, episodes: int = DEMO_EPISODES, workers: int = 1, pr
     out = Path(out)
     summary: dict[str, Any] = {}
     for policy in DEMO_POLICIES:
-        cfg = load_config(EvalConfig, None, [*DEMO_CAMERA, f"policy={policy}", "stop=oracle", "split=val"])
+        cfg = load_config(EvalConfig, None, [*DEMO_CAMERA, f"policy={policy}", "stop=oracle", f"split={DEMO_SPLIT}"])
         run = out / policy
         results = run_eval(cfg, episodes, run, workers=workers, resume=run.exists(), progress=progress)
         summary[policy] = {**results["overall"], "report": str(write_report(run))}
-    lines = ["| Policy (oracle stop) | SR (%) | SPL (%) | Soft SPL (%) | Episodes |", "|---|---|---|---|---|"]
+    n = next(iter(summary.values()))["episodes"] if summary else 0
+    lines = [f"Scored: {n} episode{'s' if n != 1 else ''} of the {DEMO_SPLIT} split (houses no Compass-Data "
+             "training set of the demo uses).", "",
+             "| Policy (oracle stop) | SR (%) | SPL (%) | Soft SPL (%) | Episodes |", "|---|---|---|---|---|"]
     lines += [f"| {p} | {pct(s['sr'])} | {pct(s['spl'])} | {pct(s['soft_spl'])} | {s['episodes']} |"
               for p, s in summary.items()]
     (out / COMPARISON_FILE).write_text("\n".join(lines) + "\n", encoding="utf-8")
