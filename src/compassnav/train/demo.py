@@ -22,8 +22,9 @@ from compassnav.train.config import RFTConfig, SFTConfig
 
 DEMO_SUMMARY = "training_demo.json"
 DEMO_SAMPLES = 24
-DEMO_EVAL_SAMPLES = 32
-"""At most this many held-out decisions are scored (the demo's held-out set holds ~25)."""
+DEMO_EVAL_SAMPLES = 48
+"""At most this many held-out decisions are scored, in the set's order (the demo's held-out
+set holds ~25 at its default view: all of them, from both val houses)."""
 DEMO_ANSWER_TOKENS = 12
 """Tokens per answer in the demo's evaluation: enough for <answer>k</answer> on CPU (the full
 budget, 2,024 tokens, is for real models)."""
