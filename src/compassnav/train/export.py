@@ -168,9 +168,9 @@ class ValDataError(ValueError):
     """No held-out set for EasyR1's ``val_files``, or one that shares scenes with the training data."""
 
 
-def check_held_out(data: Path, val_data: Path | None) -> None:
-    """``val_data`` must exist and share no scene with ``data`` (a score on training scenes
-    measures memory, not navigation)."""
+def check_held_out(data: Path, val_data: Path | None) -> Path:
+    """``val_data``, which must be given and share no scene with ``data`` (a score on
+    training scenes measures memory, not navigation)."""
     if val_data is None:
         raise ValDataError(
             "EasyR1 validates on data.val_files: pass --val-data DIR, a Compass-Data set from held-out "
@@ -180,6 +180,7 @@ def check_held_out(data: Path, val_data: Path | None) -> None:
     if shared:
         raise ValDataError(f"--val-data {str(val_data)!r} shares {len(shared)} scene(s) with --data "
                            f"({', '.join(shared[:3])}{', ...' if len(shared) > 3 else ''}): it is not held-out")
+    return Path(val_data)
 
 
 def export_config(stack: str, data: Path, out: Path, settings: ExportSettings | None = None,
@@ -191,9 +192,8 @@ def export_config(stack: str, data: Path, out: Path, settings: ExportSettings | 
 
     if stack not in STACKS:
         raise ValueError(f"unknown stack {stack!r}; expected one of {', '.join(STACKS)}")
-    if stack == "easyr1":
-        check_held_out(data, val_data)
-    elif val_data is not None:
+    val = check_held_out(data, val_data) if stack == "easyr1" else None
+    if stack != "easyr1" and val_data is not None:
         raise ValDataError("--val-data is EasyR1's val_files; the LLaMA-Factory SFT config has no validation set")
     s = settings or ExportSettings()
     out = Path(out)
@@ -203,7 +203,7 @@ def export_config(stack: str, data: Path, out: Path, settings: ExportSettings | 
     root.mkdir(exist_ok=True)
     if stack == "easyr1":
         export(data, "easyr1", root / "data", overwrite=True)
-        export(val_data, "easyr1", root / "val", overwrite=True)  # type: ignore[arg-type]
+        export(val, "easyr1", root / "val", overwrite=True)
         tpl = root / "nav.jinja"
         tpl.write_text(FORMAT_TEMPLATE)
         shutil.copyfile(adapter_path("easyr1").rsplit(":", 1)[0], root / REWARD_FILE)
