@@ -34,6 +34,8 @@ from compassnav.train.heldout import data_identity
 
 REWARD_FILE = "compassnav_reward.py"
 """The EasyR1 adapter's copy in the export (``easyr1/compassnav_reward.py:compute_score``)."""
+EASYR1_REWARD = f"easyr1/{REWARD_FILE}:compute_score"
+EASYR1_VAL = "easyr1/val"
 DS_CONFIG = "trl/ds_z2.json"
 
 STACKS = ("easyr1", "llamafactory")
@@ -79,7 +81,8 @@ def accelerate_config(num_processes: int, ds_path: str) -> dict[str, Any]:
     }
 
 
-def easyr1_config(s: ExportSettings, data_dir: str, template: str, val_dir: str, reward_function: str) -> dict[str, Any]:
+def easyr1_config(s: ExportSettings, data_dir: str, template: str, val_dir: str = EASYR1_VAL,
+                  reward_function: str = EASYR1_REWARD) -> dict[str, Any]:
     rft = s.rft
     r = rft.reward
     return {
@@ -207,8 +210,7 @@ def export_config(stack: str, data: Path, out: Path, settings: ExportSettings | 
         tpl = root / "nav.jinja"
         tpl.write_text(FORMAT_TEMPLATE)
         shutil.copyfile(adapter_path("easyr1").rsplit(":", 1)[0], root / REWARD_FILE)
-        cfg = easyr1_config(s, f"{stack}/data", f"{stack}/nav.jinja", f"{stack}/val",
-                            f"{stack}/{REWARD_FILE}:compute_score")
+        cfg = easyr1_config(s, f"{stack}/data", f"{stack}/nav.jinja", EASYR1_VAL, EASYR1_REWARD)
         files += [str(tpl), str(root / REWARD_FILE), str(root / "data"), str(root / "val")]
     else:
         export(data, "llamafactory", root / "data", overwrite=True)
