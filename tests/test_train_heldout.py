@@ -89,3 +89,22 @@ def test_data_identity_counts_the_first_max_samples(tmp_path: Path) -> None:
     ident = data_identity(data, max_samples=3)
     assert (ident.samples, ident.scene_ids, ident.splits) == (3, ["procedural/test/00007"], ["test"])
     assert ident.describe() == "3 decisions from 1 test scene"
+
+
+def test_sft_training_scenes_include_those_of_its_stop_samples(tmp_path: Path) -> None:
+    """SFT trains on the first N decisions and the first N stop samples: the second can
+    reach scenes the first does not, and those are training scenes too."""
+    from compassnav.data.manifest import iter_stop_samples
+
+    data = tmp_path / "gen"
+    res = CliRunner().invoke(app, ["data", "generate", "--task", "objectnav", "--split", "val", "--episodes", "2",
+                                   "--seed", "0", "--out", str(data), "--set", "sim.profile=habitat-objectnav",
+                                   "--set", "sim.camera.width=160", "--set", "sim.camera.height=120",
+                                   "--set", "episodes_per_scene=1"])
+    assert res.exit_code == 0, res.output
+    stops = [s.scene_id for s in iter_stop_samples(data)][:3]
+    nav = data_identity(data, 3)
+    both = data_identity(data, 3, with_stop=True)
+    assert nav.samples == both.samples == 3
+    assert set(both.scene_ids) == set(nav.scene_ids) | set(stops)
+    assert both.scene_ids == ["procedural/val/00000", "procedural/val/00001"] and nav.scene_ids == ["procedural/val/00000"]

@@ -21,6 +21,8 @@ from compassnav.data.manifest import read_manifest, read_shard, shard_paths
 TRAINING_DATA = "training_data.json"
 SCENE_COLUMN = "scene_id"
 UNKNOWN_SPLIT = "unknown"
+STOP_FILE_KEY = "stop_file"
+"""The manifest's key of a unit group's stop-sample shard (beside ``file``, the decisions')."""
 
 
 @dataclass(frozen=True)
@@ -58,18 +60,25 @@ def _splits(manifest: dict[str, Any], scenes: list[str]) -> list[str]:
     return sorted(parts) or [UNKNOWN_SPLIT]
 
 
-def data_identity(data_dir: Path, max_samples: int | None = None) -> DataIdentity:
-    """The identity of the first ``max_samples`` samples of ``data_dir`` (the order training
-    and evaluation read them in), from the manifest and the shards' ``scene_id`` column."""
-    data_dir = Path(data_dir)
-    manifest = read_manifest(data_dir)
+def _scenes(data_dir: Path, file_key: str, max_samples: int | None) -> list[str]:
     scenes: list[str] = []
-    for shard in shard_paths(data_dir):
+    for shard in shard_paths(data_dir, file_key=file_key):
         scenes += read_shard(shard, [SCENE_COLUMN]).column(SCENE_COLUMN).to_pylist()
         if max_samples is not None and len(scenes) >= max_samples:
-            scenes = scenes[:max_samples]
-            break
-    unique = sorted(set(scenes))
+            return scenes[:max_samples]
+    return scenes
+
+
+def data_identity(data_dir: Path, max_samples: int | None = None, *, with_stop: bool = False) -> DataIdentity:
+    """The identity of the first ``max_samples`` decisions of ``data_dir`` (the order training
+    and evaluation read them in), from the manifest and the shards' ``scene_id`` column;
+    ``with_stop`` adds the scenes of the first ``max_samples`` stop samples (SFT trains on
+    both). ``samples`` counts the navigation decisions."""
+    data_dir = Path(data_dir)
+    manifest = read_manifest(data_dir)
+    scenes = _scenes(data_dir, "file", max_samples)
+    stop = _scenes(data_dir, STOP_FILE_KEY, max_samples) if with_stop else []
+    unique = sorted(set(scenes) | set(stop))
     return DataIdentity(str(data_dir.resolve()), _splits(manifest, unique), unique, len(scenes))
 
 
@@ -91,11 +100,11 @@ def read_training_record(model_dir: Path) -> TrainingRecord | None:
 
 
 def record_training_data(run_dir: Path, stage: str, data: Path, max_samples: int | None,
-                         base_model: Path) -> TrainingRecord:
+                         base_model: Path, *, with_stop: bool = False) -> TrainingRecord:
     """Write the run's :data:`TRAINING_DATA` into ``run_dir`` and, when there is one,
     ``run_dir/merged`` (the checkpoint evaluations and the next stage load)."""
     run_dir = Path(run_dir)
-    ident = data_identity(data, max_samples)
+    ident = data_identity(data, max_samples, with_stop=with_stop)
     base = read_training_record(base_model)
     scenes = sorted(set(ident.scene_ids) | set(base.scene_ids if base else []))
     record = TrainingRecord(stage, ident, base, scenes)

@@ -78,5 +78,6 @@ def run_sft(cfg: SFTConfig, data: Path, model_dir: Path, out: Path, *, resume: b
         trainer, processor = build_sft_trainer(cfg, data, model_dir, out, resume=resume, mix=mix)
         summary = train_and_save(trainer, processor, out, "sft", resume=resume, lora=cfg.lora.enabled,
                                  merge=cfg.merge, extra={"rows": mix.counts()})
-        record_training_data(out, "sft", data, cfg.max_samples, model_dir)  # what held-out means for it
+        record_training_data(out, "sft", data, cfg.max_samples, model_dir,  # what held-out means for it
+                             with_stop=cfg.stop == "include")
         return summary
