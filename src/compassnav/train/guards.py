@@ -45,8 +45,13 @@ class FiniteGuard(TrainerCallback):
 
         if model is None:
             return
-        for name, param in model.named_parameters():
-            if param.requires_grad and not bool(torch.isfinite(param).all()):
-                raise TrainingDiverged(
-                    f"training diverged at step {state.global_step}: weight {name} is not finite; "
-                    f"{last_checkpoint(args.output_dir)} (lower the learning rate)")
+        trained = [(name, param) for name, param in model.named_parameters() if param.requires_grad]
+        if not trained:
+            return
+        finite = torch.stack([torch.isfinite(param).all() for _, param in trained])
+        if bool(finite.all()):  # one device sync per step, not one per tensor
+            return
+        name = trained[int((~finite).nonzero()[0])][0]
+        raise TrainingDiverged(
+            f"training diverged at step {state.global_step}: weight {name} is not finite; "
+            f"{last_checkpoint(args.output_dir)} (lower the learning rate)")
