@@ -75,3 +75,31 @@ def test_cli(dataset: Path, tmp_path: Path) -> None:
                          env={**os.environ, "PYTHONPATH": str(SRC)}, capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
     assert "top-1" in out.stdout and json.loads((tmp_path / "f" / "decisions.json").read_text())["policy"] == "forward"
+
+
+def test_bootstrap_interval_brackets_the_mean_and_is_reproducible() -> None:
+    from compassnav.eval.decisions import bootstrap_ci
+
+    values = [1.0] * 41 + [0.0] * 59  # top-1 0.41 over 100 decisions
+    lo, hi = bootstrap_ci(values)
+    assert lo < 0.41 < hi and 0.25 < lo and hi < 0.55  # about +-0.1 at n = 100
+    assert bootstrap_ci(values) == [lo, hi]
+    assert bootstrap_ci([1.0]) is None
+
+
+def test_the_heuristic_rows_score_through_the_cli(tmp_path) -> None:
+    import json
+
+    from typer.testing import CliRunner
+
+    from compassnav.cli.main import app
+    from compassnav.train.toy import write_toy_rft_set
+
+    data = write_toy_rft_set(tmp_path / "toy", samples=6, best=1)
+    for policy in ("first", "longest"):
+        res = CliRunner().invoke(app, ["eval", "decisions", str(data), "--policy", policy, "--out", str(tmp_path / policy)])
+        assert res.exit_code == 0, res.output
+        overall = json.loads((tmp_path / policy / "decisions.json").read_text())["overall"]
+        assert overall["samples"] == 6 and len(overall["top1_ci95"]) == 2
+    first = json.loads((tmp_path / "first" / "decisions.json").read_text())["overall"]
+    assert first["top1"] == 1.0  # the toy set's optimum is id 1

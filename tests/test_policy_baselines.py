@@ -50,6 +50,19 @@ def test_forward_takes_the_smallest_turn() -> None:
     assert ForwardPolicy().act(inp(cands([]))).choice == 0
 
 
+def test_first_and_longest_are_the_image_blind_heuristics() -> None:
+    from compassnav.policy.baselines import FirstPolicy, LongestPolicy
+
+    c = cands([0.6, -0.1, 0.1])
+    assert FirstPolicy().act(inp(c)).choice == 1
+    assert FirstPolicy().act(inp(c[:1])).choice == 0  # only the turn-around offered
+    assert FirstPolicy().act(inp([c[0], c[3]])).choice == 3  # id 1 not offered: the lowest arrow
+    long = [c[0], Candidate(1, PolarAction(0.9, 0.0), (0.9, 0.0), False),
+            Candidate(2, PolarAction(1.7, 0.3), (1.7, 0.0), False), Candidate(3, PolarAction(1.7, -0.3), (1.7, 0.0), False)]
+    assert LongestPolicy().act(inp(long)).choice == 2  # 1.7 m twice: the lower id
+    assert LongestPolicy().act(inp(c[:1])).choice == 0
+
+
 def test_random_is_uniform_over_offered_and_reseeded_per_episode() -> None:
     c = cands([0.5, 0.0, -0.5])
     p = RandomPolicy(seed=7)

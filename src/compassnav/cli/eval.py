@@ -32,7 +32,7 @@ def run(
     task: str = typer.Option("objectnav", help="objectnav or iin"),
     split: str = typer.Option("val", help="scene split: train, val or test"),
     episodes: int = typer.Option(20, min=1, help="episodes to evaluate"),
-    policy: str = typer.Option("oracle", help="oracle | random | forward | openai:URL[#MODEL] | local:DIR"),
+    policy: str = typer.Option("oracle", help="oracle | random | forward | first | longest | openai:URL[#MODEL] | local:DIR"),
     stop: str = typer.Option("oracle", help="Stop Agent: oracle | never | openai:URL[#MODEL] | local:DIR"),
     out: Path = typer.Option(..., "--out", help="run directory (episodes.jsonl, results.json, per-episode logs)"),  # noqa: B008
     workers: int = typer.Option(1, min=1, help="worker processes (or Ray CPUs with --ray-address local)"),
@@ -70,7 +70,7 @@ def run(
 def decisions(
     ctx: typer.Context,
     dataset: Path = typer.Argument(..., help="a Compass-Data RFT dataset directory (compassnav data generate)"),  # noqa: B008
-    policy: str = typer.Option("oracle", help="oracle | random | forward | openai:URL[#MODEL] | local:DIR"),
+    policy: str = typer.Option("oracle", help="oracle | random | forward | first | longest | openai:URL[#MODEL] | local:DIR"),
     out: Path = typer.Option(..., "--out", help="folder for decisions.json and decisions.jsonl"),  # noqa: B008
     limit: int | None = typer.Option(None, min=1, help="score only the first N samples"),
     seed: int = typer.Option(0, min=0, help="random-policy seed"),

@@ -31,10 +31,10 @@ def is_loopback(host: str) -> bool:
 def check_local_checkpoints(specs: dict[str, str]) -> None:
     """Refuse a ``local:DIR`` that is no checkpoint directory before uvicorn starts: the
     models load in the app's startup, where a failure was uvicorn's traceback."""
-    from compassnav.policy.spec import parse_spec
+    from compassnav.policy.spec import POLICY_KINDS, STOP_KINDS, parse_spec
 
     for option, text in specs.items():
-        spec = parse_spec(text, ("oracle", "random", "forward", "never", "openai", "local"))
+        spec = parse_spec(text, tuple(dict.fromkeys((*POLICY_KINDS, *STOP_KINDS))))
         if spec.kind == "local" and not (Path(spec.target) / CHECKPOINT_CONFIG).is_file():
             fail(f"{option} {text}: {spec.target} is not a checkpoint directory (no {CHECKPOINT_CONFIG})")
 

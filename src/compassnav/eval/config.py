@@ -44,7 +44,7 @@ class EvalConfig(StrictModel):
     scene_offset: int = Field(0, ge=0, description="first scene index of the split")
     episodes_file: str | None = Field(None, description="habitat-style json.gz episodes (their scenes must be in `split`)")
     seed: int = Field(0, ge=0, description="episode sampling and random-policy seed")
-    policy: PolicySpec = Field("oracle", description="oracle | random | forward | openai:URL[#MODEL] | local:DIR")
+    policy: PolicySpec = Field("oracle", description="oracle | random | forward | first | longest | openai:URL[#MODEL] | local:DIR")
     stop: StopSpec = Field("oracle", description="oracle | never | openai:URL[#MODEL] | local:DIR")
     openai: OpenAIConfig = OpenAIConfig()
     local: LocalConfig | None = Field(None, description="local checkpoint settings (path comes from the spec)")

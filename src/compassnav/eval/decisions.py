@@ -73,13 +73,36 @@ def score_sample(s: RFTSample, choice: int | None, reward: RewardConfig) -> dict
     }
 
 
+BOOTSTRAP_RESAMPLES = 2000
+"""Resamples of the 95% percentile bootstrap interval of a mean over decisions."""
+BOOTSTRAP_SEED = 20260
+"""Fixed, so an interval is the same on every run of the same rows."""
+CI_LEVEL = 0.95
+
+
+def bootstrap_ci(values: list[float], resamples: int = BOOTSTRAP_RESAMPLES,
+                 seed: int = BOOTSTRAP_SEED) -> list[float] | None:
+    """The ``CI_LEVEL`` percentile bootstrap interval ``[lo, hi]`` of the mean of ``values``
+    (None for fewer than two values): how far a figure over a few hundred held-out decisions
+    can move, so two rows are compared by their intervals, not their means."""
+    if len(values) < 2:
+        return None
+    arr = np.asarray(values, dtype=np.float64)
+    idx = np.random.default_rng(seed).integers(0, len(arr), size=(resamples, len(arr)))
+    means = arr[idx].mean(axis=1)
+    tail = (1.0 - CI_LEVEL) / 2.0
+    return [float(np.quantile(means, tail)), float(np.quantile(means, 1.0 - tail))]
+
+
 def summarize(rows: list[dict[str, Any]]) -> dict[str, Any]:
     n = len(rows)
     regrets = [r["regret_m"] for r in rows if r["regret_m"] is not None]
     return {
         "samples": n,
         "top1": sum(r["top1"] for r in rows) / n if n else 0.0,
+        "top1_ci95": bootstrap_ci([float(r["top1"]) for r in rows]),
         "reward": sum(r["reward"] for r in rows) / n if n else 0.0,
+        "reward_ci95": bootstrap_ci([float(r["reward"]) for r in rows]),
         "regret_m": sum(regrets) / len(regrets) if regrets else 0.0,
         "regret_samples": len(regrets),
         "invalid_rate": sum(r["invalid"] for r in rows) / n if n else 0.0,

@@ -5,7 +5,13 @@
   decision space and the label every Compass-Data sample carries;
 * ``random``: uniform over the offered candidates, reseeded per episode from
   (seed, episode id), so results do not depend on worker scheduling;
-* ``forward``: the candidate with the smallest |theta| (ties: the lower id).
+* ``forward``: the candidate with the smallest |theta| (ties: the lower id);
+* ``first``: the lowest offered arrow id (1 whenever arrows are offered: the most frequent
+  optimum of Compass-Data), turn-around only when nothing else is offered;
+* ``longest``: the arrow with the largest r (ties: the lower id).
+
+``first`` and ``longest`` look at no image: with ``random`` and ``forward`` they are the
+heuristics a trained navigator must beat (issue 18's rows).
 """
 
 from __future__ import annotations
@@ -69,3 +75,19 @@ class ForwardPolicy(_Baseline):
 
     def pick(self, inp: PolicyInput) -> int:
         return min((abs(c.theta), c.id) for c in inp.candidates)[1]
+
+
+class FirstPolicy(_Baseline):
+    name = "first"
+
+    def pick(self, inp: PolicyInput) -> int:
+        arrows = [c.id for c in inp.candidates if c.id != TURN_AROUND_ID]
+        return min(arrows) if arrows else inp.valid_ids[0]
+
+
+class LongestPolicy(_Baseline):
+    name = "longest"
+
+    def pick(self, inp: PolicyInput) -> int:
+        arrows = [c for c in inp.candidates if c.id != TURN_AROUND_ID] or inp.candidates
+        return min((-c.r, c.id) for c in arrows)[1]

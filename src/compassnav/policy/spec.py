@@ -16,7 +16,7 @@ from pydantic import AfterValidator
 from compassnav.policy.base import Policy
 from compassnav.policy.stop import StopAgent
 
-POLICY_KINDS = ("oracle", "random", "forward", "openai", "local")
+POLICY_KINDS = ("oracle", "random", "forward", "first", "longest", "openai", "local")
 STOP_KINDS = ("oracle", "never", "openai", "local")
 MODEL_KINDS = ("openai", "local")
 
@@ -72,7 +72,13 @@ def make_generator(spec: Spec, openai_cfg, local_cfg, cache_path: Path):
 
 
 def make_policy(spec: Spec, *, seed: int, openai_cfg, local_cfg, cache_path: Path) -> Policy:
-    from compassnav.policy.baselines import ForwardPolicy, OraclePolicy, RandomPolicy  # noqa: PLC0415
+    from compassnav.policy.baselines import (  # noqa: PLC0415
+        FirstPolicy,
+        ForwardPolicy,
+        LongestPolicy,
+        OraclePolicy,
+        RandomPolicy,
+    )
     from compassnav.policy.model import ModelPolicy  # noqa: PLC0415
 
     if spec.kind == "oracle":
@@ -81,6 +87,10 @@ def make_policy(spec: Spec, *, seed: int, openai_cfg, local_cfg, cache_path: Pat
         return RandomPolicy(seed)
     if spec.kind == "forward":
         return ForwardPolicy()
+    if spec.kind == "first":
+        return FirstPolicy()
+    if spec.kind == "longest":
+        return LongestPolicy()
     return ModelPolicy(make_generator(spec, openai_cfg, local_cfg, cache_path))
 
 
