@@ -11,11 +11,14 @@ from pathlib import Path
 
 import pytest
 import yaml
+
 from typer.testing import CliRunner
 
 from compassnav.cli.main import app
 from compassnav.train.toy import write_toy_rft_set
 
+CHECKOUT = Path(__file__).resolve().parents[1]
+"""This checkout's root: an export must not name it (nor the run's own folders)."""
 CONFIG_SUFFIXES = (".yaml", ".json", ".txt", ".jinja")
 
 
@@ -62,7 +65,7 @@ def test_exported_configs_name_no_path_of_this_machine(tmp_path: Path, sets: dic
     assert {"trl/accelerate.yaml", "trl/ds_z2.json", f"{stack}/README.txt"} <= names
     for p in files:
         text = p.read_text()
-        assert str(tmp_path) not in text and str(Path.cwd()) not in text and "/work/" not in text, p
+        assert str(tmp_path) not in text and str(Path.cwd()) not in text and str(CHECKOUT) not in text, p
         if p.suffix in (".yaml", ".json"):
             loaded = yaml.safe_load(text)  # JSON is YAML
             absolute = [s for s in _strings(loaded) if s.startswith("/")]
