@@ -15,6 +15,7 @@ setting), so a typo is an error instead of a silently converted value.
 
 from __future__ import annotations
 
+import copy
 import re
 from pathlib import Path
 from typing import Any, TypeVar
@@ -123,12 +124,22 @@ def apply_overrides(data: dict[str, Any], overrides: list[str]) -> dict[str, Any
     return data
 
 
-def load_config(model: type[M], path: str | Path | None = None, overrides: list[str] | None = None) -> M:
-    """Build ``model`` from an optional YAML file plus dotted overrides.
+def _merged(base: dict[str, Any], top: dict[str, Any]) -> dict[str, Any]:
+    """``top`` over ``base``, section by section (a preset under a config file)."""
+    out = dict(base)
+    for key, value in top.items():
+        out[key] = _merged(out[key], value) if isinstance(value, dict) and isinstance(out.get(key), dict) else value
+    return out
+
+
+def load_config(model: type[M], path: str | Path | None = None, overrides: list[str] | None = None,
+                *, base: dict[str, Any] | None = None) -> M:
+    """Build ``model`` from an optional ``base`` (a preset's values), an optional YAML file
+    over it, then dotted overrides.
 
     Raises :class:`ConfigError` with the offending key and value on any problem.
     """
-    data: dict[str, Any] = {}
+    data: dict[str, Any] = copy.deepcopy(base or {})
     if path is not None:
         p = Path(path)
         if not p.is_file():
@@ -147,7 +158,7 @@ def load_config(model: type[M], path: str | Path | None = None, overrides: list[
             raise ConfigError(f"config file {str(p)!r} is not valid YAML: {problem}{where}") from None
         if not isinstance(loaded, dict):
             raise ConfigError(f"config file {str(p)!r} must contain a mapping at the top level")
-        data = loaded
+        data = _merged(data, loaded)
     apply_overrides(data, list(overrides or []))
     try:
         return model.model_validate(data)

@@ -13,6 +13,7 @@ from compassnav.cli import relay as relay_cli
 from compassnav.cli import reward as reward_cli
 from compassnav.cli import serve as serve_cli
 from compassnav.cli import sim as sim_cli
+from compassnav.cli import study as study_cli
 from compassnav.cli import train as train_cli
 
 app = typer.Typer(
@@ -26,6 +27,7 @@ app.add_typer(reward_cli.app, name="reward", help="The gap-aware hybrid reward: 
 app.add_typer(data_cli.app, name="data", help="Compass-Data: generate, distill, export, stats.")
 app.add_typer(train_cli.app, name="train", help="Training: tiny model, SFT, RFT (GRPO), evaluation, configs.")
 app.add_typer(eval_cli.app, name="eval", help="Evaluation: policies over episodes (SR/SPL), offline decisions, the report.")
+app.add_typer(study_cli.app, name="study", help="The learning study: the paper's training ablations at CPU scale.")
 app.command("decide", help="Run the oracle-greedy agent and dump each decision.")(decide_cli.decide)
 app.command("serve", help="The navigation server: a robot's frames in, the paper's decisions out.")(serve_cli.serve)
 app.command("demo", help="The main job on the embedded default, end to end.")(demo_cli.demo)

@@ -109,7 +109,8 @@ def summarize(rows: list[dict[str, Any]]) -> dict[str, Any]:
     }
 
 
-def _grouped(rows: list[dict[str, Any]], key: str) -> dict[str, Any]:
+def summarize_by(rows: list[dict[str, Any]], key: str) -> dict[str, Any]:
+    """:func:`summarize` per value of ``key`` (``category``, ``bucket``)."""
     return {k: summarize([r for r in rows if r[key] == k]) for k in sorted({r[key] for r in rows})}
 
 
@@ -143,6 +144,6 @@ def evaluate_decisions(dataset: str | Path, cfg: EvalConfig, out: str | Path, li
         raise ValueError(f"{dataset} holds no samples")
     (out / SAMPLES_FILE).write_text("".join(json.dumps(r) + "\n" for r in rows), encoding="utf-8")
     summary = {"dataset": str(dataset), "policy": cfg.policy, "overall": summarize(rows),
-               "per_category": _grouped(rows, "category"), "per_certainty": _grouped(rows, "bucket")}
+               "per_category": summarize_by(rows, "category"), "per_certainty": summarize_by(rows, "bucket")}
     write_json(out / SUMMARY_FILE, summary)
     return summary

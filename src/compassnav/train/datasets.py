@@ -62,7 +62,8 @@ def prompt_messages(s: RFTSample | StopSample) -> list[dict[str, Any]]:
     ]
 
 
-def _pil(data: bytes):
+def pil_image(data: bytes):
+    """An encoded sample image (PNG or JPEG bytes) as an RGB PIL image, fully decoded."""
     from PIL import Image
 
     img = Image.open(io.BytesIO(data))
@@ -176,7 +177,7 @@ def to_dataset(rows: list[dict[str, Any]]):
     """Rows -> ``datasets.Dataset`` with decoded PIL images in ``images``."""
     import datasets
 
-    return datasets.Dataset.from_list([dict(r, images=[_pil(b) for b in r["images"]]) for r in rows])
+    return datasets.Dataset.from_list([dict(r, images=[pil_image(b) for b in r["images"]]) for r in rows])
 
 
 def sft_dataset(data_dir: Path, target: str = "full", max_samples: int | None = None, stop: StopRows = "include"):

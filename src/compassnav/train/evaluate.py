@@ -34,9 +34,9 @@ HELD_OUT, SEEN, UNKNOWN = "held-out", "training scenes", "unknown"
 def generate_answers(model, processor, rows: list[dict[str, Any]], generation: GenerationConfig | None = None) -> list[str]:
     """Each row's answer from the one local generation function (masked to the row's
     candidate ids when ``generation.masked``)."""
-    from compassnav.train.datasets import _pil
+    from compassnav.train.datasets import pil_image
 
-    requests = [ChatRequest(r["prompt"], [_pil(r["images"][0])], list(range(r["num_candidates"]))) for r in rows]
+    requests = [ChatRequest(r["prompt"], [pil_image(r["images"][0])], list(range(r["num_candidates"]))) for r in rows]
     return generate_texts(model, processor, requests, generation)
 
 

@@ -52,7 +52,7 @@ def answer_probabilities(model, processor, rows: list[dict[str, Any]], *, black:
     import torch
     from PIL import Image
 
-    from compassnav.train.datasets import _pil
+    from compassnav.train.datasets import pil_image
 
     tok = processor.tokenizer
     model.eval()
@@ -61,7 +61,7 @@ def answer_probabilities(model, processor, rows: list[dict[str, Any]], *, black:
         for r in rows:
             digits = _digit_ids(tok, r["num_candidates"])
             text = processor.apply_chat_template(r["prompt"], tokenize=False, add_generation_prompt=True) + OPEN
-            img = _pil(r["images"][0])
+            img = pil_image(r["images"][0])
             if black:
                 img = Image.new("RGB", img.size)
             batch = processor(text=[text], images=[img], return_tensors="pt")
