@@ -19,7 +19,7 @@ SMALL = ["--set", "sim.profile=habitat-objectnav", "--set", "sim.camera.width=16
 @pytest.mark.slow
 def test_demo_writes_dataset_stats_exports_and_reward_analysis(tmp_path: Path) -> None:
     out = tmp_path / "demo"
-    args = ["demo", "--out", str(out), "--episodes", "2", "--workers", "1", *SMALL]
+    args = ["demo", "--out", str(out), "--episodes", "2", "--workers", "1", "--no-study", *SMALL]  # the study: test_study
     res = CliRunner().invoke(app, args)
     assert res.exit_code == 0, res.output
     for task in ("objectnav", "iin"):

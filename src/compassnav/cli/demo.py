@@ -35,7 +35,7 @@ DEMO_EXPORTS = ("compassnav-public", "easyr1")
 DEMO_RES_FACTOR = 4
 """The demo's frames: the authors' 1920x1080 view divided by this (480x270); ``-s
 sim.camera.res_factor=1`` gives the full resolution."""
-STEPS = 8
+STEPS = 9
 
 
 def _generate(task: str, episodes: int, out: Path, workers: int, config: Path | None, overrides: list[str],
@@ -50,16 +50,32 @@ def _generate(task: str, episodes: int, out: Path, workers: int, config: Path | 
     return generate_dataset(cfg, episodes=episodes, seed=0, out=out, workers=workers, resume=resume)
 
 
+def _quick_study(out: Path, workers: int, console) -> Path:
+    """The learning study's quick preset (``compassnav study run --preset quick``); a failed
+    job fails the demo."""
+    from compassnav.study import preset_config, run_study, write_report
+
+    console.print(f"[bold]9/{STEPS}[/] the learning study, quick preset: every table of the paper's training "
+                  "ablations in minutes (docs/study.md has the full study)")
+    cfg = preset_config("quick")
+    outcome = run_study(cfg, out, workers=workers, echo=lambda line: None, helper_output=False)
+    if not outcome.ok:
+        raise RuntimeError(f"the quick study has failed jobs: {', '.join(outcome.failed) or outcome.blocked[0]} "
+                           f"(logs under {out / 'logs'})")
+    return write_report(out, cfg)
+
+
 @user_errors
 def demo(
     out: Path = typer.Option(Path("out/demo"), "--out", help="directory for everything the demo writes"),
     episodes: int = typer.Option(DEMO_OBJECTNAV_EPISODES, "--episodes", min=1, help="ObjectNav episodes to generate"),
     workers: int = typer.Option(DEMO_WORKERS, "--workers", min=1, help="worker processes"),
+    study: bool = typer.Option(True, "--study/--no-study", help="end with the learning study's quick preset"),
     config: Path | None = ConfigOption,
     override: list[str] = OverrideOption,
 ) -> None:
     """Preview a house, show oracle-greedy decisions, generate Compass-Data (ObjectNav + IIN),
-    export it, and analyse it."""
+    export it, analyse it, evaluate, train, and run the learning study's quick preset."""
     from rich.console import Console
     from rich.table import Table
 
@@ -100,6 +116,8 @@ def demo(
                   "on the held-out set (val houses)")
     training = run_training_demo(out / "rft-objectnav", out / "train", heldout=out / "heldout-objectnav")
 
+    study_report = _quick_study(out / "study", workers, console) if study else None
+
     table = Table(title="compassnav demo")
     table.add_column("what")
     table.add_column("result")
@@ -120,5 +138,7 @@ def demo(
         table.add_row(f"eval: {policy} + oracle stop",
                       f"SR {r['sr']:.0%}, SPL {r['spl']:.2f} over {r['episodes']} val episodes -> {r['report']}")
     table.add_row(f"training (tiny model, offline decisions, {training['scored']['set']})", format_table(training))
+    if study_report is not None:
+        table.add_row("learning study (quick preset: every table, figures of a few steps)", str(study_report))
     table.add_row("frames", f"profile compassnav, 1920x1080 / res_factor {DEMO_RES_FACTOR}")
     console.print(table)

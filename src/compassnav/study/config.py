@@ -60,7 +60,7 @@ class StudySFT(StrictModel):
     teacher endpoint the study trains the oracle's bare answers), full fine-tune, with the
     Stop Agent's answers in the same model."""
 
-    max_steps: int = Field(300, ge=1)
+    max_steps: int = Field(150, ge=1, description="150 x 8 = 1,200 rows: about half an epoch of the full training set")
     learning_rate: float = Field(5e-3, gt=0.0, description="a model trained from scratch needs far more than the paper's 2e-4 (LoRA on a 7B)")
     batch_size: int = Field(8, ge=1)
     warmup_ratio: float = Field(0.03, ge=0.0, le=1.0, description="the paper's warmup")
@@ -70,7 +70,7 @@ class StudySFT(StrictModel):
 class StudyRFT(StrictModel):
     """GRPO with the paper's group size and KL, full fine-tune, on the training set."""
 
-    max_steps: int = Field(60, ge=1)
+    max_steps: int = Field(40, ge=1)
     learning_rate: float = Field(5e-4, gt=0.0, description="the paper's 1e-6 is for a pretrained 7B")
     prompts_per_step: int = Field(4, ge=1, description="global batch in prompts (the paper: 128)")
     num_generations: int = Field(5, ge=2, description="GRPO group size (the paper: 5)")
@@ -83,8 +83,8 @@ class StudyCurves(StrictModel):
     """Held-out top-1 against step: each training run keeps ``points`` checkpoints and each
     is scored greedily on the first ``samples`` held-out decisions."""
 
-    points: int = Field(4, ge=1, description="checkpoints per run scored for the curve")
-    samples: int = Field(64, ge=1, description="held-out decisions scored per checkpoint")
+    points: int = Field(3, ge=1, description="checkpoints per run scored for the curve")
+    samples: int = Field(48, ge=1, description="held-out decisions scored per checkpoint")
 
 
 class StudyOnline(StrictModel):
@@ -97,7 +97,7 @@ class StudyOnline(StrictModel):
                       "episodes use seed + i, so a row's seeds see different episodes and every row of one seed "
                       "the same ones (paired)")
     max_decisions: int = Field(
-        50, ge=1, description="decisions per episode at most (the paper's budget, 500 primitive steps, also holds): "
+        30, ge=1, description="decisions per episode at most (the paper's budget, 500 primitive steps, also holds): "
         "an invalid answer moves one primitive step, so a model that never answers validly would take 500 model "
         "calls per episode; the oracle needs about 5 decisions per trajectory")
     stops: list[StopKind] = Field(["learned", "oracle"], min_length=1)

@@ -73,14 +73,17 @@ def _execute(job: Job, cfg: StudyConfig, sd: StudyDir, jobs: dict[str, Job], say
     sd.failure_path(job.name).unlink(missing_ok=True)
 
 
-def run_study(cfg: StudyConfig, out: Path, *, workers: int = 1, echo=print, join: bool = False) -> StudyOutcome:
+def run_study(cfg: StudyConfig, out: Path, *, workers: int = 1, echo=print, join: bool = False,
+              helper_output: bool = True) -> StudyOutcome:
     """Run every job of ``cfg`` without a result into ``out``; ``workers`` > 1 starts that
     many processes in all (``join`` is how the extra ones enter: they read the config the
-    first one recorded)."""
+    first one recorded; ``helper_output``: they print their progress lines to this
+    process's terminal)."""
     sd = StudyDir(out)
     sd.bind(cfg)
-    # The extra processes print their progress lines to this one's terminal.
-    helpers = [subprocess.Popen([sys.executable, "-m", "compassnav.cli.main", "study", "run", "--out", str(out), "--join"])
+    sink = None if helper_output else subprocess.DEVNULL
+    helpers = [subprocess.Popen([sys.executable, "-m", "compassnav.cli.main", "study", "run", "--out", str(out), "--join"],
+                                stdout=sink, stderr=sink)
                for _ in range(workers - 1)] if not join else []
     try:
         return _loop(cfg, sd, echo)
