@@ -1,7 +1,7 @@
-"""Training throughput on the tiny Qwen2.5-VL, CPU: SFT samples/s, GRPO steps/s, and the
+"""Training throughput on the offline Qwen2.5-VL (``--preset tiny`` or ``small``), CPU: SFT samples/s, GRPO steps/s, and the
 reward function's share of a GRPO step (target: < 1%).
 
-Run: ``.venv/bin/python benchmarks/bench_train.py [--sft-steps 12] [--grpo-steps 6]``.
+Run: ``.venv/bin/python benchmarks/bench_train.py [--preset small] [--sft-steps 12] [--grpo-steps 6]``.
 SFT: action-only, batch 4, full fine-tune. GRPO: 2 prompts x 5 generations, 8-token
 completions, LoRA r8, the gap-aware reward (accuracy + format functions, timed inside
 the trainer's calls). The first step of each run is a warm-up and is not counted.
@@ -63,6 +63,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--sft-steps", type=int, default=12)
     ap.add_argument("--grpo-steps", type=int, default=6)
+    ap.add_argument("--preset", default="tiny", help="model size: tiny (282k) or small (4.7M)")
     args = ap.parse_args()
 
     from compassnav.train.rft import build_rft_trainer, reward_functions
@@ -71,7 +72,7 @@ def main() -> None:
     from compassnav.train.toy import write_toy_rft_set
 
     root = Path(tempfile.mkdtemp(prefix="bench_train_"))
-    tiny = build_tiny_model(root / "tiny")
+    tiny = build_tiny_model(root / "model", size=args.preset)
     data = write_toy_rft_set(root / "toy", samples=16, best=None)
     batch = 4
     sft_cfg = load_config(SFTConfig, None, [
@@ -103,6 +104,7 @@ def main() -> None:
     grpo_step = sum(grpo_steps) / len(grpo_steps)
     share = per_step_reward / grpo_step
     print(json.dumps({
+        "preset": args.preset,
         "sft_samples_per_s": round(batch * len(sft_steps) / sum(sft_steps), 2),
         "sft_step_s": round(sum(sft_steps) / len(sft_steps), 3),
         "grpo_steps_per_s": round(1 / grpo_step, 3),
