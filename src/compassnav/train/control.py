@@ -45,6 +45,12 @@ class ControlData(StrictModel):
     height: int = Field(252, ge=56)
     disc_radius: float = Field(0.09, gt=0.0, lt=0.5, description="disc radius as a fraction of the height")
     noise: float = Field(12.0, ge=0.0, description="std of the per-pixel noise on the background (0-255)")
+    background: Literal["fields", "plain"] = Field(
+        "fields", description="fields: a smooth random colour field per image; plain: one random colour per image")
+    min_discs: int | None = Field(
+        None, ge=1, description="curriculum: each image draws between min_discs and positions discs (uniform; "
+        "the green one and random others, at their places); null: all positions. Held-out sets draw all")
+    max_discs: int | None = Field(None, ge=1, description="curriculum: at most this many discs; null: positions")
     system_prompt: str = CONTROL_SYSTEM
     user_prompt: str = CONTROL_USER
 
@@ -65,14 +71,15 @@ def disc_places(cfg: ControlData) -> list[tuple[int, int]]:
 def _background(rng: np.random.Generator, cfg: ControlData) -> np.ndarray:
     import cv2
 
-    coarse = rng.uniform(40, 200, (4, 6, 3)).astype(np.float32)
+    coarse = rng.uniform(40, 200, (4, 6, 3) if cfg.background == "fields" else (1, 1, 3)).astype(np.float32)
     img = cv2.resize(coarse, (cfg.width, cfg.height), interpolation=cv2.INTER_CUBIC)
     img += rng.normal(0.0, cfg.noise, img.shape).astype(np.float32)
     return np.clip(img, 0, 255).astype(np.uint8)
 
 
-def control_image(rng: np.random.Generator, cfg: ControlData, ids_at: list[int], green: int) -> np.ndarray:
-    """RGB image: a background, an arrow and a numbered disc per place, ``green`` in green."""
+def control_image(rng: np.random.Generator, cfg: ControlData, ids_at: list[int | None], green: int) -> np.ndarray:
+    """RGB image: a background, an arrow and a numbered disc per place (none where the id
+    is ``None``), ``green`` in green."""
     import cv2
 
     from compassnav.decision.overlay import BLACK, GREEN, RED, WHITE, arrow_foot, draw_text
@@ -83,9 +90,10 @@ def control_image(rng: np.random.Generator, cfg: ControlData, ids_at: list[int],
     rim = max(1, rad // 8)
     foot = arrow_foot(w, h)
     places = disc_places(cfg)
-    for centre in places:
+    drawn = [(cid, centre) for cid, centre in zip(ids_at, places, strict=True) if cid is not None]
+    for _, centre in drawn:
         cv2.line(img, foot, centre, RED, max(2, rad // 5), lineType=cv2.LINE_AA)
-    for cid, centre in zip(ids_at, places, strict=True):
+    for cid, centre in drawn:
         cv2.circle(img, centre, rad, GREEN if cid == green else WHITE, -1, lineType=cv2.LINE_AA)
         cv2.circle(img, centre, rad, RED, rim, lineType=cv2.LINE_AA)
         draw_text(img, str(cid), centre, int(rad * 1.25), BLACK)
@@ -110,6 +118,13 @@ def control_sample(i: int, seed: int, cfg: ControlData):
     ids_at = list(rng.permutation(ids)) if cfg.layout == "shuffled" else ids
     ids_at = [int(k) for k in ids_at]
     green = int(rng.integers(1, cfg.positions + 1))
+    lo, hi = cfg.min_discs or cfg.positions, min(cfg.max_discs or cfg.positions, cfg.positions)
+    if min(lo, hi) < cfg.positions:
+        # the green disc and n - 1 random others; drawn after the layout, so the default keeps the old images
+        n = int(rng.integers(min(lo, hi), hi + 1))
+        others = [k for k in ids if k != green]
+        keep = {green, *(int(k) for k in rng.choice(others, n - 1, replace=False))}
+        ids_at = [k if k in keep else None for k in ids_at]
     image = control_image(rng, cfg, ids_at, green)
     # id 0 (turn around) is a candidate that is never drawn nor right, as in a view without it
     cands = [CandidateRecord(0, 0.0, math.pi, (0.0, 0.0), False, FAR_M)]
