@@ -82,6 +82,9 @@ def main() -> None:
     ap.add_argument("--max-discs", type=int, default=None, help="train images draw at most this many discs")
     ap.add_argument("--curriculum-steps", type=int, default=0,
                     help="train on the min-discs set for these steps, then on the full set")
+    ap.add_argument("--stage", action="append", default=[],
+                    help="STEPS:JSON -- train STEPS steps on images drawn with these ControlData overrides "
+                    "(a JSON list: an equal mixture); the stages run in order before the main train set")
     ap.add_argument("--train", type=int, default=512)
     ap.add_argument("--heldout", type=int, default=128)
     ap.add_argument("--steps", type=int, default=300)
@@ -133,6 +136,17 @@ def main() -> None:
     y_full = torch.tensor([digits[control_sample(i, a.seed, full).optimal_id] for i in range(a.train)]) \
         if enc_full is not enc_cur else y_cur
     held_y = torch.tensor([s.optimal_id for s in held])
+    stages = []  # (steps, encoded inputs, targets)
+    for k, spec in enumerate(a.stage):
+        n_steps, js = spec.split(":", 1)
+        mix = json.loads(js)
+        mix = mix if isinstance(mix, list) else [mix]
+        ss = [control_sample(i, a.seed + 1000 * (k + 1), ControlData(**{**base, **mix[i % len(mix)]}))
+              for i in range(a.train)]
+        hs = [control_sample(i, a.seed + HELDOUT_SEED_OFFSET + 1000 * (k + 1),
+                             ControlData(**{**base, **mix[i % len(mix)]})) for i in range(64)]
+        stages.append((int(n_steps), _encode(processor, ss), torch.tensor([digits[s.optimal_id] for s in ss]),
+                       _encode(processor, hs), torch.tensor([s.optimal_id for s in hs])))
     n_img = int((enc_held[0][0] == model.config.image_token_id).sum())
     prep = time.perf_counter() - t0
     opt = torch.optim.AdamW(model.parameters(), lr=a.lr, weight_decay=a.wd)
@@ -147,7 +161,7 @@ def main() -> None:
     sched = torch.optim.lr_scheduler.LambdaLR(opt, lr_at)
     g = torch.Generator().manual_seed(a.seed)
     head = dict(preset=a.preset, size=a.set, data=a.data, layout=a.layout, min_discs=a.min_discs, max_discs=a.max_discs,
-                curriculum_steps=a.curriculum_steps, train=a.train, batch=a.batch, lr=a.lr, wd=a.wd,
+                curriculum_steps=a.curriculum_steps, stages=a.stage, train=a.train, batch=a.batch, lr=a.lr, wd=a.wd,
                 warmup=a.warmup, schedule=a.schedule, params=params, image_tokens=n_img, prep_s=round(prep, 1))
     with log.open("w") as f:
         f.write(json.dumps(head) + "\n")
@@ -163,6 +177,13 @@ def main() -> None:
             pc = _digit_probs(model, enc_held_cur, digits)
             rec["heldout_cur_acc"] = float((pc[:, 1:].argmax(1) + 1 == torch.tensor([s.optimal_id for s in held_cur]))
                                            .float().mean())
+        done = 0
+        for j, (n_steps, _, _, h_enc, h_y) in enumerate(stages):  # the stage trained now, on its own held-out
+            if step <= done + n_steps:
+                ps = _digit_probs(model, h_enc, digits)
+                rec[f"stage{j}_heldout_acc"] = float((ps[:, 1:].argmax(1) + 1 == h_y).float().mean())
+                break
+            done += n_steps
         if final:
             k = min(32, len(held))
             sub = (enc_held[0][:k], enc_held[1][:k], enc_held[2][:k])
@@ -180,6 +201,12 @@ def main() -> None:
     loss_ema, t_train, step = math.log(full.positions), time.perf_counter(), 0
     for step in range(a.steps):
         enc, y = (enc_cur, y_cur) if step < a.curriculum_steps or not a.curriculum_steps else (enc_full, y_full)
+        done = 0
+        for n_steps, s_enc, s_y, _, _ in stages:
+            if step < done + n_steps:
+                enc, y = s_enc, s_y
+                break
+            done += n_steps
         idx = torch.randint(0, a.train, (a.batch,), generator=g).tolist()
         loss = torch.nn.functional.cross_entropy(_forward(model, enc, idx).float(), y[idx])
         opt.zero_grad()

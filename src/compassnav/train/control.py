@@ -45,8 +45,9 @@ class ControlData(StrictModel):
     height: int = Field(252, ge=56)
     disc_radius: float = Field(0.09, gt=0.0, lt=0.5, description="disc radius as a fraction of the height")
     noise: float = Field(12.0, ge=0.0, description="std of the per-pixel noise on the background (0-255)")
-    background: Literal["fields", "plain"] = Field(
-        "fields", description="fields: a smooth random colour field per image; plain: one random colour per image")
+    background: Literal["fields", "plain", "grey"] = Field(
+        "fields", description="fields: a smooth random colour field per image; plain: one random colour per "
+        "image; grey: the same mid grey in every image (curriculum: the image tokens' mean then holds the disc)")
     min_discs: int | None = Field(
         None, ge=1, description="curriculum: each image draws between min_discs and positions discs (uniform; "
         "the green one and random others, at their places); null: all positions. Held-out sets draw all")
@@ -72,6 +73,8 @@ def _background(rng: np.random.Generator, cfg: ControlData) -> np.ndarray:
     import cv2
 
     coarse = rng.uniform(40, 200, (4, 6, 3) if cfg.background == "fields" else (1, 1, 3)).astype(np.float32)
+    if cfg.background == "grey":
+        coarse[:] = 128.0
     img = cv2.resize(coarse, (cfg.width, cfg.height), interpolation=cv2.INTER_CUBIC)
     img += rng.normal(0.0, cfg.noise, img.shape).astype(np.float32)
     return np.clip(img, 0, 255).astype(np.uint8)
