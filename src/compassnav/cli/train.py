@@ -54,7 +54,7 @@ def _print(obj) -> None:
 def tiny_model(
     out: Path = typer.Option(..., "--out", help="directory for the checkpoint"),
     seed: int = typer.Option(0, "--seed"),
-    preset: str = typer.Option("tiny", "--preset", help="tiny (tests, demo) | small (learns on a CPU)"),
+    preset: str = typer.Option("tiny", "--preset", help="tiny (tests, demo) | small (learns on a CPU) | mid (50 image tokens; learns the control)"),
 ) -> None:
     """Build an offline Qwen2.5-VL from a config (model + locally trained tokenizer + processor)."""
     from compassnav.train.presets import PRESETS

@@ -2,7 +2,8 @@
 
 ``tiny`` is the pipeline check the tests use (hidden 64, 2 layers, 16 image tokens);
 ``small`` is sized for learning on a 2-core CPU (hidden 256, 4 layers, vision depth 4,
-up to 144 image tokens: a 448x252 view is 16x9 merged patches). Pure pydantic (no torch),
+up to 144 image tokens: a 448x252 view is 16x9 merged patches); ``mid`` keeps ``small``'s
+vision tower with a 2-layer hidden-128 LM and at most 60 image tokens (50 at 448x252). Pure pydantic (no torch),
 so the CLI validates a preset before the training stack loads.
 
 Initialisation: transformers' Qwen2.5-VL default ``initializer_range`` is 0.02 for every
@@ -87,8 +88,16 @@ PRESETS: dict[str, ModelSize] = {
         num_key_value_heads=2, vision_depth=4, vision_hidden_size=128, vision_intermediate_size=256,
         vision_heads=2, window_size=112, max_image_tokens=144, min_image_tokens=16,
     ),
+    "mid": ModelSize(
+        hidden_size=128, intermediate_size=352, num_hidden_layers=2, num_attention_heads=4,
+        num_key_value_heads=2, vision_depth=4, vision_hidden_size=128, vision_intermediate_size=256,
+        vision_heads=2, window_size=112, max_image_tokens=60, min_image_tokens=16,
+    ),
 }
-"""``tiny`` for tests and the demo; ``small`` for learning on a CPU (448x252 = 144 tokens)."""
+"""``tiny`` for tests and the demo; ``small`` for learning on a CPU (448x252 = 144 tokens);
+``mid``: ``small``'s vision tower, a 2-layer hidden-128 LM and 50 image tokens at 448x252
+(resized to 280x140): fewer tokens to choose from and 3-4x faster steps, the size that
+learned the control task (benchmarks/learn_control.py)."""
 
 
 def preset(name: str) -> ModelSize:
