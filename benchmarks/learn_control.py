@@ -149,6 +149,8 @@ def main() -> None:
                        _encode(processor, hs), torch.tensor([s.optimal_id for s in hs])))
     n_img = int((enc_held[0][0] == model.config.image_token_id).sum())
     prep = time.perf_counter() - t0
+    common = max(set(y_full.tolist()), key=y_full.tolist().count)  # the best image-blind answer
+    blind = float((held_y == digits.index(common)).float().mean())
     opt = torch.optim.AdamW(model.parameters(), lr=a.lr, weight_decay=a.wd)
 
     def lr_at(step):
@@ -162,7 +164,7 @@ def main() -> None:
     g = torch.Generator().manual_seed(a.seed)
     head = dict(preset=a.preset, size=a.set, data=a.data, layout=a.layout, min_discs=a.min_discs, max_discs=a.max_discs,
                 curriculum_steps=a.curriculum_steps, stages=a.stage, train=a.train, batch=a.batch, lr=a.lr, wd=a.wd,
-                warmup=a.warmup, schedule=a.schedule, params=params, image_tokens=n_img, prep_s=round(prep, 1))
+                warmup=a.warmup, schedule=a.schedule, params=params, image_tokens=n_img, blind_acc=blind, prep_s=round(prep, 1))
     with log.open("w") as f:
         f.write(json.dumps(head) + "\n")
 

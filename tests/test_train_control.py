@@ -148,3 +148,45 @@ def test_train_control_cli_runs_both_checks_and_writes_the_result(tmp_path: Path
     assert 0.0 <= result["heldout_accuracy"] <= 1.0 and result["train_samples_per_s"] > 0
     assert saved["config"]["sft"]["lora"]["enabled"] is False and saved["config"]["sft"]["target"] == "action-only"
     assert json.loads(res.output[res.output.index('{\n  "chance"'):])["steps"] == 3
+
+
+def _discs_at_places(sample, cfg: ControlData) -> list[str | None]:
+    """'green', 'white' or None (no disc) at each place, read from the pixels above the digit."""
+    rgb = _rgb(sample).astype(int)
+    up = int(0.8 * cfg.disc_radius * cfg.height)
+    out = []
+    for x, y in disc_places(cfg):
+        r, g, b = rgb[y - up, x]
+        out.append("green" if g > 150 and r < 60 else "white" if min(r, g, b) > 220 else None)
+    return out
+
+
+def test_curriculum_draws_between_min_and_max_discs_with_the_green_one_among_them() -> None:
+    cfg = ControlData(layout="shuffled", min_discs=1, max_discs=3, background="grey", noise=0.0)
+    counts = set()
+    for i in range(30):
+        discs = _discs_at_places(control_sample(i, 5, cfg), cfg)
+        assert discs.count("green") == 1
+        counts.add(len([d for d in discs if d]))
+    assert counts == {1, 2, 3}
+    # the default draws every disc, as before the curriculum fields existed
+    assert all(d for d in _discs_at_places(control_sample(0, 5, ControlData(layout="shuffled")), ControlData()))
+
+
+def test_ordered_layout_numbers_the_drawn_discs_left_to_right() -> None:
+    from compassnav.train.control import _ordered
+
+    cfg = ControlData(layout="ordered")
+    rng = np.random.default_rng(0)
+    sizes = set()
+    for _ in range(40):
+        ids_at, green = _ordered(rng, cfg)
+        drawn = [k for k in ids_at if k is not None]
+        assert drawn == list(range(1, len(drawn) + 1)) and 1 <= green <= len(drawn)
+        sizes.add(len(drawn))
+    assert sizes == {2, 3, 4, 5}
+    for i in range(10):  # the green pixels sit at the green id's place
+        s = control_sample(i, 3, cfg)
+        discs = _discs_at_places(s, cfg)
+        drawn = [p for p, d in enumerate(discs) if d]
+        assert discs[drawn[s.optimal_id - 1]] == "green", (s.sample_id, discs)

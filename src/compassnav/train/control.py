@@ -39,8 +39,10 @@ class ControlData(StrictModel):
     """What the control images look like (a documented study setting, not the paper's)."""
 
     positions: int = Field(5, ge=2, le=9, description="discs 1..positions; the answer is one of them")
-    layout: Literal["fixed", "shuffled"] = Field(
-        "fixed", description="fixed: disc k always at place k; shuffled: ids permuted, read the digit")
+    layout: Literal["fixed", "shuffled", "ordered"] = Field(
+        "fixed", description="fixed: disc k always at place k; shuffled: ids permuted, read the digit; ordered: "
+        "the navigation overlay's numbering, n discs (min_discs..positions, default 2..) at random places, "
+        "ids 1..n from left to right: read the digit or count from the left")
     width: int = Field(448, ge=56, description="image width in pixels (before the processor's resize)")
     height: int = Field(252, ge=56)
     disc_radius: float = Field(0.09, gt=0.0, lt=0.5, description="disc radius as a fraction of the height")
@@ -112,12 +114,12 @@ def _png(rgb: np.ndarray) -> bytes:
 
 
 def control_sample(i: int, seed: int, cfg: ControlData):
-    """Sample ``i`` of the set with ``seed``: the green id is uniform over 1..positions."""
-    from compassnav.data import GENERATOR_VERSION
-    from compassnav.data.schema import CandidateRecord, Provenance, RFTSample
-
+    """Sample ``i`` of the set with ``seed``: the green id is uniform over 1..positions
+    (``ordered``: over the 1..n discs drawn)."""
     rng = np.random.default_rng([seed, i])
     ids = list(range(1, cfg.positions + 1))
+    if cfg.layout == "ordered":
+        return _sample(i, seed, rng, cfg, *_ordered(rng, cfg))
     ids_at = list(rng.permutation(ids)) if cfg.layout == "shuffled" else ids
     ids_at = [int(k) for k in ids_at]
     green = int(rng.integers(1, cfg.positions + 1))
@@ -128,6 +130,26 @@ def control_sample(i: int, seed: int, cfg: ControlData):
         others = [k for k in ids if k != green]
         keep = {green, *(int(k) for k in rng.choice(others, n - 1, replace=False))}
         ids_at = [k if k in keep else None for k in ids_at]
+    return _sample(i, seed, rng, cfg, ids_at, green)
+
+
+def _ordered(rng: np.random.Generator, cfg: ControlData) -> tuple[list[int | None], int]:
+    """n discs at a random subset of the places, numbered 1..n left to right (the overlay's
+    order: ids by angle), the green one uniform among them."""
+    lo, hi = max(cfg.min_discs or 2, 1), min(cfg.max_discs or cfg.positions, cfg.positions)
+    n = int(rng.integers(min(lo, hi), hi + 1))
+    places = sorted(int(p) for p in rng.choice(cfg.positions, n, replace=False))
+    ids_at: list[int | None] = [None] * cfg.positions
+    for rank, p in enumerate(places, start=1):
+        ids_at[p] = rank
+    return ids_at, int(rng.integers(1, n + 1))
+
+
+def _sample(i: int, seed: int, rng: np.random.Generator, cfg: ControlData, ids_at: list[int | None], green: int):
+    from compassnav.data import GENERATOR_VERSION
+    from compassnav.data.schema import CandidateRecord, Provenance, RFTSample
+
+    ids = list(range(1, cfg.positions + 1))
     image = control_image(rng, cfg, ids_at, green)
     # id 0 (turn around) is a candidate that is never drawn nor right, as in a view without it
     cands = [CandidateRecord(0, 0.0, math.pi, (0.0, 0.0), False, FAR_M)]
