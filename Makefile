@@ -5,7 +5,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 TORCH_VERSION ?= 2.13.0
-APT_PKGS := libegl1 libegl-mesa0 libgl1-mesa-dri libgbm1 fonts-dejavu-core chromium chromium-driver
+APT_PKGS := libegl1 libegl-mesa0 libgl1-mesa-dri libgbm1 fonts-dejavu-core chromium chromium-driver sweethome3d-furniture
 
 export NUMBA_THREADING_LAYER ?= workqueue
 

@@ -23,6 +23,7 @@ import warnings
 import zipfile
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Literal
 
 import numpy as np
 
@@ -33,6 +34,12 @@ from compassnav.sim.assets.errors import AssetError
 # (x towards the front, y right as seen from the front, z up): project = (z, x, y)
 SH3D_TO_PROJECT = np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
 _MIN_EXTENT = 1e-9  # a model flat along an axis keeps that axis unscaled
+
+MissingTextures = Literal["error", "diffuse"]
+"""What a texture the MTL names but the archive lacks does: ``error`` raises naming it;
+``diffuse`` draws that material in its MTL diffuse colour, as Sweet Home 3D does, and
+lists the file in :attr:`AssetMesh.missing_textures`. The Debian catalogs have such
+models (absolute Windows paths, normal maps never shipped), so reviewed maps use it."""
 
 
 @dataclass(frozen=True)
@@ -60,6 +67,7 @@ class AssetMesh:
 
     model: CatalogModel
     parts: tuple[MeshPart, ...]
+    missing_textures: tuple[str, ...] = ()  # archive members the MTL names but lacks
 
     @property
     def num_triangles(self) -> int:
@@ -135,11 +143,19 @@ def _parts_of(scene, path: str) -> list:
     return meshes
 
 
-def load_model(archive_path: Path, model: CatalogModel) -> AssetMesh:
+def _mtl_member(resolver: _ArchiveResolver, obj: bytes) -> str | None:
+    """The archive member of the OBJ's (first, as trimesh reads only that) ``mtllib``."""
+    for line in obj.decode("utf-8", "replace").splitlines():
+        if line.startswith("mtllib"):
+            return resolver._member(line[6:])
+    return None
+
+
+def load_model(archive_path: Path, model: CatalogModel, missing_textures: MissingTextures = "error") -> AssetMesh:
     """Load ``model`` from its archive, sized and in the project frame (module docstring).
 
     Raises :class:`AssetError` naming ``archive!/file`` for a missing or broken OBJ,
-    MTL or texture.
+    MTL or image, and for a missing texture unless ``missing_textures="diffuse"``.
     """
     import trimesh
 
@@ -161,13 +177,17 @@ def load_model(archive_path: Path, model: CatalogModel) -> AssetMesh:
             with warnings.catch_warnings():  # trimesh's colour summary of NaN texels warns, harmlessly
                 warnings.simplefilter("ignore", RuntimeWarning)
                 scene = trimesh.load_scene(io.BytesIO(data), file_type="obj", resolver=resolver,
-                                           process=False, maintain_order=True)  # fmt: skip
+                                           process=False)  # fmt: skip
                 meshes = _parts_of(scene, where)
         except (ValueError, IndexError, KeyError, TypeError, UnicodeDecodeError) as e:
             raise AssetError(where, f"the OBJ cannot be parsed ({type(e).__name__}: {e})") from e
-        if resolver.missing:
-            raise AssetError(f"{archive_path}!/{resolver.missing[0]}",
-                             f"referenced by {model.member} but not in the archive")  # fmt: skip
+        mtl = _mtl_member(resolver, data)
+        if mtl is not None and mtl in resolver.missing:  # no materials at all: never drawn so
+            raise AssetError(f"{archive_path}!/{mtl}", f"material library of {model.member} is not in the archive")
+        lacking = tuple(dict.fromkeys(resolver.missing))
+        if lacking and missing_textures == "error":
+            raise AssetError(f"{archive_path}!/{lacking[0]}",
+                             f"texture referenced by {model.member} is not in the archive")  # fmt: skip
         textures = {}
         for m in meshes:
             image = getattr(getattr(m.visual, "material", None), "image", None)
@@ -207,4 +227,4 @@ def load_model(archive_path: Path, model: CatalogModel) -> AssetMesh:
             (int(rgba[0]), int(rgba[1]), int(rgba[2])), float(rgba[3]) / 255.0,
             texture if has_uv else None, name if has_uv else None,
         ))  # fmt: skip
-    return AssetMesh(model, tuple(parts))
+    return AssetMesh(model, tuple(parts), lacking)

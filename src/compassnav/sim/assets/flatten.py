@@ -1,0 +1,59 @@
+"""A loaded catalog model as the renderers' :class:`SceneMesh`, placed in a house.
+
+Why: until the renderers sample textures (issue 19, item 3), a catalog model is drawn
+with per-vertex colours. A textured vertex takes the colour of a box-filtered copy of its
+texture (``TEXTURE_SUMMARY_PX`` on a side), so a vertex on a patterned cover shows the
+pattern's local average rather than whichever texel it happens to hit.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from PIL import Image
+
+from compassnav.sim.assets.loader import AssetMesh, MeshPart
+from compassnav.sim.mesh import Material, SceneMesh
+
+TEXTURE_SUMMARY_PX = 16  # side of the box-filtered texture vertex colours are read from
+
+
+def _summary(texture: np.ndarray) -> np.ndarray:
+    rgb = Image.fromarray(texture[..., :3])
+    side = min(TEXTURE_SUMMARY_PX, rgb.width, rgb.height)
+    return np.asarray(rgb.resize((side, side), Image.Resampling.BOX), dtype=np.uint8)
+
+
+def vertex_colors(part: MeshPart) -> np.ndarray:
+    """(V, 3) uint8: the texture's local average at each vertex's uv (wrapping, as
+    OpenGL's REPEAT), or the material's diffuse colour when it has no texture."""
+    if part.texture is None or part.uv is None:
+        return np.tile(np.array(part.color, np.uint8), (len(part.positions), 1))
+    small = _summary(part.texture)
+    h, w = small.shape[:2]
+    u = np.mod(part.uv[:, 0], 1.0)
+    v = np.mod(part.uv[:, 1], 1.0)
+    cols = np.minimum((u * w).astype(np.int64), w - 1)
+    rows = np.minimum(((1.0 - v) * h).astype(np.int64), h - 1)  # uv origin is bottom-left
+    return small[rows, cols]
+
+
+def to_scene_mesh(asset: AssetMesh, instance: int, x: float, y: float, yaw: float, z: float = 0.0) -> SceneMesh:
+    """The model turned by ``yaw`` (its front, +x, then faces ``yaw``) and moved so its
+    footprint centre is at (x, y) and its base at height ``z``; every vertex carries
+    ``instance`` and the plain material."""
+    c, s = math.cos(yaw), math.sin(yaw)
+    turn = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    meshes = []
+    for part in asset.parts:
+        n = len(part.positions)
+        meshes.append(SceneMesh(
+            (part.positions @ turn.T + np.array([x, y, z])).astype(np.float32),
+            (part.normals @ turn.T).astype(np.float32),
+            vertex_colors(part),
+            np.full(n, instance, np.int32),
+            np.full(n, Material.PLAIN, np.uint8),
+            part.faces.astype(np.uint32),
+        ))  # fmt: skip
+    return SceneMesh.concatenate(meshes)
