@@ -26,6 +26,7 @@ from pathlib import Path
 from typing import Literal
 
 import numpy as np
+from PIL import Image
 
 from compassnav.sim.assets.catalog import CatalogModel
 from compassnav.sim.assets.errors import AssetError
@@ -34,6 +35,8 @@ from compassnav.sim.assets.errors import AssetError
 # (x towards the front, y right as seen from the front, z up): project = (z, x, y)
 SH3D_TO_PROJECT = np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
 _MIN_EXTENT = 1e-9  # a model flat along an axis keeps that axis unscaled
+
+_IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".gif", ".tga", ".tif", ".tiff")
 
 MissingTextures = Literal["error", "diffuse"]
 """What a texture the MTL names but the archive lacks does: ``error`` raises naming it;
@@ -88,6 +91,7 @@ class _ArchiveResolver:
         self.archive = archive
         self.folder = folder
         self.missing: list[str] = []
+        self.undecodable: list[str] = []
         self._lower = {n.lower(): n for n in archive.namelist()}
 
     def _member(self, name: str) -> str:
@@ -100,7 +104,13 @@ class _ArchiveResolver:
         if found is None:  # exported on case-insensitive file systems: match case-blind
             self.missing.append(member)
             raise FileNotFoundError(member)
-        return self.archive.read(found)
+        data = self.archive.read(found)
+        if posixpath.splitext(found)[1].lower() in _IMAGE_SUFFIXES:
+            try:  # trimesh drops an image PIL cannot open without a word: note it here
+                Image.open(io.BytesIO(data))
+            except (OSError, ValueError, SyntaxError):
+                self.undecodable.append(found)
+        return data
 
     def __getitem__(self, name: str) -> bytes:
         return self.get(name)
@@ -184,6 +194,9 @@ def load_model(archive_path: Path, model: CatalogModel, missing_textures: Missin
         mtl = _mtl_member(resolver, data)
         if mtl is not None and mtl in resolver.missing:  # no materials at all: never drawn so
             raise AssetError(f"{archive_path}!/{mtl}", f"material library of {model.member} is not in the archive")
+        if resolver.undecodable:
+            raise AssetError(f"{archive_path}!/{resolver.undecodable[0]}",
+                             f"texture referenced by {model.member} cannot be decoded")  # fmt: skip
         lacking = tuple(dict.fromkeys(resolver.missing))
         if lacking and missing_textures == "error":
             raise AssetError(f"{archive_path}!/{lacking[0]}",
