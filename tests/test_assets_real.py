@@ -9,6 +9,7 @@ import pytest
 
 from compassnav.sim.assets import (
     AssetError,
+    AssetLibrary,
     attribution_lines,
     catalogs_installed,
     load_catalog_map,
@@ -119,3 +120,13 @@ MISSING_TEXTURE = {
     "Scopia#bar_chair", "Scopia#tubular_chair", "Scopia#beige_sofa", "Scopia#beige_sofa_2seats",
     "Blend Swap CC-0#bed1", "Blend Swap CC-0#bed2", "Scopia#iron_bed", "Blend Swap CC-BY#luckyBamboo",
 }
+
+
+def test_installed_library_source_and_cache():
+    library = AssetLibrary.installed()
+    source = library.source().as_dict()
+    assert sorted(source["catalogs"]) == ["BlendSwap-CC-0", "BlendSwap-CC-BY", "KatorLegaz", "Reallusion", "Scopia"]
+    assert all(c["version"] == "1.8" for c in source["catalogs"].values())
+    assert [e.id for e in library.goals("toilet", "kitchen")] == []
+    toilet = library.goals("toilet", "bathroom")[0].id
+    assert library.mesh(toilet) is library.mesh(toilet)

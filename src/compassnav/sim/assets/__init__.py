@@ -6,8 +6,9 @@ digest of the archives; :func:`load_model` loads one model from its archive with
 trimesh, sized in metres and in the project's z-up frame (front towards +x);
 :func:`to_scene_mesh` places it as a :class:`~compassnav.sim.mesh.SceneMesh`;
 :func:`load_catalog_map` reads the reviewed map to goal categories and distractors;
-:func:`attribution_lines` credits the models shown; :func:`contact_sheet` renders
-models for review. Everything wrong with a file raises :class:`AssetError` naming it.
+:func:`attribution_lines` credits the models shown; :class:`AssetLibrary` holds the
+mapped models (loaded once) and names the asset source for manifests;
+:func:`contact_sheet` renders models for review. Everything wrong with a file raises :class:`AssetError` naming it.
 """
 
 from compassnav.sim.assets.attribution import Attribution, attribution, attribution_lines
@@ -24,6 +25,7 @@ from compassnav.sim.assets.catalog import (
 from compassnav.sim.assets.config import AssetConfig
 from compassnav.sim.assets.errors import AssetError
 from compassnav.sim.assets.flatten import to_scene_mesh, vertex_colors
+from compassnav.sim.assets.library import AssetLibrary, AssetSource
 from compassnav.sim.assets.licence import LICENCES, CatalogLicence, Licence, read_catalog_licences
 from compassnav.sim.assets.loader import AssetMesh, MeshPart, MissingTextures, load_model
 from compassnav.sim.assets.mapping import CatalogMap, MapEntry, load_catalog_map, parse_catalog_map
@@ -34,7 +36,9 @@ __all__ = [
     "LICENCES",
     "AssetConfig",
     "AssetError",
+    "AssetLibrary",
     "AssetMesh",
+    "AssetSource",
     "Attribution",
     "Catalog",
     "CatalogInfo",
