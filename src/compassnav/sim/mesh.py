@@ -19,6 +19,7 @@ class Material:
     PLASTER = 4
     FABRIC = 5
     SCREEN = 6
+    TEXTURED = 7  # a catalog model: its texture (``layer`` >= 0) or vertex colour; never culled
 
 
 @dataclass
@@ -36,6 +37,16 @@ class SceneMesh:
     instance: np.ndarray  # (V,) int32
     material: np.ndarray  # (V,) uint8
     faces: np.ndarray  # (F, 3) uint32
+    # Textures (catalog models, issue 19): per-vertex uv (OpenGL origin, bottom-left) and
+    # the index into ``textures`` (-1: none), both None for a mesh without any; ``colors``
+    # stays the untextured fallback (the ray renderer and the generic gl shader use it).
+    uv: np.ndarray | None = None  # (V, 2) float32
+    layer: np.ndarray | None = None  # (V,) int32
+    textures: tuple[np.ndarray, ...] = ()  # each (H, W, 3) uint8, row 0 the image top
+
+    @property
+    def textured(self) -> bool:
+        return bool(self.textures)
 
     @property
     def num_triangles(self) -> int:
@@ -57,6 +68,18 @@ class SceneMesh:
         if not meshes:
             return SceneMesh.empty()
         offsets = np.cumsum([0] + [len(m.positions) for m in meshes[:-1]])
+        uv = layer = None
+        textures: tuple[np.ndarray, ...] = ()
+        if any(m.uv is not None for m in meshes):  # the untextured parts get uv 0, layer -1
+            uv = np.concatenate([m.uv if m.uv is not None else np.zeros((len(m.positions), 2)) for m in meshes])
+            uv = uv.astype(np.float32)
+            parts, first = [], 0
+            for m in meshes:
+                own = m.layer if m.layer is not None else np.full(len(m.positions), -1)
+                parts.append(np.where(own >= 0, own + first, -1))
+                first += len(m.textures)
+                textures += m.textures
+            layer = np.concatenate(parts).astype(np.int32)
         return SceneMesh(
             np.concatenate([m.positions for m in meshes]).astype(np.float32),
             np.concatenate([m.normals for m in meshes]).astype(np.float32),
@@ -64,11 +87,20 @@ class SceneMesh:
             np.concatenate([m.instance for m in meshes]).astype(np.int32),
             np.concatenate([m.material for m in meshes]).astype(np.uint8),
             np.concatenate([m.faces + o for m, o in zip(meshes, offsets, strict=True)]).astype(np.uint32),
+            uv, layer, textures,
         )
 
     def digest(self) -> str:
-        """sha256 over all arrays: equal digests mean bit-identical meshes."""
+        """sha256 over all arrays: equal digests mean bit-identical meshes. The texture
+        arrays count only where present, so an untextured mesh keeps the digest it had
+        before meshes could carry textures."""
         h = hashlib.sha256()
         for a in (self.positions, self.normals, self.colors, self.instance, self.material, self.faces):
             h.update(np.ascontiguousarray(a).tobytes())
+        if self.uv is not None:
+            h.update(np.ascontiguousarray(self.uv, np.float32).tobytes())
+            h.update(np.ascontiguousarray(self.layer, np.int32).tobytes())
+            for t in self.textures:
+                h.update(repr(t.shape).encode())
+                h.update(np.ascontiguousarray(t).tobytes())
         return h.hexdigest()

@@ -1,9 +1,10 @@
 """A loaded catalog model as the renderers' :class:`SceneMesh`, placed in a house.
 
-Why: until the renderers sample textures (issue 19, item 3), a catalog model is drawn
-with per-vertex colours. A textured vertex takes the colour of a box-filtered copy of its
-texture (``TEXTURE_SUMMARY_PX`` on a side), so a vertex on a patterned cover shows the
-pattern's local average rather than whichever texel it happens to hit.
+Why: the gl renderer samples a catalog model's textures (uv, layer and the images ride
+on the mesh), but the ray renderer and the generic gl shader draw per-vertex colours.
+So a textured vertex also takes the colour of a box-filtered copy of its texture
+(``TEXTURE_SUMMARY_PX`` on a side): a vertex on a patterned cover shows the pattern's
+local average rather than whichever texel it happens to hit.
 """
 
 from __future__ import annotations
@@ -42,18 +43,31 @@ def vertex_colors(part: MeshPart) -> np.ndarray:
 def to_scene_mesh(asset: AssetMesh, instance: int, x: float, y: float, yaw: float, z: float = 0.0) -> SceneMesh:
     """The model turned by ``yaw`` (its front, +x, then faces ``yaw``) and moved so its
     footprint centre is at (x, y) and its base at height ``z``; every vertex carries
-    ``instance`` and the plain material."""
+    ``instance`` and ``Material.TEXTURED`` (the gl renderer samples the part's texture
+    where it has one and never culls these faces), and the texture-average colour the
+    other renderers draw."""
     c, s = math.cos(yaw), math.sin(yaw)
     turn = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    textures: list[np.ndarray] = []
+    slots: dict[int, int] = {}  # id(texture array) -> layer: parts sharing an image share a layer
     meshes = []
     for part in asset.parts:
         n = len(part.positions)
+        layer = -1
+        if part.texture is not None and part.uv is not None:
+            layer = slots.setdefault(id(part.texture), len(textures))
+            if layer == len(textures):
+                textures.append(np.ascontiguousarray(part.texture[..., :3]))
         meshes.append(SceneMesh(
             (part.positions @ turn.T + np.array([x, y, z])).astype(np.float32),
             (part.normals @ turn.T).astype(np.float32),
             vertex_colors(part),
             np.full(n, instance, np.int32),
-            np.full(n, Material.PLAIN, np.uint8),
+            np.full(n, Material.TEXTURED, np.uint8),
             part.faces.astype(np.uint32),
+            part.uv if layer >= 0 else np.zeros((n, 2), np.float32),
+            np.full(n, layer, np.int32),
         ))  # fmt: skip
-    return SceneMesh.concatenate(meshes)
+    mesh = SceneMesh.concatenate(meshes)
+    return SceneMesh(mesh.positions, mesh.normals, mesh.colors, mesh.instance, mesh.material, mesh.faces,
+                     mesh.uv, mesh.layer, tuple(textures))  # fmt: skip

@@ -35,6 +35,7 @@ class SheetLayout:
     elevation_deg: float = 22.0  # camera above the model's mid-height
     margin: float = 1.25  # framing: distance = margin * bounding radius / tan(hfov / 2)
     floor_rgb: tuple[int, int, int] = (170, 170, 165)  # a floor square, so dark models show
+    backend: str = "ray"  # "gl" samples the textures; "ray" draws texture-average colours
 
 
 def _floor(half: float, rgb: tuple[int, int, int]) -> SceneMesh:
@@ -46,7 +47,7 @@ def _floor(half: float, rgb: tuple[int, int, int]) -> SceneMesh:
 
 
 def _tile(mesh: SceneMesh, top: float, radius: float, layout: SheetLayout) -> np.ndarray:
-    from compassnav.sim.procedural.render_ray import RayRenderer
+    from compassnav.sim.procedural.renderer import make_renderer
 
     hfov = math.radians(layout.hfov_deg)
     distance = layout.margin * radius / math.tan(hfov / 2)
@@ -55,8 +56,11 @@ def _tile(mesh: SceneMesh, top: float, radius: float, layout: SheetLayout) -> np
     eye_height = top / 2 + distance * math.sin(el)
     camera = Camera(CameraIntrinsics(layout.tile_px, layout.tile_px, hfov), eye_height, -el)
     pose = Pose(ground * math.cos(az), ground * math.sin(az), az + math.pi)
-    with RayRenderer(mesh, camera) as renderer:
+    renderer = make_renderer(mesh, camera, layout.backend)
+    try:
         rgb, _, _ = renderer.render(pose)
+    finally:
+        renderer.close()
     return rgb
 
 

@@ -30,8 +30,10 @@ from compassnav.sim.procedural.shading import (
     MATERIAL_VERTEX_SHADER,
     NEAR_M,
     NUM_MATERIALS,
+    TEXTURED_VERTEX_SHADER,
     VERTEX_SHADER,
     material_fragment_shader,
+    textured_fragment_shader,
 )
 from compassnav.sim.types import Camera, CameraIntrinsics, Pose
 
@@ -40,6 +42,34 @@ _RGB_CHANNELS = 3
 _HORIZONTAL_NZ = 0.9  # |normal z| above this: a floor or ceiling face (drawn last)
 _GENERIC = -1  # program key of the generic shader (``per_material=False``)
 _IDS = -2  # program key of the instance-only shader
+TEXTURE_LAYER_PX = 256  # every texture is resampled to this square for the texture array
+
+
+def texture_layers(textures: tuple[np.ndarray, ...], side: int = TEXTURE_LAYER_PX) -> np.ndarray:
+    """(L, side, side, 3) uint8 for a GL texture array: each texture resampled (Lanczos)
+    to one size, rows flipped so memory row 0 is uv's v = 0 (OpenGL's bottom-left origin)."""
+    from PIL import Image
+
+    layers = np.empty((len(textures), side, side, 3), np.uint8)
+    for k, t in enumerate(textures):
+        image = Image.fromarray(np.ascontiguousarray(t[..., :3], np.uint8))
+        layers[k] = np.asarray(image.resize((side, side), Image.Resampling.LANCZOS))[::-1]
+    return layers
+
+
+def cull_groups(key: int, runs: list[tuple[int, int, int]]) -> list[tuple[int, int, int, bool]]:
+    """``runs`` as draw calls of one program ``key``: consecutive runs merged while they
+    agree on ``uncull`` (True for ``Material.TEXTURED``: catalog meshes are not closed,
+    so back-face culling must not apply to them)."""
+    out: list[tuple[int, int, int, bool]] = []
+    for material, first, count in runs:
+        uncull = material == Material.TEXTURED
+        if out and out[-1][3] == uncull:
+            k, f, c, _ = out[-1]
+            out[-1] = (k, f, c + count, uncull)
+        else:
+            out.append((key, first, count, uncull))
+    return out
 
 
 def gl_driver(info: dict[str, object]) -> str:
@@ -128,7 +158,12 @@ class GLRenderer:
         """``cull_back_faces``: skip the faces seen from behind before they are rasterised
         (~20% of a llvmpipe frame at the authors' view). Only for meshes of closed primitives
         wound counter-clockwise seen from outside, as the procedural houses (a surface meant
-        to be seen from its back, such as the inside of one box room, would vanish)."""
+        to be seen from its back, such as the inside of one box room, would vanish); faces
+        of ``Material.TEXTURED`` (catalog models, not closed) are never culled.
+
+        Textures: faces of ``Material.TEXTURED`` with a ``layer`` sample the mesh's textures
+        (resampled to :data:`TEXTURE_LAYER_PX`, mipmapped, trilinear, repeating) in the
+        per-material programs; the generic reference shader draws their vertex colour."""
         try:
             import moderngl
         except ImportError as exc:  # pragma: no cover - moderngl is a core dependency
@@ -163,7 +198,10 @@ class GLRenderer:
         self._progs_ids: dict[int, object] = {}  # the ids pass (one program)
         self._vaos_ids: dict[int, object] = {}
         self._buffers: list = []
-        self._runs: list[tuple[int, int, int]] = []
+        self._runs: list[tuple[int, int, int, bool]] = []  # (program key, first, count, uncull)
+        self._ids_runs: list[tuple[int, int, int, bool]] = []
+        self._textures = None  # this mesh's texture array, if it has textures
+        self._cull = cull_back_faces
         self.generation = 0  # bumped by set_mesh: what a deferred ids read checks it still draws
         with ctx:  # several renderers may live in one process: make ours current
             self.driver = gl_driver(ctx.info)
@@ -199,6 +237,8 @@ class GLRenderer:
                 vertex, fragment = VERTEX_SHADER, FRAGMENT_SHADER
             elif kind == "ids":
                 vertex, fragment = MATERIAL_VERTEX_SHADER, INSTANCE_FRAGMENT_SHADER
+            elif material == Material.TEXTURED:
+                vertex, fragment = TEXTURED_VERTEX_SHADER, textured_fragment_shader(instance=kind == "full")
             else:
                 vertex, fragment = MATERIAL_VERTEX_SHADER, material_fragment_shader(material, instance=kind == "full")
             prog = self._programs[key] = self._ctx.program(vertex_shader=vertex, fragment_shader=fragment)
@@ -212,7 +252,7 @@ class GLRenderer:
                 obj.release()
             for table in (self._progs, self._vaos, self._progs_cd, self._vaos_cd, self._progs_ids, self._vaos_ids):
                 table.clear()
-            self._buffers, self._runs = [], []
+            self._buffers, self._runs, self._ids_runs, self._textures = [], [], [], None
             self.generation += 1
             if not mesh.num_triangles:
                 return
@@ -223,6 +263,21 @@ class GLRenderer:
                 (mesh.colors.astype(np.uint8), "3f1", "in_color"),  # u8 normalised to [0, 1]
                 (ids, "2i", "in_ids"),
             ]
+            if mesh.uv is not None or (mesh.material == Material.TEXTURED).any():
+                n = len(mesh.positions)
+                uv = mesh.uv if mesh.uv is not None else np.zeros((n, 2), np.float32)
+                layer = mesh.layer if mesh.layer is not None else np.full(n, -1, np.int32)
+                arrays += [(uv.astype(np.float32), "2f", "in_uv"), (layer.astype(np.int32), "i", "in_layer")]
+            if mesh.textures:
+                import moderngl
+
+                layers = texture_layers(mesh.textures)
+                side = layers.shape[1]
+                self._textures = ctx.texture_array((side, side, len(layers)), 3, layers.tobytes())
+                self._textures.build_mipmaps()
+                self._textures.filter = (moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR)
+                self._textures.repeat_x = self._textures.repeat_y = True
+                self._buffers.append(self._textures)
             content = []
             for data, fmt, name in arrays:
                 buf = ctx.buffer(np.ascontiguousarray(data).tobytes())
@@ -240,11 +295,13 @@ class GLRenderer:
 
             # one program per material drawn (the pattern folded in at compile time), the
             # faces' order kept: a run of one material is one draw call
+            runs = material_runs(mesh, faces)
             if not self._per_material:
-                self._runs = [(_GENERIC, 0, int(faces.size))]
+                self._runs = cull_groups(_GENERIC, runs)
                 bind(_GENERIC, self._program("generic", _GENERIC), self._progs, self._vaos)
                 return
-            self._runs = material_runs(mesh, faces)
+            self._runs = [(m, first, count, m == Material.TEXTURED) for m, first, count in runs]
+            self._ids_runs = cull_groups(_IDS, runs)
             for m in sorted({run[0] for run in self._runs}):
                 bind(m, self._program("full", m), self._progs, self._vaos)
                 bind(m, self._program("color_depth", m), self._progs_cd, self._vaos_cd)
@@ -278,11 +335,10 @@ class GLRenderer:
             return self.render(pose)[2]
         h, w = self.camera.intrinsics.height, self.camera.intrinsics.width
         instance = np.empty((h, w), np.int32)
-        whole = [(_IDS, 0, sum(count for _, _, count in self._runs))]
-        self._pass(pose, self._fbo_ids, self._progs_ids, self._vaos_ids, whole, [(instance, 1, 0, "i4")])
+        self._pass(pose, self._fbo_ids, self._progs_ids, self._vaos_ids, self._ids_runs, [(instance, 1, 0, "i4")])
         return instance
 
-    def _pass(self, pose: Pose, fbo, progs: dict, vaos: dict, runs: list[tuple[int, int, int]],
+    def _pass(self, pose: Pose, fbo, progs: dict, vaos: dict, runs: list[tuple[int, int, int, bool]],
               reads: list[tuple[np.ndarray, int, int, str]]) -> None:
         """Clear ``fbo``, draw ``runs`` with ``progs`` and read its attachments into ``reads``'
         arrays ((array, components, attachment, dtype))."""
@@ -301,8 +357,14 @@ class GLRenderer:
                     if prog.get("u_eye", None) is not None:  # the ids pass has no shading uniforms
                         prog["u_eye"].value = tuple(eye)
                         prog["u_forward"].value = tuple(forward)
-                for key, first, count in runs:
+                if self._textures is not None:
+                    self._textures.use(location=0)  # u_textures reads unit 0 (its default)
+                for key, first, count, uncull in runs:
+                    if uncull and self._cull:
+                        self._ctx.disable(self._ctx.CULL_FACE)
                     vaos[key].render(vertices=count, first=first)
+                    if uncull and self._cull:
+                        self._ctx.enable(self._ctx.CULL_FACE)
             for array, components, attachment, dtype in reads:
                 fbo.read_into(array, components=components, attachment=attachment, dtype=dtype)
 

@@ -103,6 +103,9 @@ PATTERNS: dict[int, Pattern] = {
     ),
     # dark glass: little albedo, a highlight and a grazing sheen
     Material.SCREEN: Pattern(albedo_scale=0.15, specular=0.55, sheen=0.10),
+    # catalog models: no pattern; the gl renderer samples their texture instead of the
+    # vertex colour (:func:`textured_fragment_shader`), the ray renderer keeps the colour
+    Material.TEXTURED: Pattern(),
 }
 PATTERN_FIELDS = tuple(f.name for f in fields(Pattern))
 NUM_MATERIALS = max(PATTERNS) + 1  # ids outside [0, NUM_MATERIALS) shade as PLAIN
@@ -302,6 +305,43 @@ def material_fragment_shader(material: int, instance: bool = True) -> str:
                 raise AssertionError(f"fragment template lost {line!r}")
             text = text.replace(line, "")
     return text
+
+
+TEXTURED_VERTEX_SHADER = f"""
+#version 330
+{_VERTEX_OUT}
+in vec2 in_uv;
+in int in_layer;
+out vec2 v_uv;
+flat out int v_layer;
+void main() {{
+    v_uv = in_uv;
+    v_layer = in_layer;
+{_VERTEX_MAIN}
+}}
+"""
+"""The vertex shader of :func:`textured_fragment_shader`: also passes uv and texture layer on."""
+
+_ALBEDO_FROM_COLOR = "vec3 a = v_color * "
+_TEXTURE_INPUTS = """uniform sampler2DArray u_textures;
+in vec2 v_uv;
+flat in int v_layer;
+"""
+
+
+def textured_fragment_shader(instance: bool = True) -> str:
+    """:func:`material_fragment_shader` of ``Material.TEXTURED`` with the albedo read from
+    the texture array (trilinear, mipmapped, repeating) where the vertex has a layer, and
+    from the vertex colour where it has none (``layer`` -1: an untextured part)."""
+    text = material_fragment_shader(Material.TEXTURED, instance=instance)
+    for needle in (_ALBEDO_FROM_COLOR, "flat in int v_instance;\n"):
+        if needle not in text:
+            raise AssertionError(f"fragment template lost {needle!r}")
+    text = text.replace("flat in int v_instance;\n", "flat in int v_instance;\n" + _TEXTURE_INPUTS)
+    # sampled on every fragment, outside the branch: mipmap selection needs the uv
+    # derivatives of the whole 2x2 pixel quad, undefined in non-uniform control flow
+    sample = "vec3 texel = texture(u_textures, vec3(v_uv, float(max(v_layer, 0)))).rgb;\n    "
+    return text.replace(_ALBEDO_FROM_COLOR, f"{sample}vec3 a = (v_layer >= 0 ? texel : v_color) * ")
 
 
 _INSTANCE_OUTPUT = "layout(location = 2) out int f_instance;\n"
