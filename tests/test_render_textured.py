@@ -86,10 +86,15 @@ def test_texture_layers_are_resampled_and_flipped_for_gl():
     assert tuple(layers[0, 2, 2]) == BLUE and tuple(layers[0, 13, 2]) == RED
 
 
-def test_gl_samples_the_texture_where_vertex_colours_are_grey():
+def _renderer(backend: str, mesh: SceneMesh):
+    return _gl(mesh) if backend == "gl" else RayRenderer(mesh, CAMERA)
+
+
+@pytest.mark.parametrize("backend", ["gl", "ray"])
+def test_the_texture_is_sampled_where_vertex_colours_are_grey(backend):
     mesh = quad(2.0, 0.5, Material.TEXTURED, _checker(2, 64))
-    with _gl(mesh) as gl:
-        rgb, depth, ids = gl.render(POSE)
+    with _renderer(backend, mesh) as r:
+        rgb, depth, ids = r.render(POSE)
     rows, cols = np.nonzero(ids == QUAD_ID)
     r0, r1, c0, c1 = rows.min(), rows.max(), cols.min(), cols.max()
     qr, qc = (r1 - r0) // 4, (c1 - c0) // 4
@@ -101,10 +106,11 @@ def test_gl_samples_the_texture_where_vertex_colours_are_grey():
     np.testing.assert_allclose(depth[ids == QUAD_ID], 2.0, atol=1e-4)
 
 
-def test_mipmaps_average_a_fine_texture_seen_from_afar():
+@pytest.mark.parametrize("backend", ["gl", "ray"])
+def test_mipmaps_average_a_fine_texture_seen_from_afar(backend):
     fine = _checker(256, 256, (255, 255, 255), (0, 0, 0))  # one-texel cells
-    with _gl(quad(8.0, 0.5, Material.TEXTURED, fine)) as gl:
-        rgb, _, ids = gl.render(POSE)
+    with _renderer(backend, quad(8.0, 0.5, Material.TEXTURED, fine)) as r:
+        rgb, _, ids = r.render(POSE)
     seen = rgb[ids == QUAD_ID].astype(float)
     assert len(seen) > 30
     assert seen.std(axis=0).max() < 12.0  # mipmapped: an even grey, not aliased texels
@@ -137,5 +143,17 @@ def test_a_catalog_model_in_gl_and_ray_agrees_on_depth_and_ids(tmp_path):
     assert hit.sum() > 200
     assert (g[2] == r[2]).mean() >= 0.995
     assert np.median(np.abs(g[1][hit] - r[1][hit])) < 1e-3
-    # the front face's texture (red left half) shows in gl; ray draws the averaged colours
+    # the front face's texture (red left half) shows, in both
     assert (g[0][hit][:, 0] > 2 * g[0][hit][:, 2] + 20).any()
+    both = hit & (r[2] == 9)
+    assert np.abs(g[0][both].astype(int) - r[0][both]).mean() < 6.0
+
+
+def test_gl_and_ray_textures_agree():
+    mesh = SceneMesh.concatenate([quad(2.0, 0.5, Material.TEXTURED, _checker(4, 64)),
+                                  quad(3.0, 1.5, Material.TEXTURED, _checker(8, 128, (20, 200, 20)))])  # fmt: skip
+    with _gl(mesh) as gl, RayRenderer(mesh, CAMERA) as ray:
+        g, r = gl.render(POSE), ray.render(POSE)
+    assert (g[2] == r[2]).mean() >= 0.995
+    diff = np.abs(g[0].astype(int) - r[0])
+    assert diff.mean() < 4.0 and np.median(diff) <= 1.0

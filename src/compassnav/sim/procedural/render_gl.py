@@ -33,6 +33,7 @@ from compassnav.sim.procedural.shading import (
     TEXTURED_VERTEX_SHADER,
     VERTEX_SHADER,
     material_fragment_shader,
+    texture_layers,
     textured_fragment_shader,
 )
 from compassnav.sim.types import Camera, CameraIntrinsics, Pose
@@ -42,21 +43,6 @@ _RGB_CHANNELS = 3
 _HORIZONTAL_NZ = 0.9  # |normal z| above this: a floor or ceiling face (drawn last)
 _GENERIC = -1  # program key of the generic shader (``per_material=False``)
 _IDS = -2  # program key of the instance-only shader
-TEXTURE_LAYER_PX = 256  # every texture is resampled to this square for the texture array
-
-
-def texture_layers(textures: tuple[np.ndarray, ...], side: int = TEXTURE_LAYER_PX) -> np.ndarray:
-    """(L, side, side, 3) uint8 for a GL texture array: each texture resampled (Lanczos)
-    to one size, rows flipped so memory row 0 is uv's v = 0 (OpenGL's bottom-left origin)."""
-    from PIL import Image
-
-    layers = np.empty((len(textures), side, side, 3), np.uint8)
-    for k, t in enumerate(textures):
-        image = Image.fromarray(np.ascontiguousarray(t[..., :3], np.uint8))
-        layers[k] = np.asarray(image.resize((side, side), Image.Resampling.LANCZOS))[::-1]
-    return layers
-
-
 def cull_groups(key: int, runs: list[tuple[int, int, int]]) -> list[tuple[int, int, int, bool]]:
     """``runs`` as draw calls of one program ``key``: consecutive runs merged while they
     agree on ``uncull`` (True for ``Material.TEXTURED``: catalog meshes are not closed,

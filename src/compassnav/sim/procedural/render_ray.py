@@ -95,10 +95,92 @@ def _make_rays(xc, yc, eye, right, up, forward, near, origins, dirs):
         origins[i, 2] = eye[2] + near * dz
 
 
+@numba.njit(cache=True, inline="always")
+def _bilinear(pyr, layer, off, size, u, v, ch):
+    """One channel of mip level (``off``, ``size``) of ``layer`` at uv, repeating (GL_REPEAT,
+    GL_LINEAR: texel centres at (i + 0.5) / size)."""
+    x = (u - math.floor(u)) * size - 0.5
+    y = (v - math.floor(v)) * size - 0.5
+    x0, y0 = math.floor(x), math.floor(y)
+    fx, fy = x - x0, y - y0
+    c0, r0 = np.int64(x0) % size, np.int64(y0) % size
+    c1, r1 = (c0 + 1) % size, (r0 + 1) % size
+    a = pyr[layer, off + r0 * size + c0, ch] * (1.0 - fx) + pyr[layer, off + r0 * size + c1, ch] * fx
+    b = pyr[layer, off + r1 * size + c0, ch] * (1.0 - fx) + pyr[layer, off + r1 * size + c1, ch] * fx
+    return a * (1.0 - fy) + b * fy
+
+
+@numba.njit(cache=True, parallel=True)
+def _sample_textures(prim, tfar, bu, bv, dirs, near, far, faces, uv, layer_v, face_normals, density,
+                     pyr, offs, sizes, focal, out_rgb, out_mask):  # fmt: skip
+    """Texture colours (0-255) of the pixels that hit a textured face, trilinear between the
+    two mip levels around GL's level of detail, estimated from the face's texel density
+    (texels per metre), the hit distance and the view angle."""
+    n_levels = offs.shape[0]
+    for i in numba.prange(prim.shape[0]):
+        p = prim[i]
+        out_mask[i] = False
+        if p < 0 or near + tfar[i] > far:
+            continue
+        f0, f1, f2 = faces[p, 0], faces[p, 1], faces[p, 2]
+        layer = layer_v[f0]
+        if layer < 0:
+            continue
+        u, v = bu[i], bv[i]
+        w = 1.0 - u - v
+        tu = w * uv[f0, 0] + u * uv[f1, 0] + v * uv[f2, 0]
+        tv = w * uv[f0, 1] + u * uv[f1, 1] + v * uv[f2, 1]
+        dx, dy, dz = dirs[i, 0], dirs[i, 1], dirs[i, 2]
+        dn = math.sqrt(dx * dx + dy * dy + dz * dz)
+        cos = abs(dx * face_normals[p, 0] + dy * face_normals[p, 1] + dz * face_normals[p, 2]) / dn
+        z = near + tfar[i]
+        rho = density[p] * z * dn / (focal * max(cos, 0.05))  # texels per pixel (level 0)
+        lod = min(max(math.log2(max(rho, 1e-12)), 0.0), n_levels - 1.0)
+        k0 = np.int64(math.floor(lod))
+        k1 = min(k0 + 1, n_levels - 1)
+        t = lod - k0
+        for ch in range(3):
+            a = _bilinear(pyr, layer, offs[k0], sizes[k0], tu, tv, ch)
+            b = _bilinear(pyr, layer, offs[k1], sizes[k1], tu, tv, ch)
+            out_rgb[i, ch] = a * (1.0 - t) + b * t
+        out_mask[i] = True
+
+
+def mip_pyramid(layers: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(L, T, 3) float32 texels of every mip level of square power-of-two ``layers``
+    ((L, S, S, 3), row 0 = v 0) by 2x2 box averaging, as glGenerateMipmap, with each
+    level's offset and side."""
+    levels, side = [layers.astype(np.float32)], layers.shape[1]
+    while side > 1:
+        a = levels[-1]
+        side //= 2
+        levels.append(0.25 * (a[:, 0::2, 0::2] + a[:, 1::2, 0::2] + a[:, 0::2, 1::2] + a[:, 1::2, 1::2]))
+    sizes = np.array([lv.shape[1] for lv in levels], np.int64)
+    offs = np.concatenate([[0], np.cumsum(sizes[:-1] ** 2)]).astype(np.int64)
+    pyr = np.concatenate([lv.reshape(len(layers), -1, 3) for lv in levels], axis=1)
+    return np.ascontiguousarray(pyr), offs, sizes
+
+
+def texel_density(positions: np.ndarray, uv: np.ndarray, faces: np.ndarray, side: int) -> tuple[np.ndarray, np.ndarray]:
+    """Per face: unit geometric normal, and texels of a ``side``-texel layer per metre
+    (sqrt of uv area over world area), from which the level of detail follows."""
+    p0, p1, p2 = (positions[faces[:, k]].astype(np.float64) for k in range(3))
+    cross = np.cross(p1 - p0, p2 - p0)
+    area = np.linalg.norm(cross, axis=1)
+    normals = cross / np.maximum(area, 1e-30)[:, None]
+    t0, t1, t2 = (uv[faces[:, k]].astype(np.float64) for k in range(3))
+    e1, e2 = t1 - t0, t2 - t0
+    uv_area = np.abs(e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0])
+    density = side * np.sqrt(uv_area / np.maximum(area, 1e-30))
+    return np.ascontiguousarray(normals), np.ascontiguousarray(density)
+
+
 @numba.njit(cache=True, parallel=True)
 def _shade(prim, tfar, bu, bv, dirs, eye, near, far, positions, normals, colors, inst_v, mat_v, faces,
-           table, light, seam_rgb, background, rgb, depth, instance):  # fmt: skip
-    """Per-pixel port of shading.FRAGMENT_SHADER; writes the three output images (flat)."""
+           table, light, seam_rgb, background, tex_rgb, tex_mask, rgb, depth, instance):  # fmt: skip
+    """Per-pixel port of shading.FRAGMENT_SHADER; writes the three output images (flat).
+    A pixel with ``tex_mask`` takes its albedo from ``tex_rgb`` (0-255), as the gl
+    textured shader takes it from the texture, instead of the vertex colours."""
     n_mat = table.shape[0]
     for i in numba.prange(prim.shape[0]):
         p = prim[i]
@@ -157,7 +239,10 @@ def _shade(prim, tfar, bu, bv, dirs, eye, near, far, positions, normals, colors,
             spec *= spec
         gloss = pr[_SPECULAR] * spec + pr[_SHEEN] * (1.0 - (nx * ex + ny * ey + nz * ez))
         for ch in range(3):
-            a = (w * colors[f0, ch] + u * colors[f1, ch] + v * colors[f2, ch]) / 255.0 * k
+            if tex_mask[i]:
+                a = tex_rgb[i, ch] / 255.0 * k
+            else:
+                a = (w * colors[f0, ch] + u * colors[f1, ch] + v * colors[f2, ch]) / 255.0 * k
             if seam:
                 a = a * pr[_SEAM_FACTOR] + (seam_rgb[ch] - a * pr[_SEAM_FACTOR]) * pr[_SEAM_ABS]
             c = min(max(a * lam + gloss, 0.0), 1.0)
@@ -208,6 +293,14 @@ class RayRenderer:
         self._xc, self._yc = camera.pixel_rays()  # (right, up) offsets; row 0 is the top
         self._origins = np.empty((w * h, 3), np.float32)
         self._dirs = np.empty((w * h, 3), np.float32)
+        self._tex_rgb = np.zeros((w * h, 3), np.float32)
+        self._tex_mask = np.zeros(w * h, np.bool_)
+        self._texturing = None
+        if mesh.textured and mesh.uv is not None and mesh.num_triangles:
+            pyr, offs, sizes = mip_pyramid(sh.texture_layers(mesh.textures))
+            face_normals, density = texel_density(mesh.positions, mesh.uv, self._faces, sh.TEXTURE_LAYER_PX)
+            self._texturing = (np.ascontiguousarray(mesh.uv, np.float32), np.ascontiguousarray(mesh.layer, np.int64),
+                               face_normals, density, pyr, offs, sizes)  # fmt: skip
 
     def render(self, pose: Pose) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         if self._closed:
@@ -224,9 +317,15 @@ class RayRenderer:
         rgb = np.empty((n, 3), np.uint8)
         depth = np.empty(n, np.float32)
         instance = np.empty(n, np.int32)
+        if self._texturing is not None:
+            uv, layer, face_normals, density, pyr, offs, sizes = self._texturing
+            _sample_textures(hit["primID"], hit["tfar"], hit["u"], hit["v"], self._dirs, sh.NEAR_M, sh.FAR_M,
+                             self._faces, uv, layer, face_normals, density, pyr, offs, sizes,
+                             self.intrinsics.fx, self._tex_rgb, self._tex_mask)  # fmt: skip
         _shade(hit["primID"], hit["tfar"], hit["u"], hit["v"], self._dirs, eye, sh.NEAR_M, sh.FAR_M,
                self._positions, self._normals, self._colors, self._instance, self._material, self._faces,
-               self._table, _LIGHT, _SEAM_RGB, _BACKGROUND, rgb, depth, instance)  # fmt: skip
+               self._table, _LIGHT, _SEAM_RGB, _BACKGROUND, self._tex_rgb, self._tex_mask,
+               rgb, depth, instance)  # fmt: skip
         return rgb.reshape(h, w, 3), depth.reshape(h, w), instance.reshape(h, w)
 
     def close(self) -> None:

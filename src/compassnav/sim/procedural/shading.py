@@ -17,6 +17,7 @@ import math
 from dataclasses import dataclass, fields
 
 import numpy as np
+from PIL import Image
 
 from compassnav.sim.mesh import Material
 
@@ -305,6 +306,19 @@ def material_fragment_shader(material: int, instance: bool = True) -> str:
                 raise AssertionError(f"fragment template lost {line!r}")
             text = text.replace(line, "")
     return text
+
+
+TEXTURE_LAYER_PX = 256  # every texture is resampled to this square for the texture array
+
+
+def texture_layers(textures: tuple[np.ndarray, ...], side: int = TEXTURE_LAYER_PX) -> np.ndarray:
+    """(L, side, side, 3) uint8 for a GL texture array: each texture resampled (Lanczos)
+    to one size, rows flipped so memory row 0 is uv's v = 0 (OpenGL's bottom-left origin)."""
+    layers = np.empty((len(textures), side, side, 3), np.uint8)
+    for k, t in enumerate(textures):
+        image = Image.fromarray(np.ascontiguousarray(t[..., :3], np.uint8))
+        layers[k] = np.asarray(image.resize((side, side), Image.Resampling.LANCZOS))[::-1]
+    return layers
 
 
 TEXTURED_VERTEX_SHADER = f"""
