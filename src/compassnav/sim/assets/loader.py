@@ -182,6 +182,8 @@ def load_model(archive_path: Path, model: CatalogModel, missing_textures: Missin
             raise AssetError(where, "the model file is not in the archive") from e
         except (zipfile.BadZipFile, EOFError, OSError) as e:  # truncated member / bad CRC
             raise AssetError(where, f"the model file cannot be read ({e})") from e
+        # trimesh logs every asset it cannot resolve; the resolver records them and this
+        # function reports them (raises or lists them), so its log would only repeat it
         logging.getLogger("trimesh").setLevel(logging.ERROR)
         try:
             with warnings.catch_warnings():  # trimesh's colour summary of NaN texels warns, harmlessly
