@@ -154,7 +154,7 @@ def furniture_sources() -> list[str]:
     if info is None:
         return ["primitives"]
     values = [v for v in typing.get_args(info.annotation) if v != "auto"]
-    return values or ["primitives"]
+    return sorted(values, key=lambda v: v != "primitives") or ["primitives"]  # the primitives row first
 
 
 def sim_config(furniture: str) -> SimConfig:
