@@ -137,6 +137,35 @@ def _stable(results: dict) -> dict:
     return {name: {k: v for k, v in r.items() if k not in VOLATILE} for name, r in results.items()}
 
 
+def test_a_pretrained_checkpoint_is_linked_for_every_seed_and_a_wrong_one_fails_before_any_job(tmp_path: Path) -> None:
+    pytest.importorskip("transformers")
+    from typer.testing import CliRunner
+
+    from compassnav.cli.main import app
+    from compassnav.study.jobs import checkpoint, run_job
+    from compassnav.train.tiny import build_tiny_model
+
+    pretrained = tmp_path / "pretrained"
+    build_tiny_model(pretrained, 0, "tiny")
+    cfg = preset_config("quick", overrides=[f"model.checkpoint={pretrained}", "sft.lora=true", "rft.lora=true"])
+    sd = StudyDir(tmp_path / "study")
+    sd.bind(cfg)
+    models = [j for j in build_plan(cfg) if j.kind == "model"]
+    assert len(models) == len(cfg.seeds)
+    for job in models:
+        result = run_job(job, cfg, sd)
+        assert result["checkpoint"] == str(pretrained) and result["parameters"] > 100_000
+        assert checkpoint(sd, job.name).resolve() == pretrained.resolve()
+    assert run_job(models[0], cfg, sd)["parameters"] == result["parameters"]  # a rerun relinks
+    assert (pretrained / "config.json").is_file()  # and never deletes the pretrained model
+
+    out = tmp_path / "wrong"
+    res = CliRunner().invoke(app, ["study", "run", "--preset", "quick", "--out", str(out),
+                                   "--set", f"model.checkpoint={tmp_path / 'nothing'}"])
+    assert res.exit_code != 0 and "model.checkpoint" in res.output and "does not exist" in res.output
+    assert not (out / "results").exists()
+
+
 @pytest.mark.slow
 def test_quick_study_writes_every_table_and_resumes_without_redoing(tmp_path: Path) -> None:
     out = tmp_path / "quick"

@@ -44,6 +44,13 @@ def run(
             cfg = saved
         else:
             cfg = preset_config(preset or "full", config, override)
+        if cfg.model.checkpoint is not None:  # before any job: a wrong path fails now, not in three model jobs
+            from compassnav.models.checkpoint import ModelDirError, check_model_dir
+
+            try:
+                check_model_dir(Path(cfg.model.checkpoint))
+            except ModelDirError as exc:
+                fail(f"model.checkpoint: {exc}")
         outcome = run_study(cfg, out, workers=workers, join=join,
                             echo=lambda line: typer.echo(line, err=True))
     except (ConfigError, StudyDirError) as exc:

@@ -53,6 +53,10 @@ class StudyModel(StrictModel):
     (``compassnav train tiny-model --preset``), one per study seed."""
 
     preset: Literal["tiny", "small"] = Field("tiny", description="model size (compassnav.train.presets)")
+    checkpoint: str | None = Field(
+        None, description="a local pretrained Qwen2.5-VL directory (e.g. Qwen2.5-VL-3B-Instruct, downloaded by "
+        "you) that every seed starts from instead of a model built from a config; preset is then unused. "
+        "With a pretrained model set sft.lora / rft.lora and the paper's learning rates")
 
 
 class StudySFT(StrictModel):
@@ -65,6 +69,8 @@ class StudySFT(StrictModel):
     batch_size: int = Field(8, ge=1)
     warmup_ratio: float = Field(0.03, ge=0.0, le=1.0, description="the paper's warmup")
     stop: Literal["include", "exclude"] = Field("include", description="train the Stop Agent's answers too")
+    lora: bool = Field(False, description="false: full fine-tune (a model built from a config has nothing to "
+                       "keep); true: the paper's LoRA (compassnav.train.config's adapter defaults)")
 
 
 class StudyRFT(StrictModel):
@@ -77,6 +83,7 @@ class StudyRFT(StrictModel):
     beta: float = Field(1e-2, ge=0.0, description="KL coefficient (the paper: 1e-2)")
     temperature: float = Field(1.0, gt=0.0, description="sampling temperature of the rollouts (the paper: 1.0)")
     max_completion_length: int = Field(12, ge=1, description="action-only answers: <answer>k</answer> fits in 12 tokens")
+    lora: bool = Field(False, description="as sft.lora, for GRPO")
 
 
 class StudyCurves(StrictModel):

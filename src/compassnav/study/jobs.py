@@ -96,7 +96,17 @@ def _model(job: Job, cfg: StudyConfig, sd: StudyDir) -> dict[str, Any]:
 
     out = artifact(sd, job.name)
     assert out is not None and job.seed is not None
+    if out.is_symlink():
+        out.unlink()
     shutil.rmtree(out, ignore_errors=True)
+    source = None if cfg.model.checkpoint is None else Path(cfg.model.checkpoint)
+    if source is not None:  # a pretrained model: every seed starts from it, linked, not copied (GBs)
+        from compassnav.models.checkpoint import check_model_dir
+
+        check_model_dir(source)
+        out.parent.mkdir(parents=True, exist_ok=True)
+        out.symlink_to(source.resolve(), target_is_directory=True)
+        return {"checkpoint": str(source), "parameters": _parameters(out)}
     build_tiny_model(out, job.seed, cfg.model.preset)
     return {"preset": cfg.model.preset, "parameters": _parameters(out)}
 
@@ -133,12 +143,12 @@ def _train(job: Job, cfg: StudyConfig, sd: StudyDir) -> dict[str, Any]:
     shutil.rmtree(run, ignore_errors=True)  # no result yet: start over (deterministic, seeded)
     start = checkpoint(sd, job.model_job)
     data = artifact(sd, TRAIN_DATA)
-    common = ["lora.enabled=false", f"seed={job.seed}", "progress_bar=false", "save_total_limit=null"]
+    common = [f"seed={job.seed}", "progress_bar=false", "save_total_limit=null"]
     if job.stage == "sft":
         s = cfg.sft
         every = max(1, s.max_steps // cfg.curves.points)
         sft_cfg = load_config(SFTConfig, None, [
-            *common, "target=action-only", f"stop={s.stop}", f"learning_rate={s.learning_rate}",
+            *common, f"lora.enabled={str(s.lora).lower()}", "target=action-only", f"stop={s.stop}", f"learning_rate={s.learning_rate}",
             f"max_steps={s.max_steps}", f"per_device_train_batch_size={s.batch_size}",
             "gradient_accumulation_steps=1", f"warmup_ratio={s.warmup_ratio}", f"save_steps={every}"])
         summary = run_sft(sft_cfg, data, start, run)
@@ -146,7 +156,7 @@ def _train(job: Job, cfg: StudyConfig, sd: StudyDir) -> dict[str, Any]:
         r = cfg.rft
         every = max(1, r.max_steps // cfg.curves.points)
         rft_cfg = load_config(RFTConfig, None, [
-            *common, *job.reward.overrides(), f"max_steps={r.max_steps}", f"learning_rate={r.learning_rate}",
+            *common, f"lora.enabled={str(r.lora).lower()}", *job.reward.overrides(), f"max_steps={r.max_steps}", f"learning_rate={r.learning_rate}",
             f"global_batch_size={r.prompts_per_step}", f"num_generations={r.num_generations}",
             f"per_device_train_batch_size={r.prompts_per_step * r.num_generations}", f"beta={r.beta}",
             f"temperature={r.temperature}", f"max_completion_length={r.max_completion_length}",
