@@ -34,6 +34,10 @@ DEFAULT_PROFILE = "compassnav"
 
 ViewProfile = Literal["compassnav", "habitat-objectnav"]
 
+FurnitureSource = Literal["auto", "catalog", "primitives"]
+"""What furnishes the procedural houses (``HouseConfig.furniture``). The default stays
+``primitives`` for now: the catalog changes every house, so every dataset digest."""
+
 _DEFAULT_CAMERA = VIEW_PROFILES[DEFAULT_PROFILE]["camera"]
 _DEFAULT_AGENT = VIEW_PROFILES[DEFAULT_PROFILE]["agent"]
 
@@ -127,6 +131,12 @@ class HouseConfig(StrictModel):
     wall_height: float = Field(2.6, gt=1.5, le=5.0, description="ceiling height, metres")
     wall_thickness: float = Field(0.12, gt=0.02, le=0.5, description="interior wall thickness, metres")
     door_width: float = Field(1.0, ge=0.6, le=2.5, description="door gap width, metres")
+    furniture: FurnitureSource = Field(
+        "primitives",
+        description="what furnishes the houses: 'catalog' = the installed Sweet Home 3D models (issue 19; "
+        "an error naming the folder where absent), 'primitives' = the procedural boxes and cylinders, "
+        "'auto' = the catalog where installed, else the primitives",
+    )
 
     @model_validator(mode="after")
     def _rooms_ordered(self) -> HouseConfig:

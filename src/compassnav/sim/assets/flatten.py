@@ -40,14 +40,17 @@ def vertex_colors(part: MeshPart) -> np.ndarray:
     return small[rows, cols]
 
 
-def to_scene_mesh(asset: AssetMesh, instance: int, x: float, y: float, yaw: float, z: float = 0.0) -> SceneMesh:
-    """The model turned by ``yaw`` (its front, +x, then faces ``yaw``) and moved so its
-    footprint centre is at (x, y) and its base at height ``z``; every vertex carries
+def to_scene_mesh(asset: AssetMesh, instance: int, x: float, y: float, yaw: float, z: float = 0.0,
+                  scale: float = 1.0) -> SceneMesh:
+    """The model scaled uniformly by ``scale`` (about its base centre), turned by ``yaw``
+    (its front, +x, then faces ``yaw``) and moved so its footprint centre is at (x, y)
+    and its base at height ``z``; every vertex carries
     ``instance`` and ``Material.TEXTURED`` (the gl renderer samples the part's texture
     where it has one and never culls these faces), and the texture-average colour the
     other renderers draw."""
     c, s = math.cos(yaw), math.sin(yaw)
     turn = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    placed = turn * scale  # uniform: the normals keep the plain turn
     textures: list[np.ndarray] = []
     slots: dict[int, int] = {}  # id(texture array) -> layer: parts sharing an image share a layer
     meshes = []
@@ -59,7 +62,7 @@ def to_scene_mesh(asset: AssetMesh, instance: int, x: float, y: float, yaw: floa
             if layer == len(textures):
                 textures.append(np.ascontiguousarray(part.texture[..., :3]))
         meshes.append(SceneMesh(
-            (part.positions @ turn.T + np.array([x, y, z])).astype(np.float32),
+            (part.positions @ placed.T + np.array([x, y, z])).astype(np.float32),
             (part.normals @ turn.T).astype(np.float32),
             vertex_colors(part),
             np.full(n, instance, np.int32),

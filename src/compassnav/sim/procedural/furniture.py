@@ -8,11 +8,16 @@ keep a clearance zone on both sides of every door free, keep a gap to other furn
 and leave the room's free space (eroded by the agent radius) connected: all of the
 room's doors lie in one component that holds nearly all of its free space. A rejected
 placement is retried a few times and then skipped, so houses are always valid.
+
+A piece's size comes from a :data:`Sizer`: by default drawn from its :class:`Spec`'s
+ranges (the procedural primitives); ``procedural.catalog_furniture`` picks a catalog
+model instead and gives that model's own size, so the checks above hold for the model.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -116,9 +121,27 @@ ROOM_PRIORS: dict[str, list[tuple[str, float, tuple[int, int]]]] = {
 _FACING = ((1, 0), (0, 1), (-1, 0), (0, -1))
 
 
+@dataclass(frozen=True)
+class Sized:
+    """A piece's size (depth, width, height) and, where a catalog model gives it, that
+    model's id, the uniform scale it is shown at and the height its base hangs at (the
+    catalog's elevation: a wall TV's)."""
+
+    size: tuple[float, float, float]
+    model: str | None = None
+    scale: float = 1.0
+    elevation: float = 0.0
+
+
+Sizer = Callable[[np.random.Generator, str, str, "str | None"], Sized]
+"""``sizer(rng, spec name, room kind, chair use)`` -> the piece's :class:`Sized`. The
+chair use is ``"dining"`` around tables and ``"desk"`` at desks (else None)."""
+
+
 @dataclass
 class Placed:
-    """One accepted piece: centre, yaw index (yaw = k * pi / 2) and size (depth, width, h)."""
+    """One accepted piece: centre, yaw index (yaw = k * pi / 2) and size (depth, width, h);
+    ``model`` / ``scale`` / ``elevation``: the catalog model shown there (None: the primitive)."""
 
     spec_name: str
     room: int
@@ -126,6 +149,14 @@ class Placed:
     y: float
     k: int
     size: tuple[float, float, float]
+    model: str | None = None
+    scale: float = 1.0
+    elevation: float = 0.0
+
+    @property
+    def top(self) -> float:
+        """Height of the piece's top above the floor."""
+        return self.elevation + self.size[2]
 
     @property
     def spec(self) -> Spec:
@@ -285,10 +316,21 @@ def draw_size(rng: np.random.Generator, spec: Spec) -> tuple[float, float, float
     return tuple(float(v) for v in np.round(lo + rng.random(3) * (hi - lo), 3))  # type: ignore[return-value]
 
 
-def _chairs_around(planner: RoomPlanner, rng: np.random.Generator, table: Placed) -> None:
-    """Chairs along both long sides (and maybe the ends) of a table, facing it."""
+def primitive_size(rng: np.random.Generator, name: str, room_kind: str, use: str | None = None) -> Sized:
+    """The default :data:`Sizer`: a size drawn from the spec's ranges, no model."""
+    return Sized(draw_size(rng, SPECS[name]))
+
+
+def _piece(name: str, room: int, x: float, y: float, k: int, sized: Sized) -> Placed:
+    return Placed(name, room, x, y, k, sized.size, sized.model, sized.scale, sized.elevation)
+
+
+def _chairs_around(planner: RoomPlanner, rng: np.random.Generator, table: Placed, sizer: Sizer) -> None:
+    """Chairs along both long sides (and maybe the ends) of a table, facing it (one
+    size, so one model, for the whole set)."""
     d, w, _ = table.size
-    chair = draw_size(rng, SPECS["chair"])
+    chair_sized = sizer(rng, "chair", planner.room.kind, "dining")
+    chair = chair_sized.size
     per_side = max(1, int(w // CHAIR_SPACING))
     tfx, tfy = _FACING[table.k]
     lx, ly = -tfy, tfx  # the table's local y axis in world
@@ -303,13 +345,14 @@ def _chairs_around(planner: RoomPlanner, rng: np.random.Generator, table: Placed
         for side in (1, -1):
             spots.append((side * off_end * lx, side * off_end * ly, (table.k + (3 if side > 0 else 1)) % 4))
     for dx, dy, k in spots:
-        planner.try_add(Placed("chair", planner.room.index, table.x + dx, table.y + dy, k, chair))
+        planner.try_add(_piece("chair", planner.room.index, table.x + dx, table.y + dy, k, chair_sized))
 
 
-def _place_one(planner: RoomPlanner, rng: np.random.Generator, name: str, tries: int) -> Placed | None:
+def _place_one(planner: RoomPlanner, rng: np.random.Generator, name: str, tries: int, sizer: Sizer) -> Placed | None:
     spec = SPECS[name]
     for _ in range(tries):
-        size = draw_size(rng, spec)
+        sized = sizer(rng, name, planner.room.kind, None)
+        size = sized.size
         cand = None
         if spec.placement == "center" or (spec.placement == "table_set" and rng.random() < TABLE_CENTER_PROB):
             cand = planner.in_center(rng, name, size)
@@ -320,20 +363,24 @@ def _place_one(planner: RoomPlanner, rng: np.random.Generator, name: str, tries:
                 cand = planner.against_wall(rng, name, size, side=(sofa.k + 2) % 4, along=along + rng.normal(0, TV_ALONG_JITTER))
         if cand is None:
             cand = planner.against_wall(rng, name, size, corner=spec.placement == "corner")
+        if cand is not None:
+            cand.model, cand.scale, cand.elevation = sized.model, sized.scale, sized.elevation
         if cand is not None and planner.try_add(cand):
             if spec.placement == "table_set":
-                _chairs_around(planner, rng, cand)
+                _chairs_around(planner, rng, cand, sizer)
             elif spec.placement == "desk_set":
-                chair = draw_size(rng, SPECS["chair"])
+                chair_sized = sizer(rng, "chair", planner.room.kind, "desk")
                 fx, fy = _FACING[cand.k]
-                off = cand.size[0] / 2 + FURNITURE_GAP + CHAIR_SETBACK + chair[0] / 2
-                planner.try_add(Placed("chair", cand.room, cand.x + fx * off, cand.y + fy * off, (cand.k + 2) % 4, chair))
+                off = cand.size[0] / 2 + FURNITURE_GAP + CHAIR_SETBACK + chair_sized.size[0] / 2
+                planner.try_add(_piece("chair", cand.room, cand.x + fx * off, cand.y + fy * off, (cand.k + 2) % 4, chair_sized))
             return cand
     return None
 
 
-def place_furniture(rng: np.random.Generator, layout: Layout, wall_thickness: float, agent_radius: float, cell: float) -> list[Placed]:
-    """Furniture for every room of ``layout`` by its kind's prior, in room order."""
+def place_furniture(rng: np.random.Generator, layout: Layout, wall_thickness: float, agent_radius: float, cell: float,
+                    sizer: Sizer = primitive_size) -> list[Placed]:
+    """Furniture for every room of ``layout`` by its kind's prior, in room order, each
+    piece sized by ``sizer`` (default: the primitives' ranges)."""
     out: list[Placed] = []
     for room in layout.rooms:
         doors = [d for d in layout.doors if room.index in (d.a, d.b)]
@@ -342,6 +389,6 @@ def place_furniture(rng: np.random.Generator, layout: Layout, wall_thickness: fl
             if rng.random() >= prob:
                 continue
             for _ in range(int(rng.integers(lo, hi + 1))):
-                _place_one(planner, rng, name, REQUIRED_TRIES if prob >= 1.0 else PLACEMENT_TRIES)
+                _place_one(planner, rng, name, REQUIRED_TRIES if prob >= 1.0 else PLACEMENT_TRIES, sizer)
         out.extend(planner.placed)
     return out

@@ -8,6 +8,11 @@ the outside rasterised at ``grid_cell``) eroded by the agent radius, reduced to 
 largest 4-connected component: the agent can never stand anywhere else. Goal objects
 that no navigable cell can see from within ``view_point_radius`` are removed, so every
 goal instance is reachable as an ObjectNav target.
+
+``config.furniture`` picks what the pieces show: the procedural primitives, or models from
+the installed Sweet Home 3D catalogs (``catalog_furniture``: each piece sized as its
+model, so the same checks hold); :attr:`House.models` lists the models a house shows,
+for attribution.
 """
 
 from __future__ import annotations
@@ -18,10 +23,14 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy import ndimage
 
+from compassnav.sim.assets.flatten import to_scene_mesh
+from compassnav.sim.assets.library import AssetLibrary
+from compassnav.sim.assets.source import furniture_library
 from compassnav.sim.config import HouseConfig, SimConfig
 from compassnav.sim.mesh import Material, SceneMesh
 from compassnav.sim.navgrid import NavigableGrid
-from compassnav.sim.procedural.furniture import Placed, place_furniture
+from compassnav.sim.procedural.catalog_furniture import CatalogSizer
+from compassnav.sim.procedural.furniture import Placed, place_furniture, primitive_size
 from compassnav.sim.procedural.layout import (
     DOOR_HEIGHT,
     Door,
@@ -73,6 +82,8 @@ class House:
     sight: np.ndarray  # (H, W) int32: 0 see-through, -1 wall/outside, id of an opaque object
     bounds: tuple[float, float, float, float]  # (x0, y0, x1, y1) of the footprint
     placed: list[Placed] = field(default_factory=list, repr=False)
+    models: tuple[str, ...] = ()  # catalog model ids shown (sorted, once each): for attribution
+    primitive_pieces: int = 0  # pieces of a catalog-furnished house left as primitives (no model fits)
 
     def room_at(self, x: float, y: float) -> Room | None:
         return next((r for r in self.rooms if r.contains(x, y)), None)
@@ -130,7 +141,7 @@ def build_grids(layout: Layout, placed: list[Placed], cell: float, agent_radius:
     obstacles = sight != 0
     for k, p in enumerate(placed):
         _paint(obstacles, p.box, origin, cell, True)
-        if p.spec.blocks_sight and p.size[2] > camera_height:
+        if p.spec.blocks_sight and p.top > camera_height:
             _paint(sight, p.box, origin, cell, k + 1)
     clearance = ndimage.distance_transform_edt(~obstacles) * cell - cell / 2
     free = clearance >= agent_radius
@@ -147,7 +158,7 @@ def _scene_object(p: Placed, obj_id: int, room_kind: str, vps: np.ndarray) -> Sc
     return SceneObject(
         id=obj_id,
         category=p.category,
-        center=np.array([p.x, p.y, p.size[2] / 2]),
+        center=np.array([p.x, p.y, p.elevation + p.size[2] / 2]),
         size=np.array(p.size, dtype=np.float64),
         yaw=p.yaw,
         room=room_kind,
@@ -208,7 +219,9 @@ def generate_house(
     seed = _check_inputs(seed, config, grid_cell, agent_radius, view_point_radius, max_view_points)
     layout_ss, furniture_ss, look_ss = np.random.SeedSequence(seed).spawn(3)
     layout = generate_layout(np.random.default_rng(layout_ss), config)
-    placed = place_furniture(np.random.default_rng(furniture_ss), layout, config.wall_thickness, agent_radius, grid_cell)
+    library = furniture_library(config.furniture)
+    sizer = primitive_size if library is None else CatalogSizer(library)
+    placed = place_furniture(np.random.default_rng(furniture_ss), layout, config.wall_thickness, agent_radius, grid_cell, sizer)
     while True:
         navgrid, obstacles, sight = build_grids(layout, placed, grid_cell, agent_radius, camera_height)
         vps = []
@@ -227,10 +240,18 @@ def generate_house(
         look = np.random.default_rng(look_ss)
         meshes = [structure_mesh(layout, config, look)]
         for obj, p in zip(objects, placed, strict=True):
-            meshes.append(build_model(p.spec.model, look, p.size).to_mesh(obj.id, p.yaw, (p.x, p.y, 0.0)))
+            meshes.append(_piece_mesh(p, obj.id, library, look))
         mesh = SceneMesh.concatenate(meshes)
     return House(
         seed=seed, config=config, rooms=layout.rooms, doors=layout.doors, walls=layout.walls,
         objects=objects, mesh=mesh, navgrid=navgrid, obstacles=obstacles, sight=sight,
-        bounds=layout.footprint, placed=placed,
+        bounds=layout.footprint, placed=placed, models=tuple(sorted({p.model for p in placed if p.model})),
+        primitive_pieces=0 if library is None else sum(p.model is None for p in placed),
     )
+
+
+def _piece_mesh(p: Placed, instance: int, library: AssetLibrary | None, look: np.random.Generator) -> SceneMesh:
+    """The piece's catalog model at its scale and elevation, or its primitive."""
+    if p.model is not None and library is not None:
+        return to_scene_mesh(library.mesh(p.model), instance, p.x, p.y, p.yaw, p.elevation, p.scale)
+    return build_model(p.spec.model, look, p.size).to_mesh(instance, p.yaw, (p.x, p.y, 0.0))

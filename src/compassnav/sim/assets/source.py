@@ -1,0 +1,65 @@
+"""Which asset source furnishes the houses: the config's choice, resolved on this machine.
+
+Why: ``sim.house.furniture`` may say ``auto``, and what that means depends on whether the
+catalogs are installed, so the config alone does not say what a house shows. Everything
+that records or compares houses (the dataset manifest, an evaluation's config, resume)
+asks :func:`asset_source_record` instead: the primitives, or the catalogs' and map's
+digests. The library is read once per process (:func:`furniture_library`), so every
+house a worker builds shares the loaded models.
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+from typing import Any
+
+from compassnav.sim.assets.catalog import catalogs_installed
+from compassnav.sim.assets.config import AssetConfig
+from compassnav.sim.assets.errors import AssetError
+from compassnav.sim.assets.library import AssetLibrary
+
+PRIMITIVES_KIND = "primitives"
+PRIMITIVES_RECORD: dict[str, Any] = {"kind": PRIMITIVES_KIND}
+"""The asset source of houses furnished with the procedural primitives."""
+FURNITURE_CHOICES = ("auto", "catalog", "primitives")
+
+
+def uses_catalog(furniture: str, config: AssetConfig | None = None) -> bool:
+    """Whether ``furniture`` (``HouseConfig.furniture``) furnishes from the catalog here;
+    ``catalog`` without the catalogs installed raises :class:`AssetError` naming the folder."""
+    if furniture not in FURNITURE_CHOICES:
+        raise ValueError(f"house.furniture={furniture!r}; expected one of {', '.join(FURNITURE_CHOICES)}")
+    if furniture == PRIMITIVES_KIND:
+        return False
+    installed = catalogs_installed(config)
+    if furniture == "catalog" and not installed:
+        folder = (config or AssetConfig()).catalog_dir
+        raise AssetError(str(folder), "house.furniture='catalog' but no Sweet Home 3D catalogs (*.sh3f) are "
+                         "installed there (Debian: apt install sweethome3d-furniture), or choose 'auto' or 'primitives'")  # fmt: skip
+    return installed
+
+
+@lru_cache(maxsize=1)
+def _installed_library() -> AssetLibrary:
+    return AssetLibrary.installed()
+
+
+def furniture_library(furniture: str) -> AssetLibrary | None:
+    """The process's library for ``furniture``, or None where the primitives furnish."""
+    return _installed_library() if uses_catalog(furniture) else None
+
+
+def asset_source_record(furniture: str) -> dict[str, Any]:
+    """JSON-ready: what houses built with ``furniture`` are furnished from, for manifests
+    and run configs (``{"kind": "primitives"}`` or ``AssetSource.as_dict()``)."""
+    library = furniture_library(furniture)
+    return dict(PRIMITIVES_RECORD) if library is None else library.source().as_dict()
+
+
+def describe_source(record: object) -> str:
+    """A short name for an asset-source record in an error message."""
+    if isinstance(record, dict) and record.get("kind") == PRIMITIVES_KIND:
+        return "the procedural primitives"
+    if isinstance(record, dict) and isinstance(record.get("digest"), str):
+        return f"the {record.get('kind')} catalogs (digest {record['digest'][:12]})"
+    return "an unrecorded asset source" if record is None else f"asset source {record!r}"
