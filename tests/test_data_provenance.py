@@ -111,6 +111,7 @@ def test_manifest_records_the_renderer_used_and_keeps_timing_apart(fixed_run: tu
     assert read_manifest(out) == manifest
     render = manifest["environment"]["render"]
     assert render["name"] in ("gl", "ray") and render["driver"]  # never "auto"
+    assert manifest["environment"]["asset_source"] == {"kind": "primitives"}  # sim.house.furniture's default
     run = manifest["last_run"]
     assert {"hostname", "started_utc", "finished_utc", "seconds", "workers", "units_run"} <= set(run)
     assert run["seconds"] >= 0 and run["units_run"] == PINNED_EPISODES

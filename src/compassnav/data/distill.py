@@ -169,14 +169,14 @@ def _distill_locked(cfg: GenDataConfig, tcfg: TeacherConfig, client: TeacherClie
                     out: str | Path, resume: bool, on_unit: Callable[[Any, int, int], None] | None) -> dict[str, Any]:
     from compassnav.data.generate import first_scene_render_info  # noqa: PLC0415
     from compassnav.data.parallel import UnitRunner  # noqa: PLC0415
-    from compassnav.data.provenance import environment  # noqa: PLC0415
+    from compassnav.data.provenance import asset_source, environment  # noqa: PLC0415
     from compassnav.data.writer import DatasetWriter  # noqa: PLC0415
 
     config = cfg.model_dump(mode="json")
     config["teacher"] = tcfg.model_dump(mode="json")
     writer = DatasetWriter(out, num_units=episodes, seed=seed, config=config, kind="sft",
                            units_per_shard=cfg.units_per_shard, resume=resume,
-                           environment=environment(first_scene_render_info(cfg)))
+                           environment=environment(first_scene_render_info(cfg), asset_source(cfg.sim)))
     runner = UnitRunner(cfg, seed)
     agent = DistillAgent(runner.sim, cfg, seed, client, runner.fields)
     pending = writer.pending_units()

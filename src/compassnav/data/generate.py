@@ -14,7 +14,7 @@ from typing import Any
 from compassnav.data.config import GenDataConfig
 from compassnav.data.lock import exclusive
 from compassnav.data.parallel import check_ray_address, episodes_from_file, run_units
-from compassnav.data.provenance import environment
+from compassnav.data.provenance import asset_source, environment
 from compassnav.data.writer import DatasetWriter, UnitResult
 
 MAX_SEED = 2**63 - 1
@@ -121,7 +121,7 @@ def _generate_locked(cfg: GenDataConfig, episodes: int, seed: int, out: str | Pa
         kind="rft",
         units_per_shard=cfg.units_per_shard,
         resume=resume,
-        environment=environment(render),
+        environment=environment(render, asset_source(cfg.sim)),
     )
     pending = writer.pending_units()
     done = episodes - len(pending)

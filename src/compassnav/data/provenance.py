@@ -4,13 +4,16 @@ The writer promises byte-identical shards for the same seed and config, but only
 same software: the pixels depend on the renderer that actually drew them (``gl`` or
 ``ray``, and the GL driver or embree build under it), the PNG and parquet bytes on
 Pillow and pyarrow, the geodesic labels on scikit-fmm, the overlaid digits on the font
-file. :func:`environment` gathers these into the manifest block that resume compares;
+file, the furniture on the asset source (``asset_source``: the procedural primitives or
+the catalogs' digests, as ``sim.house.furniture`` resolves on this machine).
+:func:`environment` gathers these into the manifest block that resume compares;
 :func:`house_digest` names a house's geometry so a test can pin it.
 """
 
 from __future__ import annotations
 
 import hashlib
+import json
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -18,6 +21,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 if TYPE_CHECKING:
+    from compassnav.sim.config import SimConfig
     from compassnav.sim.mesh import SceneMesh
     from compassnav.sim.navgrid import NavigableGrid
 
@@ -65,19 +69,33 @@ def overlay_font() -> dict[str, str | None]:
     return {"file": PILLOW_DEFAULT_FONT, "sha256": None}  # pinned by Pillow's version
 
 
-def environment(render: dict[str, Any]) -> dict[str, Any]:
+def asset_source(sim: SimConfig) -> dict[str, Any] | None:
+    """What the houses of ``sim`` are furnished from (``sim.assets.source``), or None
+    for a backend other than the procedural houses (it brings its own scenes)."""
+    if sim.backend != "procedural":
+        return None
+    from compassnav.sim.assets.source import asset_source_record  # noqa: PLC0415  (reads the catalogs)
+
+    return asset_source_record(sim.house.furniture)
+
+
+def environment(render: dict[str, Any], assets: dict[str, Any] | None = None) -> dict[str, Any]:
     """The manifest's ``environment`` block: ``render`` (the renderer actually used,
     ``{"name": "gl" | "ray", "driver": ...}``, as ``render_info`` reports it), the
-    versions of :data:`PACKAGES` and the overlay font.
+    versions of :data:`PACKAGES`, the overlay font and, where given, ``asset_source``
+    (:func:`asset_source`).
 
-    Strict JSON (strings and ``None`` only), compared whole on resume: a dataset must not
-    mix shards drawn by different renderers or written by different libraries.
+    Strict JSON, compared whole on resume: a dataset must not mix shards drawn by
+    different renderers, written by different libraries or showing other furniture.
     """
-    return {
+    env = {
         "render": {str(k): (None if v is None else str(v)) for k, v in render.items()},
         "packages": package_versions(),
         "overlay_font": overlay_font(),
     }
+    if assets is not None:
+        env["asset_source"] = json.loads(json.dumps(assets))
+    return env
 
 
 def house_digest(grid: NavigableGrid, mesh: SceneMesh) -> str:

@@ -178,6 +178,12 @@ class DatasetWriter:
                 f"cannot resume {str(self.out)!r}: it was made by generator version {old_version!r}, "
                 f"this is {new_version!r}; generate into an empty directory"
             )
+        from compassnav.sim.assets.source import mixed_sources  # noqa: PLC0415  (the catalog package, on resume only)
+
+        mix = mixed_sources((old.get("environment") or {}).get("asset_source"),
+                            (self._header.get("environment") or {}).get("asset_source"))
+        if mix:
+            raise OutputDirError(f"cannot resume {str(self.out)!r}: {mix}; generate into an empty directory")
         found = [d for key in IDENTITY_KEYS for d in differences(old.get(key), self._header.get(key), key)]
         if found:
             path, a, b = found[0]

@@ -19,9 +19,10 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from compassnav.data.lock import exclusive
+from compassnav.data.provenance import asset_source
 from compassnav.eval.config import EvalConfig
 from compassnav.eval.results import aggregate, markdown_table
-from compassnav.eval.store import EpisodeStore, write_json
+from compassnav.eval.store import ASSET_SOURCE_KEY, EpisodeStore, write_json
 from compassnav.workers import RunnerSpec, WorkerDied, check_ray_address, run_pool
 
 if TYPE_CHECKING:
@@ -82,6 +83,9 @@ def run_eval(cfg: EvalConfig, episodes: int, out: str | Path, *, workers: int = 
 def _evaluate(cfg: EvalConfig, episodes: int, out: Path, workers: int, ray_address: str | None, resume: bool,
               progress: bool) -> dict[str, Any]:
     config = {**cfg.model_dump(mode="json"), "episodes": int(episodes)}
+    assets = asset_source(cfg.sim)
+    if assets is not None:  # what the houses show: a resumed run must show the same (EpisodeStore)
+        config[ASSET_SOURCE_KEY] = assets
     store = EpisodeStore(out, config, resume)
     todo = [i for i in range(episodes) if i not in store.done()]
     # a resumed run that had finished runs nothing: only the aggregates are rebuilt

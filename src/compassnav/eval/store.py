@@ -23,6 +23,8 @@ from typing import Any
 EPISODES_FILE = "episodes.jsonl"
 CONFIG_FILE = "config.json"
 GROWABLE_KEYS = ("episodes",)
+ASSET_SOURCE_KEY = "asset_source"
+"""The run config's record of what the houses are furnished from (``eval.run``)."""
 LINE_DIGEST = "line_sha256"
 """Key of each line's digest: sha256 of the line's JSON without it (sorted keys)."""
 
@@ -90,6 +92,11 @@ class EpisodeStore:
                 raise RunDirError(f"{self.out} already holds a run: pass --resume to continue it, or use another --out")
             if cfg_path.exists():
                 old = json.loads(cfg_path.read_text(encoding="utf-8"))
+                from compassnav.sim.assets.source import mixed_sources  # noqa: PLC0415  (on resume only)
+
+                mix = mixed_sources(old.get(ASSET_SOURCE_KEY), config.get(ASSET_SOURCE_KEY))
+                if mix:
+                    raise RunDirError(f"--resume of {self.out}: {mix} (use another --out)")
                 diff = _first_difference({k: v for k, v in old.items() if k not in GROWABLE_KEYS},
                                          {k: v for k, v in config.items() if k not in GROWABLE_KEYS})
                 if diff:

@@ -63,3 +63,12 @@ def describe_source(record: object) -> str:
     if isinstance(record, dict) and isinstance(record.get("digest"), str):
         return f"the {record.get('kind')} catalogs (digest {record['digest'][:12]})"
     return "an unrecorded asset source" if record is None else f"asset source {record!r}"
+
+
+def mixed_sources(old: object, new: object) -> str | None:
+    """Why two records may not share a dataset or a run (``None`` where they agree):
+    houses from two asset sources look different, so their samples must not mix."""
+    if old == new:
+        return None
+    return (f"its houses were furnished from {describe_source(old)}, this run's from {describe_source(new)}; "
+            "houses from two asset sources must not mix")
