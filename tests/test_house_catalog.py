@@ -163,3 +163,20 @@ def test_an_evaluation_resumed_with_another_asset_source_is_refused(tmp_path: Pa
     with pytest.raises(RunDirError, match=r"procedural primitives.*sweethome3d catalogs"):
         EpisodeStore(tmp_path, {"a": 1, ASSET_SOURCE_KEY: catalog}, resume=True)
     EpisodeStore(tmp_path, {"a": 1, ASSET_SOURCE_KEY: dict(PRIMITIVES_RECORD)}, resume=True)
+
+
+@needs_catalog
+def test_export_refuses_a_catalog_dataset_the_installed_catalogs_did_not_make(tmp_path: Path) -> None:
+    from compassnav.data.exports import ExportError, export
+
+    catalog = asset_source(SimConfig(house=CATALOG))
+    other = {**catalog, "digest": "0" * 64}
+    for name, source in (("same", catalog), ("other", other), ("plain", PRIMITIVES_RECORD)):
+        w = DatasetWriter(tmp_path / name, num_units=1, seed=0, config={}, units_per_shard=1,
+                          environment=environment({"name": "ray", "driver": "embree"}, source))
+        w.add(make_unit(0))
+        w.close()
+    export(tmp_path / "same", "easyr1", tmp_path / "same-out")
+    export(tmp_path / "plain", "easyr1", tmp_path / "plain-out")
+    with pytest.raises(ExportError, match=r"digest 000000000000\).*installed ones are from the sweethome3d"):
+        export(tmp_path / "other", "easyr1", tmp_path / "other-out")

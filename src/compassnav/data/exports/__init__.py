@@ -45,7 +45,8 @@ def export(data_dir: str | Path, fmt: str, out: str | Path, overwrite: bool = Fa
     """Write ``data_dir`` as ``fmt`` under ``out`` and check it loads; returns what was written.
 
     Refuses unfinished runs and empty datasets (a partial export would look complete),
-    shards that do not match the manifest's sha256 (unless ``verify`` is False), an
+    shards that do not match the manifest's sha256 (unless ``verify`` is False), a dataset
+    furnished from catalogs other than the installed ones (its credits would be wrong), an
     ``out`` that overlaps the dataset, and an ``out`` that is neither empty nor a previous
     export (:mod:`.staging`; a previous one only with ``overwrite``). ``out`` is locked
     for the export; it appears only once the export loads, so a failure leaves nothing
@@ -61,6 +62,11 @@ def export(data_dir: str | Path, fmt: str, out: str | Path, overwrite: bool = Fa
         manifest = read_manifest(data_dir)
         if manifest.get("status") != "complete":
             raise ExportError(f"{str(data_dir)!r} is an unfinished run ({manifest.get('status')}); resume it first")
+        from compassnav.sim.assets.source import check_installed_source  # noqa: PLC0415  (the catalogs, on export)
+
+        mix = check_installed_source((manifest.get("environment") or {}).get("asset_source"))
+        if mix:
+            raise ExportError(f"cannot export {str(data_dir)!r}: {mix} (install the catalogs it was made with)")
         samples = manifest["counts"].get("samples")
         if not samples:
             raise ExportError(f"{str(data_dir)!r} has no samples: nothing to export")

@@ -65,10 +65,19 @@ def describe_source(record: object) -> str:
     return "an unrecorded asset source" if record is None else f"asset source {record!r}"
 
 
-def mixed_sources(old: object, new: object) -> str | None:
+def mixed_sources(old: object, new: object, new_name: str = "this run's") -> str | None:
     """Why two records may not share a dataset or a run (``None`` where they agree):
     houses from two asset sources look different, so their samples must not mix."""
     if old == new:
         return None
-    return (f"its houses were furnished from {describe_source(old)}, this run's from {describe_source(new)}; "
+    return (f"its houses were furnished from {describe_source(old)}, {new_name} from {describe_source(new)}; "
             "houses from two asset sources must not mix")
+
+
+def check_installed_source(recorded: object) -> str | None:
+    """Why a dataset recorded as furnished from ``recorded`` cannot be credited here
+    (``None`` where it can): a catalog dataset needs the same catalogs and map installed,
+    or an export would credit models it does not show. The primitives need nothing."""
+    if recorded is None or (isinstance(recorded, dict) and recorded.get("kind") == PRIMITIVES_KIND):
+        return None
+    return mixed_sources(recorded, asset_source_record("auto"), "the installed ones are")
