@@ -180,3 +180,11 @@ def test_export_refuses_a_catalog_dataset_the_installed_catalogs_did_not_make(tm
     export(tmp_path / "plain", "easyr1", tmp_path / "plain-out")
     with pytest.raises(ExportError, match=r"digest 000000000000\).*installed ones are from the sweethome3d"):
         export(tmp_path / "other", "easyr1", tmp_path / "other-out")
+
+
+def test_a_record_without_an_asset_source_counts_as_the_primitives() -> None:
+    from compassnav.sim.assets.source import PRIMITIVES_RECORD, mixed_sources
+
+    assert mixed_sources(None, dict(PRIMITIVES_RECORD)) is None  # written before sources were recorded
+    catalog = {"kind": "sweethome3d", "digest": "ab" * 32}
+    assert "procedural primitives" in mixed_sources(None, catalog)

@@ -97,8 +97,9 @@ class EpisodeStore:
                 mix = mixed_sources(old.get(ASSET_SOURCE_KEY), config.get(ASSET_SOURCE_KEY))
                 if mix:
                     raise RunDirError(f"--resume of {self.out}: {mix} (use another --out)")
-                diff = _first_difference({k: v for k, v in old.items() if k not in GROWABLE_KEYS},
-                                         {k: v for k, v in config.items() if k not in GROWABLE_KEYS})
+                skip = (*GROWABLE_KEYS, ASSET_SOURCE_KEY)  # the asset source is compared above
+                diff = _first_difference({k: v for k, v in old.items() if k not in skip},
+                                         {k: v for k, v in config.items() if k not in skip})
                 if diff:
                     raise RunDirError(f"--resume with a different config: {diff} (use another --out)")
             self._load()

@@ -67,7 +67,10 @@ def describe_source(record: object) -> str:
 
 def mixed_sources(old: object, new: object, new_name: str = "this run's") -> str | None:
     """Why two records may not share a dataset or a run (``None`` where they agree):
-    houses from two asset sources look different, so their samples must not mix."""
+    houses from two asset sources look different, so their samples must not mix. A record
+    without a source (``None``: written before sources were recorded, when the primitives
+    were the only furniture) counts as the primitives."""
+    old, new = (PRIMITIVES_RECORD if r is None else r for r in (old, new))
     if old == new:
         return None
     return (f"its houses were furnished from {describe_source(old)}, {new_name} from {describe_source(new)}; "
