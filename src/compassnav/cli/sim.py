@@ -8,6 +8,7 @@ import typer
 
 from compassnav.cli.common import ConfigOption, OverrideOption, fail, load_sim_config, user_errors
 from compassnav.cli.render import render as render_frame
+from compassnav.cli.sim_export import export_scene
 
 PROCEDURAL_ONLY = "the embedded procedural houses (backend: procedural)"
 
@@ -81,3 +82,4 @@ def episodes(
 
 
 app.command("render")(render_frame)
+app.command("export-scene")(export_scene)
