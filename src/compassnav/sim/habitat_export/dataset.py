@@ -187,7 +187,8 @@ def _export_into(work: Path, out: Path, split: str, num_scenes: int, config: Sim
         face_inst, instances = annotate(house)
         sem_mesh, vertex_inst = split_by_instance(house.mesh, face_inst)
         colors = {inst.id: inst.color for inst in instances}
-        sizes["semantic_glb"] = write_glb(semantic_scene(sem_mesh, vertex_inst, colors), target / f"{stem}.semantic.glb")
+        sizes["semantic_glb"] = write_glb(semantic_scene(sem_mesh, vertex_inst, colors), target / f"{stem}.semantic.glb",
+                                           normals=False)
         txt = semantic_txt(instances)
         (target / f"{stem}.semantic.txt").write_text(txt, encoding="utf-8")
         sizes["semantic_txt"] = len(txt.encode())

@@ -51,14 +51,14 @@ def _material(image: Image.Image | None = None) -> trimesh.visual.material.PBRMa
     )
 
 
-def _submesh(mesh: SceneMesh, faces: np.ndarray, name: str) -> tuple[trimesh.Trimesh, np.ndarray]:
+def _submesh(mesh: SceneMesh, faces: np.ndarray, name: str, normals: bool = True) -> tuple[trimesh.Trimesh, np.ndarray]:
     """The triangles ``faces`` (rows of ``mesh.faces``) as a trimesh with its own compact
     vertex list, in habitat's frame; returns (trimesh, vertex indices into ``mesh``)."""
     used, inverse = np.unique(faces.ravel(), return_inverse=True)
     tri = trimesh.Trimesh(
         vertices=to_habitat_frame(mesh.positions[used]).astype(np.float32),
         faces=inverse.reshape(-1, 3),
-        vertex_normals=to_habitat_frame(mesh.normals[used]).astype(np.float32),
+        vertex_normals=to_habitat_frame(mesh.normals[used]).astype(np.float32) if normals else None,
         process=False, validate=False,
     )
     tri.metadata["name"] = name
@@ -108,16 +108,17 @@ def semantic_scene(mesh: SceneMesh, vertex_instance: np.ndarray, colors: dict[in
         raise ValueError(f"semantic mesh: instances {missing[:10]} have no colour")
     scene = trimesh.Scene()
     if mesh.num_triangles:
-        tri, used = _submesh(mesh, mesh.faces, "semantic")
+        tri, used = _submesh(mesh, mesh.faces, "semantic", normals=False)  # flat ids: no shading
         tri.visual = trimesh.visual.TextureVisuals(material=_material())
         tri.visual.vertex_attributes["color"] = _rgba(table[ids[used]])
         scene.add_geometry(tri, geom_name="semantic", node_name="semantic")
     return scene
 
 
-def write_glb(scene: trimesh.Scene, path) -> int:
-    """Write ``scene`` as binary glTF with normals; returns the bytes written."""
-    data = scene.export(file_type="glb", include_normals=True)
+def write_glb(scene: trimesh.Scene, path, normals: bool = True) -> int:
+    """Write ``scene`` as binary glTF (with vertex normals unless ``normals`` is false);
+    returns the bytes written."""
+    data = scene.export(file_type="glb", include_normals=normals)
     with open(path, "wb") as f:
         f.write(data)
     return len(data)
