@@ -33,7 +33,7 @@ from typing import Any
 
 from compassnav.data.config import GenDataConfig, TeacherConfig
 from compassnav.data.gendata import EpisodeContext, GenDataAgent, Trajectory
-from compassnav.data.parallel import UnitSkipped, skipped_unit
+from compassnav.data.parallel import UnitSkipped, credited, skipped_unit
 from compassnav.data.schema import RFTSample, SFTSample
 from compassnav.data.teacher import TeacherClient, validate_teacher
 from compassnav.data.writer import UnitResult, UnitStats
@@ -95,7 +95,7 @@ class DistillAgent(GenDataAgent):
             ep = runner.episode(unit)
         except UnitSkipped as exc:
             return skipped_unit(unit, exc)
-        return self.run_teacher_episode(ep, unit)
+        return credited(self.run_teacher_episode(ep, unit), self.sim, ep)
 
     def run_teacher_episode(self, ep: Episode, unit: int) -> UnitResult:
         stats = UnitStats(unit=unit, episode_id=ep.episode_id, category=ep.goal_category)

@@ -30,6 +30,7 @@ __all__ = [
     "UnitSkipped",
     "WorkerDied",
     "check_ray_address",
+    "credited",
     "episodes_from_file",
     "run_units",
     "skipped_unit",
@@ -95,10 +96,19 @@ class UnitRunner:
             ep = self.episode(unit)
         except UnitSkipped as exc:
             return skipped_unit(unit, exc)
-        return self.agent.run_episode(ep, unit)
+        return credited(self.agent.run_episode(ep, unit), self.sim, ep)
 
     def close(self) -> None:
         self.sim.close()
+
+
+def credited(result: UnitResult, sim, ep: Episode) -> UnitResult:
+    """``result`` with the catalog models of ``ep``'s scene (from the house ``sim`` built
+    for it: :func:`~compassnav.sim.assets.credits.scene_models`), for the dataset's credits."""
+    from compassnav.sim.assets.credits import scene_models  # noqa: PLC0415
+
+    result.models = scene_models(sim, ep.scene_id)
+    return result
 
 
 def skipped_unit(unit: int, exc: UnitSkipped) -> UnitResult:

@@ -59,6 +59,7 @@ class UnitResult:
     samples: list[RFTSample]
     stats: UnitStats
     stop_samples: list[StopSample] = field(default_factory=list)  # the Stop Agent's, balanced
+    models: tuple[str, ...] = ()  # catalog models the episode's scene shows (sim.assets.credits)
 
 
 def aggregate(stats: list[dict[str, Any]]) -> tuple[dict[str, Any], dict[str, int]]:

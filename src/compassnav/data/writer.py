@@ -24,6 +24,12 @@ as a user's backup copy of a shard, is left alone. A unit that *failed* (``error
 transient cause such as a teacher outage) keeps its shard from counting as done:
 ``--resume`` runs that shard again, and the run is not ``complete`` until none fails.
 
+Credits (:mod:`compassnav.sim.assets.credits`): each shard entry lists the catalog
+``models`` its samples' scenes show, the manifest's ``attribution`` credits their union,
+and ``ATTRIBUTION.md`` holds the same as Markdown, written atomically just *before* each
+manifest (a kill between the two leaves it crediting at least what the manifest lists). A
+resumed catalog dataset whose shard does not record its models regenerates that shard.
+
 The manifest has three parts. The *identity* (:data:`IDENTITY_KEYS`: format, kind,
 generator version, seed, units, config and the ``environment`` that produced the bytes)
 must equal the resuming run's, or resume is refused. The *content* (shards with their
@@ -69,11 +75,12 @@ from compassnav.data.schema import SCHEMA_VERSION, samples_to_table
 from compassnav.data.stop_samples import STOP_KIND, stops_to_table
 from compassnav.data.units import UnitResult, UnitStats, aggregate  # noqa: F401  (re-exported)
 
+ATTRIBUTION_KEY, ATTRIBUTION_FILE = "attribution", "ATTRIBUTION.md"  # as sim.assets.credits names them
 IDENTITY_KEYS = ("format", "kind", "generator_version", "seed", "num_units", "units_per_shard", "config", "environment")
 """Manifest keys a resumed run must match exactly (``environment`` only where recorded)."""
 _SHOWN_CHARS = 200  # of a differing value in a resume error
 _SHOWN_KEYS = 8  # differing keys named in a resume error
-TEMP_FILE = re.compile(r"\.(manifest\.json|(rft|sft|stop)-\d{5}-of-\d{5}\.parquet)\.\d+\.tmp")
+TEMP_FILE = re.compile(r"\.(manifest\.json|ATTRIBUTION\.md|(rft|sft|stop)-\d{5}-of-\d{5}\.parquet)\.\d+\.tmp")
 """The temp files :func:`~compassnav.data.atomic.fsync_write` makes (``.<final name>.<pid>.tmp``): the only
 files besides the manifest and its shards a run deletes."""
 
@@ -158,12 +165,17 @@ class DatasetWriter:
         if resume and manifest_path.exists():
             old = read_manifest(self.out)  # strict JSON, every key resume relies on
             self._check_identity(old)
+            from compassnav.sim.assets.credits import is_catalog  # noqa: PLC0415  (the catalog package, lazily)
+
+            credited = is_catalog((self._header.get("environment") or {}).get("asset_source"))
             for shard in old["shards"]:
                 for key in ("file", "stop_file"):
                     if shard.get(key):
                         self._owned.add(shard[key])
                 if any(st.get("error") for st in shard["unit_stats"]):
                     continue  # a failed unit: run the shard again
+                if credited and not isinstance(shard.get("models"), list):
+                    continue  # written before shards recorded their models: regenerate it to credit them
                 if not _intact(self.out, shard, "file", "sha256") or not _intact(self.out, shard, "stop_file", "stop_sha256"):
                     continue  # missing or damaged: regenerate that group
                 self._shards[int(shard["group"])] = shard
@@ -238,6 +250,8 @@ class DatasetWriter:
             "rows": len(samples),
             "sha256": None,
             "unit_stats": [asdict(r.stats) for r in results],
+            # the catalog models of the scenes its samples were drawn in (the credits' source)
+            "models": sorted({m for r in results if r.samples or r.stop_samples for m in r.models}),
         }
         if samples:
             entry["file"], entry["sha256"] = name, self._write_table(name, samples_to_table(samples, kind=self.kind))
@@ -273,12 +287,25 @@ class DatasetWriter:
             "filters": filters,
             "completed_units": len(self.completed_units),
             "shards": shards,
+            ATTRIBUTION_KEY: self.credits(shards),
             **self.extra,
             "last_run": dict(self.run),
         }
 
+    def credits(self, shards: list[dict[str, Any]]) -> dict[str, Any]:
+        """The ``attribution`` record of the models ``shards`` show."""
+        from compassnav.sim.assets.credits import credits_record  # noqa: PLC0415
+
+        source = (self._header.get("environment") or {}).get("asset_source")
+        return credits_record(source, (m for sh in shards for m in sh.get("models", ())))
+
     def write_manifest(self) -> None:
-        data = json.dumps(self.manifest(), indent=1, sort_keys=True, allow_nan=False).encode()
+        from compassnav.sim.assets.credits import attribution_markdown  # noqa: PLC0415
+
+        manifest = self.manifest()
+        data = json.dumps(manifest, indent=1, sort_keys=True, allow_nan=False).encode()
+        # the credits first: a kill before the manifest leaves them covering at least what it lists
+        fsync_write(self.out / ATTRIBUTION_FILE, attribution_markdown(manifest[ATTRIBUTION_KEY]).encode())
         fsync_write(self.out / MANIFEST, data)
 
     def close(self, allow_missing: bool = False) -> dict[str, Any]:

@@ -123,6 +123,11 @@ class FrameMemo:
     def pose(self) -> Pose:
         return self.sim.pose if self._pose is None else self._pose
 
+    def scene_models(self, scene_id: str) -> tuple[str, ...]:
+        from compassnav.sim.assets.credits import scene_models  # noqa: PLC0415
+
+        return scene_models(self.sim, scene_id)
+
     def load_scene(self, scene_id: str) -> None:
         if scene_id != self.sim.scene_id:
             self._pose = None  # the wrapped simulator's pose is undefined in a new scene, as ours

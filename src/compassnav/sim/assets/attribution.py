@@ -30,6 +30,7 @@ class Attribution:
     licence: str
     licence_url: str
     required: bool
+    spdx: str = ""  # the licence's SPDX id (CC0-1.0, CC-BY-3.0, CC-BY-3.0-US)
 
     def line(self) -> str:
         who = self.creator or self.copyright
@@ -42,7 +43,7 @@ def attribution(catalog: Catalog, model: CatalogModel) -> Attribution:
     info = catalog.info(model)
     lic = info.licence.licence
     return Attribution(model.id, model.name, model.creator, info.title, info.licence.copyright,
-                       lic.title, lic.url, lic.attribution)  # fmt: skip
+                       lic.title, lic.url, lic.attribution, lic.spdx)  # fmt: skip
 
 
 def attribution_lines(catalog: Catalog, models: Iterable[CatalogModel]) -> list[str]:

@@ -13,7 +13,7 @@ import hashlib
 from dataclasses import dataclass, field
 from importlib import resources
 
-from compassnav.sim.assets.attribution import attribution_lines
+from compassnav.sim.assets.attribution import Attribution, attribution, attribution_lines
 from compassnav.sim.assets.catalog import Catalog, CatalogModel, read_catalogs
 from compassnav.sim.assets.config import AssetConfig
 from compassnav.sim.assets.loader import AssetMesh, load_model
@@ -89,6 +89,11 @@ class AssetLibrary:
     def attribution_lines(self, model_ids: list[str]) -> list[str]:
         """Credits for the models a dataset, card or run shows (sorted, one per model)."""
         return attribution_lines(self.catalog, [self._models[i] for i in model_ids])
+
+    def attributions(self, model_ids: list[str]) -> list[Attribution]:
+        """Who made each model, in which catalog, under which licence (sorted by id, once
+        each); an id the map does not hold raises ``KeyError`` naming it."""
+        return [attribution(self.catalog, self._models[i]) for i in sorted(set(model_ids))]
 
     def source(self) -> AssetSource:
         infos = self.catalog.infos

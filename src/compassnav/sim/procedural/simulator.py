@@ -140,6 +140,13 @@ class ProceduralSimulator:
             self._houses.popitem(last=False)
         return house
 
+    def scene_models(self, scene_id: str) -> tuple[str, ...]:
+        """The catalog models ``scene_id``'s house shows (for attribution), from the loaded
+        house or the cache: asked right after a scene was used, it builds nothing."""
+        if scene_id == self._scene_id and self._house is not None:
+            return self._house.models
+        return self.load_house(scene_id).models
+
     def _load_scene(self, scene_id: str) -> None:
         if scene_id == self._scene_id and self._house is not None:
             return
