@@ -10,6 +10,10 @@ nothing but the parquet shards), ``data.prompt_key=problem``, ``data.answer_key=
 ``data.image_key=images`` and ``data.format_prompt=null``: the prompt is complete and
 already carries its image tag, so a template that adds text or another ``<image>`` must
 not wrap it.
+
+Credits: the directory may hold nothing but the shards, so the attribution is in every
+shard's schema metadata (:data:`~compassnav.data.exports.common.ATTRIBUTION_METADATA`)
+and, as ``<out>.ATTRIBUTION.md``, beside the directory (:data:`CARD_INSIDE`).
 """
 
 from __future__ import annotations
@@ -19,6 +23,7 @@ from pathlib import Path
 
 from compassnav.data.exports.common import (
     ExportError,
+    attribution_metadata,
     batches,
     check_ground_truth,
     check_tags,
@@ -30,17 +35,21 @@ from compassnav.data.exports.common import (
     tagged_prompt,
     write_parquet,
 )
+from compassnav.data.manifest import read_manifest
 
 PROMPT_KEY, ANSWER_KEY, IMAGE_KEY = "problem", "answer", "images"
 PARQUET = "parquet"
+CARD_INSIDE = False
+"""EasyR1 picks its loader by the first file it lists: no card inside, one beside."""
 
 
 def write(data_dir: Path, out: Path) -> list[str]:
     files = []
+    metadata = {**image_list_metadata(IMAGE_KEY), **attribution_metadata(read_manifest(data_dir))}
     for i, batch in enumerate(batches(data_dir)):
         rows = [{PROMPT_KEY: tagged_prompt(s), IMAGE_KEY: [image_cell(s)], ANSWER_KEY: ground_truth(s)} for s in batch]
         name = f"train-{i:05d}.{PARQUET}"
-        write_parquet(rows, out / name, metadata=image_list_metadata(IMAGE_KEY))
+        write_parquet(rows, out / name, metadata=metadata)
         files.append(name)
     return files
 

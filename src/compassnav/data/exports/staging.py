@@ -74,10 +74,16 @@ def _remove_stale_staging(target: Path) -> None:
             shutil.rmtree(p, ignore_errors=True)
 
 
+def beside_path(target: Path, name: str) -> Path:
+    """A file an export keeps beside its directory (``<out>.ATTRIBUTION.md``)."""
+    return target.parent / f"{target.name}.{name}"
+
+
 @contextmanager
-def staged(target: Path, info: dict) -> Iterator[Path]:
+def staged(target: Path, info: dict, beside: dict[str, str] | None = None) -> Iterator[Path]:
     """Yield a staging directory; on normal exit it replaces ``target`` (and the marker
-    records ``info``), on any exception it is removed and ``target`` is untouched."""
+    records ``info``, each ``beside`` name -> text is written at :func:`beside_path`), on
+    any exception it is removed and ``target`` is untouched."""
     try:
         target.parent.mkdir(parents=True, exist_ok=True)
         _remove_stale_staging(target)
@@ -87,6 +93,8 @@ def staged(target: Path, info: dict) -> Iterator[Path]:
         raise OutDirError(f"cannot create export directory {str(target)!r}: {exc.strerror or exc}") from None
     try:
         yield staging
+        for name, text in (beside or {}).items():
+            beside_path(target, name).write_text(text, encoding="utf-8")
         marker_path(target).write_text(json.dumps(info, indent=1) + "\n")
         old = None
         if target.exists():

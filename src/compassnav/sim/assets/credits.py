@@ -33,7 +33,7 @@ ATTRIBUTION_FILE = "ATTRIBUTION.md"
 ATTRIBUTION_KEY = "attribution"
 """The manifest's (and ``results.json``'s) credits record."""
 NO_MODELS = "procedural primitives: no third-party models"
-CATALOG_NOTE = ("models from the Sweet Home 3D furniture catalogs; every one shown is credited below, "
+CATALOG_NOTE = ("Models from the Sweet Home 3D furniture catalogs; every one shown is credited below, "
                 "and CC BY ones must keep their credit wherever these images are published")
 ENTRY_KEYS = ("id", "name", "creator", "catalog", "licence", "licence_url", "attribution_required", "credit")
 
