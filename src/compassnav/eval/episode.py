@@ -24,6 +24,7 @@ from compassnav.policy.history import History
 from compassnav.policy.spec import POLICY_KINDS, STOP_KINDS, make_policy, make_stop, parse_spec
 from compassnav.rollout.oracle_agent import greedy_policy
 from compassnav.rollout.runner import EpisodeRunner
+from compassnav.sim.assets.credits import scene_models
 from compassnav.sim.types import Episode
 
 EPISODES_DIR = "episodes"
@@ -137,6 +138,7 @@ class EpisodeEvaluator:
             "end": rollout.outcome.value if rollout.outcome else None, "outcome": label,
             "final_pose": [round(v, 4) for v in rollout.pose.to_list()],
             "files": files, "seconds": round(time.perf_counter() - t0, 3), "calls": calls,
+            "models": list(scene_models(self.sim, ep.scene_id)),  # the catalog models it showed (credits)
         }
 
 

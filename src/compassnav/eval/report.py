@@ -7,7 +7,8 @@ viewer (annotated frame, prompt, response, chosen action, Stop Agent answer) per
 The page holds at most ``max_episodes`` episodes (the first ones, in episode order) and
 says so when the run has more (``eval report --max-episodes N``); the episode cards can be
 filtered by outcome and sorted, and the step viewer names STOP, the default move and escapes
-as such and lists every candidate with its ground-truth distance to the goal.
+as such and lists every candidate with its ground-truth distance to the goal. An
+attribution section credits the catalog models the run's houses showed.
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ from PIL import Image
 from compassnav.decision.choice import CHOICE_NAMES
 from compassnav.eval.run import RESULTS_FILE, TABLE_FILE
 from compassnav.eval.store import EPISODES_FILE, read_episode_lines
+from compassnav.sim.assets.credits import ATTRIBUTION_KEY
 
 REPORT_DIR = "report"
 MAX_EPISODES = 48
@@ -137,6 +139,22 @@ def _episode(run: Path, ep: dict[str, Any]) -> tuple[str, list[dict[str, Any]]]:
     return card, steps
 
 
+def _attribution(results: dict[str, Any]) -> str:
+    """The credits of the catalog models the run's houses showed (``results.json``'s record)."""
+    record = results.get(ATTRIBUTION_KEY)
+    if not isinstance(record, dict):
+        return ("<p>This run did not record the models its houses show (it predates credits): "
+                "<code>compassnav eval run --resume</code> with the same options records them.</p>")
+    models = record.get("models") or []
+    parts = [f"<p>{html.escape(str(record.get('note', '')))}.</p>"]
+    if models:
+        rows = "".join("<tr>" + "".join(f"<td>{html.escape(str(m.get(k, '')))}</td>"
+                                        for k in ("id", "name", "creator", "catalog", "licence")) + "</tr>" for m in models)
+        parts.append(f"<table><tr><th>Model</th><th>Name</th><th>Creator</th><th>Catalog</th><th>Licence</th></tr>{rows}</table>")
+        parts.append("<ul>" + "".join(f"<li>{html.escape(str(m.get('credit', '')))}</li>" for m in models) + "</ul>")
+    return "".join(parts)
+
+
 def write_report(run_dir: str | Path, max_episodes: int = MAX_EPISODES) -> Path:
     run = Path(run_dir)
     if not (run / RESULTS_FILE).is_file():
@@ -176,6 +194,7 @@ sort by <select id="sort"><option value="index">episode</option><option value="s
 <h2>Step viewer</h2><div id="viewer"><select id="ep"></select> <input id="step" type="range" min="0" value="0">
 <p id="info"></p><img id="frame" alt="annotated frame"> <img id="explored" alt="explored map" style="max-width:300px"><h3>Response</h3><pre id="response"></pre>
 <h3>Candidates</h3><table id="cands"></table><h3>Stop Agent</h3><pre id="stop"></pre><details><summary>Prompt</summary><pre id="prompt"></pre></details></div>
+<h2 id="attribution">Attribution</h2>{_attribution(results)}
 <script type="application/json" id="steps-data">{steps_json}</script>
 <script type="application/json" id="choice-names">{json.dumps(CHOICE_NAMES)}</script>
 <script>{JS}</script></body></html>"""

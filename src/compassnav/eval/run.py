@@ -10,11 +10,17 @@ episode is appended to ``episodes.jsonl`` at once, so a kill loses only the epis
 flight and ``resume`` reruns exactly those; the aggregates are rebuilt from the file in
 episode order, so they do not depend on the mode or on completion order. An episode that
 raises stops the run with its error (nothing already written is lost).
+
+Credits (:mod:`compassnav.sim.assets.credits`): each line lists the catalog ``models`` its
+scene showed (from the house the worker's simulator built), and the run's
+``results.json`` (``attribution``), ``ATTRIBUTION.md`` and ``results.md`` credit their
+union; a line written before lines listed them is looked up by its scene once.
 """
 
 from __future__ import annotations
 
 from collections.abc import Iterator
+from functools import lru_cache
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -22,7 +28,14 @@ from compassnav.data.lock import exclusive
 from compassnav.data.provenance import asset_source
 from compassnav.eval.config import EvalConfig
 from compassnav.eval.results import aggregate, markdown_table
-from compassnav.eval.store import ASSET_SOURCE_KEY, EpisodeStore, write_json
+from compassnav.eval.store import ASSET_SOURCE_KEY, EpisodeStore, write_json, write_text
+from compassnav.sim.assets.credits import (
+    ATTRIBUTION_FILE,
+    ATTRIBUTION_KEY,
+    attribution_markdown,
+    credits_record,
+    is_catalog,
+)
 from compassnav.workers import RunnerSpec, WorkerDied, check_ray_address, run_pool
 
 if TYPE_CHECKING:
@@ -97,9 +110,31 @@ def _evaluate(cfg: EvalConfig, episodes: int, out: Path, workers: int, ray_addre
             advance(result)
     rows = [r for r in store.ordered() if r["index"] < episodes]
     results = aggregate(rows, config)
+    results[ATTRIBUTION_KEY] = credits_record(assets, (m for r in rows for m in _line_models(r, cfg)))
+    write_text(out / ATTRIBUTION_FILE, attribution_markdown(results[ATTRIBUTION_KEY]))  # before the results
     write_json(out / RESULTS_FILE, results)
-    (out / TABLE_FILE).write_text(markdown_table(results), encoding="utf-8")
+    write_text(out / TABLE_FILE, markdown_table(results) + "\n" + attribution_markdown(results[ATTRIBUTION_KEY], 2))
     return results
+
+
+def _line_models(row: dict[str, Any], cfg: EvalConfig) -> tuple[str, ...]:
+    """The catalog models an episode line's scene showed: the line's own list, or (a line
+    written before lines listed them) its scene's house, looked up once per scene."""
+    if isinstance(row.get("models"), list):
+        return tuple(row["models"])
+    return _scene_models_by_id(row["scene_id"], cfg.sim.model_dump_json())
+
+
+@lru_cache(maxsize=256)
+def _scene_models_by_id(scene_id: str, sim_json: str) -> tuple[str, ...]:
+    from compassnav.sim.config import SimConfig  # noqa: PLC0415
+
+    sim = SimConfig.model_validate_json(sim_json)
+    if sim.backend != "procedural" or not is_catalog(asset_source(sim)):
+        return ()
+    from compassnav.sim.procedural.simulator import build_house  # noqa: PLC0415
+
+    return build_house(scene_id, sim, build_mesh=False).models
 
 
 class _progress:

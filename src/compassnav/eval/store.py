@@ -147,5 +147,10 @@ def _first_difference(a: Any, b: Any, path: str = "") -> str | None:
     return None if a == b else f"{path}: {a!r} -> {b!r}"
 
 
+def write_text(path: Path, text: str) -> None:
+    """Write ``text`` (UTF-8) atomically: a kill leaves the old file or the new one."""
+    _fsync_write(path, text.encode("utf-8"))
+
+
 def write_json(path: Path, obj: Any) -> None:
     _fsync_write(path, (json.dumps(obj, indent=2, sort_keys=True) + "\n").encode())
