@@ -9,6 +9,7 @@ shards; :func:`check` loads the directory exactly that way.
 
 from __future__ import annotations
 
+import tempfile
 from pathlib import Path
 
 import pyarrow as pa
@@ -57,7 +58,15 @@ def check(out: Path) -> int:
     if hf is None:
         ds = load_parquet(sorted((out / DATA_DIR).glob("train-*.parquet")))
     else:
-        ds = hf.load_dataset(str(out), split="train")
+        # in a cache of its own: the datasets cache keys a local repository by its folder's
+        # name and its files' names and times, so an export staged under the same name as an
+        # earlier one (one process, one second) was checked against the earlier one's rows
+        with tempfile.TemporaryDirectory(prefix="compassnav-hf-check-") as cache:
+            return _check_rows(hf.load_dataset(str(out), split="train", cache_dir=cache, keep_in_memory=True))
+    return _check_rows(ds)
+
+
+def _check_rows(ds) -> int:
     for i, row in enumerate(ds):
         if row["image"] is None or len(row["distances"]) != row["num_candidates"]:
             raise ExportError(f"hf row {i}: missing image or distance vector")
