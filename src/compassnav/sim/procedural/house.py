@@ -30,6 +30,14 @@ from compassnav.sim.config import HouseConfig, SimConfig
 from compassnav.sim.mesh import Material, SceneMesh
 from compassnav.sim.navgrid import NavigableGrid
 from compassnav.sim.procedural.catalog_furniture import CatalogSizer
+from compassnav.sim.procedural.footprint import (
+    SIGHT_HALF_BAND,
+    STEP_HEIGHT,
+    band_polygons,
+    model_triangles,
+    occupied_cells,
+    place_triangles,
+)
 from compassnav.sim.procedural.furniture import Placed, place_furniture, primitive_size
 from compassnav.sim.procedural.layout import (
     DOOR_HEIGHT,
@@ -129,17 +137,78 @@ def _paint(grid: np.ndarray, box_xy: tuple[float, float, float, float], origin: 
         grid[i0:i1, j0:j1] = value
 
 
-def build_grids(layout: Layout, placed: list[Placed], cell: float, agent_radius: float, camera_height: float = _SIM_DEFAULTS.camera.height_m) -> tuple[NavigableGrid, np.ndarray, np.ndarray]:
-    """(navigable grid, obstacle grid, sight grid) for a layout and its furniture."""
+def grid_frame(layout: Layout, cell: float) -> tuple[tuple[float, float], tuple[int, int]]:
+    """(origin, shape) of a layout's grids: its footprint with ``GRID_MARGIN`` around."""
     fx0, fy0, fx1, fy1 = layout.footprint
     origin = (fx0 - GRID_MARGIN, fy0 - GRID_MARGIN)
     shape = (int(math.ceil((fy1 - fy0 + 2 * GRID_MARGIN) / cell)), int(math.ceil((fx1 - fx0 + 2 * GRID_MARGIN) / cell)))
+    return origin, shape
+
+
+Patch = tuple[int, int, np.ndarray]  # (row, col, mask): a mask whose corner cell is (row, col)
+
+
+@dataclass(frozen=True)
+class PieceCells:
+    """Where a catalog piece stands on the grids (``footprint``'s rule): the cells its
+    geometry between the step height and the agent's height occupies, and the cells its
+    geometry at camera height covers (an opaque piece's, else None)."""
+
+    blocks: Patch
+    sight: Patch | None = None
+
+
+def piece_cells(p: Placed, library: AssetLibrary, origin: tuple[float, float], shape: tuple[int, int], cell: float,
+                agent_height: float, camera_height: float, step_height: float = STEP_HEIGHT) -> PieceCells:
+    """The cells catalog piece ``p`` (``p.model`` set) occupies on grids of this frame."""
+    tris = place_triangles(_triangles(library, p.model), p.x, p.y, p.yaw, p.elevation, p.scale)  # type: ignore[arg-type]
+    blocks = occupied_cells(band_polygons(tris, step_height, agent_height), origin, cell, shape)
+    sight = None
+    if p.spec.blocks_sight and p.top > camera_height:
+        band = band_polygons(tris, camera_height - SIGHT_HALF_BAND, camera_height + SIGHT_HALF_BAND)
+        sight = occupied_cells(band, origin, cell, shape)
+    return PieceCells(blocks, sight)
+
+
+_TRIANGLES: dict[tuple[int, str], tuple[AssetLibrary, np.ndarray]] = {}
+
+
+def _triangles(library: AssetLibrary, model: str) -> np.ndarray:
+    """The model's triangles in its own frame, kept per library (the library is kept with
+    them, so its id is never reused while the entry lives)."""
+    key = (id(library), model)
+    if key not in _TRIANGLES:
+        _TRIANGLES[key] = (library, model_triangles(library.mesh(model)))
+    return _TRIANGLES[key][1]
+
+
+def _paint_patch(grid: np.ndarray, patch: Patch, value: object, keep: np.ndarray | None = None) -> None:
+    r0, c0, mask = patch
+    view = grid[r0 : r0 + mask.shape[0], c0 : c0 + mask.shape[1]]
+    view[mask if keep is None else mask & ~keep[r0 : r0 + mask.shape[0], c0 : c0 + mask.shape[1]]] = value
+
+
+def build_grids(layout: Layout, placed: list[Placed], cell: float, agent_radius: float, camera_height: float = _SIM_DEFAULTS.camera.height_m,
+                cells: list[PieceCells | None] | None = None) -> tuple[NavigableGrid, np.ndarray, np.ndarray]:
+    """(navigable grid, obstacle grid, sight grid) for a layout and its furniture.
+
+    A piece with ``cells[k]`` (a catalog model's, :func:`piece_cells`) blocks those cells;
+    the others (the primitives) block the cells whose centres lie in their box, and an
+    opaque one taller than the camera its box on the sight grid."""
+    origin, shape = grid_frame(layout, cell)
     sight = np.full(shape, -1, dtype=np.int32)
     _paint(sight, layout.footprint, origin, cell, 0)
     for w in layout.walls:
         _paint(sight, w.box, origin, cell, -1)
     obstacles = sight != 0
+    walls = obstacles.copy() if cells is not None else None
     for k, p in enumerate(placed):
+        shaped = None if cells is None else cells[k]
+        if shaped is not None:
+            _paint_patch(obstacles, shaped.blocks, True)
+            if shaped.sight is not None:
+                _paint_patch(sight, shaped.sight, k + 1, keep=walls)
+            continue
         _paint(obstacles, p.box, origin, cell, True)
         if p.spec.blocks_sight and p.top > camera_height:
             _paint(sight, p.box, origin, cell, k + 1)
@@ -209,6 +278,7 @@ def generate_house(
     max_view_points: int = _SIM_DEFAULTS.episodes.max_view_points_per_object,
     camera_height: float = _SIM_DEFAULTS.camera.height_m,
     build_mesh: bool = True,
+    step_height: float = STEP_HEIGHT,
 ) -> House:
     """Generate house ``seed`` (0 <= seed < 2**63). Raises ValueError naming a bad input.
 
@@ -222,8 +292,13 @@ def generate_house(
     library = furniture_library(config.furniture)
     sizer = primitive_size if library is None else CatalogSizer(library)
     placed = place_furniture(np.random.default_rng(furniture_ss), layout, config.wall_thickness, agent_radius, grid_cell, sizer)
+    cells: list[PieceCells | None] | None = None
+    if library is not None:
+        origin, shape = grid_frame(layout, grid_cell)
+        cells = [None if p.model is None else piece_cells(p, library, origin, shape, grid_cell, camera_height, camera_height, step_height)
+                 for p in placed]  # fmt: skip
     while True:
-        navgrid, obstacles, sight = build_grids(layout, placed, grid_cell, agent_radius, camera_height)
+        navgrid, obstacles, sight = build_grids(layout, placed, grid_cell, agent_radius, camera_height, cells)
         vps = []
         for k, p in enumerate(placed):
             if p.category in GOAL_CATEGORIES:
@@ -234,6 +309,7 @@ def generate_house(
         if not unseen:
             break
         placed = [p for k, p in enumerate(placed) if k not in set(unseen)]
+        cells = None if cells is None else [c for k, c in enumerate(cells) if k not in set(unseen)]
     objects = [_scene_object(p, k + 1, layout.rooms[p.room].kind, vps[k]) for k, p in enumerate(placed)]
     mesh = SceneMesh.empty()
     if build_mesh:
