@@ -15,15 +15,14 @@ The rule, for a band ``(z0, z1]`` above the floor:
    touches (closed squares, an exact separating-axis test) is marked, so a part however
    thin (a 2 cm chair leg) is never lost; regions the marks enclose are filled (a closed
    model cut by the band leaves only its outline there, and what an outline encloses no
-   2-D agent reaches anyway): the piece's projected volume, conservative by at most one
-   sub-cell;
-3. a grid cell is blocked where its centre's sub-cell lies in that volume (the rule the
-   boxes of the primitives use, so a model that fills its box blocks its box's cells,
-   within a sub-cell), and, where the centre rule leaves a part out (a thin leg or pole
-   no cell centre falls in), every cell the part touches that no centre-blocked cell of
-   the piece borders (8-neighbourhood): so every part of the geometry lies within one and
-   a half cells of a blocked cell centre, and within one cell along the axes, as a box's
-   edge does.
+   2-D agent reaches anyway): the piece's projected volume;
+3. a grid cell is blocked where its centre lies in that volume (in a polygon, or in an
+   enclosed sub-cell): the rule the primitives' boxes use, so a model that fills its box
+   blocks exactly its box's cells; and, where the centre rule leaves a part out (a thin
+   leg or pole no cell centre falls in), every cell the part touches that no
+   centre-blocked cell of the piece borders (8-neighbourhood). So every part of the
+   geometry lies in a blocked cell or in one bordering it, as a box's edge does (a leg
+   splayed less than a cell beyond the seat counts as the seat's edge).
 
 The navigable grid erodes these cells by the agent radius exactly as it erodes boxes.
 """

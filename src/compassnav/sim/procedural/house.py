@@ -12,7 +12,10 @@ goal instance is reachable as an ObjectNav target.
 ``config.furniture`` picks what the pieces show: the procedural primitives, or models from
 the installed Sweet Home 3D catalogs (``catalog_furniture``: each piece sized as its
 model, so the same checks hold); :attr:`House.models` lists the models a house shows,
-for attribution.
+for attribution. A catalog piece blocks the cells its model's geometry between
+``step_height`` and the agent's height (its camera's) projects onto, and an opaque one
+the sight grid where its geometry at camera height lies (``footprint``), not its box;
+the primitives block their boxes' cells, so primitive houses are as before.
 """
 
 from __future__ import annotations
@@ -283,7 +286,9 @@ def generate_house(
     """Generate house ``seed`` (0 <= seed < 2**63). Raises ValueError naming a bad input.
 
     ``build_mesh=False`` skips the triangle mesh (grids and objects only; ``mesh`` is
-    empty), for tools that only need the floor plan.
+    empty), for tools that only need the floor plan. ``step_height``: what a catalog
+    piece's geometry must rise above to block (the band's top is ``camera_height``, the
+    agent's height).
     """
     config = HouseConfig() if config is None else config
     seed = _check_inputs(seed, config, grid_cell, agent_radius, view_point_radius, max_view_points)
