@@ -254,3 +254,20 @@ def test_a_failed_job_is_reported_its_dependants_wait_and_a_rerun_retries(tmp_pa
     assert retried.returncode == 0, retried.stderr[-3000:]
     assert not sd.failures() and set(sd.results()) == {j.name for j in build_plan(StudyConfig.model_validate(
         json.loads((out / "study.json").read_text())))}
+
+
+def test_status_and_report_take_the_study_as_an_argument_or_as_out(tmp_path: Path) -> None:
+    from typer.testing import CliRunner
+
+    from compassnav.cli.main import app
+
+    cfg = preset_config("quick")
+    StudyDir(tmp_path).bind(cfg)
+    runner = CliRunner()
+    for args in ([str(tmp_path)], ["--out", str(tmp_path)]):
+        res = runner.invoke(app, ["study", "status", *args])
+        assert res.exit_code == 0 and f"0 of {len(build_plan(cfg))} done, 0 failed" in res.output
+        res = runner.invoke(app, ["study", "report", *args])
+        assert res.exit_code == 0 and (tmp_path / "report" / "study.md").is_file()
+    res = runner.invoke(app, ["study", "status"])
+    assert res.exit_code != 0 and "name the study directory once" in res.output

@@ -16,6 +16,15 @@ from compassnav.cli.common import ConfigOption, OverrideOption, fail, user_error
 app = typer.Typer(no_args_is_help=True, add_completion=False)
 
 StudyOut = typer.Option(..., "--out", help="study directory (results/, report/, work/)")
+StudyArg = typer.Argument(None, help="a study directory (or --out, as for study run)")
+StudyOutOption = typer.Option(None, "--out", help="the study directory, as for study run")
+
+
+def _study_dir(study: Path | None, out: Path | None) -> Path:
+    """STUDY or --out (the same directory ``study run --out`` wrote), exactly one of them."""
+    if (study is None) == (out is None):
+        fail("name the study directory once: STUDY or --out STUDY")
+    return study if study is not None else out  # type: ignore[return-value]
 
 
 @app.command("run")
@@ -70,19 +79,20 @@ def run(
 
 @app.command("report")
 @user_errors
-def report(study: Path = typer.Argument(..., help="a study directory")) -> None:  # noqa: B008
+def report(study: Path | None = StudyArg, out: Path | None = StudyOutOption) -> None:
     """Write STUDY/report/ from STUDY/results/ (rows without results read 'pending')."""
     from compassnav.study import write_report
 
-    typer.echo(str(write_report(study)))
+    typer.echo(str(write_report(_study_dir(study, out))))
 
 
 @app.command("status")
 @user_errors
-def status(study: Path = typer.Argument(..., help="a study directory")) -> None:  # noqa: B008
+def status(study: Path | None = StudyArg, out: Path | None = StudyOutOption) -> None:
     """List the study's jobs: done (with wall time), failed (with the error) or pending."""
     from compassnav.study import StudyDir, build_plan
 
+    study = _study_dir(study, out)
     sd = StudyDir(study)
     cfg = sd.saved_config()
     if cfg is None:
