@@ -288,7 +288,7 @@ def test_plain_habitat_file_without_extension_loads(tmp_path, scene):
     ep = sample_objectnav_episodes(SCENE, grid, objects, 1, seed=0, categories=["chair"])[0]
     path = save_episodes(tmp_path / "e.json.gz", [ep], {SCENE: objects})
     doc = json.loads(gzip.open(path, "rt").read())
-    del doc["episodes"][0]["compassnav"]
+    del doc["compassnav"]
     with gzip.open(path, "wt") as f:
         json.dump(doc, f)
     (back,) = load_episodes(path)

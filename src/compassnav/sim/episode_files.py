@@ -1,9 +1,26 @@
-"""Episode sets in habitat's ObjectNav ``json.gz`` layout (``objectnav_hm3d_v2``).
+"""Episode sets in habitat-lab's ObjectNav ``json.gz`` layout (``ObjectNav-v1``, HM3D v2 names).
 
-Episodes resolve their ``goals`` through ``goals_by_category["<scene>_<category>"]``, and
-positions are y-up (:mod:`compassnav.sim.frames`). What habitat lacks (task, goal instance
-ids, goal image pose, seed) goes under a ``"compassnav"`` key per episode, which habitat-lab
-ignores; plain habitat files without it load too.
+One writer (:func:`episodes_document`) for every file compassnav writes: ``save_episodes``
+here and the scene exporter's content files (:mod:`compassnav.sim.habitat_export.episodes`).
+habitat-lab (``habitat/datasets/object_nav/object_nav_dataset.py``, ``from_json``) builds
+each episode with ``ObjectGoalNavEpisode(**episode)``, each goal with ``ObjectGoal(**goal)``
+and each view point with ``ObjectViewLocation(**view_point)``: attrs classes
+(``habitat/tasks/nav/object_nav_task.py``, ``habitat/tasks/nav/nav.py``,
+``habitat/core/dataset.py``), so a key they do not declare is a TypeError and ``iou``, which
+``ObjectViewLocation`` requires, must be present (null: compassnav's view points are where
+the object is seen, not measured by overlap; habitat-lab types it ``Optional[float]``). So
+episodes, goals and view points carry exactly habitat-lab's keys, and what habitat lacks
+(task, goal instance ids, goal image pose, seed) sits in one top-level ``"compassnav"``
+entry, ``{"version", "episodes": [one object per episode, in file order]}``, which
+``from_json`` never reads. Files written before (version 1) held it under a ``"compassnav"``
+key in each episode, which habitat-lab rejects; :func:`load_episodes` reads both, and plain
+habitat files without either.
+
+Episodes resolve their ``goals`` through ``goals_by_category["<scene basename>_<category>"]``
+(``ObjectGoalNavEpisode.goals_key``), and positions are y-up (:mod:`compassnav.sim.frames`).
+habitat-lab reads every goal of that entry as the episode's goal set (all instances of the
+category: ObjectNav) and renumbers episode ids by position; compassnav's reader takes the
+episode's own instances (an IIN episode's one) and ids from the compassnav entry.
 
 Category names are mapped here and only here: files carry habitat's names (``plant``),
 compassnav uses its own (``potted_plant``, see :data:`HABITAT_CATEGORY_NAMES`). Loading also
@@ -15,7 +32,9 @@ from __future__ import annotations
 import gzip
 import json
 import math
+from collections.abc import Callable, Sequence
 from pathlib import Path, PurePosixPath
+from typing import Any
 
 import numpy as np
 
@@ -29,9 +48,12 @@ from compassnav.sim.frames import (
 )
 from compassnav.sim.types import GOAL_CATEGORIES, Episode, SceneObject
 
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2
+"""Version of the top-level ``"compassnav"`` entry (1: the entry sat in each episode)."""
 EXTENSION_KEY = "compassnav"
-"""Per-episode key holding what habitat's layout lacks (habitat-lab ignores unknown keys)."""
+"""Top-level key holding what habitat's layout lacks (habitat-lab's ``from_json`` never reads it)."""
+DEFAULT_SCENE_DATASET_CONFIG = "default"
+"""habitat-lab's default ``Episode.scene_dataset_config`` (``habitat/core/dataset.py``)."""
 
 
 class EpisodeFileError(ValueError):
@@ -67,106 +89,146 @@ def goals_key(scene_id: str, category: str) -> str:
     return f"{PurePosixPath(scene_id).name}_{category}"
 
 
-def _goal_entry(scene_id: str, obj: SceneObject) -> dict:
-    vps = np.asarray(obj.view_points, dtype=np.float64).reshape(-1, 2)
+def category_maps() -> dict[str, dict[str, int]]:
+    """habitat's ``category_to_task_category_id`` and ``category_to_scene_annotation_category_id``
+    (habitat's names; the HM3D v2 ids)."""
+    ids = {to_habitat_category(c): i for c, i in CATEGORY_TO_TASK_ID.items()}
+    return {"category_to_task_category_id": ids, "category_to_scene_annotation_category_id": dict(ids)}
+
+
+def goal_entry(obj: SceneObject, room_id: str | None = None) -> dict:
+    """One ``ObjectGoal`` (exactly its fields): the object's centre, its view points facing
+    it, each an ``ObjectViewLocation`` (``agent_state`` + ``iou``, null)."""
     category = to_habitat_category(obj.category)
+    vps = np.asarray(obj.view_points, dtype=np.float64).reshape(-1, 2)
     return {
+        "position": to_habitat_position(obj.position, float(obj.center[2])),
+        "radius": None,
         "object_id": int(obj.id),
         "object_name": f"{category}_{int(obj.id)}",
+        "object_name_id": None,
         "object_category": category,
+        "room_id": room_id,
         "room_name": obj.room,
-        "position": to_habitat_position(obj.position, float(obj.center[2])),
         "view_points": [
-            {
-                "agent_state": {
-                    "position": to_habitat_position(vp),
-                    "rotation": yaw_to_habitat_rotation(facing_yaw(vp, obj.position)),
-                }
-            }
+            {"agent_state": {"position": to_habitat_position(vp),
+                             "rotation": yaw_to_habitat_rotation(facing_yaw(vp, obj.position))},
+             "iou": None}
             for vp in vps
         ],
     }
 
 
-def save_episodes(
-    path: str | Path, episodes: list[Episode], objects_by_scene: dict[str, list[SceneObject]]
-) -> Path:
-    """Write ``episodes`` as habitat ObjectNav json.gz; goals come from ``objects_by_scene``."""
-    path = Path(path)
-    goals_by_category: dict[str, list[dict]] = {}
-    out = []
+def episode_entry(ep: Episode, scene_id: str, scene_dataset_config: str = DEFAULT_SCENE_DATASET_CONFIG,
+                  info: dict[str, Any] | None = None) -> dict:
+    """One ``ObjectGoalNavEpisode`` (exactly its init fields; ``goals`` empty, habitat-lab
+    fills them from ``goals_by_category``); ``info`` adds to the start distances."""
+    position, rotation = pose_to_habitat(ep.start)
+    return {
+        "episode_id": ep.episode_id,
+        "scene_id": scene_id,
+        "scene_dataset_config": scene_dataset_config,
+        "additional_obj_config_paths": [],
+        "start_position": position,
+        "start_rotation": rotation,
+        "info": {"geodesic_distance": ep.geodesic_distance, "euclidean_distance": ep.euclidean_distance,
+                 **(info or {})},
+        "goals": [],
+        "start_room": None,
+        "shortest_paths": None,
+        "object_category": to_habitat_category(ep.goal_category),
+    }
+
+
+def extension_entry(ep: Episode) -> dict:
+    """What habitat's layout lacks, for one episode (an item of the compassnav entry)."""
+    image = ep.goal_image_pose
+    return {
+        "episode_id": ep.episode_id,
+        "task": ep.task,
+        "goal_object_ids": [int(i) for i in ep.goal_object_ids],
+        "goal_image_pose": None if image is None else dict(zip(("position", "rotation"), pose_to_habitat(image),
+                                                               strict=True)),
+        "seed": int(ep.seed),
+    }
+
+
+def episodes_document(
+    episodes: Sequence[Episode],
+    goals: Callable[[Episode], list[dict]],
+    scene_id: Callable[[Episode], str] | None = None,
+    scene_dataset_config: str = DEFAULT_SCENE_DATASET_CONFIG,
+    info: Callable[[Episode], dict[str, Any]] | None = None,
+    same_goals: bool = False,
+    extension: dict[str, Any] | None = None,
+) -> dict:
+    """The one writer of habitat-lab ObjectNav documents: ``episodes`` with their goals in
+    ``goals_by_category`` and the category maps; the project's extras under
+    :data:`EXTENSION_KEY` (``extension`` adds file-level ones).
+
+    ``goals(ep)`` gives the :func:`goal_entry` list of ``ep``'s ``goals_by_category`` entry
+    (asked once per entry); each episode's goal instances must be among it, all of it with
+    ``same_goals`` (habitat-lab reads the whole entry as the goal set). ``scene_id(ep)`` is
+    the file's scene id (default the episode's), ``info(ep)`` more ``info`` keys."""
     by_basename: dict[str, str] = {}
-    for sid in sorted({ep.scene_id for ep in episodes}):
+    for sid in sorted({scene_id(ep) if scene_id else ep.scene_id for ep in episodes}):
         other = by_basename.setdefault(PurePosixPath(sid).name, sid)
         if other != sid:  # habitat keys goals by the scene's basename: they would collide
             raise ValueError(f"scenes {other!r} and {sid!r} share a basename; write them to separate files")
+    goals_by_category: dict[str, list[dict]] = {}
+    out = []
     for ep in episodes:
-        if ep.scene_id not in objects_by_scene:
-            raise ValueError(
-                f"episode {ep.episode_id!r}: no objects given for scene {ep.scene_id!r}"
-            )
-        file_category = to_habitat_category(ep.goal_category)
-        key = goals_key(ep.scene_id, file_category)
+        sid = scene_id(ep) if scene_id else ep.scene_id
+        category = to_habitat_category(ep.goal_category)
+        key = goals_key(sid, category)
         if key not in goals_by_category:
-            goals_by_category[key] = [
-                _goal_entry(ep.scene_id, o)
-                for o in objects_by_scene[ep.scene_id]
-                if o.category == ep.goal_category
-            ]
+            goals_by_category[key] = goals(ep)
         known = {g["object_id"] for g in goals_by_category[key]}
-        missing = [i for i in ep.goal_object_ids if i not in known]
-        if missing:
-            raise ValueError(
-                f"episode {ep.episode_id!r}: goal objects {missing} not among the "
-                f"{ep.goal_category!r} objects of scene {ep.scene_id!r}"
-            )
-        position, rotation = pose_to_habitat(ep.start)
-        out.append(
-            {
-                "episode_id": ep.episode_id,
-                "scene_id": ep.scene_id,
-                "start_position": position,
-                "start_rotation": rotation,
-                "object_category": file_category,
-                "info": {
-                    "geodesic_distance": ep.geodesic_distance,
-                    "euclidean_distance": ep.euclidean_distance,
-                },
-                "goals": [],
-                "start_room": None,
-                "shortest_paths": None,
-                EXTENSION_KEY: {
-                    "version": FORMAT_VERSION,
-                    "task": ep.task,
-                    "goal_object_ids": [int(i) for i in ep.goal_object_ids],
-                    "goal_image_pose": None
-                    if ep.goal_image_pose is None
-                    else dict(
-                        zip(
-                            ("position", "rotation"),
-                            pose_to_habitat(ep.goal_image_pose),
-                            strict=True,
-                        )
-                    ),
-                    "seed": int(ep.seed),
-                },
-            }
-        )
-    task_ids = {to_habitat_category(c): i for c, i in CATEGORY_TO_TASK_ID.items()}
-    doc = {
+        wanted = {int(i) for i in ep.goal_object_ids}
+        if missing := sorted(wanted - known):
+            raise ValueError(f"episode {ep.episode_id!r}: goal objects {missing} not among the "
+                             f"{ep.goal_category!r} objects of scene {ep.scene_id!r}")
+        if same_goals and wanted != known:
+            raise ValueError(f"episode {ep.episode_id!r}: its goals differ from the other {category!r} episodes'")
+        out.append(episode_entry(ep, sid, scene_dataset_config, info(ep) if info else None))
+    return {
         "episodes": out,
         "goals_by_category": goals_by_category,
-        "category_to_task_category_id": task_ids,
-        "category_to_scene_annotation_category_id": dict(task_ids),
+        **category_maps(),
+        EXTENSION_KEY: {"version": FORMAT_VERSION, **(extension or {}),
+                        "episodes": [extension_entry(ep) for ep in episodes]},
     }
+
+
+def write_json_gz(path: str | Path, doc: dict) -> int:
+    """Write ``doc`` as gzip-compressed JSON (parents made); returns the file's size."""
+    path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     with gzip.open(path, "wt", encoding="utf-8") as f:
         json.dump(doc, f)
+    return path.stat().st_size
+
+
+def save_episodes(
+    path: str | Path, episodes: list[Episode], objects_by_scene: dict[str, list[SceneObject]]
+) -> Path:
+    """Write ``episodes`` as habitat-lab ObjectNav json.gz (:func:`episodes_document`); each
+    episode's goals are every object of its category in ``objects_by_scene[scene]``."""
+    path = Path(path)
+    for ep in episodes:
+        if ep.scene_id not in objects_by_scene:
+            raise ValueError(f"episode {ep.episode_id!r}: no objects given for scene {ep.scene_id!r}")
+
+    def goals(ep: Episode) -> list[dict]:
+        return [goal_entry(o) for o in objects_by_scene[ep.scene_id] if o.category == ep.goal_category]
+
+    write_json_gz(path, episodes_document(episodes, goals))
     return path
 
 
 def load_episodes(path: str | Path) -> list[Episode]:
-    """Read a habitat ObjectNav json.gz (ours, or habitat's own without the compassnav key)."""
+    """Read a habitat ObjectNav json.gz: ours (the compassnav entry at the top, or, version 1,
+    in each episode), or habitat's own without one (ObjectNav: every goal of the entry)."""
     path = Path(path)
     if not path.is_file():
         raise EpisodeFileError(f"episode file {str(path)!r} does not exist")
@@ -184,10 +246,11 @@ def load_episodes(path: str | Path) -> list[Episode]:
     goals = doc.get("goals_by_category", {})
     if not isinstance(goals, dict):
         raise EpisodeFileError(f"episode file {str(path)!r}: 'goals_by_category' is not a mapping")
+    extras = _extensions(path, doc)
     episodes = []
     for n, raw in enumerate(doc["episodes"]):
         try:
-            episodes.append(_parse_episode(raw, goals))
+            episodes.append(_parse_episode(raw, goals, extras[n] if extras is not None else None))
         except (KeyError, TypeError, ValueError, IndexError) as exc:
             what = exc.args[0] if isinstance(exc, KeyError) else exc
             label = raw.get("episode_id", n) if isinstance(raw, dict) else n
@@ -208,14 +271,37 @@ def _optional_mapping(raw: dict, key: str) -> dict:
     return value
 
 
-def _parse_episode(raw: dict, goals_by_category: dict) -> Episode:
+def _extensions(path: Path, doc: dict) -> list[dict] | None:
+    """The top-level compassnav entry's per-episode objects (file order), None without one."""
+    try:
+        top = _optional_mapping(doc, EXTENSION_KEY)
+        items = top.get("episodes")
+        if items is None:
+            return None
+        if not isinstance(items, list) or not all(isinstance(i, dict) for i in items):
+            raise ValueError(f"'{EXTENSION_KEY}.episodes' must be a list of JSON objects")
+        if len(items) != len(doc["episodes"]):
+            raise ValueError(f"'{EXTENSION_KEY}.episodes' has {len(items)} entries for {len(doc['episodes'])} episodes")
+    except ValueError as exc:
+        raise EpisodeFileError(f"episode file {str(path)!r}: {exc}") from exc
+    return items
+
+
+def _parse_episode(raw: dict, goals_by_category: dict, extra: dict | None = None) -> Episode:
     scene_id, file_category = str(raw["scene_id"]), str(raw["object_category"])
     category = from_habitat_category(file_category)
     key = goals_key(scene_id, file_category)
     if key not in goals_by_category:
         raise ValueError(f"no goals_by_category entry {key!r}")
     goal_list = goals_by_category[key]
-    ext = _optional_mapping(raw, EXTENSION_KEY)
+    ext = _optional_mapping(raw, EXTENSION_KEY)  # version 1: the extras inside the episode
+    if extra is not None:
+        if EXTENSION_KEY in raw:
+            raise ValueError(f"extras both in the episode and in the top-level {EXTENSION_KEY!r} entry")
+        if "episode_id" in extra and str(extra["episode_id"]) != str(raw["episode_id"]):
+            raise ValueError(f"the top-level {EXTENSION_KEY!r} entry at its position is episode "
+                             f"{extra['episode_id']!r}: the lists are out of order")
+        ext = extra
     task = ext.get("task", "objectnav")
     if task not in TASKS:
         raise ValueError(f"unknown task {task!r}; expected one of {list(TASKS)}")
@@ -250,11 +336,19 @@ def _parse_episode(raw: dict, goals_by_category: dict) -> Episode:
 
 
 __all__ = [
+    "EXTENSION_KEY",
+    "FORMAT_VERSION",
     "HABITAT_CATEGORY_NAMES",
     "EpisodeFileError",
+    "category_maps",
+    "episode_entry",
+    "episodes_document",
+    "extension_entry",
     "from_habitat_category",
+    "goal_entry",
     "goals_key",
     "load_episodes",
     "save_episodes",
     "to_habitat_category",
+    "write_json_gz",
 ]
