@@ -40,6 +40,8 @@ def run(
     resume: bool = typer.Option(False, "--resume", help="continue a killed run in --out"),
     seed: int = typer.Option(0, min=0, help="episode sampling and random-policy seed"),
     lenient: bool = typer.Option(False, "--lenient", help="also score episodes ended by the budget (authors' code)"),
+    scoring: str = typer.Option("paper", "--scoring", help="paper: min(geodesic, Euclidean) success distance, STOP "
+                                "free (the paper's); habitat: geodesic only, STOP counted as a step (habitat-lab's)"),
     progress: bool = typer.Option(True, "--progress/--no-progress", help="progress bar with ETA"),
     config: Path | None = ConfigOption,
     override: list[str] = OverrideOption,
@@ -51,7 +53,8 @@ def run(
 
     cfg = _config(ctx, config, override, {
         "task": ("task", task), "split": ("split", split), "policy": ("policy", policy), "stop": ("stop", stop),
-        "seed": ("seed", seed), "lenient": ("rules.lenient", lenient)})
+        "seed": ("seed", seed), "lenient": ("rules.lenient", lenient),
+        "scoring": ("scoring", scoring)})
     try:
         results = run_eval(cfg, episodes, out, workers=workers, ray_address=ray_address, resume=resume,
                            progress=progress)
@@ -62,7 +65,7 @@ def run(
     o = results["overall"]
     typer.echo((out / TABLE_FILE).read_text(encoding="utf-8"))
     typer.echo(f"SR {o['sr']:.3f}  SPL {o['spl']:.3f}  soft SPL {o['soft_spl']:.3f}  over {o['episodes']} episodes "
-               f"-> {out / RESULTS_FILE}")
+               f"({cfg.scoring} scoring) -> {out / RESULTS_FILE}")
 
 
 @app.command("decisions")

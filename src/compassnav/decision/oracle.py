@@ -135,6 +135,12 @@ class EpisodeOracle:
     ) -> list[float | None]:
         return annotate(candidates, pose, self.field, reached_by=reached_by)
 
+    def geodesic_goal_distance(self, pose: Pose) -> float:
+        """Geodesic metres from ``pose`` to the nearest goal point (inf = unreachable):
+        habitat-lab's ``DistanceToGoal`` with ``distance_to: VIEW_POINTS``
+        (``habitat/tasks/nav/nav.py``), the distance of ``eval.scoring=habitat``."""
+        return float(self.distance(np.array([[pose.x, pose.y]]))[0])
+
     def goal_distance(self, pose: Pose) -> float:
         """min(geodesic, Euclidean) metres from ``pose`` to the nearest goal point: the
         authors' success distance (docs/architecture.md, "From the authors' code"); the Euclidean term matters only where the

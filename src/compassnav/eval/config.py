@@ -10,10 +10,11 @@ from __future__ import annotations
 
 from typing import Literal
 
-from pydantic import Field
+from pydantic import Field, model_validator
 
 from compassnav.config import StrictModel
 from compassnav.decision.config import GreedyPolicyConfig
+from compassnav.eval.measures import Scoring
 from compassnav.policy.history import HISTORY_TEMPLATE_VERSION, HistoryConfig
 from compassnav.policy.local import LocalConfig
 from compassnav.policy.openai import OpenAIConfig
@@ -52,8 +53,22 @@ class EvalConfig(StrictModel):
     history: HistoryConfig = HistoryConfig()
     history_template_version: str = HISTORY_TEMPLATE_VERSION
     rules: EpisodeRules = EpisodeRules()
+    scoring: Scoring = Field(
+        "paper",
+        description="paper: success = STOP with min(geodesic, Euclidean) to the nearest goal view point below "
+        "sim.success_distance, STOP costs no step (paper App. 'Standard Benchmarks and Tasks', the authors' code); "
+        "habitat: habitat-lab's ObjectNav Success/SPL/DistanceToGoal(VIEW_POINTS), geodesic only, STOP counted "
+        "as a step (habitat/tasks/nav/nav.py, habitat/core/env.py; its objectnav.yaml radius is 0.1 m: set "
+        "sim.success_distance=0.1 for it). eval.measures has both in full")
     sim: SimConfig = SimConfig()
     rollout: RolloutConfig = RolloutConfig()
     greedy: GreedyPolicyConfig = Field(
         GreedyPolicyConfig(), description="the oracle policy's step rule on live episodes (decision.greedy, as GenData)")
     artifacts: ArtifactConfig = ArtifactConfig()
+
+    @model_validator(mode="after")
+    def _scoring_needs_stop(self) -> EvalConfig:
+        if self.scoring == "habitat" and self.rules.lenient:
+            raise ValueError("scoring 'habitat' requires STOP (habitat-lab's Success): it cannot be combined with "
+                             "rules.lenient (--lenient, the authors' code)")
+        return self

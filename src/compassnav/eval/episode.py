@@ -103,7 +103,7 @@ class EpisodeEvaluator:
         greedy = greedy_policy(self.runner, oracle, cfg.greedy) if policy.name == "oracle" else None
         chooser = EvalChooser(self.sim, ep, oracle, policy, stop, cfg.rules, History(cfg.history), tally, log,
                               goal_rgb, greedy, cfg.rollout.apm)
-        measures, lenient = eval_measures(tally, cfg.rules.lenient)
+        measures, lenient = eval_measures(tally, cfg.rules.lenient, cfg.scoring)
         try:
             rollout = self.runner.rollout(ep, chooser, oracle, max_decisions=cfg.rules.max_decisions,
                                           auto_stop=False, measures=measures)
@@ -131,7 +131,7 @@ class EpisodeEvaluator:
             "category": ep.goal_category, "geodesic_distance": round(float(ep.geodesic_distance), 4),
             "success": success, "spl": m["spl"], "soft_spl": m["soft_spl"],
             "distance_to_goal": m["distance_to_goal"], "path_length": m["path_length"],
-            "decisions": int(m["decisions"]), "primitive_steps": int(m["primitive_steps"]),
+            "decisions": int(m["decisions"]), "primitive_steps": int(m["primitive_steps"]), "steps": int(m["steps"]),
             "invalid": tally.invalid, "invalid_rate": m["invalid_rate"], "stop_calls": int(m["stop_calls"]),
             "stop_yes": tally.stop_yes, "stop_unparsed": tally.stop_unparsed,
             "default_arrow_steps": tally.default_arrow_steps, "collisions": collisions,

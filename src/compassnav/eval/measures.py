@@ -11,6 +11,30 @@ distance to goal, success, path length, SPL and soft SPL once; these extend that
   scores an episode that ended by the budget or the decision cap, if it ended within the
   success distance; the paper and habitat require STOP (:class:`~compassnav.rollout.Success`).
 
+* ``steps``: the episode's step count as the scoring counts it: the primitive steps, plus
+  one for STOP under ``habitat`` scoring (:class:`Steps`).
+
+Two scorings (``eval.scoring``, :data:`SCORINGS`; README "Evaluation" has the table):
+
+* ``paper`` (default): distance to goal = min(geodesic, Euclidean) metres to the nearest
+  goal view point (the authors' code, docs/architecture.md "From the authors' code"),
+  success = STOP with it below ``sim.success_distance`` (paper, Appendix "Standard
+  Benchmarks and Tasks": STOP within 1 m of the goal in at most 500 steps); the steps are
+  the primitive moves and turns (STOP costs nothing);
+* ``habitat``: habitat-lab's ObjectNav measures (``habitat/tasks/nav/nav.py``):
+  ``DistanceToGoal`` with ``distance_to: VIEW_POINTS`` is geodesic only
+  (:class:`~compassnav.rollout.measures.GeodesicDistanceToGoal`), ``Success`` is 1 when
+  STOP was called (``task.is_stop_called``) and ``distance_to_target < success_distance``,
+  ``SPL`` = success x l / max(l, p) with l the ``DistanceToGoal`` at reset (the start's
+  geodesic) and p the agent's travelled distance, ``SoftSPL`` from the same distance; and
+  ``Env.step`` counts every action, STOP included, in ``_elapsed_steps``
+  (``habitat/core/env.py``), so ``steps`` is one more for an episode that ended with STOP.
+  The radius stays ``sim.success_distance`` (1 m); habitat-lab's ObjectNav config
+  (``habitat/config/habitat/task/objectnav.yaml``) uses 0.1 m to its view points: pass
+  ``--set sim.success_distance=0.1`` as well for that radius. The budget needs no change:
+  compassnav allows STOP with up to 499 primitive steps spent and none after 500, as
+  habitat's STOP as the 500th step of ``max_episode_steps``.
+
 The counting measures read an :class:`EvalTally` that the evaluation's chooser fills in
 (the runner's :class:`~compassnav.rollout.measures.EpisodeState` carries poses only).
 The outcome label is a function of the finished rollout: :func:`outcome_label`.
@@ -20,11 +44,13 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import Literal, get_args
 
 from compassnav.rollout.measures import (
     SPL,
     DistanceToGoal,
     EpisodeState,
+    GeodesicDistanceToGoal,
     Measure,
     Measures,
     PathLength,
@@ -33,6 +59,10 @@ from compassnav.rollout.measures import (
     within_success_distance,
 )
 from compassnav.rollout.runner import Outcome, Rollout
+
+Scoring = Literal["paper", "habitat"]
+"""How an episode is scored: the paper's (and the authors' code) or habitat-lab's (module doc)."""
+SCORINGS: tuple[str, ...] = get_args(Scoring)
 
 LENIENT_ENDINGS = (Outcome.STOPPED, Outcome.BUDGET, Outcome.DECISION_CAP)
 """Endings the authors' code scores by the final distance (not GAVE_UP: nothing ran)."""
@@ -90,6 +120,20 @@ class StopCalls(_TallyMeasure):
         self.value = float(self.tally.stop_calls)
 
 
+class Steps(_TallyMeasure):
+    """The step count as the scoring counts it: primitive steps, plus STOP's one under
+    ``habitat`` (habitat-lab's ``Env._update_step_stats`` counts every action)."""
+
+    name = "steps"
+
+    def __init__(self, tally: EvalTally, count_stop: bool) -> None:
+        super().__init__(tally)
+        self.count_stop = count_stop
+
+    def update(self, state: EpisodeState, done: Mapping[str, Measure]) -> None:
+        self.value = float(self.tally.primitive_steps + int(self.count_stop and state.stopped))
+
+
 class LenientSuccess(Success):
     """``success`` as the authors' code scores it: within the success distance at the end of
     any episode that ran (STOP, budget or decision cap). Bind the rollout with :meth:`bind`."""
@@ -106,12 +150,20 @@ class LenientSuccess(Success):
         self.value = float((state.stopped or ended) and within)
 
 
-def eval_measures(tally: EvalTally, lenient: bool = False) -> tuple[Measures, LenientSuccess | None]:
-    """The rollout's measures plus the evaluation's; with ``lenient`` the success measure is
-    :class:`LenientSuccess` (returned too, to be bound to the rollout)."""
+def eval_measures(tally: EvalTally, lenient: bool = False,
+                  scoring: Scoring = "paper") -> tuple[Measures, LenientSuccess | None]:
+    """The rollout's measures plus the evaluation's, scored as ``scoring`` says (module doc);
+    with ``lenient`` (paper scoring only) the success measure is :class:`LenientSuccess`
+    (returned too, to be bound to the rollout)."""
+    if scoring not in SCORINGS:
+        raise ValueError(f"unknown scoring {scoring!r}; expected one of {list(SCORINGS)}")
+    habitat = scoring == "habitat"
+    if habitat and lenient:
+        raise ValueError("habitat scoring requires STOP: it cannot be lenient")
     success = LenientSuccess() if lenient else Success()
-    items = [DistanceToGoal(), success, PathLength(), SPL(), SoftSPL(),
-             Decisions(tally), PrimitiveSteps(tally), InvalidRate(tally), StopCalls(tally)]
+    distance = GeodesicDistanceToGoal() if habitat else DistanceToGoal()
+    items = [distance, success, PathLength(), SPL(), SoftSPL(), Decisions(tally), PrimitiveSteps(tally),
+             Steps(tally, count_stop=habitat), InvalidRate(tally), StopCalls(tally)]
     return Measures(items), success if lenient else None
 
 

@@ -23,6 +23,7 @@ from typing import Any
 from PIL import Image
 
 from compassnav.decision.choice import CHOICE_NAMES
+from compassnav.eval.results import scoring_label
 from compassnav.eval.run import RESULTS_FILE, TABLE_FILE
 from compassnav.eval.store import EPISODES_FILE, read_episode_lines
 from compassnav.sim.assets.credits import ATTRIBUTION_KEY
@@ -110,10 +111,11 @@ def _outcomes(outcomes: dict[str, int]) -> str:
 def _table(results: dict[str, Any]) -> str:
     def row(name: str, s: dict[str, Any]) -> str:
         return (f"<tr><td>{html.escape(name)}</td><td>{100 * s['sr']:.1f}</td><td>{100 * s['spl']:.1f}</td>"
-                f"<td>{100 * s['soft_spl']:.1f}</td><td>{s['decisions']:.1f}</td><td>{100 * s['invalid_rate']:.1f}</td>"
+                f"<td>{100 * s['soft_spl']:.1f}</td><td>{s['decisions']:.1f}</td>"
+                f"<td>{s.get('steps', s['primitive_steps']):.1f}</td><td>{100 * s['invalid_rate']:.1f}</td>"
                 f"<td>{s['episodes']}</td></tr>")
 
-    head = ("<tr><th></th><th>SR (%)</th><th>SPL (%)</th><th>Soft SPL (%)</th><th>Decisions</th>"
+    head = ("<tr><th></th><th>SR (%)</th><th>SPL (%)</th><th>Soft SPL (%)</th><th>Decisions</th><th>Steps</th>"
             "<th>Invalid (%)</th><th>Episodes</th></tr>")
     body = row("overall", results["overall"]) + "".join(row(c, s) for c, s in results["per_category"].items())
     return f"<table>{head}{body}</table>"
@@ -182,7 +184,7 @@ def write_report(run_dir: str | Path, max_episodes: int = MAX_EPISODES) -> Path:
 <h1>CompassNav evaluation</h1>
 <p>Task <b>{html.escape(str(cfg.get("task")))}</b>, split <b>{html.escape(str(cfg.get("split")))}</b>, policy
 <code>{html.escape(str(cfg.get("policy")))}</code>, Stop Agent <code>{html.escape(str(cfg.get("stop")))}</code>,
-{results["overall"]["episodes"]} episodes{" (lenient scoring)" if cfg.get("rules", {}).get("lenient") else ""}.</p>
+{results["overall"]["episodes"]} episodes, {html.escape(scoring_label(cfg))}.</p>
 <h2>Results</h2>{_table(results)}
 <details><summary>Markdown table (paper layout)</summary><pre>{html.escape(table_md)}</pre></details>
 <h2>Per category</h2>{_bars(results["per_category"])}

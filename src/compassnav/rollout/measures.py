@@ -10,6 +10,7 @@ habitat-lab" and "From the authors' code"):
 
 * ``distance_to_goal``: min(geodesic, Euclidean) metres from the agent to the nearest goal
   view point (the authors' scoring), recomputed only when the agent moved;
+  (:class:`GeodesicDistanceToGoal`: geodesic only, habitat-lab's, for ``eval.scoring=habitat``);
 * ``success``: 1 if the episode ended with STOP within the success distance (an oracle
   rollout's automatic stop counts as its STOP), else 0; "within" is
   :func:`within_success_distance`, the one success test of the package;
@@ -79,6 +80,18 @@ class DistanceToGoal(Measure):
         if self._at != state.pose:  # habitat: recomputed only when the agent moved
             self._at = state.pose
             self.value = state.oracle.goal_distance(state.pose)
+
+
+class GeodesicDistanceToGoal(DistanceToGoal):
+    """``distance_to_goal`` as habitat-lab measures it: geodesic only, to the nearest goal
+    view point (``habitat/tasks/nav/nav.py``, ``DistanceToGoal`` with ``distance_to:
+    VIEW_POINTS``, ObjectNav's setting in ``habitat/config/habitat/task/objectnav.yaml``);
+    :meth:`EpisodeOracle.geodesic_goal_distance`. Success and soft SPL read it in its place."""
+
+    def update(self, state: EpisodeState, done: Mapping[str, Measure]) -> None:
+        if self._at != state.pose:
+            self._at = state.pose
+            self.value = state.oracle.geodesic_goal_distance(state.pose)
 
 
 class Success(Measure):
