@@ -134,3 +134,49 @@ def test_detour_turn_around_cooldown_and_stop(tmp_path: Path) -> None:
     # the same walk stopped right after the turn-around: a false-positive stop
     m2, _, _, label2 = run(tmp_path, start, Scripted(script), StopAt(1), None, False, protocol="single_call")
     assert (label2, m2["success"], m2["spl"], m2["decisions"], m2["stop_calls"]) == ("false_positive_stop", 0.0, 0.0, 0, 1)
+
+
+def _scored(tmp: Path, scoring: str) -> tuple[dict, Outcome]:
+    """One scripted walk in flat/val/0 (two rooms, a 1 m door at y 1.7..2.7 in the wall at
+    x 5.0..5.2): five default moves east along y = 3.8 to x = 4.75, then STOP. The goal view
+    point (5.6, 3.8) is behind the wall: 0.85 m straight, ~2.7 m round by the door."""
+    sim = FlatWorldSimulator(SimConfig(profile="habitat-objectnav", camera={"width": 96, "height": 72}))
+    sim.load_scene("flat/val/0")
+    start, goal = Pose(3.5, 3.8, 0.0), np.array([[5.6, 3.8]])
+    oracle = EpisodeOracle(sim.navgrid, goal)
+    l_start = float(oracle.distance(np.array([[start.x, start.y]]))[0])
+    ep = Episode("wall", "flat/val/0", "objectnav", start, "sofa", (1,), goal, l_start, 2.1)
+    tally = EvalTally()
+    rules = EpisodeRules(stop_protocol="single_call")
+    chooser = EvalChooser(sim, ep, oracle, Scripted(["x"]), StopAt(6), rules, History(HistoryConfig()), tally,
+                          StepLog(tmp / scoring, ArtifactConfig(frames=False, video=False)))
+    measures, _ = eval_measures(tally, scoring=scoring)
+    rollout = EpisodeRunner(sim, RolloutConfig()).rollout(ep, chooser, oracle, auto_stop=False, measures=measures)
+    poses = [round(step.execution.final_pose.x, 4) for step in rollout]
+    assert poses == [3.75, 4.0, 4.25, 4.5, 4.75]
+    return rollout.measures.values(), rollout.outcome
+
+
+def test_the_same_walk_scored_by_the_paper_and_by_habitat_lab(tmp_path: Path) -> None:
+    """Paper: min(geodesic, Euclidean) = 0.85 m < 1 m, a success, 5 steps (STOP free).
+    habitat: geodesic only, ~2.7 m, a false-positive stop, 6 steps (STOP counted)."""
+    paper, end_p = _scored(tmp_path, "paper")
+    habitat, end_h = _scored(tmp_path, "habitat")
+    assert end_p is end_h is Outcome.STOPPED
+    euclid = 5.6 - 4.75
+    assert paper["distance_to_goal"] == pytest.approx(euclid, abs=1e-9)
+    assert habitat["distance_to_goal"] > 2.0  # round by the door
+    assert (paper["success"], habitat["success"]) == (1.0, 0.0)
+    assert (outcome_label(end_p, True), outcome_label(end_h, False)) == ("success", "false_positive_stop")
+    assert paper["spl"] == pytest.approx(1.0) and habitat["spl"] == 0.0  # 1.25 m walked < the start's geodesic
+    assert paper["path_length"] == habitat["path_length"] == pytest.approx(5 * FORWARD)
+    assert paper["primitive_steps"] == habitat["primitive_steps"] == 5
+    assert (paper["steps"], habitat["steps"]) == (5, 6)
+    assert habitat["soft_spl"] < paper["soft_spl"]
+
+
+def test_habitat_scoring_cannot_be_lenient() -> None:
+    with pytest.raises(ValueError, match="requires STOP"):
+        eval_measures(EvalTally(), lenient=True, scoring="habitat")
+    with pytest.raises(ValueError, match="unknown scoring"):
+        eval_measures(EvalTally(), scoring="vln")

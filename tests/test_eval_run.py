@@ -205,3 +205,34 @@ def test_a_resume_beside_a_running_evaluation_is_refused(tmp_path: Path) -> None
     finally:
         proc.kill()
         proc.wait()
+
+
+def test_scoring_is_recorded_shown_and_fixed_for_a_resume(tmp_path: Path) -> None:
+    """`eval run --scoring habitat`: in the run config, the results and the table; a resume
+    with the other scoring is refused as any config change; lenient habitat is refused."""
+    from typer.testing import CliRunner
+
+    from compassnav.cli.main import app
+
+    out = tmp_path / "run"
+    sets = [x for s in [*SMALL, "rules.max_decisions=2"] for x in ("--set", s)]
+
+    def run_args(where: Path) -> list[str]:
+        return ["eval", "run", "--episodes", "1", "--out", str(where), "--no-progress", *sets]
+
+    args = run_args(out)
+    res = CliRunner().invoke(app, [*args, "--scoring", "habitat"])
+    assert res.exit_code == 0, res.output
+    assert "(habitat scoring)" in res.output
+    assert json.loads((out / "config.json").read_text())["scoring"] == "habitat"
+    results = json.loads((out / "results.json").read_text())
+    assert results["config"]["scoring"] == "habitat" and "steps" in results["overall"]
+    (row,) = lines(out)
+    assert row["steps"] == row["primitive_steps"] + int(row["end"] == "stopped")
+    assert "habitat scoring" in (out / "results.md").read_text()
+    res = CliRunner().invoke(app, [*args, "--resume"])  # the default scoring is paper: a change
+    assert res.exit_code == 2 and "scoring: 'habitat' -> 'paper'" in res.output, res.output
+    res = CliRunner().invoke(app, [*run_args(tmp_path / "b"), "--scoring", "habitat", "--lenient"])
+    assert res.exit_code == 2 and "rules.lenient" in res.output and "Traceback" not in res.output, res.output
+    res = CliRunner().invoke(app, [*run_args(tmp_path / "c"), "--scoring", "nav"])
+    assert res.exit_code == 2 and "scoring" in res.output, res.output
