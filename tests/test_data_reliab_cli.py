@@ -47,7 +47,9 @@ def _alive(pid: int) -> bool:
 @pytest.mark.slow  # two runs that each spawn two workers
 @pytest.mark.parametrize(("sig", "code", "word"), [(signal.SIGTERM, 143, "terminated"), (signal.SIGINT, 130, "interrupted")])
 def test_signal_stops_workers_and_exits_with_the_usual_code(tmp_path: Path, sig: int, code: int, word: str) -> None:
-    proc = popen("data", "generate", "--out", tmp_path / "rft", "--episodes", "8", "--workers", "2", "--quiet",
+    # more episodes than the run can finish before the signal, even on an idle machine (8 took
+    # ~6 s, and on a loaded one the workers were seen only when the run was nearly done)
+    proc = popen("data", "generate", "--out", tmp_path / "rft", "--episodes", "64", "--workers", "2", "--quiet",
                  *SMALL, start_new_session=True)
     deadline = time.monotonic() + SPAWN_WAIT_S
     while len(_children(proc.pid)) < 2:  # the two workers (the resource tracker may come too)
