@@ -136,13 +136,14 @@ def test_detour_turn_around_cooldown_and_stop(tmp_path: Path) -> None:
     assert (label2, m2["success"], m2["spl"], m2["decisions"], m2["stop_calls"]) == ("false_positive_stop", 0.0, 0.0, 0, 1)
 
 
-def _scored(tmp: Path, scoring: str) -> tuple[dict, Outcome]:
+def _scored(tmp: Path, scoring: str, goal_xy: tuple[float, float] = (5.6, 3.8),
+            habitat_radius: float = 0.1) -> tuple[dict, Outcome]:
     """One scripted walk in flat/val/0 (two rooms, a 1 m door at y 1.7..2.7 in the wall at
     x 5.0..5.2): five default moves east along y = 3.8 to x = 4.75, then STOP. The goal view
     point (5.6, 3.8) is behind the wall: 0.85 m straight, ~2.7 m round by the door."""
     sim = FlatWorldSimulator(SimConfig(profile="habitat-objectnav", camera={"width": 96, "height": 72}))
     sim.load_scene("flat/val/0")
-    start, goal = Pose(3.5, 3.8, 0.0), np.array([[5.6, 3.8]])
+    start, goal = Pose(3.5, 3.8, 0.0), np.array([goal_xy])
     oracle = EpisodeOracle(sim.navgrid, goal)
     l_start = float(oracle.distance(np.array([[start.x, start.y]]))[0])
     ep = Episode("wall", "flat/val/0", "objectnav", start, "sofa", (1,), goal, l_start, 2.1)
@@ -150,7 +151,7 @@ def _scored(tmp: Path, scoring: str) -> tuple[dict, Outcome]:
     rules = EpisodeRules(stop_protocol="single_call")
     chooser = EvalChooser(sim, ep, oracle, Scripted(["x"]), StopAt(6), rules, History(HistoryConfig()), tally,
                           StepLog(tmp / scoring, ArtifactConfig(frames=False, video=False)))
-    measures, _ = eval_measures(tally, scoring=scoring)
+    measures, _ = eval_measures(tally, scoring=scoring, habitat_radius=habitat_radius)
     rollout = EpisodeRunner(sim, RolloutConfig()).rollout(ep, chooser, oracle, auto_stop=False, measures=measures)
     poses = [round(step.execution.final_pose.x, 4) for step in rollout]
     assert poses == [3.75, 4.0, 4.25, 4.5, 4.75]
@@ -173,6 +174,17 @@ def test_the_same_walk_scored_by_the_paper_and_by_habitat_lab(tmp_path: Path) ->
     assert paper["primitive_steps"] == habitat["primitive_steps"] == 5
     assert (paper["steps"], habitat["steps"]) == (5, 6)
     assert habitat["soft_spl"] < paper["soft_spl"]
+
+
+def test_habitat_scoring_uses_habitat_labs_radius_of_a_tenth_of_a_metre(tmp_path: Path) -> None:
+    """A view point 0.5 m from where the walk stops, in the same room: within the paper's
+    1 m, outside habitat-lab's ObjectNav 0.1 m (objectnav.yaml), inside a 1 m habitat radius."""
+    goal = (4.75, 3.3)
+    paper, _ = _scored(tmp_path / "p", "paper", goal)
+    habitat, _ = _scored(tmp_path / "h", "habitat", goal)
+    wide, _ = _scored(tmp_path / "w", "habitat", goal, habitat_radius=1.0)
+    assert habitat["distance_to_goal"] == pytest.approx(0.5, abs=0.05)
+    assert (paper["success"], habitat["success"], wide["success"]) == (1.0, 0.0, 1.0)
 
 
 def test_habitat_scoring_cannot_be_lenient() -> None:

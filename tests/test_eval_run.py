@@ -236,3 +236,22 @@ def test_scoring_is_recorded_shown_and_fixed_for_a_resume(tmp_path: Path) -> Non
     assert res.exit_code == 2 and "rules.lenient" in res.output and "Traceback" not in res.output, res.output
     res = CliRunner().invoke(app, [*run_args(tmp_path / "c"), "--scoring", "nav"])
     assert res.exit_code == 2 and "scoring" in res.output, res.output
+
+
+def test_under_habitat_scoring_the_oracle_stops_where_habitat_counts_a_success(tmp_path: Path) -> None:
+    """The oracle Stop Agent follows the scoring's rule (geodesic within 0.1 m of a view
+    point), so oracle + oracle stop succeeds under both scorings, walking further under habitat's."""
+    from typer.testing import CliRunner
+
+    from compassnav.cli.main import app
+
+    spl = {}
+    for scoring in ("paper", "habitat"):
+        out = tmp_path / scoring
+        res = CliRunner().invoke(app, ["eval", "run", "--policy", "oracle", "--episodes", "3", "--out", str(out),
+                                       "--no-progress", "--scoring", scoring, "--set", "sim.camera.res_factor=8"])
+        assert res.exit_code == 0, res.output
+        overall = json.loads((out / "results.json").read_text())["overall"]
+        assert overall["sr"] == 1.0, overall
+        spl[scoring] = overall["spl"]
+    assert spl["habitat"] < spl["paper"]

@@ -33,7 +33,11 @@ class GroundTruth:
     annotate: Callable[[list[Candidate], Pose], list[float | None]]  # distances of other candidates (default arrows)
 
     @classmethod
-    def of(cls, view: DecisionView, oracle: EpisodeOracle, success_distance: float) -> GroundTruth:
-        """The ground truth of ``view`` (annotated by ``oracle``, its episode's oracle)."""
-        return cls(view.distances, oracle.goal_distance(view.pose), success_distance, view.observation.instance,
+    def of(cls, view: DecisionView, oracle: EpisodeOracle, success_distance: float,
+           geodesic_only: bool = False) -> GroundTruth:
+        """The ground truth of ``view`` (annotated by ``oracle``, its episode's oracle); the
+        goal distance is the authors' min(geodesic, Euclidean), or with ``geodesic_only``
+        habitat-lab's (``eval.scoring=habitat``)."""
+        goal = oracle.geodesic_goal_distance(view.pose) if geodesic_only else oracle.goal_distance(view.pose)
+        return cls(view.distances, goal, success_distance, view.observation.instance,
                    tuple(view.episode.goal_object_ids), oracle.annotate)

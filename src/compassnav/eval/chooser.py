@@ -39,8 +39,11 @@ class EvalChooser:
     def __init__(self, sim: Simulator, episode: Episode, oracle: EpisodeOracle, policy: Policy, stop: StopAgent,
                  rules: EpisodeRules, history: History, tally: EvalTally, log: StepLog,
                  goal_rgb: np.ndarray | None = None, greedy: GreedyPolicy | None = None,
-                 apm: ActionProposalConfig | None = None) -> None:
+                 apm: ActionProposalConfig | None = None, habitat_radius: float | None = None) -> None:
         self.sim, self.episode, self.oracle = sim, episode, oracle
+        # eval.scoring=habitat: the ground truth (the oracle Stop Agent's, the logs') is the
+        # scoring's: geodesic only, habitat-lab's radius, so the oracle stops where it scores
+        self.habitat_radius = habitat_radius
         self.tally, self.log = tally, log
         self.greedy = greedy  # the oracle policy on the live loop: the oracle-greedy rule of decision.greedy
         self.navigator = Navigator(policy, stop, rules, history, sim.camera, episode.task, episode.goal_category,
@@ -54,7 +57,10 @@ class EvalChooser:
     # -- one decision ---------------------------------------------------------------------
     def choose(self, view: DecisionView) -> Choice | None:
         pick = greedy_picker(self.greedy, view) if self.greedy is not None else None
-        truth = GroundTruth.of(view, self.oracle, self.sim.success_distance)
+        if self.habitat_radius is None:
+            truth = GroundTruth.of(view, self.oracle, self.sim.success_distance)
+        else:
+            truth = GroundTruth.of(view, self.oracle, self.habitat_radius, geodesic_only=True)
         d = self.navigator.decide(view.observation.rgb, view.pose, view.candidates, truth, pick)
         t = self.tally
         t.stop_calls += 1

@@ -14,7 +14,7 @@ from pydantic import Field, model_validator
 
 from compassnav.config import StrictModel
 from compassnav.decision.config import GreedyPolicyConfig
-from compassnav.eval.measures import Scoring
+from compassnav.eval.measures import HABITAT_OBJECTNAV_SUCCESS_DISTANCE, Scoring
 from compassnav.policy.history import HISTORY_TEMPLATE_VERSION, HistoryConfig
 from compassnav.policy.local import LocalConfig
 from compassnav.policy.openai import OpenAIConfig
@@ -58,8 +58,13 @@ class EvalConfig(StrictModel):
         description="paper: success = STOP with min(geodesic, Euclidean) to the nearest goal view point below "
         "sim.success_distance, STOP costs no step (paper App. 'Standard Benchmarks and Tasks', the authors' code); "
         "habitat: habitat-lab's ObjectNav Success/SPL/DistanceToGoal(VIEW_POINTS), geodesic only, STOP counted "
-        "as a step (habitat/tasks/nav/nav.py, habitat/core/env.py; its objectnav.yaml radius is 0.1 m: set "
-        "sim.success_distance=0.1 for it). eval.measures has both in full")
+        "as a step, success radius habitat_success_distance (habitat/tasks/nav/nav.py, habitat/core/env.py). "
+        "eval.measures has both in full")
+    habitat_success_distance: float = Field(
+        HABITAT_OBJECTNAV_SUCCESS_DISTANCE, gt=0.0,
+        description="scoring=habitat only: success radius in metres of geodesic to the nearest view point "
+        "(habitat-lab habitat/config/habitat/task/objectnav.yaml: 0.1); the paper's scoring and the episode "
+        "sampler keep sim.success_distance; the oracle Stop Agent stops by this rule under habitat scoring")
     sim: SimConfig = SimConfig()
     rollout: RolloutConfig = RolloutConfig()
     greedy: GreedyPolicyConfig = Field(

@@ -102,8 +102,9 @@ class EpisodeEvaluator:
         oracle = self.runner.oracle(ep)
         greedy = greedy_policy(self.runner, oracle, cfg.greedy) if policy.name == "oracle" else None
         chooser = EvalChooser(self.sim, ep, oracle, policy, stop, cfg.rules, History(cfg.history), tally, log,
-                              goal_rgb, greedy, cfg.rollout.apm)
-        measures, lenient = eval_measures(tally, cfg.rules.lenient, cfg.scoring)
+                              goal_rgb, greedy, cfg.rollout.apm,
+                              cfg.habitat_success_distance if cfg.scoring == "habitat" else None)
+        measures, lenient = eval_measures(tally, cfg.rules.lenient, cfg.scoring, cfg.habitat_success_distance)
         try:
             rollout = self.runner.rollout(ep, chooser, oracle, max_decisions=cfg.rules.max_decisions,
                                           auto_stop=False, measures=measures)

@@ -29,9 +29,11 @@ Two scorings (``eval.scoring``, :data:`SCORINGS`; README "Evaluation" has the ta
   geodesic) and p the agent's travelled distance, ``SoftSPL`` from the same distance; and
   ``Env.step`` counts every action, STOP included, in ``_elapsed_steps``
   (``habitat/core/env.py``), so ``steps`` is one more for an episode that ended with STOP.
-  The radius stays ``sim.success_distance`` (1 m); habitat-lab's ObjectNav config
-  (``habitat/config/habitat/task/objectnav.yaml``) uses 0.1 m to its view points: pass
-  ``--set sim.success_distance=0.1`` as well for that radius. The budget needs no change:
+  The radius is habitat-lab's ObjectNav one, 0.1 m to the nearest view point
+  (``habitat/config/habitat/task/objectnav.yaml``; ``eval.habitat_success_distance``),
+  and the oracle Stop Agent stops by the same rule (geodesic, that radius: the evaluation's
+  chooser builds its ground truth so); the episode sampler keeps ``sim.success_distance``
+  (1 m). The budget needs no change:
   compassnav allows STOP with up to 499 primitive steps spent and none after 500, as
   habitat's STOP as the 500th step of ``max_episode_steps``.
 
@@ -69,8 +71,13 @@ LENIENT_ENDINGS = (Outcome.STOPPED, Outcome.BUDGET, Outcome.DECISION_CAP)
 
 OUTCOME_LABELS = ("success", "false_positive_stop", "budget_exhausted", "decision_cap", "gave_up")
 
+HABITAT_OBJECTNAV_SUCCESS_DISTANCE = 0.1
+"""habitat-lab's ObjectNav success radius: metres of geodesic to the nearest view point
+(``habitat/config/habitat/task/objectnav.yaml``)."""
+
 
 @dataclass
+
 class EvalTally:
     """What the chooser counts during one episode."""
 
@@ -150,8 +157,8 @@ class LenientSuccess(Success):
         self.value = float((state.stopped or ended) and within)
 
 
-def eval_measures(tally: EvalTally, lenient: bool = False,
-                  scoring: Scoring = "paper") -> tuple[Measures, LenientSuccess | None]:
+def eval_measures(tally: EvalTally, lenient: bool = False, scoring: Scoring = "paper",
+                  habitat_radius: float = HABITAT_OBJECTNAV_SUCCESS_DISTANCE) -> tuple[Measures, LenientSuccess | None]:
     """The rollout's measures plus the evaluation's, scored as ``scoring`` says (module doc);
     with ``lenient`` (paper scoring only) the success measure is :class:`LenientSuccess`
     (returned too, to be bound to the rollout)."""
@@ -160,7 +167,7 @@ def eval_measures(tally: EvalTally, lenient: bool = False,
     habitat = scoring == "habitat"
     if habitat and lenient:
         raise ValueError("habitat scoring requires STOP: it cannot be lenient")
-    success = LenientSuccess() if lenient else Success()
+    success = LenientSuccess() if lenient else Success(habitat_radius if habitat else None)
     distance = GeodesicDistanceToGoal() if habitat else DistanceToGoal()
     items = [distance, success, PathLength(), SPL(), SoftSPL(), Decisions(tally), PrimitiveSteps(tally),
              Steps(tally, count_stop=habitat), InvalidRate(tally), StopCalls(tally)]

@@ -95,14 +95,21 @@ class GeodesicDistanceToGoal(DistanceToGoal):
 
 
 class Success(Measure):
+    """STOP within the success radius: the simulator's ``success_distance`` unless the
+    scoring names its own (``radius``: habitat-lab's 0.1 m under ``eval.scoring=habitat``)."""
+
     name = "success"
     requires = ("distance_to_goal",)
+
+    def __init__(self, radius: float | None = None) -> None:
+        self.radius = radius
 
     def reset(self, state: EpisodeState, done: Mapping[str, Measure]) -> None:
         self.value = 0.0
 
     def update(self, state: EpisodeState, done: Mapping[str, Measure]) -> None:
-        within = within_success_distance(done["distance_to_goal"].value, state.success_distance)
+        radius = state.success_distance if self.radius is None else self.radius
+        within = within_success_distance(done["distance_to_goal"].value, radius)
         self.value = float(state.stopped and within)
 
 
