@@ -179,10 +179,15 @@ class SimConfig(StrictModel):
     )
     backend: str = Field(
         "procedural",
-        pattern=r"^(procedural|habitat|[A-Za-z_][\w.]*:[A-Za-z_]\w*)$",
-        description="'procedural' (the embedded houses), 'habitat' (habitat-sim), or 'package.module:Factory' "
+        pattern=r"^(procedural|habitat|glb|[A-Za-z_][\w.]*:[A-Za-z_]\w*)$",
+        description="'procedural' (the embedded houses), 'glb' (scene folders in HM3D v0.2's layout under "
+        "sim.scene_dir), 'habitat' (habitat-sim), or 'package.module:Factory' "
         "for any other backend: Factory(SimConfig) returns a Simulator (an import path travels to worker "
         "processes and Ray tasks)",
+    )
+    scene_dir: str | None = Field(
+        None, description="sim.backend=glb: the folder holding <split>/<scene folder>/<id>.glb, <id>.semantic.glb "
+        "and <id>.semantic.txt (HM3D v0.2's layout, as 'compassnav sim export-scene' writes it)",
     )
     renderer: Literal["auto", "gl", "ray"] = Field(
         "auto", description="gl = moderngl EGL; ray = embree; auto = gl, falling back to ray with a warning"

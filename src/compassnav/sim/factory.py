@@ -9,13 +9,17 @@ from compassnav.sim.protocol import Simulator
 
 
 def make_simulator(config: SimConfig | None = None) -> Simulator:
-    """The procedural simulator by default; habitat-sim when ``config.backend == "habitat"``;
+    """The procedural simulator by default; habitat-sim when ``config.backend == "habitat"``; the scene folders of ``sim.scene_dir`` when ``"glb"``;
     ``"package.module:Factory"`` imports ``Factory`` and returns ``Factory(config)``."""
     config = config or SimConfig()
     if config.backend == "procedural":
         from compassnav.sim.procedural.simulator import ProceduralSimulator
 
         return ProceduralSimulator(config)
+    if config.backend == "glb":
+        from compassnav.sim.glb.simulator import GlbSimulator
+
+        return GlbSimulator(config)
     if config.backend == "habitat":
         raise NotImplementedError(
             "the habitat-sim backend is not part of this release: install habitat-sim with conda on a "

@@ -11,7 +11,8 @@ view points of a :class:`~compassnav.sim.glb.scene.GlbScene`, from the mesh alon
    ``step_height`` split clusters); each cluster is a floor level, its area the number of
    cells it holds. **One floor per scene:** the level with the most area is taken (the
    scene's main floor), the others are reported (:attr:`Navigability.levels`). A cell has
-   floor where an upward face lies within ``step_height`` of that level.
+   floor where a horizontal face (upward, or an object's base) lies within ``step_height``
+   of that level.
 3. **Obstacles** (the band ``(level + step_height, level + agent_height]``, the
    procedural houses' rule in :mod:`~compassnav.sim.procedural.footprint`): a cell is blocked
    where its centre is inside a closed solid in the band (an upward hit followed below by a
@@ -146,7 +147,9 @@ def analyse(positions: np.ndarray, faces: np.ndarray, face_instance: np.ndarray,
     levels = [Level(c[3], c[2]) for c in clusters]
     flat = h * w
     floor = np.zeros(flat, bool)
-    floor[ray[(hnz >= FLOOR_NORMAL_Z) & (np.abs(z - level) <= step_height)]] = True
+    # an upward face at the level, or a downward one (an object's base resting on the floor,
+    # which may hide the floor from the ray where the two coincide)
+    floor[ray[(np.abs(hnz) >= FLOOR_NORMAL_Z) & (np.abs(z - level) <= step_height)]] = True
     first = np.r_[True, ray[1:] != ray[:-1]]
     z_above = np.where(first, np.inf, np.r_[np.inf, z[:-1]])
     clear = np.zeros(flat, bool)
@@ -170,14 +173,14 @@ def analyse(positions: np.ndarray, faces: np.ndarray, face_instance: np.ndarray,
             out |= _touched(p, origin, cell, shape)[0]
         return out
 
-    def enclosed(z0: float, z1: float) -> np.ndarray:
+    def enclosed(z0: float, z1: float, sel: np.ndarray | None = None) -> np.ndarray:
         """Cells whose centre lies in a region the band's geometry encloses that is narrower
         than the agent (a wall of open sheets) or that holds no clear floor (a piece of
         furniture without a bottom face, seen from above as its top): solid, as the procedural
         houses' boxes. Others stay open (an enclosure the agent never reaches anyway)."""
         s = SUPERSAMPLE
         fine = np.zeros((h * s, w * s), bool)
-        for p in band_polygons(tris, z0, z1):
+        for p in band_polygons(tris if sel is None else tris[sel], z0, z1):
             fine |= _touched(p, origin, cell / s, fine.shape)[0]
         holes = ndimage.binary_fill_holes(fine) & ~fine
         labels, count = ndimage.label(holes)
@@ -215,6 +218,7 @@ def analyse(positions: np.ndarray, faces: np.ndarray, face_instance: np.ndarray,
     sight[ray[hit]] = np.where(inst > 0, inst, -1)
     sight = sight.reshape(shape)
     sight[~floor.reshape(shape)] = -1
+    sight[enclosed(c0, c1, face_instance == 0)] = -1
     held = sight != 0
     border = ndimage.binary_dilation(held, structure=_SQUARE)
     sight[touched(c0, c1, face_instance == 0) & ~border] = -1
