@@ -83,3 +83,24 @@ def episodes(
 
 app.command("render")(render_frame)
 app.command("export-scene")(export_scene)
+
+
+@user_errors
+def list_glb_scenes(
+    scene_dir: Path = typer.Option(..., "--scene-dir", help="folder of <split>/<scene folder>/ in HM3D v0.2's layout"),
+    quick: bool = typer.Option(False, help="check the files only (no mesh reading, no navigability)"),
+    config: Path | None = ConfigOption,
+    override: list[str] = OverrideOption,
+) -> None:
+    """List the scenes a glb scene dir holds (sim.backend=glb): what was read (triangles,
+    objects, navigable area, goals) and, for each scene that could not be, why."""
+    from compassnav.sim.glb.survey import survey
+
+    reports = survey(scene_dir, load_sim_config(config, override), analyse=not quick)
+    for r in reports:
+        typer.echo(f"{'ok  ' if r.ok else 'FAIL'} {r.scene_id}: {r.detail}")
+    bad = sum(not r.ok for r in reports)
+    typer.echo(f"{len(reports)} scene(s) found, {len(reports) - bad} readable, {bad} not")
+
+
+app.command("scenes")(list_glb_scenes)

@@ -47,6 +47,7 @@ from compassnav.sim.procedural.footprint import (
 from compassnav.sim.procedural.viewpoints import view_points
 
 GRID_MARGIN = 0.5
+MIN_LEVEL_AREA = 4.0  # m2: a smaller cluster (a bed's top, a landing) is not reported as a floor
 FLOOR_NORMAL_Z = 0.7  # a face this level or flatter (<= ~45 deg) can be stood on
 _SQUARE = np.ones((3, 3), dtype=bool)
 
@@ -144,7 +145,7 @@ def analyse(positions: np.ndarray, faces: np.ndarray, face_instance: np.ndarray,
     if not clusters:
         raise ValueError("no floor: no upward surface with the agent's height of free space above it")
     lo_z, hi_z, _, level = clusters[0]
-    levels = [Level(c[3], c[2]) for c in clusters]
+    levels = [Level(c[3], c[2]) for k, c in enumerate(clusters) if k == 0 or c[2] * cell**2 >= MIN_LEVEL_AREA]
     flat = h * w
     floor = np.zeros(flat, bool)
     # an upward face at the level, or a downward one (an object's base resting on the floor,

@@ -1,0 +1,131 @@
+"""The glb scene backend (issue 20, items 1, 2, 5): an exported procedural house read back.
+
+Round trip: ``export_scenes`` writes a primitives val house in HM3D v0.2's layout; the glb
+backend loads it. At the same poses the instance masks and depth must agree with the
+procedural render, the navigable grids (rebuilt from the mesh by downward rays) overlap,
+the geodesics to the same goal sets stay close, and bad input is named by file and line.
+"""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from compassnav.cli.main import app
+from compassnav.sim.config import SimConfig
+from compassnav.sim.factory import make_simulator
+from compassnav.sim.glb.scene import GlbSceneError, read_semantic_txt
+from compassnav.sim.glb.simulator import GlbSimulator, load_glb_house
+from compassnav.sim.habitat_export import export_scenes
+from compassnav.sim.types import GOAL_CATEGORIES, Pose
+
+CFG = {"camera": {"res_factor": 8}, "renderer": "ray"}
+
+
+@pytest.fixture(scope="module")
+def exported(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("glb") / "ds"
+    export_scenes(out, "val", 1, SimConfig(**CFG), episodes_per_scene=0)
+    return out
+
+
+@pytest.fixture(scope="module")
+def sims(exported):
+    proc = make_simulator(SimConfig(**CFG))
+    glb = make_simulator(SimConfig(**CFG, backend="glb", scene_dir=str(exported)))
+    assert isinstance(glb, GlbSimulator)
+    proc.load_scene("procedural/val/00000")
+    glb.load_scene(glb.scenes("val")[0])
+    yield proc, glb
+    proc.close()
+    glb.close()
+
+
+def test_scenes_lists_the_split_folders(sims) -> None:
+    _, glb = sims
+    assert list(glb.scenes("val")) == ["glb/val/00000-procedural-val-00000"]
+    with pytest.raises(ValueError, match="no split 'train'"):
+        glb.scenes("train")
+
+
+def test_objects_are_the_houses(sims) -> None:
+    proc, glb = sims
+    assert sorted((o.id, o.category) for o in glb.objects) == sorted((o.id, o.category) for o in proc.objects)
+    for o in glb.objects:
+        p = next(q for q in proc.objects if q.id == o.id)
+        assert np.allclose(o.center[:2], p.center[:2], atol=0.05)  # z: the mesh box, not the nominal one
+
+
+def test_masks_and_depth_agree_with_the_procedural_render(sims) -> None:
+    proc, glb = sims
+    rng = np.random.default_rng(0)
+    free = proc.navgrid.free_points()
+    free = free[glb.navgrid.is_navigable(free)]
+    for p in free[rng.choice(len(free), 5, replace=False)]:
+        pose = Pose(float(p[0]), float(p[1]), float(rng.uniform(-np.pi, np.pi)))
+        a, b = proc.render_at(pose), glb.render_at(pose)
+        assert np.mean(a.instance == b.instance) >= 0.99
+        both = (a.depth > 0) & (b.depth > 0)
+        assert np.mean(both) > 0.95
+        assert np.median(np.abs(a.depth - b.depth)[both]) <= 0.01
+
+
+def test_navigable_grid_and_geodesics_agree(sims) -> None:
+    proc, glb = sims
+    pts = proc.navgrid.cell_to_world(np.argwhere(np.ones(proc.navgrid.shape, bool)))
+    a, b = proc.navgrid.is_navigable(pts), glb.navgrid.is_navigable(pts)
+    iou = (a & b).sum() / (a | b).sum()
+    assert iou >= 0.95, iou
+    rng = np.random.default_rng(1)
+    both = pts[a & b]
+    starts = both[rng.choice(len(both), 6, replace=False)]
+    checked = 0
+    for cat in GOAL_CATEGORIES:
+        gp = [o.view_points for o in proc.objects if o.category == cat and len(o.view_points)]
+        gg = [o.view_points for o in glb.objects if o.category == cat and len(o.view_points)]
+        assert bool(gp) == bool(gg), cat
+        if gp:
+            d1 = proc.geodesic_distance(starts, np.concatenate(gp))
+            d2 = glb.geodesic_distance(starts, np.concatenate(gg))
+            # measured: within 0.13 m (about 2.5 cells) on val houses 0 and 1; the grids differ
+            # where a round primitive (a pot) blocks its box in the procedural grid, its shape here
+            assert np.all(np.abs(d1 - d2) <= 3 * glb.navgrid.cell_size), (cat, np.abs(d1 - d2).max())
+            checked += 1
+    assert checked >= 2
+
+
+def _copy(exported: Path, tmp_path: Path) -> Path:
+    dst = tmp_path / "ds"
+    shutil.copytree(exported, dst)
+    return next((dst / "val").iterdir())
+
+
+def test_bad_input_is_named(exported, tmp_path) -> None:
+    folder = _copy(exported, tmp_path)
+    txt = next(folder.glob("*.semantic.txt"))
+    lines = txt.read_text().splitlines()
+    txt.write_text("\n".join([lines[0], lines[1], "7,XYZ,chair,0", *lines[2:]]) + "\n")
+    with pytest.raises(GlbSceneError, match=r"semantic\.txt:3: expected"):
+        read_semantic_txt(txt)
+    txt.write_text("\n".join([lines[0], *lines[2:]]) + "\n")  # instance 1's colour no longer listed
+    with pytest.raises(GlbSceneError, match=r"semantic\.glb: 1 vertex colour"):
+        load_glb_house(folder, SimConfig(**CFG))
+    txt.unlink()
+    with pytest.raises(GlbSceneError, match=r"semantic\.txt: missing"):
+        load_glb_house(folder, SimConfig(**CFG))
+
+
+def test_sim_scenes_cli_lists_good_and_bad(exported, tmp_path) -> None:
+    folder = _copy(exported, tmp_path)
+    shutil.copytree(folder, folder.parent / "broken")
+    next((folder.parent / "broken").glob("*.semantic.txt")).write_text("not a header\n")
+    result = CliRunner().invoke(app, ["sim", "scenes", "--scene-dir", str(tmp_path / "ds"), "--set",
+                                      "camera.res_factor=8"])
+    assert result.exit_code == 0, result.output
+    assert "ok   glb/val/00000-procedural-val-00000" in result.output
+    assert "FAIL glb/val/broken" in result.output and "semantic.txt:1" in result.output
+    assert "2 scene(s) found, 1 readable, 1 not" in result.output
