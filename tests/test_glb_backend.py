@@ -8,6 +8,7 @@ the geodesics to the same goal sets stay close, and bad input is named by file a
 
 from __future__ import annotations
 
+import json
 import shutil
 from pathlib import Path
 
@@ -129,3 +130,29 @@ def test_sim_scenes_cli_lists_good_and_bad(exported, tmp_path) -> None:
     assert "ok   glb/val/00000-procedural-val-00000" in result.output
     assert "FAIL glb/val/broken" in result.output and "semantic.txt:1" in result.output
     assert "2 scene(s) found, 1 readable, 1 not" in result.output
+
+
+def test_one_spelling_of_the_backend_works_for_preview_decide_generate_and_eval(exported, tmp_path) -> None:
+    """`--set sim.backend=glb --set sim.scene_dir=DIR` (the issue's spelling) for every command
+    that loads scenes; the sim-rooted commands also take it without the prefix."""
+    from typer.testing import CliRunner
+
+    from compassnav.cli.main import app
+
+    glb = ["--set", "sim.backend=glb", "--set", f"sim.scene_dir={exported}"]
+    low = ["--set", "sim.camera.res_factor=8"]
+    runner = CliRunner()
+    res = runner.invoke(app, ["sim", "preview", "--split", "val", "--seed", "0", "--out", str(tmp_path / "p.png"), *glb])
+    assert res.exit_code == 0 and (tmp_path / "p.png").is_file(), res.output
+    res = runner.invoke(app, ["decide", "--split", "val", "--episode", "0", "--steps", "1", "--out", str(tmp_path / "d"),
+                              *glb, *low])
+    assert res.exit_code == 0 and "glb/val/" in res.output, res.output
+    res = runner.invoke(app, ["data", "generate", "--split", "val", "--episodes", "2", "--out", str(tmp_path / "g"),
+                              "--quiet", *glb, *low])
+    assert res.exit_code == 0, res.output
+    manifest = json.loads((tmp_path / "g" / "manifest.json").read_text())
+    assert manifest["counts"]["samples"] > 0
+    res = runner.invoke(app, ["eval", "run", "--policy", "oracle", "--episodes", "2", "--out", str(tmp_path / "e"),
+                              "--no-progress", *glb, *low])
+    assert res.exit_code == 0, res.output
+    assert json.loads((tmp_path / "e" / "results.json").read_text())["overall"]["sr"] == 1.0

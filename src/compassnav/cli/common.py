@@ -94,10 +94,19 @@ def user_errors(command: F | None = None, *, resume_hint: str | None = None):
     return run  # type: ignore[return-value]
 
 
+SIM_PREFIX = "sim."
+"""The prefix of simulator keys in the configs that hold one (data, eval)."""
+
+
 def load_sim_config(path: Path | None, overrides: list[str]):
-    """The simulator config from ``--config`` and ``--set`` (clear error on bad keys)."""
+    """The simulator config from ``--config`` and ``--set`` (clear error on bad keys).
+
+    Keys start at the simulator config (``backend=glb``); the ``sim.`` prefix that ``data``
+    and ``eval`` commands need is accepted too (``sim.backend=glb``), so one spelling works
+    everywhere: the simulator config has no field named ``sim``."""
     from compassnav.sim.config import SimConfig
 
+    overrides = [o.removeprefix(SIM_PREFIX) for o in overrides or []]
     try:
         return load_config(SimConfig, path, overrides)
     except ConfigError as exc:

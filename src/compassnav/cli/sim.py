@@ -37,7 +37,9 @@ def preview(
     """One panel: RGB, depth, instance colours and a top-down map of the house."""
     from compassnav.sim.procedural.preview import render_preview
 
-    sim_config = _procedural_config(config, override)
+    sim_config = load_sim_config(config, override)  # any backend with houses: procedural or glb
+    if sim_config.backend not in ("procedural", "glb"):
+        fail(f"backend {sim_config.backend!r}: sim preview draws procedural or glb scenes")
     path = render_preview(split, seed, preview_path(out, split, seed), sim_config)
     typer.echo(f"wrote {path}")
 

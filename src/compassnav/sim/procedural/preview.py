@@ -79,14 +79,22 @@ def draw_panel(obs: Observation, house, out: Path, title: str) -> Path:
 
 
 def render_preview(split: str, index: int, out: Path, config: SimConfig | None = None) -> Path:
-    """Render the preview panel of scene ``index`` of ``split`` to ``out`` (PNG)."""
-    from compassnav.sim.procedural.simulator import ProceduralSimulator
+    """Render the preview panel of scene ``index`` of ``split`` to ``out`` (PNG): an embedded
+    house, or with ``backend=glb`` the ``index``-th scene folder of ``scene_dir/split``."""
+    from compassnav.sim.factory import make_simulator
 
-    scene = scene_id(split, index)
-    with ProceduralSimulator(config) as sim:
+    config = config or SimConfig()
+    with make_simulator(config) as sim:
+        if config.backend == "procedural":
+            scene = scene_id(split, index)
+        else:
+            found = sim.scenes(split)
+            if not 0 <= index < len(found):
+                raise ValueError(f"--seed {index}: {config.scene_dir}/{split} holds {len(found)} scene(s)")
+            scene = found[index]
         pose = preview_pose(sim, scene)
         obs = sim.render_at(pose)
         house = sim.load_house(scene)
-        n_rooms = len(house.rooms)
-        title = f"{scene}: {n_rooms} rooms, {len(house.objects)} objects, {house.mesh.num_triangles} triangles"
+        rooms = f"{len(house.rooms)} rooms, " if hasattr(house, "rooms") else ""
+        title = f"{scene}: {rooms}{len(house.objects)} objects, {house.mesh.num_triangles} triangles"
         return draw_panel(obs, house, Path(out), title)

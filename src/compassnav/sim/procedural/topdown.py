@@ -46,10 +46,10 @@ def draw_topdown(house: House, ax: Axes | None = None, pose: Pose | None = None,
     h, w = grid.shape
     extent = (grid.origin[0], grid.origin[0] + w * grid.cell_size, grid.origin[1], grid.origin[1] + h * grid.cell_size)
     ax.imshow(np.where(grid.free, 0.93, 0.75), cmap="gray", vmin=0, vmax=1, origin="lower", extent=extent, interpolation="nearest")
-    for wall in house.walls:
+    for wall in getattr(house, "walls", ()):  # a scanned (glb) scene has no wall or room records
         x0, y0, x1, y1 = wall.box
         ax.add_patch(Rectangle((x0, y0), x1 - x0, y1 - y0, color=WALL_COLOR, lw=0))
-    for room in house.rooms:
+    for room in getattr(house, "rooms", ()):
         cx, cy = room.center
         ax.text(cx, cy, room.kind.replace("_", " "), ha="center", va="center", fontsize=9, color="0.3", style="italic", alpha=0.8)
     for obj in house.objects:
