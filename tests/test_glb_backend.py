@@ -156,3 +156,38 @@ def test_one_spelling_of_the_backend_works_for_preview_decide_generate_and_eval(
                               "--no-progress", *glb, *low])
     assert res.exit_code == 0, res.output
     assert json.loads((tmp_path / "e" / "results.json").read_text())["overall"]["sr"] == 1.0
+
+
+def test_habitat_episode_files_run_on_the_glb_backend_and_a_start_off_the_floor_is_named(tmp_path) -> None:
+    """The export's ObjectNav episode file (habitat's GLB paths as scene ids) drives eval run
+    and data generate on the imported scenes; a start moved 2 m off the floor is an error
+    naming the episode, and a unit of data generation skips it, counted."""
+    import gzip
+
+    from typer.testing import CliRunner
+
+    from compassnav.cli.main import app
+
+    out = tmp_path / "ds"
+    export_scenes(out, "val", 1, SimConfig(**CFG), episodes_per_scene=3)
+    (content,) = sorted((out / "episodes" / "objectnav" / "val" / "content").glob("*.json.gz"))
+    glb = ["--set", "sim.backend=glb", "--set", f"sim.scene_dir={out}", "--set", "sim.camera.res_factor=8",
+           "--set", f"episodes_file={content}"]
+    runner = CliRunner()
+    res = runner.invoke(app, ["eval", "run", "--policy", "oracle", "--episodes", "3", "--out", str(tmp_path / "e"),
+                              "--no-progress", *glb])
+    assert res.exit_code == 0, res.output
+    assert json.loads((tmp_path / "e" / "results.json").read_text())["overall"]["sr"] == 1.0
+    res = runner.invoke(app, ["data", "generate", "--episodes", "3", "--out", str(tmp_path / "g"), "--quiet", *glb])
+    assert res.exit_code == 0, res.output
+    doc = json.loads(gzip.decompress(content.read_bytes()))
+    doc["episodes"][0]["start_position"][0] -= 50.0  # habitat x: 50 m outside the house
+    bad = tmp_path / "bad.json.gz"
+    bad.write_bytes(gzip.compress(json.dumps(doc).encode()))
+    off = [*glb[:-2], "--set", f"episodes_file={bad}"]
+    res = runner.invoke(app, ["eval", "run", "--policy", "oracle", "--episodes", "1", "--out", str(tmp_path / "b"),
+                              "--no-progress", *off])
+    assert res.exit_code != 0 and "from the navigable floor" in res.output and "Traceback" not in res.output
+    res = runner.invoke(app, ["data", "generate", "--episodes", "3", "--out", str(tmp_path / "gb"), "--quiet", *off])
+    assert res.exit_code == 0, res.output
+    assert json.loads((tmp_path / "gb" / "manifest.json").read_text())["counts"]["units_skipped"] == 1

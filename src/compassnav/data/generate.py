@@ -67,7 +67,7 @@ def first_scene_render_info(cfg: GenDataConfig) -> dict[str, str | None]:
 
     sim = make_simulator(cfg.sim)
     try:
-        first = episodes_from_file(cfg.episodes_file)[0].scene_id if cfg.episodes_file else sim.scenes(cfg.split)[cfg.scene_offset]
+        first = episodes_from_file(cfg.episodes_file, cfg.sim)[0].scene_id if cfg.episodes_file else sim.scenes(cfg.split)[cfg.scene_offset]
         sim.load_scene(first)
         return dict(sim.render_info())
     finally:

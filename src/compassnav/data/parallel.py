@@ -19,7 +19,13 @@ from collections.abc import Iterator
 
 from compassnav.data.config import GenDataConfig
 from compassnav.data.writer import UnitResult, UnitStats
-from compassnav.sim.episode_files import EpisodeFileError, load_episodes
+from compassnav.sim.config import SimConfig
+from compassnav.sim.episode_files import (
+    EpisodeFileError,
+    adopt_episode,
+    episodes_for_backend,
+    load_episodes,
+)
 from compassnav.sim.episodes import sample_iin_episodes, sample_objectnav_episodes
 from compassnav.sim.types import Episode
 from compassnav.workers import RayUnreachable, RunnerSpec, WorkerDied, check_ray_address, run_pool
@@ -42,13 +48,19 @@ class UnitSkipped(Exception):
     (rerunning gives the same answer), counted in the manifest instead of failing the run."""
 
 
-def episodes_from_file(path: str) -> list[Episode]:
-    """The episodes of ``episodes_file``; every problem is one :class:`EpisodeFileError`
-    naming the file (an empty list included: every unit would fail)."""
+def episodes_from_file(path: str, sim: SimConfig | None = None) -> list[Episode]:
+    """The episodes of ``episodes_file`` (scenes named as ``sim``'s backend names them);
+    every problem is one :class:`EpisodeFileError` naming the file (an empty list included:
+    every unit would fail)."""
     episodes = load_episodes(path)
     if not episodes:
         raise EpisodeFileError(f"episode file {path!r} holds no episodes")
-    return episodes
+    if sim is None:
+        return episodes
+    try:
+        return episodes_for_backend(episodes, sim)
+    except ValueError as exc:
+        raise EpisodeFileError(f"episode file {path!r}: {exc}") from None
 
 
 class UnitRunner:
@@ -73,8 +85,12 @@ class UnitRunner:
         cfg = self.cfg
         if cfg.episodes_file:
             if self._episodes_file is None:
-                self._episodes_file = episodes_from_file(cfg.episodes_file)
+                self._episodes_file = episodes_from_file(cfg.episodes_file, cfg.sim)
             ep = self._episodes_file[unit]
+            try:
+                ep = adopt_episode(self.sim, ep)
+            except ValueError as exc:  # a start off this backend's floor: the unit cannot run, rerun or not
+                raise UnitSkipped(str(exc)) from None
             if ep.task == "iin" and ep.goal_image_pose is None:
                 raise UnitSkipped(f"IIN episode {ep.episode_id} has no goal_image_pose")
             return ep

@@ -57,9 +57,9 @@ class EpisodeEvaluator:
         cfg = self.cfg
         if cfg.episodes_file:
             if self._file is None:
-                from compassnav.sim.episode_files import load_episodes  # noqa: PLC0415
+                from compassnav.sim.episode_files import episodes_for_backend, load_episodes  # noqa: PLC0415
 
-                self._file = load_episodes(cfg.episodes_file)
+                self._file = episodes_for_backend(load_episodes(cfg.episodes_file), cfg.sim)
                 split_scenes = set(self.sim.scenes(cfg.split))
                 stray = sorted({e.scene_id for e in self._file} - split_scenes)
                 if stray:
@@ -67,7 +67,9 @@ class EpisodeEvaluator:
                                      f"({len(stray)} such scenes): is this another split's episode file?")
             if index >= len(self._file):
                 raise ValueError(f"{cfg.episodes_file} has {len(self._file)} episodes; index {index} asked for")
-            return self._file[index]
+            from compassnav.sim.episode_files import adopt_episode  # noqa: PLC0415
+
+            return adopt_episode(self.sim, self._file[index])
         from compassnav.sim.episodes import episode_address, scene_episodes  # noqa: PLC0415
 
         # the one addressing of every command (sim.episodes.split_episode), a scene's sample kept

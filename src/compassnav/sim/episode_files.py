@@ -29,6 +29,7 @@ accepts our names, as older compassnav files wrote them, and rejects any other c
 
 from __future__ import annotations
 
+import dataclasses
 import gzip
 import json
 import math
@@ -38,6 +39,7 @@ from typing import Any
 
 import numpy as np
 
+from compassnav.sim.config import SimConfig
 from compassnav.sim.episodes import CATEGORY_TO_TASK_ID, TASKS, facing_yaw
 from compassnav.sim.frames import (
     from_habitat_position,
@@ -352,3 +354,27 @@ __all__ = [
     "to_habitat_category",
     "write_json_gz",
 ]
+
+
+def episodes_for_backend(episodes: list[Episode], sim: SimConfig) -> list[Episode]:
+    """``episodes`` with their scenes named as ``sim``'s backend names them: the procedural
+    houses keep the file's ids; the glb backend maps habitat's GLB paths to
+    ``glb/<split>/<folder>`` of ``sim.scene_dir`` (:func:`~compassnav.sim.glb.simulator.glb_scene_for`)."""
+    if sim.backend != "glb":
+        return episodes
+    from compassnav.sim.glb.simulator import glb_scene_for  # noqa: PLC0415  (reads nothing until asked)
+
+    named: dict[str, str] = {}
+    out = []
+    for ep in episodes:
+        if ep.scene_id not in named:
+            named[ep.scene_id] = glb_scene_for(ep.scene_id, sim.scene_dir or "")
+        out.append(dataclasses.replace(ep, scene_id=named[ep.scene_id]))
+    return out
+
+
+def adopt_episode(sim: object, episode: Episode) -> Episode:
+    """``episode`` as ``sim`` can run it: a backend whose floor is derived from a mesh may
+    move a file's start onto it (the glb backend's ``adopt_episode``); others run it as it is."""
+    adopt = getattr(sim, "adopt_episode", None)
+    return episode if adopt is None else adopt(episode)

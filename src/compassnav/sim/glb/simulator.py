@@ -16,11 +16,12 @@ Rendering, kinematics, geodesics and the gym-like API are the procedural simulat
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections import OrderedDict
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from pathlib import Path
+from pathlib import Path, PurePosixPath
 
 import numpy as np
 
@@ -36,10 +37,14 @@ from compassnav.sim.glb.scene import (
 from compassnav.sim.mesh import SceneMesh
 from compassnav.sim.navgrid import NavigableGrid
 from compassnav.sim.procedural.simulator import HOUSE_CACHE_SIZE, ProceduralSimulator
-from compassnav.sim.types import GOAL_CATEGORIES, SceneObject
+from compassnav.sim.types import GOAL_CATEGORIES, Episode, Pose, SceneObject
 
 PREFIX = "glb"
 
+
+SNAP_TOLERANCE_M = 0.25
+"""How far an episode file's start may lie off the mesh-derived floor and still be moved onto
+it: one forward step (the grids of two navigability builders differ by a cell or two)."""
 
 @dataclass
 class GlbHouse:
@@ -81,6 +86,27 @@ def list_scenes(scene_dir: str | Path, split: str) -> list[str]:
         have = sorted(p.name for p in Path(scene_dir).iterdir() if p.is_dir()) if Path(scene_dir).is_dir() else []
         raise ValueError(f"sim.scene_dir {str(scene_dir)!r} has no split {split!r} (folders: {have})")
     return [scene_id_of(split, p.name) for p in sorted(root.iterdir()) if p.is_dir() and any(p.glob("*.glb"))]
+
+
+def glb_scene_for(file_scene: str, scene_dir: str | Path) -> str:
+    """The glb scene id of an episode file's ``scene_id``: habitat's path of the GLB
+    (``hm3d/val/00800-TEEsavR23oF/TEEsavR23oF.basis.glb``, or an export's
+    ``<dataset>/<split>/<folder>/<stem>.glb``) matched by its folder, else by the GLB's stem,
+    among the folders of every split of ``scene_dir``; a glb id is returned as it is."""
+    if file_scene.startswith(f"{PREFIX}/"):
+        return file_scene
+    path = PurePosixPath(file_scene.replace("\\", "/"))
+    stem = path.name.split(".", 1)[0]
+    folders = [(split.name, f.name) for split in sorted(Path(scene_dir).iterdir()) if split.is_dir()
+               for f in sorted(split.iterdir()) if f.is_dir()]
+    for split, folder in folders:
+        if folder == path.parent.name:
+            return scene_id_of(split, folder)
+    for split, folder in folders:
+        if folder == stem or folder.endswith(f"-{stem}"):
+            return scene_id_of(split, folder)
+    raise ValueError(f"episode scene {file_scene!r}: no folder {path.parent.name!r} (or *-{stem}) under "
+                     f"sim.scene_dir {str(scene_dir)!r}")
 
 
 def _objects(scene: GlbScene, mesh: SceneMesh, nav: Navigability, config: SimConfig) -> list[SceneObject]:
@@ -153,6 +179,25 @@ class GlbSimulator(ProceduralSimulator):
 
     def scenes(self, split: str) -> Sequence[str]:
         return list_scenes(self.config.scene_dir, split)  # type: ignore[arg-type]
+
+    def adopt_episode(self, episode: Episode) -> Episode:
+        """An episode file's episode on this scene's floor: a start off the grid derived
+        from the mesh (habitat made it on its own navmesh) moves to the nearest free cell
+        within :data:`SNAP_TOLERANCE_M`, as habitat-sim's ``snap_point``; farther is an
+        error naming the episode."""
+        grid = self.load_house(episode.scene_id).navgrid
+        start = np.array([[episode.start.x, episode.start.y]])
+        if bool(grid.is_navigable(start)[0]):
+            return episode
+        free = grid.free_points()
+        gap = np.hypot(*(free - start).T) if len(free) else np.array([np.inf])
+        k = int(np.argmin(gap))
+        if gap[k] > SNAP_TOLERANCE_M:
+            raise ValueError(f"episode {episode.episode_id!r}: its start ({episode.start.x:.2f}, {episode.start.y:.2f}) "
+                             f"is {gap[k]:.2f} m from the navigable floor of {episode.scene_id} "
+                             f"(more than {SNAP_TOLERANCE_M} m)")
+        x, y = free[k]
+        return dataclasses.replace(episode, start=Pose(float(x), float(y), episode.start.yaw))
 
     def load_house(self, scene_id: str) -> GlbHouse:  # type: ignore[override]
         if scene_id in self._houses:
