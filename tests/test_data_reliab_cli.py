@@ -44,13 +44,18 @@ def _alive(pid: int) -> bool:
 
 
 # ---------------------------------------------------------------- 11. signals
+def _default_sigint() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 @pytest.mark.slow  # two runs that each spawn two workers
 @pytest.mark.parametrize(("sig", "code", "word"), [(signal.SIGTERM, 143, "terminated"), (signal.SIGINT, 130, "interrupted")])
 def test_signal_stops_workers_and_exits_with_the_usual_code(tmp_path: Path, sig: int, code: int, word: str) -> None:
-    # more episodes than the run can finish before the signal, even on an idle machine (8 took
-    # ~6 s, and on a loaded one the workers were seen only when the run was nearly done)
+    # more episodes than the run can finish before the signal, even on an idle machine; and
+    # SIGINT at its default in the child: a test run started in the background of a
+    # non-interactive shell (`pytest &`) inherits SIGINT ignored, and so would the CLI
     proc = popen("data", "generate", "--out", tmp_path / "rft", "--episodes", "64", "--workers", "2", "--quiet",
-                 *SMALL, start_new_session=True)
+                 *SMALL, start_new_session=True, preexec_fn=_default_sigint)
     deadline = time.monotonic() + SPAWN_WAIT_S
     while len(_children(proc.pid)) < 2:  # the two workers (the resource tracker may come too)
         assert time.monotonic() < deadline and proc.poll() is None, proc.communicate()
