@@ -125,7 +125,7 @@ def test_report_of_an_empty_study_reads_pending(tmp_path: Path) -> None:
     text = write_report(tmp_path).read_text()
     for title in TABLE_TITLES:
         assert title in text
-    assert "pending" in text and f"0 of {len(build_plan(cfg))} jobs" in text
+    assert "| pending" in text and f"0 of {len(build_plan(cfg))} jobs" in text
 
 
 # -- end to end --------------------------------------------------------------------------------
@@ -180,7 +180,8 @@ def test_quick_study_writes_every_table_and_resumes_without_redoing(tmp_path: Pa
     text = (out / "report" / "study.md").read_text()
     for title in TABLE_TITLES:
         assert title in text
-    assert "pending" not in text and "failed" not in text
+    assert "(0 failed)" in text  # the status line; and no table cell is pending or failed
+    assert "| pending" not in text and "| failed" not in text
     assert (out / "report" / "curves.png").stat().st_size > 10_000
     assert "<table>" in (out / "report" / "index.html").read_text()
     # the figures are the results': the offline "first" row is always id 1
