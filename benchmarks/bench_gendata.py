@@ -2,6 +2,7 @@
 (render, APM, oracle annotation, overlay, image encode, parquet write), 1 and 2 workers.
 
     python benchmarks/bench_gendata.py [--episodes 32] [--width 640 --height 480] [--render-threads 1]
+        [--furniture primitives|catalog|auto]
 
 Issue 5 targets: >= 25 samples/s per core at 640x480, >= 1.7x with 2 workers. Worker
 start-up (spawn, imports, first house) is included, as a user would see it. Issue 9: the
@@ -54,10 +55,13 @@ def main() -> None:
     ap.add_argument("--workers", type=int, nargs="+", default=[1, 2])
     ap.add_argument("--render-threads", default=os.environ.get("LP_NUM_THREADS", RENDER_THREADS_DEFAULT),
                     help="llvmpipe rasteriser threads per process (LP_NUM_THREADS)")
+    ap.add_argument("--furniture", choices=("primitives", "catalog", "auto"), default="primitives",
+                    help="what furnishes the houses (sim.house.furniture; issue 19: catalog)")
     args = ap.parse_args()
     os.environ["LP_NUM_THREADS"] = str(args.render_threads)  # before any GL context exists
-    cfg = load_config(GenDataConfig, None, [f"sim.camera.width={args.width}", f"sim.camera.height={args.height}", "split=val"])
-    print(f"GenData {args.width}x{args.height}, {args.episodes} val episodes, backtracking on, "
+    cfg = load_config(GenDataConfig, None, [f"sim.camera.width={args.width}", f"sim.camera.height={args.height}", "split=val",
+                                              f"sim.house.furniture={args.furniture}"])
+    print(f"GenData {args.width}x{args.height}, {args.episodes} val episodes, furniture={args.furniture}, backtracking on, "
           f"cores={os.cpu_count()}, render threads per process={args.render_threads}")
     base = None
     for w in args.workers:

@@ -22,10 +22,10 @@ import time
 
 import numpy as np
 
-from compassnav.sim.config import CameraConfig
+from compassnav.sim.config import CameraConfig, HouseConfig
 from compassnav.sim.procedural.house import generate_house
 from compassnav.sim.procedural.renderer import make_renderer
-from compassnav.sim.types import CameraIntrinsics, Pose
+from compassnav.sim.types import Camera, CameraIntrinsics, Pose
 
 SIZES = ((320, 240), (640, 480))
 BACKENDS = ("gl", "ray")
@@ -61,7 +61,7 @@ def time_backend(
     One renderer, fresh output arrays each frame, after a warm-up. The CPU figure does
     not depend on what else runs on the machine; FPS does (on a shared 2-core machine
     both cores are rarely ours)."""
-    renderer = make_renderer(mesh, intr, height, backend=backend)
+    renderer = make_renderer(mesh, Camera(intr, height), backend=backend)
     try:
         for pose in poses[:WARMUP_FRAMES]:
             renderer.render(pose)
@@ -77,7 +77,7 @@ def time_backend(
 def memory_check(
     mesh, intr: CameraIntrinsics, height: float, backend: str, poses: list[Pose], frames: int
 ) -> dict:
-    renderer = make_renderer(mesh, intr, height, backend=backend)
+    renderer = make_renderer(mesh, Camera(intr, height), backend=backend)
     try:
         for pose in poses[: max(WARMUP_FRAMES, 50)]:
             renderer.render(pose)
@@ -106,38 +106,43 @@ def main(argv: list[str] | None = None) -> int:
         "--ray-memory-frames", type=int, default=500, help="frames in the ray memory check"
     )
     ap.add_argument("--json", help="also write the figures to this file")
+    ap.add_argument("--furniture", choices=("primitives", "catalog", "auto"), default="primitives",
+                    help="what furnishes the house (HouseConfig.furniture; issue 19: catalog)")
+    ap.add_argument("--no-ray", action="store_true", help="time gl only (skip the ray backend)")
     args = ap.parse_args(argv)
 
     camera = CameraConfig()
     hfov = math.radians(camera.hfov_deg)
     t0 = time.perf_counter()
-    house = generate_house(args.seed)
-    print(f"house seed {args.seed}: {len(house.rooms)} rooms, {len(house.objects)} objects, "
+    house = generate_house(args.seed, HouseConfig(furniture=args.furniture))
+    print(f"house seed {args.seed} ({args.furniture}): {len(house.rooms)} rooms, {len(house.objects)} objects, "
           f"{house.mesh.num_triangles} triangles (generated in {time.perf_counter() - t0:.2f} s)")  # fmt: skip
     poses = navigable_poses(house, args.poses, args.seed)
     print(f"{len(poses)} navigable poses; camera {camera.height_m} m, HFOV {camera.hfov_deg} deg; "
           f"{os.cpu_count()} CPUs; load average {os.getloadavg()[0]:.2f}")  # fmt: skip
 
+    backends = ("gl",) if args.no_ray else BACKENDS
     fps: dict[tuple[str, int, int], float] = {}
     cpu_ms: dict[tuple[str, int, int], float] = {}
     for w, h in SIZES:
         intr = CameraIntrinsics(w, h, hfov)
-        for backend in BACKENDS:
+        for backend in backends:
             key = (backend, w, h)
             fps[key], cpu_ms[key] = time_backend(house.mesh, intr, camera.height_m, backend, poses)
 
     print("\n| backend | 320x240 FPS | 640x480 FPS |\n|---|---|---|")
-    for backend in BACKENDS:
+    for backend in backends:
         print(
             f"| {backend} | " + " | ".join(f"{fps[(backend, w, h)]:.1f}" for w, h in SIZES) + " |"
         )
-    print(
-        "| gl/ray | "
-        + " | ".join(f"{fps[('gl', w, h)] / fps[('ray', w, h)]:.2f}x" for w, h in SIZES)
-        + " |"
-    )
+    if "ray" in backends:
+        print(
+            "| gl/ray | "
+            + " | ".join(f"{fps[('gl', w, h)] / fps[('ray', w, h)]:.2f}x" for w, h in SIZES)
+            + " |"
+        )
     print("\nCPU time per frame (all threads):")
-    for backend in BACKENDS:
+    for backend in backends:
         print(
             f"  {backend}: "
             + ", ".join(f"{w}x{h} {cpu_ms[(backend, w, h)]:.2f} ms" for w, h in SIZES)
@@ -153,7 +158,7 @@ def main(argv: list[str] | None = None) -> int:
     print("\nmemory (resident set, MiB):")
     memory = []
     checks = [("gl", w, h, args.memory_frames) for w, h in SIZES] + [
-        ("ray", 320, 240, args.ray_memory_frames)
+        ("ray", 320, 240, args.ray_memory_frames if "ray" in backends else 0)
     ]
     for backend, w, h, frames in checks:
         if frames <= 0:
@@ -173,7 +178,7 @@ def main(argv: list[str] | None = None) -> int:
 
     if args.json:
         with open(args.json, "w") as f:
-            json.dump({"seed": args.seed, "poses": len(poses), "triangles": house.mesh.num_triangles,
+            json.dump({"seed": args.seed, "furniture": args.furniture, "poses": len(poses), "triangles": house.mesh.num_triangles,
                        "fps": {f"{b} {w}x{h}": v for (b, w, h), v in fps.items()},
                        "cpu_ms_per_frame": {f"{b} {w}x{h}": v for (b, w, h), v in cpu_ms.items()},
                        "memory": memory, "load_average": os.getloadavg()[0]}, f, indent=2)  # fmt: skip
