@@ -103,6 +103,67 @@ def occluders_first(mesh: SceneMesh) -> np.ndarray:
     return np.ascontiguousarray(mesh.faces[np.argsort(rank, kind="stable")], dtype=np.uint32)
 
 
+CHUNK_FACES = 4096
+"""Most faces in one frustum-culling chunk (a chunk is also cut where the instance or the
+material changes: one piece of furniture, one run of structure)."""
+
+
+class FaceChunks:
+    """Contiguous chunks of the draw-ordered ``faces`` with their world bounding boxes, for
+    skipping the chunks wholly outside the view frustum (issue 19: a catalog house has
+    ~0.5M triangles, most of them in pieces the camera does not face).
+
+    Only geometry that cannot produce a fragment is skipped, and the rest is drawn in the
+    same order, so every pixel (colour, depth, ids) is that of drawing all faces."""
+
+    def __init__(self, mesh: SceneMesh, faces: np.ndarray, cap: int = CHUNK_FACES):
+        n = len(faces)
+        self.corners = faces.shape[1] if faces.ndim == 2 else 3
+        if not n:
+            self.starts = self.ends = np.zeros(0, np.int64)
+            self.lo = self.hi = np.zeros((0, 3))
+            return
+        first = faces[:, 0]
+        key = mesh.instance[first].astype(np.int64) * (NUM_MATERIALS + 1) + mesh.material[first].astype(np.int64)
+        cut = np.flatnonzero(np.r_[True, key[1:] != key[:-1]])
+        bounds = np.r_[cut, n]
+        starts = np.concatenate([np.arange(a, b, cap) for a, b in zip(bounds[:-1], bounds[1:], strict=True)])
+        self.starts = starts.astype(np.int64)
+        self.ends = np.r_[starts[1:], n].astype(np.int64)
+        tri = mesh.positions[faces].astype(np.float64)  # (F, 3 corners, 3)
+        self.lo = np.minimum.reduceat(tri.min(axis=1), self.starts, axis=0)
+        self.hi = np.maximum.reduceat(tri.max(axis=1), self.starts, axis=0)
+
+    def visible(self, mvp: np.ndarray) -> np.ndarray:
+        """(K,) bool: chunk k may reach the image of ``mvp`` (row-major world -> clip). A
+        chunk is dropped only when its box lies wholly outside one clip plane (with a
+        margin for rounding)."""
+        rows = np.asarray(mvp, np.float64)
+        planes = np.stack([rows[3] + rows[0], rows[3] - rows[0], rows[3] + rows[1],
+                           rows[3] - rows[1], rows[3] + rows[2], rows[3] - rows[2]])  # (6, 4)
+        a, d = planes[:, None, :3], planes[:, None, 3]
+        reach = np.maximum(a * self.lo[None], a * self.hi[None]).sum(axis=2) + d  # (6, K) max over the box
+        scale = (np.abs(a) * np.maximum(np.abs(self.lo), np.abs(self.hi))[None]).sum(axis=2) + np.abs(d)
+        return ~(reach < -1e-6 * scale).any(axis=0)
+
+    def draws(self, first: int, count: int, visible: np.ndarray) -> list[tuple[int, int]]:
+        """``(first index, index count)`` draws covering the visible chunks of the run
+        ``[first, first + count)`` (index units), consecutive visible chunks merged."""
+        c = self.corners
+        a, b = first // c, (first + count) // c
+        k0, k1 = np.searchsorted(self.starts, a), np.searchsorted(self.starts, b)
+        out: list[tuple[int, int]] = []
+        for k in range(k0, k1):
+            if not visible[k]:
+                continue
+            s, e = int(self.starts[k]) * c, int(self.ends[k]) * c
+            if out and out[-1][0] + out[-1][1] == s:
+                out[-1] = (out[-1][0], out[-1][1] + e - s)
+            else:
+                out.append((s, e - s))
+        return out
+
+
 def material_runs(mesh: SceneMesh, faces: np.ndarray) -> list[tuple[int, int, int]]:
     """``(material, first index, index count)`` of each run of consecutive ``faces`` with one
     material (ids outside the pattern table count as PLAIN, as the shader reads them).
@@ -186,6 +247,7 @@ class GLRenderer:
         self._buffers: list = []
         self._runs: list[tuple[int, int, int, bool]] = []  # (program key, first, count, uncull)
         self._ids_runs: list[tuple[int, int, int, bool]] = []
+        self._chunks: FaceChunks | None = None  # frustum culling of this mesh's faces
         self._textures = None  # this mesh's texture array, if it has textures
         self._cull = cull_back_faces
         self.generation = 0  # bumped by set_mesh: what a deferred ids read checks it still draws
@@ -239,6 +301,7 @@ class GLRenderer:
             for table in (self._progs, self._vaos, self._progs_cd, self._vaos_cd, self._progs_ids, self._vaos_ids):
                 table.clear()
             self._buffers, self._runs, self._ids_runs, self._textures = [], [], [], None
+            self._chunks = None
             self.generation += 1
             if not mesh.num_triangles:
                 return
@@ -282,6 +345,7 @@ class GLRenderer:
             # one program per material drawn (the pattern folded in at compile time), the
             # faces' order kept: a run of one material is one draw call
             runs = material_runs(mesh, faces)
+            self._chunks = FaceChunks(mesh, faces)
             if not self._per_material:
                 self._runs = cull_groups(_GENERIC, runs)
                 bind(_GENERIC, self._program("generic", _GENERIC), self._progs, self._vaos)
@@ -337,7 +401,9 @@ class GLRenderer:
             # one clear for all attachments: 0.0 is also integer 0 and "no hit" depth
             fbo.clear(*self._clear, 0.0, depth=1.0)
             if runs:
-                mvp = view_projection(pose, self.camera).T.astype(np.float32).tobytes()  # GLSL is column-major
+                vp = view_projection(pose, self.camera)
+                mvp = vp.T.astype(np.float32).tobytes()  # GLSL is column-major
+                visible = self._chunks.visible(vp) if self._chunks is not None else None
                 for prog in progs.values():
                     prog["u_mvp"].write(mvp)
                     if prog.get("u_eye", None) is not None:  # the ids pass has no shading uniforms
@@ -346,9 +412,13 @@ class GLRenderer:
                 if self._textures is not None:
                     self._textures.use(location=0)  # u_textures reads unit 0 (its default)
                 for key, first, count, uncull in runs:
+                    draws = [(first, count)] if visible is None else self._chunks.draws(first, count, visible)
+                    if not draws:
+                        continue
                     if uncull and self._cull:
                         self._ctx.disable(self._ctx.CULL_FACE)
-                    vaos[key].render(vertices=count, first=first)
+                    for at, n in draws:
+                        vaos[key].render(vertices=n, first=at)
                     if uncull and self._cull:
                         self._ctx.enable(self._ctx.CULL_FACE)
             for array, components, attachment, dtype in reads:
