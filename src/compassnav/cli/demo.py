@@ -10,7 +10,10 @@ houses) and compares base / SFT / RFT offline on a held-out ObjectNav set genera
 val houses (the table names it: "held-out: N decisions from 2 val scenes"), and prints
 where everything is. Rerunning resumes
 finished work. Frames are the authors' view (profile ``compassnav``) at 1920x1080 divided
-by ``DEMO_RES_FACTOR``, to keep the demo within a few minutes on a laptop CPU.
+by ``DEMO_RES_FACTOR``, to keep the demo within a few minutes on a laptop CPU. Houses are
+furnished from the Sweet Home 3D catalog where it is installed (``DEMO_FURNITURE``, issue
+19), else from the procedural primitives; the demo says which (``-s
+sim.house.furniture=primitives`` picks the primitives).
 """
 
 from __future__ import annotations
@@ -36,6 +39,10 @@ DEMO_RES_FACTOR = 4
 """The demo's frames: the authors' 1920x1080 view divided by this (480x270); ``-s
 sim.camera.res_factor=1`` gives the full resolution."""
 STEPS = 9
+DEMO_FURNITURE = "auto"
+"""``sim.house.furniture`` of the demo (preview, decisions, data, evaluation): the catalog
+where installed (Debian ``sweethome3d-furniture``), else the primitives. The library default
+stays ``primitives``."""
 
 
 def _generate(task: str, episodes: int, out: Path, workers: int, config: Path | None, overrides: list[str],
@@ -81,19 +88,27 @@ def demo(
 
     from compassnav.cli.decide import decide
     from compassnav.cli.reward import analyze
+    from compassnav.config import load_config
     from compassnav.data.exports import export
     from compassnav.data.stats import write_stats
     from compassnav.eval.demo import run_eval_demo
+    from compassnav.sim.assets.source import asset_source_record, describe_source
+    from compassnav.sim.config import SimConfig
     from compassnav.sim.procedural.preview import render_preview
     from compassnav.train.demo import format_table, run_training_demo
 
     console = Console()
     out.mkdir(parents=True, exist_ok=True)
+    override = [f"{SIM_SECTION}house.furniture={DEMO_FURNITURE}", *override]  # the user's --set wins
+    sim_overrides = [o.removeprefix(SIM_SECTION) for o in override if o.startswith(SIM_SECTION)]
+    sim_cfg = load_config(SimConfig, None, sim_overrides)
+    furnished = f"{describe_source(asset_source_record(sim_cfg.house.furniture))} (furniture={sim_cfg.house.furniture})"
+    console.print(f"houses furnished from {furnished}")
     console.print(f"[bold]1/{STEPS}[/] simulator preview of a val house")
-    preview = render_preview("val", DEMO_PREVIEW_SCENE, out / "preview.png")
+    preview = render_preview("val", DEMO_PREVIEW_SCENE, out / "preview.png",
+                             config=SimConfig(house=sim_cfg.house))
     console.print(f"[bold]2/{STEPS}[/] the decision space: oracle-greedy decisions on a val episode")
-    sim_overrides = [f"camera.res_factor={DEMO_RES_FACTOR}"]
-    sim_overrides += [o.removeprefix(SIM_SECTION) for o in override if o.startswith(SIM_SECTION)]
+    sim_overrides = [f"camera.res_factor={DEMO_RES_FACTOR}", *sim_overrides]
     decide(split="val", episode=0, steps=DEMO_DECISIONS, out=out / "decide", json_out=False, seed=0,
            task="objectnav", config=None, override=sim_overrides)
     console.print(f"[bold]3/{STEPS}[/] Compass-Data-RFT, ObjectNav (train houses)")
@@ -111,7 +126,7 @@ def demo(
     console.print(f"[bold]6/{STEPS}[/] gap-aware reward analysis (paper Figures 4 and 6)")
     analyze(out=out / "reward", config=None, override=[])
     console.print(f"[bold]7/{STEPS}[/] evaluation: oracle, random and forward policies on val (oracle stop)")
-    evaluation = run_eval_demo(out / "eval")
+    evaluation = run_eval_demo(out / "eval", overrides=[f"sim.house.furniture={sim_cfg.house.furniture}"])
     console.print(f"[bold]8/{STEPS}[/] training: tiny model SFT (action-only) then GRPO, compared offline "
                   "on the held-out set (val houses)")
     training = run_training_demo(out / "rft-objectnav", out / "train", heldout=out / "heldout-objectnav")
@@ -140,5 +155,6 @@ def demo(
     table.add_row(f"training (tiny model, offline decisions, {training['scored']['set']})", format_table(training))
     if study_report is not None:
         table.add_row("learning study (quick preset: every table, figures of a few steps)", str(study_report))
+    table.add_row("houses", f"furnished from {furnished}")
     table.add_row("frames", f"profile compassnav, 1920x1080 / res_factor {DEMO_RES_FACTOR}")
     console.print(table)

@@ -6,6 +6,7 @@ Small frames keep it under a minute on two cores; rerunning resumes the finished
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -22,13 +23,15 @@ COMPARISON_FILE = "comparison.md"
 DEMO_SPLIT = "val"
 
 
-def run_eval_demo(out: Path, episodes: int = DEMO_EPISODES, workers: int = 1, progress: bool = False) -> dict[str, Any]:
+def run_eval_demo(out: Path, episodes: int = DEMO_EPISODES, workers: int = 1, progress: bool = False,
+                  overrides: Sequence[str] = ()) -> dict[str, Any]:
     """Evaluate each demo policy into ``out/<policy>/`` and write its report; returns
-    ``{policy: overall results}`` and writes ``out/comparison.md``."""
+    ``{policy: overall results}`` and writes ``out/comparison.md``. ``overrides``: more
+    ``EvalConfig`` settings (the demo's furniture), after the demo's camera."""
     out = Path(out)
     summary: dict[str, Any] = {}
     for policy in DEMO_POLICIES:
-        cfg = load_config(EvalConfig, None, [*DEMO_CAMERA, f"policy={policy}", "stop=oracle", f"split={DEMO_SPLIT}"])
+        cfg = load_config(EvalConfig, None, [*DEMO_CAMERA, *overrides, f"policy={policy}", "stop=oracle", f"split={DEMO_SPLIT}"])
         run = out / policy
         results = run_eval(cfg, episodes, run, workers=workers, resume=run.exists(), progress=progress)
         summary[policy] = {**results["overall"], "report": str(write_report(run))}
