@@ -413,3 +413,31 @@ def test_deferred_ids_may_be_read_from_another_thread(room):
             frames = [r.render_color_depth(p) for p in poses]
         for (rgb, depth, inst), got_ids, (rgb2, depth2) in zip(want, ids, frames, strict=True):
             assert np.array_equal(inst, got_ids) and np.array_equal(rgb, rgb2) and np.array_equal(depth, depth2)
+
+
+# ---------------------------------------------------------------- frustum culling
+def test_frustum_culling_skips_chunks_and_keeps_every_pixel():
+    """Chunks wholly outside the view are not drawn, and the frames (colour, depth, ids,
+    every pass) are bit for bit those of drawing all faces."""
+    from compassnav.sim.procedural.house import generate_house
+
+    cam = authors_camera()
+    house = generate_house(3)
+    free = house.navgrid.free_points()
+    rng = np.random.default_rng(2)
+    with GLRenderer(house.mesh, cam, cull_back_faces=True) as gl:
+        chunks = gl._chunks
+        assert chunks is not None and len(chunks.starts) > 1
+        assert chunks.starts[0] == 0 and chunks.ends[-1] == len(house.mesh.faces)
+        assert (chunks.starts[1:] == chunks.ends[:-1]).all()
+        skipped = 0
+        for x, y in free[rng.choice(len(free), 6, replace=False)]:
+            pose = Pose(float(x), float(y), float(rng.uniform(-math.pi, math.pi)))
+            skipped += int((~chunks.visible(render_gl.view_projection(pose, cam))).sum())
+            culled = (*gl.render(pose), *gl.render_color_depth(pose), gl.render_instance(pose))
+            gl._chunks = None
+            full = (*gl.render(pose), *gl.render_color_depth(pose), gl.render_instance(pose))
+            gl._chunks = chunks
+            for a, b in zip(culled, full, strict=True):
+                np.testing.assert_array_equal(a, b)
+        assert skipped > 0  # a wide view still leaves part of a house behind the camera
