@@ -62,8 +62,16 @@ def check_run_arguments(seed: int, workers: int = 1, ray_address: str | None = N
 
 def first_scene_render_info(cfg: GenDataConfig) -> dict[str, str | None]:
     """``sim.render_info()`` of a simulator built from ``cfg.sim`` with the run's first
-    scene loaded (the renderer is chosen when a scene loads)."""
+    scene loaded (the renderer is chosen when a scene loads). The procedural backend's
+    choice does not depend on the scene, so it is probed on an empty one
+    (:func:`~compassnav.sim.procedural.renderer.probe_render_info`: the same choice and
+    fallback) instead of building the first house (~2 s for a catalog house)."""
     from compassnav.sim.factory import make_simulator  # noqa: PLC0415
+
+    if cfg.sim.backend == "procedural":
+        from compassnav.sim.procedural.renderer import probe_render_info  # noqa: PLC0415
+
+        return dict(probe_render_info(cfg.sim.renderer))
 
     sim = make_simulator(cfg.sim)
     try:
@@ -91,7 +99,8 @@ def generate_dataset(
     ``render`` is the renderer the simulators draw with (``{"name": "gl" | "ray",
     "driver": ...}``), recorded in the manifest's environment and compared on resume;
     by default it is asked of a simulator built from ``cfg.sim`` with the run's first scene
-    loaded (:func:`first_scene_render_info`), the same choice and fallback the workers make.
+    loaded (:func:`first_scene_render_info`; the procedural backend is probed without a
+    house), the same choice and fallback the workers make.
 
     ``on_unit(result, done, total)`` is called after each unit (progress bars). With an
     episodes file, ``episodes`` is capped at the file's length; without one, the units
