@@ -136,11 +136,6 @@ def test_episode_ids_round_trip_and_bad_ids_are_one_line_errors(tmp_path: Path) 
 
 
 @pytest.mark.parametrize(("args", "expected"), [
-    (["sim", "preview", "--set", "sim.camera.width=320"],
-     "unknown key 'sim.camera.width' (this command's --set keys start at the sim config (SimConfig): "
-     "try 'camera.width')"),
-    (["decide", "--steps", "1", "--set", "sim.camera.width=320"], "try 'camera.width'"),
-    (["sim-robot", "--set", "sim.camera.width=320"], "try 'camera.width'"),
     (["data", "generate", "--set", "camera.width=320"],
      "unknown key 'camera.width' (this command's --set keys start at the gendata config (GenDataConfig): "
      "try 'sim.camera.width')"),
@@ -153,3 +148,14 @@ def test_a_wrong_set_root_names_the_root_the_command_takes(args: list[str], expe
     res = runner.invoke(app, [*args, *out])
     assert res.exit_code == 2, res.output
     assert expected in res.output.replace("\n", " ")
+
+
+def test_sim_rooted_commands_take_the_sim_prefix_too(tmp_path: Path) -> None:
+    """One spelling everywhere (`--set sim.backend=glb` works for sim preview and decide as
+    for data and eval): the sim config has no field named `sim`, so the prefix is unambiguous;
+    the value still goes through the same validation."""
+    res = runner.invoke(app, ["sim", "preview", "--set", "sim.camera.width=160", "--set", "sim.camera.height=120",
+                              "--out", str(tmp_path / "p.png")])
+    assert res.exit_code == 0 and (tmp_path / "p.png").is_file(), res.output
+    res = runner.invoke(app, ["sim", "preview", "--set", "sim.camera.width=-3", "--out", str(tmp_path / "q.png")])
+    assert res.exit_code == 2 and "camera.width" in res.output.replace("\n", " "), res.output
