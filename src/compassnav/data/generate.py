@@ -62,17 +62,13 @@ def check_run_arguments(seed: int, workers: int = 1, ray_address: str | None = N
 
 def first_scene_render_info(cfg: GenDataConfig) -> dict[str, str | None]:
     """``sim.render_info()`` of a simulator built from ``cfg.sim`` with the run's first
-    scene loaded (the renderer is chosen when a scene loads). The procedural backend's
-    choice does not depend on the scene, so it is probed on an empty one
-    (:func:`~compassnav.sim.procedural.renderer.probe_render_info`: the same choice and
-    fallback) instead of building the first house (~2 s for a catalog house)."""
-    from compassnav.sim.factory import make_simulator  # noqa: PLC0415
+    scene loaded (the renderer is chosen when a scene loads), or without loading one where
+    the backend can say (:func:`~compassnav.sim.factory.render_info_without_scene`)."""
+    from compassnav.sim.factory import make_simulator, render_info_without_scene  # noqa: PLC0415
 
-    if cfg.sim.backend == "procedural":
-        from compassnav.sim.procedural.renderer import probe_render_info  # noqa: PLC0415
-
-        return dict(probe_render_info(cfg.sim.renderer))
-
+    known = render_info_without_scene(cfg.sim)
+    if known is not None:
+        return known
     sim = make_simulator(cfg.sim)
     try:
         first = episodes_from_file(cfg.episodes_file, cfg.sim)[0].scene_id if cfg.episodes_file else sim.scenes(cfg.split)[cfg.scene_offset]

@@ -31,3 +31,15 @@ def make_simulator(config: SimConfig | None = None) -> Simulator:
     except (ImportError, AttributeError) as exc:
         raise ValueError(f"sim.backend {config.backend!r}: cannot import {name} from {module} ({exc})") from exc
     return factory(config)
+
+
+def render_info_without_scene(config: SimConfig) -> dict[str, str | None] | None:
+    """What ``make_simulator(config).render_info()`` will say once a scene is loaded, where the
+    backend knows it without loading one (the procedural houses: the renderer is chosen by
+    the config and the machine, not the scene, so an empty scene probes it instead of a ~2 s
+    catalog house); None where a scene must be loaded to know."""
+    if config.backend != "procedural":
+        return None
+    from compassnav.sim.procedural.renderer import probe_render_info
+
+    return dict(probe_render_info(config.renderer))
