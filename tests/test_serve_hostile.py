@@ -381,6 +381,15 @@ def test_body_over_the_limit_with_and_without_content_length(frames):
 
 
 # == a real server: concurrency, saturation, timeouts =====================================
+class _WideBacklogServer(ThreadingHTTPServer):
+    """socketserver listens with a backlog of 5: the 44 connections of a saturation test
+    arriving at once overflow it and wait out SYN retransmits (1 + 2 + 4 + 8 + 16 s), which
+    on a loaded machine outlast the test's wait. A real model server listens wider."""
+
+    request_queue_size = 128
+    daemon_threads = True
+
+
 class HeldModel:
     """A real OpenAI-compatible endpoint on 127.0.0.1: each request waits until
     :meth:`release` (or answers at once when ``held=False``), then ``answer``."""
@@ -411,8 +420,7 @@ class HeldModel:
             def log_message(self, *args) -> None:
                 pass
 
-        self.httpd = ThreadingHTTPServer(("127.0.0.1", 0), Handler)
-        self.httpd.daemon_threads = True
+        self.httpd = _WideBacklogServer(("127.0.0.1", 0), Handler)
         self.spec = f"openai:http://127.0.0.1:{self.httpd.server_address[1]}/v1"
         threading.Thread(target=self.httpd.serve_forever, daemon=True).start()
 
