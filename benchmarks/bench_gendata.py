@@ -2,7 +2,7 @@
 (render, APM, oracle annotation, overlay, image encode, parquet write), 1 and 2 workers.
 
     python benchmarks/bench_gendata.py [--episodes 32] [--width 640 --height 480] [--render-threads 1]
-        [--furniture primitives|catalog|auto]
+        [--furniture primitives|catalog|auto] [--model-triangles N|null]
 
 Issue 5 targets: >= 25 samples/s per core at 640x480, >= 1.7x with 2 workers. Worker
 start-up (spawn, imports, first house) is included, as a user would see it. Issue 9: the
@@ -57,11 +57,16 @@ def main() -> None:
                     help="llvmpipe rasteriser threads per process (LP_NUM_THREADS)")
     ap.add_argument("--furniture", choices=("primitives", "catalog", "auto"), default="primitives",
                     help="what furnishes the houses (sim.house.furniture; issue 19: catalog)")
+    ap.add_argument("--model-triangles", default=None,
+                    help="sim.house.model_triangles: the catalog models' level of detail ('null': the full meshes; "
+                    "default: the config's)")
     args = ap.parse_args()
     os.environ["LP_NUM_THREADS"] = str(args.render_threads)  # before any GL context exists
     cfg = load_config(GenDataConfig, None, [f"sim.camera.width={args.width}", f"sim.camera.height={args.height}", "split=val",
-                                              f"sim.house.furniture={args.furniture}"])
-    print(f"GenData {args.width}x{args.height}, {args.episodes} val episodes, furniture={args.furniture}, backtracking on, "
+                                              f"sim.house.furniture={args.furniture}"]
+                      + ([] if args.model_triangles is None else [f"sim.house.model_triangles={args.model_triangles}"]))
+    print(f"GenData {args.width}x{args.height}, {args.episodes} val episodes, furniture={args.furniture} "
+          f"(model_triangles={cfg.sim.house.model_triangles}), backtracking on, "
           f"cores={os.cpu_count()}, render threads per process={args.render_threads}")
     base = None
     for w in args.workers:

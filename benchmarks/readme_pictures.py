@@ -33,7 +33,7 @@ from compassnav.cli.decide import decide  # noqa: E402
 from compassnav.config import load_config  # noqa: E402
 from compassnav.sim.assets.credits import attribution_markdown, credits_record, scene_models  # noqa: E402
 from compassnav.sim.assets.source import asset_source_record  # noqa: E402
-from compassnav.sim.config import SimConfig  # noqa: E402
+from compassnav.sim.config import HouseConfig, SimConfig  # noqa: E402
 from compassnav.sim.procedural.simulator import ProceduralSimulator  # noqa: E402
 from compassnav.sim.types import GOAL_CATEGORIES  # noqa: E402
 
@@ -123,7 +123,7 @@ def main() -> None:
     args = ap.parse_args()
     gallery, models = goal_gallery(args.furniture, args.per_category, args.out)
     credits = args.out / "img" / "ATTRIBUTION.md"
-    record = credits_record(asset_source_record(args.furniture), models)
+    record = credits_record(asset_source_record(args.furniture, HouseConfig().model_triangles), models)
     credits.write_text(attribution_markdown(record).replace(
         "# Attribution", "# Attribution of the README's pictures", 1), encoding="utf-8")
     print(f"{credits}: {len(record['models'])} models")

@@ -64,8 +64,8 @@ def test_fit_scale_keeps_the_largest_size_and_the_scale_window() -> None:
 
 def test_primitives_stay_the_default_and_record_so() -> None:
     assert HouseConfig().furniture == "primitives"
-    assert asset_source_record("primitives") == PRIMITIVES_RECORD == {"kind": "primitives"}
-    assert furniture_library("primitives") is None
+    assert asset_source_record("primitives", None) == PRIMITIVES_RECORD == {"kind": "primitives"}
+    assert furniture_library("primitives", None) is None
     assert generate_house(0, build_mesh=False).models == ()
 
 
@@ -85,8 +85,8 @@ def test_catalog_house_is_deterministic_and_lists_its_models(houses: list[House]
     assert again.models == h.models and len(h.models) > 0
     assert all(p.model is None or p.model in h.models for p in h.placed)
     assert house_digest(h.navgrid, h.mesh) != house_digest(*_plain(h.seed))  # the catalog changed it
-    assert uses_catalog("auto") and asset_source_record("auto") == asset_source_record("catalog")
-    lines = furniture_library("catalog").attribution_lines(list(h.models))
+    assert uses_catalog("auto") and asset_source_record("auto", 1500) == asset_source_record("catalog", 1500)
+    lines = furniture_library("catalog", None).attribution_lines(list(h.models))
     assert len(lines) == len(h.models)
 
 

@@ -92,7 +92,7 @@ def test_a_table_blocks_its_top_and_an_l_blocks_its_own_shape() -> None:
 def library():  # noqa: ANN201
     if not catalogs_installed():
         pytest.skip("no Sweet Home 3D catalogs installed (Debian: apt install sweethome3d-furniture)")
-    return furniture_library("catalog")
+    return furniture_library("catalog", None)  # the footprint rule on the artists' meshes
 
 
 def _piece(model: str, size: tuple[float, float, float], elevation: float = 0.0, name: str = "chair") -> Placed:

@@ -102,7 +102,7 @@ def demo(
     override = [f"{SIM_SECTION}house.furniture={DEMO_FURNITURE}", *override]  # the user's --set wins
     sim_overrides = [o.removeprefix(SIM_SECTION) for o in override if o.startswith(SIM_SECTION)]
     sim_cfg = load_config(SimConfig, None, sim_overrides)
-    furnished = f"{describe_source(asset_source_record(sim_cfg.house.furniture))} (furniture={sim_cfg.house.furniture})"
+    furnished = f"{describe_source(asset_source_record(sim_cfg.house.furniture, sim_cfg.house.model_triangles))} (furniture={sim_cfg.house.furniture})"
     console.print(f"houses furnished from {furnished}")
     console.print(f"[bold]1/{STEPS}[/] simulator preview of a val house")
     preview = render_preview("val", DEMO_PREVIEW_SCENE, out / "preview.png",

@@ -76,7 +76,7 @@ def asset_source(sim: SimConfig) -> dict[str, Any] | None:
         return None
     from compassnav.sim.assets.source import asset_source_record  # noqa: PLC0415  (reads the catalogs)
 
-    return asset_source_record(sim.house.furniture)
+    return asset_source_record(sim.house.furniture, sim.house.model_triangles)
 
 
 def environment(render: dict[str, Any], assets: dict[str, Any] | None = None) -> dict[str, Any]:

@@ -35,6 +35,7 @@ DEFAULT_PROFILE = "compassnav"
 ViewProfile = Literal["compassnav", "habitat-objectnav"]
 
 FurnitureSource = Literal["auto", "catalog", "primitives"]
+MIN_MODEL_TRIANGLES = 100  # below this a chair is no longer a chair
 """What furnishes the procedural houses (``HouseConfig.furniture``). The default stays
 ``primitives`` for now: the catalog changes every house, so every dataset digest."""
 
@@ -136,6 +137,12 @@ class HouseConfig(StrictModel):
         description="what furnishes the houses: 'catalog' = the installed Sweet Home 3D models (issue 19; "
         "an error naming the folder where absent), 'primitives' = the procedural boxes and cylinders, "
         "'auto' = the catalog where installed, else the primitives",
+    )
+    model_triangles: int | None = Field(
+        1500, ge=MIN_MODEL_TRIANGLES,
+        description="level of detail of the catalog models: each is simplified once (texture-preserving quadric "
+        "edge collapse, pymeshlab) to at most about this many triangles and cached on disk; null = the artists' full "
+        "meshes (a median of 7.4k, up to 128k: ~380k a house, 4x the frame time)",
     )
 
     @model_validator(mode="after")

@@ -62,14 +62,12 @@ def credits_record(source: object, model_ids: Iterable[str]) -> dict[str, Any]:
         return {"kind": "primitives", "note": NO_MODELS, "models": []}
     entries: list[dict[str, Any]] = []
     if ids:
-        from compassnav.sim.assets.source import asset_source_record, mixed_sources  # noqa: PLC0415  (reads the catalogs)
+        from compassnav.sim.assets.source import check_installed_source, furniture_library  # noqa: PLC0415  (reads the catalogs)
 
-        mix = mixed_sources(source, asset_source_record("auto"), "the installed ones are")
+        mix = check_installed_source(source)
         if mix:
             raise ValueError(f"cannot credit the models: {mix}")
-        from compassnav.sim.assets.source import furniture_library  # noqa: PLC0415
-
-        library = furniture_library("auto")
+        library = furniture_library("auto", None)  # credits need the entries, not the meshes
         assert library is not None  # the installed source matched a catalog one
         for a in library.attributions(ids):
             entries.append({"id": a.model_id, "name": a.name, "creator": a.creator or a.copyright, "catalog": a.catalog,

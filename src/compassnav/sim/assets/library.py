@@ -1,10 +1,12 @@
 """The mapped catalog models as one object for the house builder and the manifest.
 
 Why: a house places dozens of pieces drawn from a few hundred models, and loading one
-takes 0.1-2 s (OBJ parsing), so each model is loaded once per process and kept. The
-library also says what a dataset's houses were furnished from (:class:`AssetSource`):
-the catalogs' byte digest and the map's, which resume, evaluation and export compare so
-houses from two asset sources never mix.
+takes 0.1-2 s (OBJ parsing), plus as long again to simplify it to its level of detail
+(:mod:`.lod`), so each model is made once, kept in memory for the process and on disk
+for the next ones (:mod:`.model_cache`). The library also says what a dataset's houses
+were furnished from (:class:`AssetSource`): the catalogs' byte digest, the map's and the
+level of detail, which resume, evaluation and export compare so houses from two asset
+sources never mix.
 """
 
 from __future__ import annotations
@@ -17,28 +19,36 @@ from compassnav.sim.assets.attribution import Attribution, attribution, attribut
 from compassnav.sim.assets.catalog import Catalog, CatalogModel, read_catalogs
 from compassnav.sim.assets.config import AssetConfig
 from compassnav.sim.assets.loader import AssetMesh, load_model
+from compassnav.sim.assets.lod import lod_name, simplify
 from compassnav.sim.assets.mapping import MAP_RESOURCE, CatalogMap, MapEntry, load_catalog_map
+from compassnav.sim.assets.model_cache import ModelCache, cache_key
 
 SOURCE_KIND = "sweethome3d"
 
 
 @dataclass(frozen=True)
 class AssetSource:
-    """What furnished a house: the catalogs (stem -> version and sha256) and the map."""
+    """What furnished a house: the catalogs (stem -> version and sha256), the map and the
+    level of detail (:func:`~compassnav.sim.assets.lod.lod_name`; None: the full meshes)."""
 
     kind: str
     digest: str
     catalogs: dict[str, tuple[str, str]]
     map_digest: str
+    lod: str | None = None
 
     def as_dict(self) -> dict[str, object]:
-        """JSON-ready, for the dataset manifest."""
-        return {
+        """JSON-ready, for the dataset manifest (no ``lod`` key for the full meshes, as
+        records written before levels of detail existed)."""
+        out: dict[str, object] = {
             "kind": self.kind,
             "digest": self.digest,
             "map_digest": self.map_digest,
             "catalogs": {stem: {"version": v, "sha256": d} for stem, (v, d) in sorted(self.catalogs.items())},
         }
+        if self.lod is not None:
+            out["lod"] = self.lod
+        return out
 
 
 def map_digest(text: str) -> str:
@@ -47,37 +57,54 @@ def map_digest(text: str) -> str:
 
 @dataclass
 class AssetLibrary:
-    """The installed catalogs with the reviewed map; :meth:`mesh` loads and keeps models.
+    """The installed catalogs with the reviewed map; :meth:`mesh` loads and keeps models,
+    each simplified to at most about ``max_triangles`` (None: the artist's full mesh).
 
     Mapped models are loaded with ``missing_textures="diffuse"``: the review saw them so
     (a texture the Debian archive lacks is drawn in its MTL colour), and the set of such
-    models is part of the catalog bytes the digest covers.
+    models is part of the catalog bytes the digest covers. ``cache`` keeps made models on
+    disk (None: in memory only).
     """
 
     catalog: Catalog
     cmap: CatalogMap
     map_text_digest: str
+    max_triangles: int | None = None
+    cache: ModelCache | None = None
     _models: dict[str, CatalogModel] = field(init=False, repr=False)
     _meshes: dict[str, AssetMesh] = field(default_factory=dict, init=False, repr=False)
+    _lod: str | None = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         self._models = self.cmap.models(self.catalog)
+        self._lod = lod_name(self.max_triangles)
 
     @staticmethod
-    def installed(config: AssetConfig | None = None) -> AssetLibrary:
+    def installed(config: AssetConfig | None = None, max_triangles: int | None = None,
+                  cache: ModelCache | None = None) -> AssetLibrary:  # fmt: skip
         """The library of the installed catalogs and the shipped map (raises
         :class:`~compassnav.sim.assets.errors.AssetError` where they are unusable)."""
         text = resources.files("compassnav.sim.assets").joinpath(MAP_RESOURCE).read_text(encoding="utf-8")
-        return AssetLibrary(read_catalogs(config), load_catalog_map(), map_digest(text))
+        return AssetLibrary(read_catalogs(config), load_catalog_map(), map_digest(text), max_triangles, cache)
 
     def model(self, model_id: str) -> CatalogModel:
         return self._models[model_id]
 
     def mesh(self, model_id: str) -> AssetMesh:
-        """The loaded model, from the cache after the first call."""
+        """The model at the library's level of detail: from memory after the first call,
+        from the disk cache where another process made it."""
         if model_id not in self._meshes:
             model = self._models[model_id]
-            self._meshes[model_id] = load_model(self.catalog.info(model).path, model, missing_textures="diffuse")
+            info = self.catalog.info(model)
+            key = cache_key(info.digest, model, self._lod)
+            mesh = self.cache.get(key, model) if self.cache is not None else None
+            if mesh is None:
+                mesh = load_model(info.path, model, missing_textures="diffuse")
+                if self.max_triangles is not None:
+                    mesh = simplify(mesh, self.max_triangles)
+                if self.cache is not None:
+                    self.cache.put(key, mesh)
+            self._meshes[model_id] = mesh
         return self._meshes[model_id]
 
     def goals(self, category: str, room: str | None = None) -> tuple[MapEntry, ...]:
@@ -97,5 +124,5 @@ class AssetLibrary:
 
     def source(self) -> AssetSource:
         infos = self.catalog.infos
-        return AssetSource(SOURCE_KIND, self.catalog.digest,
-                           {s: (i.version, i.digest) for s, i in infos.items()}, self.map_text_digest)  # fmt: skip
+        return AssetSource(SOURCE_KIND, self.catalog.digest, {s: (i.version, i.digest) for s, i in infos.items()},
+                           self.map_text_digest, self._lod)  # fmt: skip

@@ -4,8 +4,10 @@ Why: ``sim.house.furniture`` may say ``auto``, and what that means depends on wh
 catalogs are installed, so the config alone does not say what a house shows. Everything
 that records or compares houses (the dataset manifest, an evaluation's config, resume)
 asks :func:`asset_source_record` instead: the primitives, or the catalogs' and map's
-digests. The library is read once per process (:func:`furniture_library`), so every
-house a worker builds shares the loaded models.
+digests with the models' level of detail (``sim.house.model_triangles``). The library is
+read once per process and level of detail (:func:`furniture_library`), so every house a
+worker builds shares the loaded models, which are also kept on disk
+(:mod:`~compassnav.sim.assets.model_cache`) for the next process.
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ from compassnav.sim.assets.catalog import catalogs_installed
 from compassnav.sim.assets.config import AssetConfig
 from compassnav.sim.assets.errors import AssetError
 from compassnav.sim.assets.library import AssetLibrary
+from compassnav.sim.assets.model_cache import ModelCache
 
 PRIMITIVES_KIND = "primitives"
 PRIMITIVES_RECORD: dict[str, Any] = {"kind": PRIMITIVES_KIND}
@@ -40,19 +43,30 @@ def uses_catalog(furniture: str, config: AssetConfig | None = None) -> bool:
 
 
 @lru_cache(maxsize=1)
-def _installed_library() -> AssetLibrary:
-    return AssetLibrary.installed()
+def _installed_full_library() -> AssetLibrary:
+    return AssetLibrary.installed(cache=ModelCache())
 
 
-def furniture_library(furniture: str) -> AssetLibrary | None:
-    """The process's library for ``furniture``, or None where the primitives furnish."""
-    return _installed_library() if uses_catalog(furniture) else None
+@lru_cache(maxsize=4)
+def _installed_library(model_triangles: int | None) -> AssetLibrary:
+    if model_triangles is None:
+        return _installed_full_library()
+    full = _installed_full_library()  # the catalogs are read (and their archives hashed) once a process
+    return AssetLibrary(full.catalog, full.cmap, full.map_text_digest, model_triangles, full.cache)
 
 
-def asset_source_record(furniture: str) -> dict[str, Any]:
-    """JSON-ready: what houses built with ``furniture`` are furnished from, for manifests
-    and run configs (``{"kind": "primitives"}`` or ``AssetSource.as_dict()``)."""
-    library = furniture_library(furniture)
+def furniture_library(furniture: str, model_triangles: int | None) -> AssetLibrary | None:
+    """The process's library for ``furniture`` with models of at most about
+    ``model_triangles`` (``HouseConfig.model_triangles``; None: the full meshes), or None
+    where the primitives furnish."""
+    return _installed_library(model_triangles) if uses_catalog(furniture) else None
+
+
+def asset_source_record(furniture: str, model_triangles: int | None) -> dict[str, Any]:
+    """JSON-ready: what houses built with ``furniture`` and ``model_triangles`` are
+    furnished from, for manifests and run configs (``{"kind": "primitives"}`` or
+    ``AssetSource.as_dict()``)."""
+    library = furniture_library(furniture, model_triangles)
     return dict(PRIMITIVES_RECORD) if library is None else library.source().as_dict()
 
 
@@ -80,7 +94,10 @@ def mixed_sources(old: object, new: object, new_name: str = "this run's") -> str
 def check_installed_source(recorded: object) -> str | None:
     """Why a dataset recorded as furnished from ``recorded`` cannot be credited here
     (``None`` where it can): a catalog dataset needs the same catalogs and map installed,
-    or an export would credit models it does not show. The primitives need nothing."""
+    or an export would credit models it does not show (at any level of detail: who made a
+    model does not depend on its triangles). The primitives need nothing."""
     if recorded is None or (isinstance(recorded, dict) and recorded.get("kind") == PRIMITIVES_KIND):
         return None
-    return mixed_sources(recorded, asset_source_record("auto"), "the installed ones are")
+    if isinstance(recorded, dict):
+        recorded = {k: v for k, v in recorded.items() if k != "lod"}
+    return mixed_sources(recorded, asset_source_record("auto", None), "the installed ones are")

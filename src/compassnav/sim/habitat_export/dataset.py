@@ -218,7 +218,7 @@ def _export_into(work: Path, out: Path, split: str, num_scenes: int, config: Sim
         "scene_dataset_config": config_name, "episodes": f"{EPISODES_DIR}/{split}/{split}.json.gz",
         "frame": "y up, front -z: habitat = [x, z, -y] of compassnav's [x, y, z]",
         "episode_seed": seed, "episodes_per_scene": per_scene, "scene_offset": scene_offset,
-        "asset_source": asset_source_record(config.house.furniture),
+        "asset_source": asset_source_record(config.house.furniture, config.house.model_triangles),
         "sim_config": config.model_dump(mode="json"),
         "scenes": [asdict(s) for s in scenes],
     }
@@ -227,7 +227,7 @@ def _export_into(work: Path, out: Path, split: str, num_scenes: int, config: Sim
 
 
 def _credits(config: SimConfig, models: set[str]) -> list[str]:
-    library = furniture_library(config.house.furniture)
+    library = furniture_library(config.house.furniture, None)  # credits need the entries, not the meshes
     if library is None or not models:
         return []
     return attribution_lines(library.catalog, [library.model(m) for m in sorted(models)])

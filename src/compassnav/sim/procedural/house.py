@@ -294,7 +294,7 @@ def generate_house(
     seed = _check_inputs(seed, config, grid_cell, agent_radius, view_point_radius, max_view_points)
     layout_ss, furniture_ss, look_ss = np.random.SeedSequence(seed).spawn(3)
     layout = generate_layout(np.random.default_rng(layout_ss), config)
-    library = furniture_library(config.furniture)
+    library = furniture_library(config.furniture, config.model_triangles)
     sizer = primitive_size if library is None else CatalogSizer(library)
     placed = place_furniture(np.random.default_rng(furniture_ss), layout, config.wall_thickness, agent_radius, grid_cell, sizer)
     cells: list[PieceCells | None] | None = None
