@@ -17,9 +17,14 @@ view points of a :class:`~compassnav.sim.glb.scene.GlbScene`, from the mesh alon
    procedural houses' rule in :mod:`~compassnav.sim.procedural.footprint`): a cell is blocked
    where its centre is inside a closed solid in the band (an upward hit followed below by a
    downward one: walls, furniture), or where a surface crosses its centre's vertical in the
-   band (open scan meshes); and, where these centre rules leave a part out (vertical walls
-   of an open mesh, thin legs), every cell the band's geometry touches that no
-   centre-blocked cell borders. Cells without floor are blocked.
+   band (open scan meshes), or where its centre lies in a region one object's band geometry
+   encloses (a wardrobe's inside: the footprint rule's filled holes) or that the band's
+   geometry encloses narrower than the agent; and, where these centre rules leave a part
+   out (vertical walls of an open mesh, thin legs), every cell the band's geometry touches
+   that no centre-blocked cell borders. Geometry merely near a centre (on the fine lattice's
+   centre sub-cell) is that last rule's, not a centre rule's, as in the footprint rule: the
+   two builders then give an exported house's grid cell for cell. Cells without floor are
+   blocked.
 4. **Navigable grid**: free cells with clearance >= agent radius, largest 4-connected
    component (as ``build_grids``).
 5. **Sight grid** at camera height (``SIGHT_HALF_BAND`` either side): -1 where the structure
@@ -43,6 +48,7 @@ from compassnav.sim.procedural.footprint import (
     SUPERSAMPLE,
     _touched,
     band_polygons,
+    enclosed_cells,
 )
 from compassnav.sim.procedural.viewpoints import view_points
 
@@ -175,10 +181,11 @@ def analyse(positions: np.ndarray, faces: np.ndarray, face_instance: np.ndarray,
         return out
 
     def enclosed(z0: float, z1: float, sel: np.ndarray | None = None) -> np.ndarray:
-        """Cells whose centre lies in a region the band's geometry encloses that is narrower
-        than the agent (a wall of open sheets) or that holds no clear floor (a piece of
-        furniture without a bottom face, seen from above as its top): solid, as the procedural
-        houses' boxes. Others stay open (an enclosure the agent never reaches anyway)."""
+        """Cells whose centre lies in a region the band's geometry encloses (touching no
+        geometry itself) that is narrower than the agent (a wall of open sheets) or that
+        holds no clear floor (a piece of furniture without a bottom face, seen from above as
+        its top): solid, as the procedural houses' boxes. Others stay open (an enclosure the
+        agent never reaches anyway)."""
         s = SUPERSAMPLE
         fine = np.zeros((h * s, w * s), bool)
         for p in band_polygons(tris if sel is None else tris[sel], z0, z1):
@@ -191,15 +198,26 @@ def analyse(positions: np.ndarray, faces: np.ndarray, face_instance: np.ndarray,
             clear_fine = np.repeat(np.repeat(clear, s, axis=0), s, axis=1)
             has_clear = ndimage.maximum(clear_fine, labels, index=np.arange(1, count + 1))
             solid = (np.asarray(widest) < agent_radius) | ~np.asarray(has_clear, bool)
-            fine |= np.r_[False, solid][labels]
-        return fine[s // 2 :: s, s // 2 :: s] & ~(holes & ~fine)[s // 2 :: s, s // 2 :: s]
+            return np.r_[False, solid][labels][s // 2 :: s, s // 2 :: s]
+        return np.zeros(shape, bool)
+
+    def objects_enclose(z0: float, z1: float) -> np.ndarray:
+        """Cells whose centre lies in a region one object's band geometry encloses (a
+        wardrobe's or a bathtub's inside): that object's volume, as the procedural houses'
+        footprint rule fills it, whatever the floor inside."""
+        out = np.zeros(shape, bool)
+        in_band = (tris[..., 2].max(axis=1) > z0) & (tris[..., 2].min(axis=1) <= z1) & (face_instance > 0)
+        for k in np.unique(face_instance[in_band]).tolist():
+            r0, c0, mask = enclosed_cells(band_polygons(tris[in_band & (face_instance == k)], z0, z1), origin, cell, shape)
+            out[r0 : r0 + mask.shape[0], c0 : c0 + mask.shape[1]] |= mask
+        return out
 
     # obstacles
     b0, b1 = level + step_height, level + agent_height
     hit, _ = centre_rule(b0, b1)
     centre = np.zeros(flat, bool)
     centre[ray[hit]] = True
-    centre = centre.reshape(shape) | enclosed(b0, b1)
+    centre = centre.reshape(shape) | enclosed(b0, b1) | objects_enclose(b0, b1)
     obstacles = centre | (touched(b0, b1) & ~ndimage.binary_dilation(centre, structure=_SQUARE))
     obstacles |= ~floor.reshape(shape)
     clearance = ndimage.distance_transform_edt(~obstacles) * cell - cell / 2

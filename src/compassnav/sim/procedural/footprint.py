@@ -143,10 +143,40 @@ def occupied_cells(
     """(row, col, mask): the cells of an (H, W) grid the polygons (floor projections, as
     :func:`band_polygons` gives) occupy by the module's rule, as a patch whose corner cell
     is (row, col); an empty patch where nothing lies on the grid."""
+    r0, c0, touched, held = _fine_volume(polygons, origin, cell, shape, supersample)
+    if not touched.size:
+        return r0, c0, np.zeros((0, 0), dtype=bool)
+    s = supersample
+    volume = touched | held
+    centre = held[s // 2 :: s, s // 2 :: s]
+    any_part = volume.reshape(volume.shape[0] // s, s, volume.shape[1] // s, s).any(axis=(1, 3))
+    mask = centre | (any_part & ~ndimage.binary_dilation(centre, structure=_SQUARE))
+    return r0, c0, mask
+
+
+def enclosed_cells(
+    polygons: list[np.ndarray], origin: tuple[float, float], cell: float, shape: tuple[int, int],
+    supersample: int = SUPERSAMPLE,
+) -> tuple[int, int, np.ndarray]:
+    """(row, col, mask): the cells whose centre lies in a region the polygons enclose but do
+    not touch (rule 2's filled holes), as :func:`occupied_cells`'s patch. The glb import
+    adds these per object: a cabinet's or a bathtub's inside is the piece's volume there too."""
+    r0, c0, touched, held = _fine_volume(polygons, origin, cell, shape, supersample)
+    s = supersample
+    return r0, c0, (held & ~touched)[s // 2 :: s, s // 2 :: s]
+
+
+def _fine_volume(
+    polygons: list[np.ndarray], origin: tuple[float, float], cell: float, shape: tuple[int, int], supersample: int,
+) -> tuple[int, int, np.ndarray, np.ndarray]:
+    """(row, col, touched, held) on the fine lattice of the polygons' patch (one cell of
+    margin): the sub-cells they touch, and those whose centre they hold or that they
+    enclose (rules 1-2). Empty lattices where nothing lies on the grid."""
+    empty = np.zeros((0, 0), dtype=bool)
     h, w = shape
     pts = np.concatenate([p.reshape(-1, 2) for p in polygons]) if polygons else np.zeros((0, 2))
     if not len(pts):
-        return 0, 0, np.zeros((0, 0), dtype=bool)
+        return 0, 0, empty, empty
     ox, oy = origin
     lo, hi = pts.min(axis=0), pts.max(axis=0)
     c0 = max(int(math.floor((lo[0] - ox) / cell)) - 1, 0)
@@ -154,7 +184,7 @@ def occupied_cells(
     c1 = min(int(math.floor((hi[0] - ox) / cell)) + 2, w)
     r1 = min(int(math.floor((hi[1] - oy) / cell)) + 2, h)
     if c1 <= c0 or r1 <= r0:
-        return 0, 0, np.zeros((0, 0), dtype=bool)
+        return 0, 0, empty, empty
     s = supersample
     fine_origin = (ox + c0 * cell, oy + r0 * cell)
     fine_shape = ((r1 - r0) * s, (c1 - c0) * s)
@@ -164,12 +194,8 @@ def occupied_cells(
         t, c = _touched(p, fine_origin, cell / s, fine_shape)
         touched |= t
         held |= c
-    volume = ndimage.binary_fill_holes(touched)
-    held |= volume & ~touched  # enclosed by the geometry: inside the piece's volume
-    centre = held[s // 2 :: s, s // 2 :: s]
-    any_part = volume.reshape(r1 - r0, s, c1 - c0, s).any(axis=(1, 3))
-    mask = centre | (any_part & ~ndimage.binary_dilation(centre, structure=_SQUARE))
-    return r0, c0, mask
+    held |= ndimage.binary_fill_holes(touched) & ~touched  # enclosed by the geometry: inside the piece's volume
+    return r0, c0, touched, held
 
 
 def place_triangles(tris: np.ndarray, x: float, y: float, yaw: float, z: float, scale: float) -> np.ndarray:
