@@ -33,6 +33,8 @@ SEEDS = (
 )
 EPS = 1e-9
 VIEW_RADIUS = 1.0
+GEOMETRY_BEYOND_BOX = 0.04  # m: a primitive's handle or knob past its nominal box (view points are
+# measured from the geometry's box, the one a mesh import of the house sees)
 MIN_ROOM_FREE_AREA = 0.5  # m^2 navigable per room at least (a small bedroom with a bed)
 
 
@@ -141,7 +143,7 @@ def test_every_goal_object_has_view_points_near_and_visible(houses):
             b = _box(o.footprint)
             dx = np.maximum(np.maximum(b[0] - vp[:, 0], vp[:, 0] - b[2]), 0)
             dy = np.maximum(np.maximum(b[1] - vp[:, 1], vp[:, 1] - b[3]), 0)
-            assert (np.hypot(dx, dy) <= VIEW_RADIUS + EPS).all()
+            assert (np.hypot(dx, dy) <= VIEW_RADIUS + GEOMETRY_BEYOND_BOX).all()
         # line of sight through walls: spot-check a few view points per house
         goal = [o for o in h.objects if o.category in GOAL_CATEGORIES][:3]
         for o in goal:

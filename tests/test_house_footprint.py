@@ -194,9 +194,12 @@ def test_catalog_houses_free_space_under_and_around_the_shapes() -> None:
         assert grid_frame(layout, CELL)[1] == h.obstacles.shape
 
 
-def test_primitive_houses_keep_their_boxes() -> None:
+def test_primitive_houses_block_their_geometry_not_their_boxes() -> None:
+    """A primitive blocks the projection of its geometry (a round pot its disc, a TV on a
+    stand its screen and foot), never more than its box beyond a handle's cell or two."""
     h = generate_house(3, build_mesh=False)
     layout = generate_layout(np.random.default_rng(np.random.SeedSequence(3).spawn(3)[0]), HouseConfig())
-    nav, obstacles, sight = build_grids(layout, h.placed, CELL, RADIUS, cells=[None] * len(h.placed))
-    assert np.array_equal(obstacles, h.obstacles) and np.array_equal(sight, h.sight)
-    assert np.array_equal(nav.free, h.navgrid.free)
+    boxes, box_obstacles, _ = build_grids(layout, h.placed, CELL, RADIUS)
+    assert h.obstacles.sum() < box_obstacles.sum()
+    assert (h.obstacles & ~box_obstacles).sum() <= 40  # handles and knobs past their boxes: a cell or two each
+    assert h.navgrid.free.sum() > boxes.free.sum()

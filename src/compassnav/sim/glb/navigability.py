@@ -28,7 +28,8 @@ view points of a :class:`~compassnav.sim.glb.scene.GlbScene`, from the mesh alon
 4. **Navigable grid**: free cells with clearance >= agent radius, largest 4-connected
    component (as ``build_grids``).
 5. **Sight grid** at camera height (``SIGHT_HALF_BAND`` either side): -1 where the structure
-   (or no floor) is, an object's id where its geometry is; **view points** by
+   (or no floor) is (the rules of 3.), an object's id where its geometry is (the
+   procedural houses' footprint rule, object by object, as they paint their pieces); **view points** by
    :func:`~compassnav.sim.procedural.viewpoints.view_points` over the instance's floor box.
 """
 
@@ -49,6 +50,7 @@ from compassnav.sim.procedural.footprint import (
     _touched,
     band_polygons,
     enclosed_cells,
+    occupied_cells,
 )
 from compassnav.sim.procedural.viewpoints import view_points
 
@@ -238,13 +240,16 @@ def analyse(positions: np.ndarray, faces: np.ndarray, face_instance: np.ndarray,
     sight = sight.reshape(shape)
     sight[~floor.reshape(shape)] = -1
     sight[enclosed(c0, c1, face_instance == 0)] = -1
+    sight[sight > 0] = 0  # objects: by the footprint rule below, as the procedural houses'
     held = sight != 0
     border = ndimage.binary_dilation(held, structure=_SQUARE)
     sight[touched(c0, c1, face_instance == 0) & ~border] = -1
+    structure = sight == -1
     in_band = (tris[..., 2].max(axis=1) > c0) & (tris[..., 2].min(axis=1) <= c1) & (face_instance > 0)
     for k in np.unique(face_instance[in_band]).tolist():
-        mask = touched(c0, c1, in_band & (face_instance == k)) & (sight == 0) & ~border
-        sight[mask] = k
+        r0, q0, mask = occupied_cells(band_polygons(tris[in_band & (face_instance == k)], c0, c1), origin, cell, shape)
+        view = sight[r0 : r0 + mask.shape[0], q0 : q0 + mask.shape[1]]
+        view[mask & ~structure[r0 : r0 + mask.shape[0], q0 : q0 + mask.shape[1]]] = k
     grid = NavigableGrid(free=free, origin=origin, cell_size=cell)
     return Navigability(grid, obstacles, sight, floor.reshape(shape), level, levels, ray_engine(), flat, len(z))
 

@@ -12,10 +12,15 @@ goal instance is reachable as an ObjectNav target.
 ``config.furniture`` picks what the pieces show: the procedural primitives, or models from
 the installed Sweet Home 3D catalogs (``catalog_furniture``: each piece sized as its
 model, so the same checks hold); :attr:`House.models` lists the models a house shows,
-for attribution. A catalog piece blocks the cells its model's geometry between
-``step_height`` and the agent's height (its camera's) projects onto, and an opaque one
-the sight grid where its geometry at camera height lies (``footprint``), not its box;
-the primitives block their boxes' cells, so primitive houses are as before.
+for attribution. Every piece, a catalog model or a primitive, blocks the cells its
+geometry between ``step_height`` and the agent's height (its camera's) projects onto, and
+an opaque one the sight grid where its geometry at camera height lies (``footprint``),
+not its box: a round pot blocks its round shape, a TV on a stand its screen and foot. So
+the grids are those a mesh import of the exported house rebuilds (the glb backend).
+
+The primitives' shapes draw on the appearance stream (a plant's leaves, a toilet's lid),
+in the mesh's order: the grids replay that stream over the pieces kept
+(:func:`piece_parts`), so what blocks is what is drawn.
 """
 
 from __future__ import annotations
@@ -153,24 +158,40 @@ Patch = tuple[int, int, np.ndarray]  # (row, col, mask): a mask whose corner cel
 
 @dataclass(frozen=True)
 class PieceCells:
-    """Where a catalog piece stands on the grids (``footprint``'s rule): the cells its
-    geometry between the step height and the agent's height occupies, and the cells its
-    geometry at camera height covers (an opaque piece's, else None)."""
+    """Where a piece stands on the grids (``footprint``'s rule): the cells its geometry
+    between the step height and the agent's height occupies, the cells its geometry at
+    camera height covers (an opaque piece's, else None), and its geometry's floor box
+    (x0, y0, x1, y1), what its view points are measured from (a mesh import sees that box,
+    not the nominal one a primitive's shape may not fill)."""
 
     blocks: Patch
     sight: Patch | None = None
+    box: tuple[float, float, float, float] | None = None
 
 
 def piece_cells(p: Placed, library: AssetLibrary, origin: tuple[float, float], shape: tuple[int, int], cell: float,
                 agent_height: float, camera_height: float, step_height: float = STEP_HEIGHT) -> PieceCells:
     """The cells catalog piece ``p`` (``p.model`` set) occupies on grids of this frame."""
     tris = place_triangles(_triangles(library, p.model), p.x, p.y, p.yaw, p.elevation, p.scale)  # type: ignore[arg-type]
+    return triangle_cells(tris, p, origin, shape, cell, agent_height, camera_height, step_height)
+
+
+def primitive_cells(p: Placed, parts: PartList, origin: tuple[float, float], shape: tuple[int, int], cell: float,
+                    agent_height: float, camera_height: float, step_height: float = STEP_HEIGHT) -> PieceCells:
+    """The cells primitive piece ``p`` occupies, its geometry ``parts`` placed as its mesh is."""
+    tris = place_triangles(np.concatenate(parts.tris), p.x, p.y, p.yaw, 0.0, 1.0) if parts.tris else np.zeros((0, 3, 3))
+    return triangle_cells(tris, p, origin, shape, cell, agent_height, camera_height, step_height)
+
+
+def triangle_cells(tris: np.ndarray, p: Placed, origin: tuple[float, float], shape: tuple[int, int], cell: float,
+                   agent_height: float, camera_height: float, step_height: float = STEP_HEIGHT) -> PieceCells:
+    """The cells piece ``p``'s placed triangles ``tris`` occupy (``footprint``'s rule)."""
     blocks = occupied_cells(band_polygons(tris, step_height, agent_height), origin, cell, shape)
-    sight = None
-    if p.spec.blocks_sight and p.top > camera_height:
-        band = band_polygons(tris, camera_height - SIGHT_HALF_BAND, camera_height + SIGHT_HALF_BAND)
-        sight = occupied_cells(band, origin, cell, shape)
-    return PieceCells(blocks, sight)
+    band = band_polygons(tris, camera_height - SIGHT_HALF_BAND, camera_height + SIGHT_HALF_BAND)
+    sight = occupied_cells(band, origin, cell, shape) if band else None
+    lo, hi = tris.reshape(-1, 3).min(axis=0), tris.reshape(-1, 3).max(axis=0)
+    box = (float(lo[0]), float(lo[1]), float(hi[0]), float(hi[1])) if len(tris) else p.box
+    return PieceCells(blocks, sight, box)
 
 
 _TRIANGLES: dict[tuple[int, str], tuple[AssetLibrary, np.ndarray]] = {}
@@ -185,6 +206,16 @@ def _triangles(library: AssetLibrary, model: str) -> np.ndarray:
     return _TRIANGLES[key][1]
 
 
+def piece_parts(layout: Layout, config: HouseConfig, placed: list[Placed],
+                look_ss: np.random.SeedSequence) -> tuple[SceneMesh, list[PartList | None]]:
+    """The structure's mesh and each primitive piece's geometry (None for a catalog model),
+    drawn from the appearance stream in the mesh's order: the same every time for the same
+    pieces, so the grids can be built from what the mesh will show."""
+    look = np.random.default_rng(look_ss)
+    structure = structure_mesh(layout, config, look)
+    return structure, [build_model(p.spec.model, look, p.size) if p.model is None else None for p in placed]
+
+
 def _paint_patch(grid: np.ndarray, patch: Patch, value: object, keep: np.ndarray | None = None) -> None:
     r0, c0, mask = patch
     view = grid[r0 : r0 + mask.shape[0], c0 : c0 + mask.shape[1]]
@@ -195,9 +226,10 @@ def build_grids(layout: Layout, placed: list[Placed], cell: float, agent_radius:
                 cells: list[PieceCells | None] | None = None) -> tuple[NavigableGrid, np.ndarray, np.ndarray]:
     """(navigable grid, obstacle grid, sight grid) for a layout and its furniture.
 
-    A piece with ``cells[k]`` (a catalog model's, :func:`piece_cells`) blocks those cells;
-    the others (the primitives) block the cells whose centres lie in their box, and an
-    opaque one taller than the camera its box on the sight grid."""
+    A piece with ``cells[k]`` (its geometry's, :func:`piece_cells`, :func:`primitive_cells`)
+    blocks those cells; one without (``cells`` None: the furniture as boxes) blocks the
+    cells whose centres lie in its box, and an opaque one taller than the camera its box on
+    the sight grid."""
     origin, shape = grid_frame(layout, cell)
     sight = np.full(shape, -1, dtype=np.int32)
     _paint(sight, layout.footprint, origin, cell, 0)
@@ -286,8 +318,8 @@ def generate_house(
     """Generate house ``seed`` (0 <= seed < 2**63). Raises ValueError naming a bad input.
 
     ``build_mesh=False`` skips the triangle mesh (grids and objects only; ``mesh`` is
-    empty), for tools that only need the floor plan. ``step_height``: what a catalog
-    piece's geometry must rise above to block (the band's top is ``camera_height``, the
+    empty), for tools that only need the floor plan. ``step_height``: what a piece's
+    geometry must rise above to block (the band's top is ``camera_height``, the
     agent's height).
     """
     config = HouseConfig() if config is None else config
@@ -297,31 +329,34 @@ def generate_house(
     library = furniture_library(config.furniture)
     sizer = primitive_size if library is None else CatalogSizer(library)
     placed = place_furniture(np.random.default_rng(furniture_ss), layout, config.wall_thickness, agent_radius, grid_cell, sizer)
-    cells: list[PieceCells | None] | None = None
-    if library is not None:
-        origin, shape = grid_frame(layout, grid_cell)
-        cells = [None if p.model is None else piece_cells(p, library, origin, shape, grid_cell, camera_height, camera_height, step_height)
-                 for p in placed]  # fmt: skip
+    origin, shape = grid_frame(layout, grid_cell)
+    catalog = [None if p.model is None or library is None else
+               piece_cells(p, library, origin, shape, grid_cell, camera_height, camera_height, step_height)
+               for p in placed]  # fmt: skip
     while True:
+        structure, parts = piece_parts(layout, config, placed, look_ss)
+        cells: list[PieceCells | None] = [
+            c if q is None else primitive_cells(p, q, origin, shape, grid_cell, camera_height, camera_height, step_height)
+            for p, c, q in zip(placed, catalog, parts, strict=True)]  # fmt: skip
         navgrid, obstacles, sight = build_grids(layout, placed, grid_cell, agent_radius, camera_height, cells)
         vps = []
         for k, p in enumerate(placed):
             if p.category in GOAL_CATEGORIES:
-                vps.append(view_points(p.box, k + 1, navgrid.free, sight, navgrid.origin, grid_cell, view_point_radius, max_view_points))
+                box = cells[k].box or p.box  # type: ignore[union-attr]
+                vps.append(view_points(box, k + 1, navgrid.free, sight, navgrid.origin, grid_cell, view_point_radius, max_view_points))
             else:
                 vps.append(np.zeros((0, 2)))
         unseen = [k for k, p in enumerate(placed) if p.category in GOAL_CATEGORIES and len(vps[k]) == 0]
         if not unseen:
             break
         placed = [p for k, p in enumerate(placed) if k not in set(unseen)]
-        cells = None if cells is None else [c for k, c in enumerate(cells) if k not in set(unseen)]
+        catalog = [c for k, c in enumerate(catalog) if k not in set(unseen)]
     objects = [_scene_object(p, k + 1, layout.rooms[p.room].kind, vps[k]) for k, p in enumerate(placed)]
     mesh = SceneMesh.empty()
     if build_mesh:
-        look = np.random.default_rng(look_ss)
-        meshes = [structure_mesh(layout, config, look)]
-        for obj, p in zip(objects, placed, strict=True):
-            meshes.append(_piece_mesh(p, obj.id, library, look))
+        meshes = [structure]
+        for obj, p, q in zip(objects, placed, parts, strict=True):
+            meshes.append(_piece_mesh(p, obj.id, library, q))
         mesh = SceneMesh.concatenate(meshes)
     return House(
         seed=seed, config=config, rooms=layout.rooms, doors=layout.doors, walls=layout.walls,
@@ -331,8 +366,8 @@ def generate_house(
     )
 
 
-def _piece_mesh(p: Placed, instance: int, library: AssetLibrary | None, look: np.random.Generator) -> SceneMesh:
-    """The piece's catalog model at its scale and elevation, or its primitive."""
-    if p.model is not None and library is not None:
-        return to_scene_mesh(library.mesh(p.model), instance, p.x, p.y, p.yaw, p.elevation, p.scale)
-    return build_model(p.spec.model, look, p.size).to_mesh(instance, p.yaw, (p.x, p.y, 0.0))
+def _piece_mesh(p: Placed, instance: int, library: AssetLibrary | None, parts: PartList | None) -> SceneMesh:
+    """The piece's catalog model at its scale and elevation, or its primitive's ``parts``."""
+    if parts is not None:
+        return parts.to_mesh(instance, p.yaw, (p.x, p.y, 0.0))
+    return to_scene_mesh(library.mesh(p.model), instance, p.x, p.y, p.yaw, p.elevation, p.scale)  # type: ignore[union-attr, arg-type]

@@ -95,6 +95,26 @@ def view_points(
     r_u, c_u = np.nonzero(hit.reshape(ph, pw) & navigable[r0:r1, c0:c1])
     centres = np.stack([ox + (c_u + c0 + 0.5) * cell, oy + (r_u + r0 + 0.5) * cell], axis=1)
     centres = centres[box_distance(centres, box) <= radius]
-    if len(centres) > max_points:  # even subsample in a fixed (row-major) order
-        centres = centres[np.linspace(0, len(centres) - 1, max_points).round().astype(np.int64)]
-    return centres
+    return thin(centres, cell, max_points)
+
+
+def thin(centres: np.ndarray, cell: float, max_points: int) -> np.ndarray:
+    """At most ``max_points`` of the view points (cell centres): those on the coarsest-needed
+    lattice of every ``stride``-th cell, counted from the world's origin, the smallest stride
+    that keeps few enough.
+
+    Why a world lattice, not every k-th point of a list: two builders of the same house
+    (the procedural grid, a mesh import's, whose frames differ by whole cells) whose view
+    points differ by a cell at an edge keep the same points everywhere else, so their
+    geodesic labels agree to that cell; a list's subsample shifts all along it."""
+    if len(centres) <= max_points:
+        return centres
+    index = np.round(centres / cell - 0.5).astype(np.int64)  # world cell indices
+    stride = 2
+    keep = np.all(index % stride == 0, axis=1)
+    while keep.sum() > max_points:
+        stride += 1
+        keep = np.all(index % stride == 0, axis=1)
+    if not keep.any():  # a thin line of view points the lattice misses: its middle one
+        return centres[len(centres) // 2 : len(centres) // 2 + 1]
+    return centres[keep]
