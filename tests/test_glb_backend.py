@@ -3,7 +3,7 @@
 Round trip: ``export_scenes`` writes a primitives val house in HM3D v0.2's layout; the glb
 backend loads it. At the same poses the instance masks and depth must agree with the
 procedural render, the navigable grids (rebuilt from the mesh by downward rays) overlap,
-the geodesics to the same goal sets stay close, and bad input is named by file and line.
+the geodesics to the same goal sets agree within one grid cell, and bad input is named by file and line.
 """
 
 from __future__ import annotations
@@ -17,6 +17,7 @@ import pytest
 from typer.testing import CliRunner
 
 from compassnav.cli.main import app
+from compassnav.sim.assets import catalogs_installed
 from compassnav.sim.config import SimConfig
 from compassnav.sim.factory import make_simulator
 from compassnav.sim.glb.scene import GlbSceneError, read_semantic_txt
@@ -75,16 +76,22 @@ def test_masks_and_depth_agree_with_the_procedural_render(sims) -> None:
         assert np.median(np.abs(a.depth - b.depth)[both]) <= 0.01
 
 
-def test_navigable_grid_and_geodesics_agree(sims) -> None:
-    proc, glb = sims
+STARTS = 40  # random starts per house, on cells free in both grids
+LABEL_TOLERANCE_CELLS = 1  # the issue: geodesic labels within one grid cell
+
+
+def _grids_and_geodesics_agree(proc, glb, seed: int = 1) -> float:
+    """Grid IoU >= 0.99, and every goal category's geodesic from the same starts within one
+    cell (measured: 0.02 m at most on val houses 0-3, primitives and catalog); returns the
+    largest difference in metres."""
     pts = proc.navgrid.cell_to_world(np.argwhere(np.ones(proc.navgrid.shape, bool)))
     a, b = proc.navgrid.is_navigable(pts), glb.navgrid.is_navigable(pts)
     iou = (a & b).sum() / (a | b).sum()
-    assert iou >= 0.95, iou
-    rng = np.random.default_rng(1)
+    assert iou >= 0.99, iou
+    rng = np.random.default_rng(seed)
     both = pts[a & b]
-    starts = both[rng.choice(len(both), 6, replace=False)]
-    checked = 0
+    starts = both[rng.choice(len(both), min(STARTS, len(both)), replace=False)]
+    checked, worst = 0, 0.0
     for cat in GOAL_CATEGORIES:
         gp = [o.view_points for o in proc.objects if o.category == cat and len(o.view_points)]
         gg = [o.view_points for o in glb.objects if o.category == cat and len(o.view_points)]
@@ -92,11 +99,37 @@ def test_navigable_grid_and_geodesics_agree(sims) -> None:
         if gp:
             d1 = proc.geodesic_distance(starts, np.concatenate(gp))
             d2 = glb.geodesic_distance(starts, np.concatenate(gg))
-            # measured: within 0.13 m (about 2.5 cells) on val houses 0 and 1; the grids differ
-            # where a round primitive (a pot) blocks its box in the procedural grid, its shape here
-            assert np.all(np.abs(d1 - d2) <= 3 * glb.navgrid.cell_size), (cat, np.abs(d1 - d2).max())
-            checked += 1
+            gap = float(np.abs(d1 - d2).max())
+            assert gap <= LABEL_TOLERANCE_CELLS * glb.navgrid.cell_size, (cat, gap)
+            worst, checked = max(worst, gap), checked + 1
     assert checked >= 2
+    return worst
+
+
+def test_navigable_grid_and_geodesics_agree(sims) -> None:
+    _grids_and_geodesics_agree(*sims)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("furniture", ["primitives", "catalog"])
+def test_geodesics_agree_on_more_houses(furniture, tmp_path) -> None:
+    """Val houses 1-3 (primitives) and 0-1 (catalog models, where installed) round-trip too."""
+    if furniture == "catalog" and not catalogs_installed():
+        pytest.skip("no Sweet Home 3D catalogs installed (Debian: apt install sweethome3d-furniture)")
+    houses = range(1, 4) if furniture == "primitives" else range(2)
+    cfg = {**CFG, "house": {"furniture": furniture}}
+    export_scenes(tmp_path / "ds", "val", len(houses), SimConfig(**cfg), episodes_per_scene=0,
+                  scene_offset=houses[0])
+    proc = make_simulator(SimConfig(**cfg))
+    glb = make_simulator(SimConfig(**cfg, backend="glb", scene_dir=str(tmp_path / "ds")))
+    try:
+        for index, scene in zip(houses, glb.scenes("val"), strict=True):
+            proc.load_scene(f"procedural/val/{index:05d}")
+            glb.load_scene(scene)
+            _grids_and_geodesics_agree(proc, glb)
+    finally:
+        proc.close()
+        glb.close()
 
 
 def _copy(exported: Path, tmp_path: Path) -> Path:
