@@ -30,6 +30,14 @@ PINNED: dict[str, dict] = {
     # generator version -> the house digest of PINNED_SCENE (default SimConfig) and, per
     # renderer, the sha256 of the fixed run's first shard. Re-pin by copying the values
     # a failing test prints.
+    "compassnav-gendata/0.5": {  # primitives block the projection of their geometry (not their boxes), pieces
+        # block sight where their geometry is, view points from the geometry's box on a world lattice
+        "house": "458e0ffbe87da5b0ab5bd55b73829cf72af07eb86770c4c8058e09ea8451cab5",
+        "shard": {
+            "gl": "3856111e810430ee689610030ea322a06669233cb5a771b60c28c22d1b47a6b6",
+            "ray": "ab4ec89921c0722dc89cde35bedf7e672a71140c3f82a24c38c1472d2faa3317",
+        },
+    },
     "compassnav-gendata/0.4": {  # gl draws material by material (rare 1-level colour roundings differ from 0.3)
         # and culls back faces (1e-6 of the pixels differ, where primitives interpenetrate)
         "house": "3c38fc2a69fc2699f20b99ac6c2ff26b1535984c56b74581c32aaddf8513b0d9",

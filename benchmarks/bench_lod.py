@@ -1,0 +1,150 @@
+"""The catalog models' level of detail (issue 19, throughput): what it costs to make, what
+it saves per frame, and what it looks like.
+
+    python benchmarks/bench_lod.py [--budget 1500] [--houses 4] [--poses 12] [--width 960 --height 540]
+        [--sheet docs/img/lod-comparison.jpg] [--simplify-all]
+
+1. Houses: val houses 0..N-1 furnished from the catalog with the artists' full meshes and
+   with ``sim.house.model_triangles=BUDGET`` (same layout, same pieces): triangles per
+   house, CPU s to build a house from a warm model cache, and CPU ms per colour + depth gl
+   frame at the same poses, the two renderers interleaved pose by pose (one llvmpipe
+   thread) so load from other jobs hits both alike.
+2. ``--simplify-all``: every mapped model loaded and simplified into a fresh cache, the
+   one-off cost a machine pays once (then each process reads the cache).
+3. ``--sheet``: the goal categories' four densest models, full mesh left, level of detail
+   right, drawn by the gl renderer, for the eye.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import tempfile
+import time
+from pathlib import Path
+
+os.environ.setdefault("LP_NUM_THREADS", "1")  # before any GL context exists
+
+import numpy as np  # noqa: E402
+from PIL import Image  # noqa: E402
+
+from compassnav.sim.assets.flatten import to_scene_mesh  # noqa: E402
+from compassnav.sim.assets.library import AssetLibrary  # noqa: E402
+from compassnav.sim.assets.model_cache import ModelCache  # noqa: E402
+from compassnav.sim.assets.review import SheetLayout, _floor, _tile  # noqa: E402
+from compassnav.sim.assets.source import furniture_library  # noqa: E402
+from compassnav.sim.config import HouseConfig, SimConfig  # noqa: E402
+from compassnav.sim.mesh import SceneMesh  # noqa: E402
+from compassnav.sim.procedural.house import generate_house  # noqa: E402
+from compassnav.sim.procedural.render_gl import GLRenderer  # noqa: E402
+from compassnav.sim.procedural.renderer import HOUSE_MESHES_ARE_CLOSED  # noqa: E402
+from compassnav.sim.types import GOAL_CATEGORIES, Camera, CameraIntrinsics, Pose  # noqa: E402
+
+MODELS_PER_CATEGORY = 4
+SHEET_TILE_PX = 160
+JPEG_QUALITY = 88
+
+
+def houses(args: argparse.Namespace) -> None:
+    view = SimConfig().camera
+    cam = Camera(CameraIntrinsics(args.width, args.height, math.radians(view.hfov_deg)), view.height_m, view.pitch_rad)
+    budgets = {"full meshes": None, f"model_triangles={args.budget}": args.budget}
+    rng = np.random.default_rng(0)
+    cpu = dict.fromkeys(budgets, 0.0)
+    build = dict.fromkeys(budgets, 0.0)
+    tris = {k: [] for k in budgets}
+    frames = 0
+    for seed in range(args.houses):
+        built = {}
+        for name, budget in budgets.items():
+            cfg = HouseConfig(furniture="catalog", model_triangles=budget)
+            generate_house(seed, cfg)  # models into memory (and the disk cache)
+            c0 = time.process_time()
+            built[name] = generate_house(seed, cfg)
+            build[name] += time.process_time() - c0
+            tris[name].append(len(built[name].mesh.faces))
+        first = next(iter(built.values()))
+        free = first.navgrid.free_points()
+        poses = [Pose(float(x), float(y), float(rng.uniform(-math.pi, math.pi)))
+                 for x, y in free[rng.choice(len(free), args.poses, replace=False)]]  # fmt: skip
+        renderers = {k: GLRenderer(h.mesh, cam, cull_back_faces=HOUSE_MESHES_ARE_CLOSED) for k, h in built.items()}
+        try:
+            for r in renderers.values():
+                r.render_color_depth(poses[0])  # shaders compile on first use
+            for pose in poses:
+                for name, r in renderers.items():
+                    c0 = time.process_time()
+                    r.render_color_depth(pose)
+                    cpu[name] += time.process_time() - c0
+                frames += 1
+        finally:
+            for r in renderers.values():
+                r.close()
+    print(f"catalog houses val 0..{args.houses - 1}, {frames} poses, colour + depth at {args.width}x{args.height}, "
+          f"LP_NUM_THREADS={os.environ['LP_NUM_THREADS']}, load average {os.getloadavg()[0]:.2f}")
+    base = cpu["full meshes"]
+    for name in budgets:
+        print(f"  {name}: {np.mean(tris[name]) / 1000:.0f}k triangles a house (min {min(tris[name]) / 1000:.0f}k, "
+              f"max {max(tris[name]) / 1000:.0f}k), build {build[name] / args.houses:.2f} CPU s a house (warm cache), "
+              f"{cpu[name] / frames * 1000:.1f} CPU ms a frame (x{base / cpu[name]:.2f})")
+
+
+def simplify_all(budget: int) -> None:
+    with tempfile.TemporaryDirectory() as d:
+        library = AssetLibrary.installed(max_triangles=budget, cache=ModelCache(Path(d)))
+        ids = sorted(library.cmap.models(library.catalog))
+        t0 = time.process_time()
+        total = sum(library.mesh(i).num_triangles for i in ids)
+        took = time.process_time() - t0
+        size = sum(f.stat().st_size for f in Path(d).iterdir())
+    full = AssetLibrary.installed()
+    before = sum(full.mesh(i).num_triangles for i in ids)
+    print(f"simplify all {len(ids)} mapped models to {budget}: {took:.1f} CPU s (load + collapse), "
+          f"{before / 1000:.0f}k -> {total / 1000:.0f}k triangles, cache {size / 2**20:.0f} MiB")
+
+
+def sheet(budget: int, path: Path) -> None:
+    full, lod = furniture_library("catalog", None), furniture_library("catalog", budget)
+    layout = SheetLayout(tile_px=SHEET_TILE_PX, backend="gl")
+    rows = []
+    for category in GOAL_CATEGORIES:
+        ids = sorted((e.id for e in full.goals(category)), key=lambda i: -full.mesh(i).num_triangles)
+        for model_id in ids[:MODELS_PER_CATEGORY]:
+            pair = []
+            for library in (full, lod):
+                asset = library.mesh(model_id)
+                lo, hi = asset.bounds
+                radius = float(np.linalg.norm(hi - lo)) / 2
+                mesh = SceneMesh.concatenate([to_scene_mesh(asset, 1, 0.0, 0.0, 0.0), _floor(4 * radius, layout.floor_rgb)])
+                pair.append(_tile(mesh, float(hi[2]), radius, layout))
+            rows.append(np.concatenate(pair, axis=1))
+            print(f"  {model_id}: {full.mesh(model_id).num_triangles} -> {lod.mesh(model_id).num_triangles} triangles")
+    while len(rows) % MODELS_PER_CATEGORY:
+        rows.append(np.zeros_like(rows[0]))
+    grid = np.concatenate([np.concatenate(rows[j::MODELS_PER_CATEGORY], axis=0) for j in range(MODELS_PER_CATEGORY)], axis=1)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    Image.fromarray(grid).save(path, quality=JPEG_QUALITY, optimize=True)
+    print(f"{path}: each pair full mesh | model_triangles={budget}")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--budget", type=int, default=HouseConfig().model_triangles)
+    ap.add_argument("--houses", type=int, default=4)
+    ap.add_argument("--poses", type=int, default=12)
+    ap.add_argument("--width", type=int, default=960)
+    ap.add_argument("--height", type=int, default=540)
+    ap.add_argument("--sheet", type=Path, default=None, help="write the comparison sheet here (jpg)")
+    ap.add_argument("--simplify-all", action="store_true", help="time simplifying every mapped model, cold")
+    args = ap.parse_args()
+    if args.simplify_all:
+        simplify_all(args.budget)
+    if args.sheet is not None:
+        sheet(args.budget, args.sheet)
+    if args.houses:
+        houses(args)
+
+
+if __name__ == "__main__":
+    main()
