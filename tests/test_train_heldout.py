@@ -97,7 +97,7 @@ def test_sft_training_scenes_include_those_of_its_stop_samples(tmp_path: Path) -
     from compassnav.data.manifest import iter_stop_samples
 
     data = tmp_path / "gen"
-    res = CliRunner().invoke(app, ["data", "generate", "--task", "objectnav", "--split", "val", "--episodes", "2",
+    res = CliRunner().invoke(app, ["data", "generate", "--task", "objectnav", "--split", "val", "--episodes", "4",
                                    "--seed", "0", "--out", str(data), "--set", "sim.profile=habitat-objectnav",
                                    "--set", "sim.camera.width=160", "--set", "sim.camera.height=120",
                                    "--set", "episodes_per_scene=1"])
@@ -107,4 +107,7 @@ def test_sft_training_scenes_include_those_of_its_stop_samples(tmp_path: Path) -
     both = data_identity(data, 3, with_stop=True)
     assert nav.samples == both.samples == 3
     assert set(both.scene_ids) == set(nav.scene_ids) | set(stops)
-    assert both.scene_ids == ["procedural/val/00000", "procedural/val/00001"] and nav.scene_ids == ["procedural/val/00000"]
+    # measured at GENERATOR_VERSION 0.5: the first 3 decisions are scene 0's, the first 3 stop
+    # samples scenes 2's and 3's (scenes 0 and 1 end their episodes without seeing the goal)
+    assert nav.scene_ids == ["procedural/val/00000"]
+    assert both.scene_ids == ["procedural/val/00000", "procedural/val/00002", "procedural/val/00003"]
