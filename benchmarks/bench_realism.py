@@ -12,7 +12,7 @@ recognised when one of its category's ImageNet classes (``IMAGENET_CLASSES``) is
 among the top-5 predictions; an instance not visible in its frame counts as a miss.
 
     python benchmarks/bench_realism.py [--scenes 10] [--furniture primitives|catalog]
-        [--sheet-dir benchmarks/out] [--json out.json]
+        [--sheet-dir benchmarks/out] [--json out.json] [--set house.model_triangles=null]
 
 ``--furniture`` is passed as the sim config override ``house.furniture=<value>`` (the CLI's
 ``sim.house.furniture``); without it every source the config accepts runs, in one process,
@@ -157,7 +157,7 @@ def furniture_sources() -> list[str]:
     return sorted(values, key=lambda v: v != "primitives") or ["primitives"]  # the primitives row first
 
 
-def sim_config(furniture: str) -> SimConfig:
+def sim_config(furniture: str, extra: tuple[str, ...] = ()) -> SimConfig:
     overrides = [f"profile={PROFILE}"]
     if "furniture" in HouseConfig.model_fields:
         overrides.append(f"house.furniture={furniture}")
@@ -167,7 +167,7 @@ def sim_config(furniture: str) -> SimConfig:
             f"key sim.house.furniture is missing (issue 19: the catalog houses); only 'primitives' runs here"
         )
     try:
-        return load_config(SimConfig, None, overrides)
+        return load_config(SimConfig, None, [*overrides, *extra])
     except ConfigError as exc:
         raise SystemExit(f"--furniture {furniture}: {exc}") from None
 
@@ -184,8 +184,8 @@ def farthest_pose(obj: SceneObject) -> tuple[Pose, float]:
     return Pose(float(vps[i, 0]), float(vps[i, 1]), facing_yaw(vps[i], obj.position)), float(dist[i])
 
 
-def collect(furniture: str, n_scenes: int, margin: float) -> tuple[list[Sample], str]:
-    sim = ProceduralSimulator(sim_config(furniture))
+def collect(furniture: str, n_scenes: int, margin: float, extra: tuple[str, ...] = ()) -> tuple[list[Sample], str]:
+    sim = ProceduralSimulator(sim_config(furniture, extra))
     samples: list[Sample] = []
     try:
         for sid in list(sim.scenes("val"))[:n_scenes]:
@@ -276,19 +276,22 @@ def main() -> None:
     ap.add_argument("--margin", type=float, default=DEFAULT_MARGIN, help="crop margin, fraction of the box's longer side")
     ap.add_argument("--sheet-dir", default="benchmarks/out", help="contact sheets go here ('' = none)")
     ap.add_argument("--json", type=Path, help="also write the figures to this file")
+    ap.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                    help="a further sim config override (e.g. house.model_triangles=null: the full meshes)")
     args = ap.parse_args()
+    extra = tuple(args.overrides)
     sources = args.furniture or furniture_sources()
     for s in sources:  # fail before any work on a source the config does not know
-        sim_config(s)
+        sim_config(s, extra)
     if "catalog" not in sources and args.furniture is None:
         print("note: HouseConfig has no 'furniture' field on this checkout: primitives only (catalog pending)")
     classify = load_classifier()
     print(f"EfficientNet-Lite0 (published weights), {PROFILE} camera, first {args.scenes} val scenes, "
-          f"margin {args.margin}, load {os.getloadavg()[0]:.2f}")
+          f"margin {args.margin}, overrides {list(extra) or 'none'}, load {os.getloadavg()[0]:.2f}")
     result: dict[str, object] = {"bench": "realism", "scenes": args.scenes, "profile": PROFILE, "margin": args.margin}
     for source in sources:
         t0 = time.perf_counter()
-        samples, renderer = collect(source, args.scenes, args.margin)
+        samples, renderer = collect(source, args.scenes, args.margin, extra)
         score(samples, classify)
         seconds = time.perf_counter() - t0
         fig = figures(samples)
