@@ -228,9 +228,9 @@ def save_episodes(
     return path
 
 
-def load_episodes(path: str | Path) -> list[Episode]:
-    """Read a habitat ObjectNav json.gz: ours (the compassnav entry at the top, or, version 1,
-    in each episode), or habitat's own without one (ObjectNav: every goal of the entry)."""
+def read_document(path: str | Path) -> dict:
+    """The JSON object of episode file ``path`` (gzip-compressed, with an ``episodes`` list),
+    or an :class:`EpisodeFileError` naming the file: the one reader of every layout."""
     path = Path(path)
     if not path.is_file():
         raise EpisodeFileError(f"episode file {str(path)!r} does not exist")
@@ -245,6 +245,28 @@ def load_episodes(path: str | Path) -> list[Episode]:
         raise EpisodeFileError(f"episode file {str(path)!r} is not valid JSON: {exc}") from exc
     if not isinstance(doc, dict) or not isinstance(doc.get("episodes"), list):
         raise EpisodeFileError(f"episode file {str(path)!r} has no 'episodes' list")
+    return doc
+
+
+def episode_error(path: Path, index: int, raw: object, exc: Exception) -> EpisodeFileError:
+    """One line for what went wrong reading the episode at ``index`` of ``path``: the file,
+    the episode (its id where it has one, and its index) and the problem, never a traceback."""
+    what = f"missing key {exc.args[0]!r}" if isinstance(exc, KeyError) else str(exc)
+    label = (f"episode {raw['episode_id']!r} (index {index})" if isinstance(raw, dict) and "episode_id" in raw
+             else f"episode at index {index}")
+    return EpisodeFileError(f"episode file {str(path)!r}, {label}: {what}")
+
+
+def load_episodes(path: str | Path) -> list[Episode]:
+    """Read a habitat episode json.gz: ObjectNav, ours (the compassnav entry at the top, or,
+    version 1, in each episode) or habitat's own without one (every goal of the entry); or
+    habitat-lab's InstanceImageNav-v1 (top-level ``goals``, :mod:`compassnav.sim.iin_episode_files`)."""
+    path = Path(path)
+    doc = read_document(path)
+    from compassnav.sim.iin_episode_files import instance_image_nav_episodes, is_instance_image_nav  # noqa: PLC0415
+
+    if is_instance_image_nav(path, doc):
+        return instance_image_nav_episodes(path, doc)
     goals = doc.get("goals_by_category", {})
     if not isinstance(goals, dict):
         raise EpisodeFileError(f"episode file {str(path)!r}: 'goals_by_category' is not a mapping")
@@ -254,16 +276,11 @@ def load_episodes(path: str | Path) -> list[Episode]:
         try:
             episodes.append(_parse_episode(raw, goals, extras[n] if extras is not None else None))
         except (KeyError, TypeError, ValueError, IndexError) as exc:
-            what = exc.args[0] if isinstance(exc, KeyError) else exc
-            label = raw.get("episode_id", n) if isinstance(raw, dict) else n
-            raise EpisodeFileError(
-                f"episode file {str(path)!r}, episode {label!r}: "
-                f"{'missing key ' + repr(what) if isinstance(exc, KeyError) else what}"
-            ) from exc
+            raise episode_error(path, n, raw, exc) from exc
     return episodes
 
 
-def _optional_mapping(raw: dict, key: str) -> dict:
+def optional_mapping(raw: dict, key: str) -> dict:
     """``raw[key]`` when it is an object, ``{}`` when absent or null; anything else is an error."""
     value = raw.get(key)
     if value is None:
@@ -276,7 +293,7 @@ def _optional_mapping(raw: dict, key: str) -> dict:
 def _extensions(path: Path, doc: dict) -> list[dict] | None:
     """The top-level compassnav entry's per-episode objects (file order), None without one."""
     try:
-        top = _optional_mapping(doc, EXTENSION_KEY)
+        top = optional_mapping(doc, EXTENSION_KEY)
         items = top.get("episodes")
         if items is None:
             return None
@@ -296,7 +313,7 @@ def _parse_episode(raw: dict, goals_by_category: dict, extra: dict | None = None
     if key not in goals_by_category:
         raise ValueError(f"no goals_by_category entry {key!r}")
     goal_list = goals_by_category[key]
-    ext = _optional_mapping(raw, EXTENSION_KEY)  # version 1: the extras inside the episode
+    ext = optional_mapping(raw, EXTENSION_KEY)  # version 1: the extras inside the episode
     if extra is not None:
         if EXTENSION_KEY in raw:
             raise ValueError(f"extras both in the episode and in the top-level {EXTENSION_KEY!r} entry")
@@ -318,7 +335,7 @@ def _parse_episode(raw: dict, goals_by_category: dict, extra: dict | None = None
         for vp in by_id[i]["view_points"]
     ]
     image = ext.get("goal_image_pose")
-    info = _optional_mapping(raw, "info")
+    info = optional_mapping(raw, "info")
     start = pose_from_habitat(raw["start_position"], raw["start_rotation"])
     return Episode(
         episode_id=str(raw["episode_id"]),
@@ -344,12 +361,15 @@ __all__ = [
     "EpisodeFileError",
     "category_maps",
     "episode_entry",
+    "episode_error",
     "episodes_document",
     "extension_entry",
     "from_habitat_category",
     "goal_entry",
     "goals_key",
     "load_episodes",
+    "optional_mapping",
+    "read_document",
     "save_episodes",
     "to_habitat_category",
     "write_json_gz",
