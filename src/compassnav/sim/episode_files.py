@@ -1,4 +1,4 @@
-"""Episode sets in habitat-lab's ObjectNav ``json.gz`` layout (``ObjectNav-v1``, HM3D v2 names).
+"""Episode sets in habitat-lab's ObjectNav ``json.gz`` layout (``ObjectNav-v1``, HM3D v2 names); IIN files read.
 
 One writer (:func:`episodes_document`) for every file compassnav writes: ``save_episodes``
 here and the scene exporter's content files (:mod:`compassnav.sim.habitat_export.episodes`).
@@ -22,7 +22,14 @@ habitat-lab reads every goal of that entry as the episode's goal set (all instan
 category: ObjectNav) and renumbers episode ids by position; compassnav's reader takes the
 episode's own instances (an IIN episode's one) and ids from the compassnav entry.
 
-Category names are mapped here and only here: files carry habitat's names (``plant``),
+habitat-lab's Instance-Image-Goal files (``InstanceImageNav-v1``: a top-level ``goals``
+mapping keyed ``<scene stem>_<object id>``, each goal with the camera poses of its goal
+images) load too: :func:`load_episodes` hands them to :mod:`compassnav.sim.iin_episode_files`,
+which gives IIN episodes (the one instance, the goal image pose from
+``image_goals[goal_image_id]``). compassnav writes only the ObjectNav layout.
+
+Category names are mapped in one place, :mod:`compassnav.sim.episode_file_common` (with
+the error and the file reader both layouts share; re-exported here): files carry habitat's names (``plant``),
 compassnav uses its own (``potted_plant``, see :data:`HABITAT_CATEGORY_NAMES`). Loading also
 accepts our names, as older compassnav files wrote them, and rejects any other category.
 """
@@ -40,6 +47,15 @@ from typing import Any
 import numpy as np
 
 from compassnav.sim.config import SimConfig
+from compassnav.sim.episode_file_common import (
+    HABITAT_CATEGORY_NAMES,
+    EpisodeFileError,
+    episode_error,
+    from_habitat_category,
+    optional_mapping,
+    read_document,
+    to_habitat_category,
+)
 from compassnav.sim.episodes import CATEGORY_TO_TASK_ID, TASKS, facing_yaw
 from compassnav.sim.frames import (
     from_habitat_position,
@@ -48,7 +64,8 @@ from compassnav.sim.frames import (
     to_habitat_position,
     yaw_to_habitat_rotation,
 )
-from compassnav.sim.types import GOAL_CATEGORIES, Episode, SceneObject
+from compassnav.sim.iin_episode_files import instance_image_nav_episodes, is_instance_image_nav
+from compassnav.sim.types import Episode, SceneObject
 
 FORMAT_VERSION = 2
 """Version of the top-level ``"compassnav"`` entry (1: the entry sat in each episode)."""
@@ -56,33 +73,6 @@ EXTENSION_KEY = "compassnav"
 """Top-level key holding what habitat's layout lacks (habitat-lab's ``from_json`` never reads it)."""
 DEFAULT_SCENE_DATASET_CONFIG = "default"
 """habitat-lab's default ``Episode.scene_dataset_config`` (``habitat/core/dataset.py``)."""
-
-
-class EpisodeFileError(ValueError):
-    """An episode file is missing, unreadable or not in the expected layout."""
-
-
-HABITAT_CATEGORY_NAMES: dict[str, str] = {"potted_plant": "plant"}
-"""Our goal category -> its name in habitat's ObjectNav HM3D v2 files, where they differ
-(habitat: chair, bed, plant, toilet, tv_monitor, sofa). Files carry habitat's names; the
-rest of compassnav uses ours."""
-
-_FROM_HABITAT: dict[str, str] = {v: k for k, v in HABITAT_CATEGORY_NAMES.items()}
-
-
-def to_habitat_category(category: str) -> str:
-    """The name habitat's files use for our goal category ``category``."""
-    return HABITAT_CATEGORY_NAMES.get(category, category)
-
-
-def from_habitat_category(name: str) -> str:
-    """Our goal category for a file's category ``name`` (habitat's, or ours as older
-    compassnav files wrote it); ValueError if it is no goal category."""
-    category = _FROM_HABITAT.get(name, name)
-    if category not in GOAL_CATEGORIES:
-        expected = sorted({to_habitat_category(c) for c in GOAL_CATEGORIES})
-        raise ValueError(f"unknown object category {name!r}; expected one of {expected}")
-    return category
 
 
 def goals_key(scene_id: str, category: str) -> str:
@@ -228,43 +218,12 @@ def save_episodes(
     return path
 
 
-def read_document(path: str | Path) -> dict:
-    """The JSON object of episode file ``path`` (gzip-compressed, with an ``episodes`` list),
-    or an :class:`EpisodeFileError` naming the file: the one reader of every layout."""
-    path = Path(path)
-    if not path.is_file():
-        raise EpisodeFileError(f"episode file {str(path)!r} does not exist")
-    try:
-        with gzip.open(path, "rt", encoding="utf-8") as f:
-            doc = json.load(f)
-    except (OSError, EOFError, UnicodeDecodeError) as exc:
-        raise EpisodeFileError(
-            f"episode file {str(path)!r} is not gzip-compressed JSON: {exc}"
-        ) from exc
-    except json.JSONDecodeError as exc:
-        raise EpisodeFileError(f"episode file {str(path)!r} is not valid JSON: {exc}") from exc
-    if not isinstance(doc, dict) or not isinstance(doc.get("episodes"), list):
-        raise EpisodeFileError(f"episode file {str(path)!r} has no 'episodes' list")
-    return doc
-
-
-def episode_error(path: Path, index: int, raw: object, exc: Exception) -> EpisodeFileError:
-    """One line for what went wrong reading the episode at ``index`` of ``path``: the file,
-    the episode (its id where it has one, and its index) and the problem, never a traceback."""
-    what = f"missing key {exc.args[0]!r}" if isinstance(exc, KeyError) else str(exc)
-    label = (f"episode {raw['episode_id']!r} (index {index})" if isinstance(raw, dict) and "episode_id" in raw
-             else f"episode at index {index}")
-    return EpisodeFileError(f"episode file {str(path)!r}, {label}: {what}")
-
-
 def load_episodes(path: str | Path) -> list[Episode]:
     """Read a habitat episode json.gz: ObjectNav, ours (the compassnav entry at the top, or,
     version 1, in each episode) or habitat's own without one (every goal of the entry); or
     habitat-lab's InstanceImageNav-v1 (top-level ``goals``, :mod:`compassnav.sim.iin_episode_files`)."""
     path = Path(path)
     doc = read_document(path)
-    from compassnav.sim.iin_episode_files import instance_image_nav_episodes, is_instance_image_nav  # noqa: PLC0415
-
     if is_instance_image_nav(path, doc):
         return instance_image_nav_episodes(path, doc)
     goals = doc.get("goals_by_category", {})
@@ -278,16 +237,6 @@ def load_episodes(path: str | Path) -> list[Episode]:
         except (KeyError, TypeError, ValueError, IndexError) as exc:
             raise episode_error(path, n, raw, exc) from exc
     return episodes
-
-
-def optional_mapping(raw: dict, key: str) -> dict:
-    """``raw[key]`` when it is an object, ``{}`` when absent or null; anything else is an error."""
-    value = raw.get(key)
-    if value is None:
-        return {}
-    if not isinstance(value, dict):
-        raise ValueError(f"{key!r} must be a JSON object, got {type(value).__name__}")
-    return value
 
 
 def _extensions(path: Path, doc: dict) -> list[dict] | None:

@@ -36,7 +36,7 @@ from pathlib import Path, PurePosixPath
 
 import numpy as np
 
-from compassnav.sim.episode_files import (
+from compassnav.sim.episode_file_common import (
     EpisodeFileError,
     episode_error,
     from_habitat_category,
