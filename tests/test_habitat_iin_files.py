@@ -264,3 +264,21 @@ def test_data_generate_on_the_glb_scene_with_the_iin_file(glb_episode, tmp_path)
     assert {(r["episode_id"], r["scene_id"], r["task"], r["goal"]) for r in rows} == {
         ("7", "glb/val/00000-procedural-val-00000", "iin", "potted_plant")}
     assert all(r["goal_image"]["bytes"] for r in rows)  # rendered from the file's image_goals[goal_image_id]
+
+
+def test_decide_runs_the_iin_files_episode(glb_episode, tmp_path) -> None:
+    """``decide --episodes-file F --episode 0`` runs the file's first episode on the glb scene
+    (digits are an index in the file, as ``eval run`` numbers them: habitat's ids are digits
+    too); each JSON line names the file's episode; an index past the file is one line."""
+    scene_dir, path, _ = glb_episode
+    sets = ["--set", "sim.backend=glb", "--set", f"sim.scene_dir={scene_dir}", "--set", "camera.res_factor=8"]
+    res = CliRunner().invoke(app, ["decide", "--episodes-file", str(path), "--episode", "0", "--json",
+                                   "--out", str(tmp_path / "d"), *sets])
+    assert res.exit_code == 0, res.output
+    steps = [json.loads(line) for line in res.output.splitlines() if line.startswith("{")]
+    assert steps and {s["episode_id"] for s in steps} == {"7"}
+    assert list((tmp_path / "d").glob("*.png"))  # the overlays were written
+    res = CliRunner().invoke(app, ["decide", "--episodes-file", str(path), "--episode", "3", "--out",
+                                   str(tmp_path / "x"), *sets])
+    assert res.exit_code != 0 and "Traceback" not in res.output
+    assert "iin.json.gz" in res.output and "holds 1 episodes; index 3" in res.output

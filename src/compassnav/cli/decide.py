@@ -32,6 +32,10 @@ def decide(
     json_out: bool = typer.Option(False, "--json", help="print one JSON object per step"),
     seed: int = typer.Option(0, min=0, help="episode sampling seed"),
     task: str = typer.Option("objectnav", help="objectnav or iin (iin writes the view | goal-image composite)"),
+    episodes_file: Path | None = typer.Option(  # noqa: B008
+        None, "--episodes-file", help="habitat-style json.gz episodes (ObjectNav, or habitat-lab's InstanceImageNav): "
+        "--episode is then an index in the file (eval run's numbering; digits are always an index) or one of its "
+        "non-numeric episode ids; --task and --seed are unused"),
     config: Path | None = ConfigOption,
     override: list[str] = OverrideOption,
 ) -> None:
@@ -65,7 +69,12 @@ def decide(
     sim = make_simulator(sim_config)
     cache = DistanceFieldCache()
     try:
-        ep = resolve_episode(sim, split, episode, task, seed, sim_config.episodes, cache)  # bad index: one line
+        if episodes_file is not None:
+            from compassnav.sim.episode_files import file_episode
+
+            ep = file_episode(sim, sim_config, episodes_file, episode)  # a bad file or index: one line
+        else:
+            ep = resolve_episode(sim, split, episode, task, seed, sim_config.episodes, cache)  # bad index: one line
         goal_img = None
         if ep.task == "iin" and ep.goal_image_pose is not None:
             goal_img = episode_goal_photo(sim, ep, sim_config.episodes).rgb

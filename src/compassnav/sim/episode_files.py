@@ -342,6 +342,23 @@ def episodes_for_backend(episodes: list[Episode], sim: SimConfig) -> list[Episod
     return out
 
 
+def file_episode(sim: object, sim_config: SimConfig, path: str | Path, episode: str) -> Episode:
+    """``--episode`` of a command given ``--episodes-file``: the file's episode at that index
+    (file order, as ``eval run`` numbers them; digits are always an index, habitat's ids
+    being digits too) or with that ``episode_id``, named for
+    ``sim``'s backend and adopted by it. Raises :class:`EpisodeFileError` naming the file."""
+    episodes = episodes_for_backend(load_episodes(path), sim_config)
+    text = str(episode).strip()
+    if text.isdigit():
+        if int(text) >= len(episodes):
+            raise EpisodeFileError(f"episode file {str(path)!r} holds {len(episodes)} episodes; index {text} asked for")
+        return adopt_episode(sim, episodes[int(text)])
+    found = [ep for ep in episodes if ep.episode_id == text]
+    if not found:
+        raise EpisodeFileError(f"episode file {str(path)!r} has no episode {text!r}")
+    return adopt_episode(sim, found[0])
+
+
 def adopt_episode(sim: object, episode: Episode) -> Episode:
     """``episode`` as ``sim`` can run it: a backend whose floor is derived from a mesh may
     move a file's start onto it (the glb backend's ``adopt_episode``); others run it as it is."""
