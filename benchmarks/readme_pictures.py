@@ -50,7 +50,7 @@ def decision_views(furniture: str, out: Path) -> Path:
         for profile, extra in (("compassnav", ["camera.res_factor=2"]), ("habitat-objectnav", [])):
             folder = Path(d) / profile
             decide(split="val", episode="0", steps=1, out=folder, json_out=False, seed=0, task="objectnav",
-                   config=None, override=[f"profile={profile}", f"house.furniture={furniture}", *extra])
+                   episodes_file=None, config=None, override=[f"profile={profile}", f"house.furniture={furniture}", *extra])
             im = Image.open(folder / "step_000.png").convert("RGB")
             panels.append(im.resize((round(im.width * HEIGHT / im.height), HEIGHT), Image.LANCZOS))
     width = sum(p.width for p in panels) + GAP * (len(panels) - 1)

@@ -110,7 +110,7 @@ def demo(
     console.print(f"[bold]2/{STEPS}[/] the decision space: oracle-greedy decisions on a val episode")
     sim_overrides = [f"camera.res_factor={DEMO_RES_FACTOR}", *sim_overrides]
     decide(split="val", episode=0, steps=DEMO_DECISIONS, out=out / "decide", json_out=False, seed=0,
-           task="objectnav", config=None, override=sim_overrides)
+           task="objectnav", episodes_file=None, config=None, override=sim_overrides)
     console.print(f"[bold]3/{STEPS}[/] Compass-Data-RFT, ObjectNav (train houses)")
     objnav = _generate("objectnav", episodes, out / "rft-objectnav", workers, config, override)
     console.print(f"[bold]4/{STEPS}[/] Compass-Data-RFT, Instance-Image-Goal (train houses); "
