@@ -151,6 +151,12 @@ def test_the_manifest_records_the_asset_source_and_resume_refuses_a_mix(tmp_path
     with pytest.raises(OutputDirError, match=r"furnished from the sweethome3d catalogs .*from the procedural primitives"):
         DatasetWriter(tmp_path, num_units=4, seed=0, config={"a": 1}, units_per_shard=2, resume=True,
                       environment=environment(render, PRIMITIVES_RECORD))
+    full = asset_source(SimConfig(house=HouseConfig(furniture="catalog", model_triangles=None)))
+    assert "lod" in catalog and "lod" not in full  # the same catalogs at another level of detail: other houses
+    with pytest.raises(OutputDirError, match=r"\(digest \w+, models simplified by meshlab[^)]*:1500:[^)]*\), this run's "
+                       r"from the sweethome3d catalogs \(digest \w+\)"):
+        DatasetWriter(tmp_path, num_units=4, seed=0, config={"a": 1}, units_per_shard=2, resume=True,
+                      environment=environment(render, full))
     resumed = DatasetWriter(tmp_path, num_units=4, seed=0, config={"a": 1}, units_per_shard=2, resume=True,
                             environment=environment(render, catalog))
     assert resumed.pending_units() == [2, 3]

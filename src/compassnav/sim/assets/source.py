@@ -75,7 +75,9 @@ def describe_source(record: object) -> str:
     if isinstance(record, dict) and record.get("kind") == PRIMITIVES_KIND:
         return "the procedural primitives"
     if isinstance(record, dict) and isinstance(record.get("digest"), str):
-        return f"the {record.get('kind')} catalogs (digest {record['digest'][:12]})"
+        lod = record.get("lod")  # absent: the artists' full meshes
+        detail = "" if lod is None else f", models simplified by {lod}"
+        return f"the {record.get('kind')} catalogs (digest {record['digest'][:12]}{detail})"
     return "an unrecorded asset source" if record is None else f"asset source {record!r}"
 
 
