@@ -10,8 +10,12 @@ Files (``<id>`` = the folder's stem, the folder itself may be ``<index>-<id>`` a
   layer and image as the catalog models do (:mod:`compassnav.sim.assets.flatten`).
   Basis-compressed textures (HM3D's ``.basis.glb``) cannot be decoded here: use the plain
   ``.glb`` release.
-* ``<id>.semantic.glb``: the same surfaces, each vertex coloured with its instance's colour
-  (``has_semantic_textures: false``; a semantic mesh that carries no vertex colours is refused).
+* ``<id>.semantic.glb``: the same surfaces, coloured with their instances' colours, either
+  per vertex (``has_semantic_textures: false``, as the exporter writes them) or by a texture
+  (``has_semantic_textures: true``, HM3D-Semantics v0.2's: each triangle's colour is the
+  texel under its uv centroid, read unfiltered, since a filtered texel would blend two
+  instances' colours). An unlisted vertex colour is an error naming it; an unlisted texel
+  (atlas padding between islands) makes its triangles structure, counted in the notes.
   Colour ``000000`` is habitat's "Unknown": instance 0 (structure).
 * ``<id>.semantic.txt``: ``HM3D Semantic Annotations``, then ``id,RRGGBB,"category",region``.
 
@@ -239,15 +243,24 @@ class GlbScene:
     notes: list[str] = field(default_factory=list)
 
 
-def _semantic_faces(files: SceneFiles, entries: list[SemanticEntry]) -> tuple[np.ndarray, np.ndarray]:
-    """(face centroids (F, 3) ours, face instance id (F,)) of the semantic mesh."""
+def _texel_colors(part: _Part) -> np.ndarray:
+    """(F, 3) uint8: the texel under each triangle's uv centroid, nearest, unfiltered."""
+    tex, uv = part.texture, np.asarray(part.uv, np.float64)
+    h, w = tex.shape[:2]
+    c = uv[part.faces].mean(axis=1)
+    cols = np.minimum((np.mod(c[:, 0], 1.0) * w).astype(np.int64), w - 1)
+    rows = np.minimum(((1.0 - np.mod(c[:, 1], 1.0)) * h).astype(np.int64), h - 1)  # uv origin bottom-left
+    return tex[rows, cols, :3]
+
+
+def _semantic_faces(files: SceneFiles, entries: list[SemanticEntry]) -> tuple[np.ndarray, np.ndarray, list[str]]:
+    """(face centroids (F, 3) ours, face instance id (F,), notes) of the semantic mesh."""
     by_color = {e.color: e.id for e in entries}
     cents, ids = [], []
+    padding = total = 0
     for part in _parts(files.semantic_glb, want_normals=False):
-        if part.texture is not None:
-            raise GlbSceneError(files.semantic_glb, None, "textured semantic mesh (has_semantic_textures): only "
-                                "vertex-coloured semantic meshes are read")
-        fc = part.colors[part.faces[:, 0]].astype(np.int64)
+        textured = part.texture is not None and part.uv is not None
+        fc = (_texel_colors(part) if textured else part.colors[part.faces[:, 0]]).astype(np.int64)
         key = (fc[:, 0] << 16) | (fc[:, 1] << 8) | fc[:, 2]
         uniq, inverse = np.unique(key, return_inverse=True)
         lut = np.zeros(len(uniq), np.int64)
@@ -257,22 +270,27 @@ def _semantic_faces(files: SceneFiles, entries: list[SemanticEntry]) -> tuple[np
             if rgb in by_color:
                 lut[k] = by_color[rgb]
             elif value != 0:
-                unknown.append(f"{value:06X}")
-        if unknown:
+                unknown.append(k)
+        if unknown and not textured:
+            names = ", ".join(f"{uniq[k]:06X}" for k in unknown[:8])
             raise GlbSceneError(files.semantic_glb, None, f"{len(unknown)} vertex colour(s) not listed in "
-                                f"{files.semantic_txt.name}: {', '.join(unknown[:8])}")
+                                f"{files.semantic_txt.name}: {names}")
+        padding += int(np.isin(inverse, unknown).sum())
+        total += len(inverse)
         ids.append(lut[inverse])
         cents.append(part.positions[part.faces].mean(axis=1))
     if not cents:
         raise GlbSceneError(files.semantic_glb, None, "no triangles")
-    return np.concatenate(cents), np.concatenate(ids)
+    notes = [f"{padding / total:.2%} of the semantic triangles sample a texel {files.semantic_txt.name} does not list "
+             "(atlas padding): structure"] if padding else []
+    return np.concatenate(cents), np.concatenate(ids), notes
 
 
 def read_scene(folder: str | Path) -> GlbScene:
     """Read a scene folder (module doc); GlbSceneError naming the file on anything unreadable."""
     files = scene_files(folder)
     entries = read_semantic_txt(files.semantic_txt)
-    sem_cent, sem_ids = _semantic_faces(files, entries)
+    sem_cent, sem_ids, sem_notes = _semantic_faces(files, entries)
     parts = _parts(files.glb, want_normals=True)
     if not parts:
         raise GlbSceneError(files.glb, None, "no triangles")
@@ -314,4 +332,4 @@ def read_scene(folder: str | Path) -> GlbScene:
     )
     far = float(np.mean(dist > MATCH_TOLERANCE_M)) if len(dist) else 0.0
     notes = [f"{far:.2%} of the visual triangles lie > {MATCH_TOLERANCE_M} m from any semantic triangle"] if far else []
-    return GlbScene(files, mesh, face_inst, entry_map, far, notes)
+    return GlbScene(files, mesh, face_inst, entry_map, far, sem_notes + notes)
