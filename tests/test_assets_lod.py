@@ -158,3 +158,34 @@ def test_a_real_model_simplified_from_the_library_and_from_its_cache(tmp_path) -
     record = lod.source().as_dict()
     assert record["lod"] == lod_name(1500) and "lod" not in full.source().as_dict()
     assert check_installed_source(record) is None  # credits do not depend on the triangles
+
+
+def _build_house_in_a_process(cache_dir: str) -> str:
+    os.environ["COMPASSNAV_CACHE_DIR"] = cache_dir
+    from compassnav.data.provenance import house_digest
+    from compassnav.sim.config import HouseConfig
+    from compassnav.sim.procedural.house import generate_house
+
+    h = generate_house(3, HouseConfig(furniture="catalog"))
+    return house_digest(h.navgrid, h.mesh)
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not catalogs_installed(), reason="Debian package sweethome3d-furniture is not installed")
+def test_two_processes_filling_one_empty_cache_agree_and_leave_it_whole(tmp_path) -> None:
+    """Two workers start on an empty cache at once, both simplify the same models and write
+    them: each file is whole (written by rename), and a third process reading only the cache
+    builds the same house."""
+    import multiprocessing
+
+    ctx = multiprocessing.get_context("spawn")
+    with ctx.Pool(2) as pool:
+        first, second = pool.map(_build_house_in_a_process, [str(tmp_path)] * 2)
+    files = sorted((tmp_path / "models").iterdir())
+    assert first == second and files and all(f.suffix == ".npz" for f in files)  # no temporaries left
+    for f in files:
+        with np.load(f, allow_pickle=False) as data:
+            assert "meta" in data.files
+    with ctx.Pool(1) as pool:
+        (third,) = pool.map(_build_house_in_a_process, [str(tmp_path)])
+    assert third == first and sorted((tmp_path / "models").iterdir()) == files  # read, not rebuilt
