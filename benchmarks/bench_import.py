@@ -1,8 +1,10 @@
 """Importing a scene the size of an HM3D house through the ``glb`` backend (issue 20).
 
-    python benchmarks/bench_import.py [--scenes 2] [--episodes 12] [--furniture catalog]
+    python benchmarks/bench_import.py [--scenes 2] [--episodes 12] [--furniture catalog] [--model-triangles N]
 
-Exports the first ``--scenes`` val houses furnished from the catalog (100k+ triangles each)
+Exports the first ``--scenes`` val houses furnished from the catalog with the artists' full
+meshes (``--model-triangles`` unset: 100k+ triangles each, an HM3D house's size; the
+houses' default level of detail gives ~30k)
 with ``compassnav sim export-scene``'s code, then, on the exported files, measures what a
 user of the ``glb`` backend pays: the load of a scene (GLB + semantic GLB + txt, the floor by
 ray casting, the grids, view points) and the process's peak RSS after it, the gl frame time
@@ -75,10 +77,13 @@ def main() -> None:
     ap.add_argument("--scenes", type=int, default=2)
     ap.add_argument("--episodes", type=int, default=8, help="GenData episodes per run (4 per house)")
     ap.add_argument("--furniture", default="catalog", choices=("catalog", "primitives"))
+    ap.add_argument("--model-triangles", type=int, default=None,
+                    help="sim.house.model_triangles of the exported houses (default: none, the full meshes)")
     a = ap.parse_args()
+    house = {"furniture": a.furniture, "model_triangles": a.model_triangles}
     out = Path(tempfile.mkdtemp(prefix="bench-import-")) / "ds"
     t0 = time.perf_counter()
-    report = export_scenes(out, "val", a.scenes, SimConfig(house={"furniture": a.furniture}), episodes_per_scene=0)
+    report = export_scenes(out, "val", a.scenes, SimConfig(house=house), episodes_per_scene=0)
     export_s = time.perf_counter() - t0
     tris = [s.triangles for s in report.scenes]
     glb_cfg = SimConfig(backend="glb", scene_dir=str(out), camera={"width": 1920, "height": 1080})
@@ -92,7 +97,8 @@ def main() -> None:
             rows.append({"scene": scene, "load_s": round(load_s, 2), "peak_rss_mib": round(peak_rss_mib()),
                          "rss_before_mib": round(rss0), "frame_ms_1080p": round(frame_ms(sim, scene, rng), 1)})
     glb_sets = ["sim.backend=glb", f"sim.scene_dir={out}"]
-    proc_sets = [f"sim.house.furniture={a.furniture}"]
+    proc_sets = [f"sim.house.furniture={a.furniture}",
+                 f"sim.house.model_triangles={'null' if a.model_triangles is None else a.model_triangles}"]
     rates = {}
     for w, h in RESOLUTIONS:
         rates[f"{w}x{h}"] = {"glb": gendata(glb_sets, a.episodes, w, h), "procedural": gendata(proc_sets, a.episodes, w, h)}
