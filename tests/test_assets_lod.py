@@ -189,3 +189,12 @@ def test_two_processes_filling_one_empty_cache_agree_and_leave_it_whole(tmp_path
     with ctx.Pool(1) as pool:
         (third,) = pool.map(_build_house_in_a_process, [str(tmp_path)])
     assert third == first and sorted((tmp_path / "models").iterdir()) == files  # read, not rebuilt
+
+
+def test_a_part_the_collapse_cannot_shape_is_kept_as_made() -> None:
+    """A part of degenerate triangles (every vertex on one point) has nothing to collapse
+    to: it stays as the artist made it and the rest of the model is simplified."""
+    sphere = _part(trimesh.creation.icosphere(4))
+    flat = MeshPart(np.zeros_like(sphere.positions), sphere.normals, None, sphere.faces, (1, 2, 3), 1.0, None, None)
+    out = simplify(AssetMesh(MODEL, (flat, sphere)), 400)
+    assert np.array_equal(out.parts[0].faces, flat.faces) and len(out.parts[1].faces) < len(sphere.faces)

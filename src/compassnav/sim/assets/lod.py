@@ -22,6 +22,7 @@ artist's normals no longer fit the new faces.
 
 from __future__ import annotations
 
+import logging
 import math
 from dataclasses import replace
 
@@ -37,6 +38,7 @@ MIN_PART_TRIANGLES = 24
 """A part this small is kept as the artist made it (a screen, a button): its budget share
 would be a few triangles, which the collapse cannot keep shaped."""
 _WELD_M = 1e-6  # metres: positions closer than this are one vertex
+log = logging.getLogger(__name__)
 _NORMAL_DIGITS = 4  # a corner normal rounded to this many decimals decides vertex identity
 
 
@@ -60,7 +62,8 @@ def lod_name(max_triangles: int | None) -> str | None:
 def simplify(asset: AssetMesh, max_triangles: int) -> AssetMesh:
     """``asset`` with at most about ``max_triangles`` triangles (a model already within the
     budget is returned unchanged; small parts are kept whole, so a model of many small
-    parts may stay above it)."""
+    parts may stay above it, and so is a part MeshLab refuses, with a warning: the same
+    part every time, so the house is still a function of its inputs)."""
     total = asset.num_triangles
     if total <= max_triangles:
         return asset
@@ -100,17 +103,23 @@ def _simplify_part(part: MeshPart, target: int) -> MeshPart:
         ms.compute_texcoord_transfer_vertex_to_wedge()  # seams live on the corners from here on
     else:
         ms.add_mesh(pymeshlab.Mesh(vertex_matrix=part.positions.astype(np.float64), face_matrix=part.faces.astype(np.int32)))
-    ms.meshing_merge_close_vertices(threshold=pymeshlab.PureValue(_WELD_M))
-    if textured:
-        ms.meshing_decimation_quadric_edge_collapse_with_texture(targetfacenum=target, preserveboundary=False,
-                                                                 optimalplacement=False)
-    else:
-        ms.meshing_decimation_quadric_edge_collapse(targetfacenum=target, preserveboundary=False,
-                                                    preservenormal=True, planarquadric=True, optimalplacement=False)  # fmt: skip
+    try:
+        ms.meshing_merge_close_vertices(threshold=pymeshlab.PureValue(_WELD_M))
+        if textured:
+            ms.meshing_decimation_quadric_edge_collapse_with_texture(targetfacenum=target, preserveboundary=False,
+                                                                     optimalplacement=False)
+        else:
+            ms.meshing_decimation_quadric_edge_collapse(targetfacenum=target, preserveboundary=False,
+                                                        preservenormal=True, planarquadric=True, optimalplacement=False)  # fmt: skip
+    except pymeshlab.PyMeshLabException as e:  # a part MeshLab refuses (e.g. inconsistent uvs): kept as made
+        log.warning("level of detail: a part of %d triangles kept whole, MeshLab refused it (%s)", len(part.faces), e)
+        return part
     out = ms.current_mesh()
     vertices = out.vertex_matrix()
     faces = out.face_matrix().astype(np.int64)
-    keep = np.ones(len(faces), bool) if not len(faces) else _non_degenerate(vertices, faces)
+    keep = _non_degenerate(vertices, faces) if len(faces) else np.zeros(0, bool)
+    if not keep.any():  # nothing with an area left (a part of degenerate triangles): kept as made
+        return part
     faces = faces[keep]
     corner_uv = out.wedge_tex_coord_matrix().reshape(-1, 3, 2)[keep] if textured else None
     return _indexed(part, vertices, faces, corner_uv)
