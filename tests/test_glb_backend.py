@@ -224,3 +224,24 @@ def test_habitat_episode_files_run_on_the_glb_backend_and_a_start_off_the_floor_
     res = runner.invoke(app, ["data", "generate", "--episodes", "3", "--out", str(tmp_path / "gb"), "--quiet", *off])
     assert res.exit_code == 0, res.output
     assert json.loads((tmp_path / "gb" / "manifest.json").read_text())["counts"]["units_skipped"] == 1
+
+
+def test_sim_episodes_on_the_glb_backend_writes_what_eval_run_runs(exported, tmp_path) -> None:
+    """`sim episodes` with the glb backend samples the scene folders' episodes under the one
+    numbering: `eval run` over the file and `eval run` without it run the same episodes."""
+    glb = ["--set", "sim.backend=glb", "--set", f"sim.scene_dir={exported}"]
+    low = ["--set", "sim.camera.res_factor=8"]
+    runner = CliRunner()
+    path = tmp_path / "eps.json.gz"
+    res = runner.invoke(app, ["sim", "episodes", "--split", "val", "--count", "2", "--out", str(path), *glb, *low])
+    assert res.exit_code == 0 and "ids glb/val/00000-procedural-val-00000:objectnav:0:00000" in res.output, res.output
+    rows = {}
+    for name, extra in (("file", ["--set", f"episodes_file={path}"]), ("sampled", [])):
+        res = runner.invoke(app, ["eval", "run", "--policy", "oracle", "--episodes", "2", "--out", str(tmp_path / name),
+                                  "--no-progress", *glb, *low, *extra])
+        assert res.exit_code == 0, res.output
+        lines = (tmp_path / name / "episodes.jsonl").read_text().splitlines()
+        rows[name] = [(r["scene_id"], r["category"], round(r["geodesic_distance"], 4)) for r in map(json.loads, lines)]
+    assert rows["file"] == rows["sampled"] and len(rows["file"]) == 2
+    res = runner.invoke(app, ["sim", "episodes", "--split", "val", "--count", "3", "--out", str(path), *glb, *low])
+    assert res.exit_code != 0 and "need scene 1 of split 'val', which has 1" in res.output

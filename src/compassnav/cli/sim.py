@@ -10,18 +10,6 @@ from compassnav.cli.common import ConfigOption, OverrideOption, fail, load_sim_c
 from compassnav.cli.render import render as render_frame
 from compassnav.cli.sim_export import export_scene
 
-PROCEDURAL_ONLY = "the embedded procedural houses (backend: procedural)"
-
-
-def _procedural_config(config: Path | None, override: list[str]):
-    """``sim`` commands draw and sample the embedded houses; another backend is an error,
-    not silently ignored."""
-    sim_config = load_sim_config(config, override)
-    if sim_config.backend != "procedural":
-        fail(f"backend {sim_config.backend!r}: compassnav sim works on {PROCEDURAL_ONLY} only")
-    return sim_config
-
-
 app = typer.Typer(no_args_is_help=True, add_completion=False)
 
 
@@ -72,12 +60,26 @@ def episodes(
     """Sample episodes 0 .. count-1 of the split, numbered as every command numbers them
     (episode u: episode u % k of scene offset + u // k), and write them in habitat's
     ObjectNav json.gz layout. Prints the episode ids and the eval run settings that run
-    the same episodes without the file."""
+    the same episodes without the file. Any backend (--set sim.backend=glb --set
+    sim.scene_dir=DIR samples the scene folders' episodes)."""
     from compassnav.sim.procedural.episode_sets import build_episode_set, per_scene_for
 
-    sim_config = _procedural_config(config, override)
+    sim_config = load_sim_config(config, override)
     k = per_scene_for(count, scenes, per_scene)
-    path, eps = build_episode_set(task, split, count, seed, out, sim_config, per_scene=k, scene_offset=scene_offset)
+    if sim_config.backend == "procedural":  # the houses' fast path: no mesh is built
+        path, eps = build_episode_set(task, split, count, seed, out, sim_config, per_scene=k, scene_offset=scene_offset)
+    else:
+        from compassnav.sim.episode_files import save_episodes
+        from compassnav.sim.episode_sets import simulator_episode_set
+        from compassnav.sim.factory import make_simulator
+
+        sim = make_simulator(sim_config)
+        try:
+            eps, objects = simulator_episode_set(sim, task, split, count, seed, sim_config.episodes, per_scene=k,
+                                                 scene_offset=scene_offset)  # fmt: skip
+        finally:
+            sim.close()
+        path = save_episodes(out, eps, objects)
     typer.echo(f"wrote {len(eps)} {task} episodes to {path}: episodes 0-{len(eps) - 1} of split {split} with "
                f"episodes_per_scene={k} scene_offset={scene_offset} seed={seed}, "
                f"ids {eps[0].episode_id} .. {eps[-1].episode_id}")
