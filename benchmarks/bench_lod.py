@@ -29,13 +29,11 @@ os.environ.setdefault("LP_NUM_THREADS", "1")  # before any GL context exists
 import numpy as np  # noqa: E402
 from PIL import Image  # noqa: E402
 
-from compassnav.sim.assets.flatten import to_scene_mesh  # noqa: E402
 from compassnav.sim.assets.library import AssetLibrary  # noqa: E402
 from compassnav.sim.assets.model_cache import ModelCache  # noqa: E402
-from compassnav.sim.assets.review import SheetLayout, _floor, _tile  # noqa: E402
+from compassnav.sim.assets.review import SheetLayout, model_tile  # noqa: E402
 from compassnav.sim.assets.source import furniture_library  # noqa: E402
 from compassnav.sim.config import HouseConfig, SimConfig  # noqa: E402
-from compassnav.sim.mesh import SceneMesh  # noqa: E402
 from compassnav.sim.procedural.house import generate_house  # noqa: E402
 from compassnav.sim.procedural.render_gl import GLRenderer  # noqa: E402
 from compassnav.sim.procedural.renderer import HOUSE_MESHES_ARE_CLOSED  # noqa: E402
@@ -111,14 +109,7 @@ def sheet(budget: int, path: Path) -> None:
     for category in GOAL_CATEGORIES:
         ids = sorted((e.id for e in full.goals(category)), key=lambda i: -full.mesh(i).num_triangles)
         for model_id in ids[:MODELS_PER_CATEGORY]:
-            pair = []
-            for library in (full, lod):
-                asset = library.mesh(model_id)
-                lo, hi = asset.bounds
-                radius = float(np.linalg.norm(hi - lo)) / 2
-                mesh = SceneMesh.concatenate([to_scene_mesh(asset, 1, 0.0, 0.0, 0.0), _floor(4 * radius, layout.floor_rgb)])
-                pair.append(_tile(mesh, float(hi[2]), radius, layout))
-            rows.append(np.concatenate(pair, axis=1))
+            rows.append(np.concatenate([model_tile(lib.mesh(model_id), layout) for lib in (full, lod)], axis=1))
             print(f"  {model_id}: {full.mesh(model_id).num_triangles} -> {lod.mesh(model_id).num_triangles} triangles")
     while len(rows) % MODELS_PER_CATEGORY:
         rows.append(np.zeros_like(rows[0]))

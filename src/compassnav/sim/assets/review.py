@@ -18,7 +18,7 @@ from PIL import Image, ImageDraw
 from compassnav.sim.assets.catalog import Catalog, CatalogModel
 from compassnav.sim.assets.errors import AssetError
 from compassnav.sim.assets.flatten import to_scene_mesh
-from compassnav.sim.assets.loader import load_model
+from compassnav.sim.assets.loader import AssetMesh, load_model
 from compassnav.sim.mesh import SceneMesh
 from compassnav.sim.types import Camera, CameraIntrinsics, Pose
 
@@ -64,6 +64,14 @@ def _tile(mesh: SceneMesh, top: float, radius: float, layout: SheetLayout) -> np
     return rgb
 
 
+def model_tile(asset: AssetMesh, layout: SheetLayout) -> np.ndarray:
+    """One tile: ``asset`` on a floor square, framed to its size from the layout's view."""
+    lo, hi = asset.bounds
+    radius = float(np.linalg.norm(hi - lo)) / 2
+    mesh = SceneMesh.concatenate([to_scene_mesh(asset, 1, 0.0, 0.0, 0.0), _floor(4 * radius, layout.floor_rgb)])
+    return _tile(mesh, float(hi[2]), radius, layout)
+
+
 def contact_sheet(catalog: Catalog, models: list[CatalogModel], path: Path,
                   layout: SheetLayout | None = None) -> list[AssetError]:  # fmt: skip
     """Render ``models`` into one PNG at ``path``; models that fail to load get a blank
@@ -86,11 +94,7 @@ def contact_sheet(catalog: Catalog, models: list[CatalogModel], path: Path,
             draw.text((x0 + 2, y0 + 2), "LOAD ERROR", fill=(200, 0, 0))
         else:
             label += "*" if asset.missing_textures else ""
-            lo, hi = asset.bounds
-            radius = float(np.linalg.norm(hi - lo)) / 2
-            mesh = SceneMesh.concatenate([to_scene_mesh(asset, 1, 0.0, 0.0, 0.0), _floor(4 * radius, layout.floor_rgb)])
-            rgb = _tile(mesh, float(hi[2]), radius, layout)
-            sheet.paste(Image.fromarray(rgb), (x0, y0))
+            sheet.paste(Image.fromarray(model_tile(asset, layout)), (x0, y0))
         draw.text((x0 + 2, y0 + layout.tile_px), label, fill=(0, 0, 0))
     path.parent.mkdir(parents=True, exist_ok=True)
     sheet.save(path)
