@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import pytest
-from tests.sh3f_fixtures import make_install
+from tests.sh3f_fixtures import Piece, make_install
 
 from compassnav.sim.assets import (
     AssetConfig,
@@ -71,3 +71,24 @@ def test_library_loads_once_and_names_its_source(tmp_path):
     assert "Jane Doe" in line and "CC BY 3.0" in line
     with pytest.raises(AssetError, match="not in the installed catalogs"):
         AssetLibrary(catalog, parse_catalog_map(GOOD.replace("Alpha#box1", "Alpha#gone"), "m"), "x")
+
+
+def test_openings_are_kept_apart_and_must_be_doors_or_windows(tmp_path):
+    text = GOOD.replace("excluded:", "openings:\n  window:\n    - {id: \"Alpha#box2\", rooms: [kitchen]}\nexcluded:")
+    cmap = parse_catalog_map(text, "map.yaml")
+    assert [e.id for e in cmap.openings_of("window", "kitchen")] == ["Alpha#box2"]
+    assert cmap.openings_of("window", "bathroom") == () and cmap.openings_of("door") == ()
+    assert "Alpha#box2" not in [e.id for e in cmap.for_room("kitchen")], "an opening is never placed as furniture"
+    with pytest.raises(AssetError, match="unknown category 'skylight'"):
+        parse_catalog_map(text.replace("  window:", "  skylight:"), "map.yaml")
+    with pytest.raises(AssetError, match="mapped twice"):
+        parse_catalog_map(text.replace("Alpha#box2", "Alpha#box1"), "map.yaml")
+    folder, cr = make_install(tmp_path, alpha=[Piece(), Piece(), Piece(fields={"doorOrWindow": "true"})])
+    catalog = read_catalogs(AssetConfig(catalog_dir=folder, copyright_file=cr))
+    assert not catalog.by_id()["Alpha#box2"].door_or_window
+    with pytest.raises(AssetError, match="doorOrWindow"):
+        AssetLibrary(catalog, cmap, map_digest(text))
+    window = parse_catalog_map(text.replace("Alpha#box2", "Alpha#box3"), "map.yaml")
+    library = AssetLibrary(catalog, window, map_digest(text))
+    assert [e.id for e in library.openings("window", "kitchen")] == ["Alpha#box3"]
+    assert library.mesh("Alpha#box3").num_triangles == 12 and library.attribution_lines(["Alpha#box3"])

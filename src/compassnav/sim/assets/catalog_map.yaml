@@ -266,6 +266,43 @@ distractors:
 
 # Models whose name suggests a category they are not (or that cannot be loaded), kept
 # here so a later edit does not map them by name again. Tests check that none is mapped.
+openings:
+  # Doors and windows set in the exterior walls (procedural.openings): the catalog's
+  # doorOrWindow models, reviewed on a contact sheet of all 33 of them. A window's sill is
+  # its catalog elevation. Interior door gaps stay open (the catalog's doors are closed
+  # leaves), so only a front door is built. Left out (below, under excluded): the
+  # elevators and their door, the garage doors, the arched windows (the wall above a
+  # rectangular opening would show through the arch's corners) and glassDoor2 (renders
+  # as a black slab).
+  window:
+    - {id: "Kator Legaz#window-01", rooms: [bedroom, bathroom, kitchen, office, hallway]}
+    - {id: "Kator Legaz#window-08", rooms: [bedroom, kitchen, office, dining_room, hallway]}
+    - {id: "Kator Legaz#window-08-02", rooms: [bedroom, kitchen, office, dining_room, living_room]}
+    - {id: "Scopia#turn-window", rooms: [bathroom, kitchen, hallway]}
+    - {id: "Scopia#window_2x1_medium_with_large_pane", rooms: [bedroom, kitchen, office, living_room, dining_room]}
+    - {id: "Scopia#window_2x3_regular", rooms: [bedroom, office, living_room]}
+    - {id: "Scopia#window_2x4", rooms: [bedroom, office, living_room, dining_room]}
+    # French windows (floor to 2.29 m) and the sliding patio window: living spaces
+    - {id: "Scopia#window_2x3", rooms: [living_room, dining_room, bedroom]}
+    - {id: "Scopia#window_2x6", rooms: [living_room, dining_room]}
+    - {id: "Scopia#window_3x1", rooms: [living_room, dining_room]}
+    - {id: "Scopia#window_4x1", rooms: [living_room]}
+    - {id: "Scopia#window_4x3", rooms: [living_room, dining_room]}
+    - {id: "Scopia#window_4x5", rooms: [living_room, dining_room]}
+    - {id: "Scopia#window_2x1_with_sliders", rooms: [living_room, dining_room]}
+  door:
+    - {id: "Kator Legaz#exterior-door-01", rooms: [hallway, living_room]}
+    - {id: "Kator Legaz#exterior-door-02", rooms: [hallway, living_room]}
+    - {id: "Kator Legaz#exterior-door-03", rooms: [hallway, living_room]}
+    - {id: "Kator Legaz#exterior-door-05", rooms: [hallway, living_room]}
+    - {id: "Kator Legaz#exterior-door-07", rooms: [hallway, living_room]}
+    - {id: "Scopia#puerta", rooms: [hallway, living_room]}
+    - {id: "Scopia#door", rooms: [hallway, living_room]}
+    - {id: "Scopia#glass_door", rooms: [hallway, living_room]}
+    - {id: "Scopia#double_door", rooms: [living_room]}
+    - {id: "Scopia#double_door_2", rooms: [living_room]}
+    - {id: "Scopia#double_door_with_little_part", rooms: [hallway, living_room]}
+
 excluded:
   - {id: "Blend Swap CC-0#toiletPaperDispenser", reason: "a toilet roll holder, not a toilet"}
   - {id: "Kator Legaz#bathroom-tissue", reason: "a toilet roll holder, not a toilet"}
@@ -298,3 +335,11 @@ excluded:
   - {id: "Scopia#puff", reason: "a bean bag"}
   - {id: "Blend Swap CC-BY#wheelchair", reason: "a wheelchair"}
   - {id: "Scopia#seat_leon", reason: "a car (Seat Leon)"}
+  - {id: "Scopia#elevator", reason: "an elevator car: not in a house"}
+  - {id: "Scopia#elevator-door", reason: "an elevator door: not in a house"}
+  - {id: "Scopia#garage-door", reason: "a garage door: no room of ours is a garage"}
+  - {id: "Scopia#garage-door2", reason: "a garage door: no room of ours is a garage"}
+  - {id: "Scopia#window_2x3_arched", reason: "arched: its corners would show the cut opening"}
+  - {id: "Scopia#window_2x4_arched", reason: "arched: its corners would show the cut opening"}
+  - {id: "Scopia#window_4x3_arched", reason: "arched: its corners would show the cut opening"}
+  - {id: "Scopia#glassDoor2", reason: "renders as a black slab"}

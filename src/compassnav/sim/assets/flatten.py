@@ -10,6 +10,7 @@ local average rather than whichever texel it happens to hit.
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 from PIL import Image
@@ -74,3 +75,23 @@ def to_scene_mesh(asset: AssetMesh, instance: int, x: float, y: float, yaw: floa
     mesh = SceneMesh.concatenate(meshes)
     return SceneMesh(mesh.positions, mesh.normals, mesh.colors, mesh.instance, mesh.material, mesh.faces,
                      mesh.uv, mesh.layer, tuple(textures))  # fmt: skip
+
+
+def squashed(asset: AssetMesh, depth: float) -> AssetMesh:
+    """``asset`` scaled front to back (its x) to ``depth`` metres about its footprint
+    centre, the normals kept perpendicular to the surfaces (inverse transpose): a door or
+    window set into a wall's thickness, which no uniform scale gives."""
+    lo, hi = asset.bounds
+    extent = float(hi[0] - lo[0])
+    if not depth > 0.0 or not extent > 0.0:
+        raise ValueError(f"cannot squash {asset.model.id} ({extent:.3f} m deep) to {depth} m")
+    factor, centre = depth / extent, float(lo[0] + hi[0]) / 2
+    parts = []
+    for part in asset.parts:
+        positions = part.positions.copy()
+        positions[:, 0] = centre + (positions[:, 0] - centre) * factor
+        normals = part.normals.astype(np.float64)
+        normals[:, 0] /= factor
+        normals /= np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-12)
+        parts.append(replace(part, positions=positions.astype(np.float32), normals=normals.astype(np.float32)))
+    return replace(asset, parts=tuple(parts))

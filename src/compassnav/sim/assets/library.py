@@ -113,6 +113,10 @@ class AssetLibrary:
     def distractors(self, category: str, room: str | None = None) -> tuple[MapEntry, ...]:
         return self.cmap.distractors(category, room)
 
+    def openings(self, kind: str, room: str | None = None) -> tuple[MapEntry, ...]:
+        """The doors or windows (``kind``) the map sets in ``room``'s walls."""
+        return self.cmap.openings_of(kind, room)
+
     def attribution_lines(self, model_ids: list[str]) -> list[str]:
         """Credits for the models a dataset, card or run shows (sorted, one per model)."""
         return attribution_lines(self.catalog, [self._models[i] for i in model_ids])

@@ -20,6 +20,8 @@ from compassnav.sim.types import GOAL_CATEGORIES
 
 MAP_RESOURCE = "catalog_map.yaml"
 CHAIR_USES = ("dining", "desk", "lounge")
+OPENING_KINDS = ("door", "window")
+"""What the ``openings`` section maps: catalog doors and windows, set in the walls."""
 _SCHEMA = 1
 
 
@@ -37,12 +39,15 @@ class MapEntry:
 
 @dataclass(frozen=True)
 class CatalogMap:
-    """The whole map: entries in file order, the declared vocabularies, the exclusions."""
+    """The whole map: furniture entries in file order, the declared vocabularies, the
+    exclusions, and the doors and windows (``openings``: kept apart, since they are set in
+    walls, never placed as furniture)."""
 
     entries: tuple[MapEntry, ...]
     room_types: tuple[str, ...]
     distractor_categories: tuple[str, ...]
     excluded: dict[str, str]
+    openings: tuple[MapEntry, ...] = ()
 
     def goals(self, category: str) -> tuple[MapEntry, ...]:
         return tuple(e for e in self.entries if e.goal and e.category == category)
@@ -55,14 +60,23 @@ class CatalogMap:
     def for_room(self, room: str) -> tuple[MapEntry, ...]:
         return tuple(e for e in self.entries if room in e.rooms)
 
+    def openings_of(self, kind: str, room: str | None = None) -> tuple[MapEntry, ...]:
+        """The doors or windows (``kind``) suiting ``room`` if given, in file order."""
+        return tuple(e for e in self.openings if e.category == kind and (room is None or room in e.rooms))
+
     def models(self, catalog: Catalog) -> dict[str, CatalogModel]:
-        """Mapped id -> catalog entry; raises naming the ids the catalog lacks."""
+        """Mapped id -> catalog entry (openings included); raises naming the ids the
+        catalog lacks, and an opening the catalog does not call a door or window."""
         by_id = catalog.by_id()
-        missing = [e.id for e in self.entries if e.id not in by_id]
+        every = self.entries + self.openings
+        missing = [e.id for e in every if e.id not in by_id]
         if missing:
             raise AssetError(MAP_RESOURCE, f"{len(missing)} mapped ids are not in the installed "
                              f"catalogs (first: {missing[0]!r})")  # fmt: skip
-        return {e.id: by_id[e.id] for e in self.entries}
+        walled = [e.id for e in self.openings if not by_id[e.id].door_or_window]
+        if walled:
+            raise AssetError(MAP_RESOURCE, f"openings must be doorOrWindow models; {walled[0]!r} is not")
+        return {e.id: by_id[e.id] for e in every}
 
 
 def _entries(section: dict, goal: bool, categories: tuple[str, ...], rooms: tuple[str, ...], source: str) -> list[MapEntry]:
@@ -95,15 +109,16 @@ def parse_catalog_map(text: str, source: str) -> CatalogMap:
     distractor_categories = tuple(data.get("distractor_categories") or ())
     entries = _entries(data.get("goals"), True, GOAL_CATEGORIES, rooms, source)
     entries += _entries(data.get("distractors"), False, distractor_categories, rooms, source)
+    openings = _entries(data.get("openings"), False, OPENING_KINDS, rooms, source)
     excluded = {item["id"]: item["reason"] for item in data.get("excluded") or []}
     seen: set[str] = set()
-    for e in entries:
+    for e in entries + openings:
         if e.id in seen:
             raise AssetError(source, f"{e.id} is mapped twice")
         if e.id in excluded:
             raise AssetError(source, f"{e.id} is both mapped and excluded ({excluded[e.id]})")
         seen.add(e.id)
-    return CatalogMap(tuple(entries), rooms, distractor_categories, excluded)
+    return CatalogMap(tuple(entries), rooms, distractor_categories, excluded, tuple(openings))
 
 
 def load_catalog_map(path: Path | None = None) -> CatalogMap:

@@ -56,6 +56,7 @@ from compassnav.sim.procedural.layout import (
     generate_layout,
 )
 from compassnav.sim.procedural.models import build_model
+from compassnav.sim.procedural.openings import Opening, opening_mesh, place_openings, wall_boxes
 from compassnav.sim.procedural.primitives import PartList, box, rect_xy, tri_normals
 from compassnav.sim.procedural.viewpoints import view_points
 from compassnav.sim.types import GOAL_CATEGORIES, SceneObject
@@ -98,8 +99,9 @@ class House:
     sight: np.ndarray  # (H, W) int32: 0 see-through, -1 wall/outside, id of an opaque object
     bounds: tuple[float, float, float, float]  # (x0, y0, x1, y1) of the footprint
     placed: list[Placed] = field(default_factory=list, repr=False)
-    models: tuple[str, ...] = ()  # catalog model ids shown (sorted, once each): for attribution
+    models: tuple[str, ...] = ()  # catalog model ids shown (sorted, once each; doors and windows too): for attribution
     primitive_pieces: int = 0  # pieces of a catalog-furnished house left as primitives (no model fits)
+    openings: list[Opening] = field(default_factory=list, repr=False)  # catalog doors and windows in the walls
 
     def room_at(self, x: float, y: float) -> Room | None:
         return next((r for r in self.rooms if r.contains(x, y)), None)
@@ -206,13 +208,14 @@ def _triangles(library: AssetLibrary, model: str) -> np.ndarray:
     return _TRIANGLES[key][1]
 
 
-def piece_parts(layout: Layout, config: HouseConfig, placed: list[Placed],
-                look_ss: np.random.SeedSequence) -> tuple[SceneMesh, list[PartList | None]]:
-    """The structure's mesh and each primitive piece's geometry (None for a catalog model),
-    drawn from the appearance stream in the mesh's order: the same every time for the same
-    pieces, so the grids can be built from what the mesh will show."""
+def piece_parts(layout: Layout, config: HouseConfig, placed: list[Placed], look_ss: np.random.SeedSequence,
+                openings: list[Opening] | None = None) -> tuple[SceneMesh, list[PartList | None]]:  # fmt: skip
+    """The structure's mesh (its walls cut around ``openings``) and each primitive piece's
+    geometry (None for a catalog model), drawn from the appearance stream in the mesh's
+    order: the same every time for the same pieces, so the grids can be built from what
+    the mesh will show."""
     look = np.random.default_rng(look_ss)
-    structure = structure_mesh(layout, config, look)
+    structure = structure_mesh(layout, config, look, openings or [])
     return structure, [build_model(p.spec.model, look, p.size) if p.model is None else None for p in placed]
 
 
@@ -286,8 +289,10 @@ def _wall_parts(parts: PartList, w: WallSegment, z0: float, z1: float, tints: li
         parts.add(tris[n[:, 2] < -1e-9], CEILING, Material.PLASTER)
 
 
-def structure_mesh(layout: Layout, config: HouseConfig, rng: np.random.Generator) -> SceneMesh:
-    """Floors (material by room kind), per-room tinted plaster walls, lintels, ceilings."""
+def structure_mesh(layout: Layout, config: HouseConfig, rng: np.random.Generator,
+                   openings: list[Opening] | None = None) -> SceneMesh:  # fmt: skip
+    """Floors (material by room kind), per-room tinted plaster walls (cut around
+    ``openings``: the door and window models are added by the caller), lintels, ceilings."""
     parts = PartList()
     tints = []
     for room in layout.rooms:
@@ -297,8 +302,12 @@ def structure_mesh(layout: Layout, config: HouseConfig, rng: np.random.Generator
         parts.add(rect_xy(room.x0, room.y0, room.x1, room.y1, config.wall_height, up=False), CEILING, Material.PLASTER)
         tint = np.array(WALL_TINTS[int(rng.integers(len(WALL_TINTS)))], dtype=np.float64)
         tints.append(tint + rng.integers(-TINT_JITTER, TINT_JITTER + 1, 3))
-    for w in layout.walls:
-        _wall_parts(parts, w, 0.0, config.wall_height, tints)
+    cut: dict[int, list[Opening]] = {}
+    for o in openings or []:
+        cut.setdefault(o.wall, []).append(o)
+    for i, w in enumerate(layout.walls):
+        for piece, z0, z1 in wall_boxes(w, cut.get(i, []), config.wall_height):
+            _wall_parts(parts, piece, z0, z1, tints)
     for w in layout.lintels:
         _wall_parts(parts, w, min(DOOR_HEIGHT, config.wall_height - 0.05), config.wall_height, tints)
     return parts.to_mesh(0)
@@ -324,17 +333,20 @@ def generate_house(
     """
     config = HouseConfig() if config is None else config
     seed = _check_inputs(seed, config, grid_cell, agent_radius, view_point_radius, max_view_points)
-    layout_ss, furniture_ss, look_ss = np.random.SeedSequence(seed).spawn(3)
+    # a fourth stream for the openings: spawn(4)'s first three are spawn(3)'s
+    layout_ss, furniture_ss, look_ss, openings_ss = np.random.SeedSequence(seed).spawn(4)
     layout = generate_layout(np.random.default_rng(layout_ss), config)
     library = furniture_library(config.furniture, config.model_triangles)
     sizer = primitive_size if library is None else CatalogSizer(library)
     placed = place_furniture(np.random.default_rng(furniture_ss), layout, config.wall_thickness, agent_radius, grid_cell, sizer)
+    # before goals nobody can see are dropped: fewer pieces only free more wall
+    openings = [] if library is None else place_openings(np.random.default_rng(openings_ss), layout, placed, library, config.wall_height)
     origin, shape = grid_frame(layout, grid_cell)
     catalog = [None if p.model is None or library is None else
                piece_cells(p, library, origin, shape, grid_cell, camera_height, camera_height, step_height)
                for p in placed]  # fmt: skip
     while True:
-        structure, parts = piece_parts(layout, config, placed, look_ss)
+        structure, parts = piece_parts(layout, config, placed, look_ss, openings)
         cells: list[PieceCells | None] = [
             c if q is None else primitive_cells(p, q, origin, shape, grid_cell, camera_height, camera_height, step_height)
             for p, c, q in zip(placed, catalog, parts, strict=True)]  # fmt: skip
@@ -354,15 +366,16 @@ def generate_house(
     objects = [_scene_object(p, k + 1, layout.rooms[p.room].kind, vps[k]) for k, p in enumerate(placed)]
     mesh = SceneMesh.empty()
     if build_mesh:
-        meshes = [structure]
+        meshes = [structure, *(opening_mesh(o, layout.walls[o.wall], library) for o in openings)]  # type: ignore[arg-type]
         for obj, p, q in zip(objects, placed, parts, strict=True):
             meshes.append(_piece_mesh(p, obj.id, library, q))
         mesh = SceneMesh.concatenate(meshes)
     return House(
         seed=seed, config=config, rooms=layout.rooms, doors=layout.doors, walls=layout.walls,
         objects=objects, mesh=mesh, navgrid=navgrid, obstacles=obstacles, sight=sight,
-        bounds=layout.footprint, placed=placed, models=tuple(sorted({p.model for p in placed if p.model})),
-        primitive_pieces=0 if library is None else sum(p.model is None for p in placed),
+        bounds=layout.footprint, placed=placed,
+        models=tuple(sorted({p.model for p in placed if p.model} | {o.model for o in openings})),
+        primitive_pieces=0 if library is None else sum(p.model is None for p in placed), openings=openings,
     )
 
 
