@@ -26,6 +26,7 @@ from compassnav.sim.procedural.openings import (
     FRONT_DOOR_CLEARANCE_M,
     FRONT_DOOR_ROOMS,
     OPENING_MARGIN_M,
+    OPENING_TRIANGLES,
     WINDOW_FRONT_CLEARANCE_M,
     Opening,
     wall_boxes,
@@ -163,3 +164,16 @@ def test_a_window_is_drawn_in_its_wall(houses):
     inner, outer = back - w.thickness / 2, back + w.thickness / 2
     assert (centre >= inner - 1e-3).all() and (centre <= outer + 1e-3).all(), "the glass lies in the wall's thickness"
     assert (depth[28:36, 28:36] < inner + 0.9 * w.thickness).all(), "nothing seen through it: not the outside"
+
+
+def test_openings_are_drawn_at_their_own_level_of_detail():
+    if not catalogs_installed():
+        pytest.skip("no Sweet Home 3D catalogs installed")
+    model = "Scopia#window_4x1"  # 1,676 triangles as made
+    library = furniture_library("catalog", 1500)
+    house_lod, own = library.mesh(model), library.mesh(model, OPENING_TRIANGLES)
+    assert 1400 <= house_lod.num_triangles <= 1550 and OPENING_TRIANGLES * 0.9 <= own.num_triangles <= OPENING_TRIANGLES * 1.15
+    assert library.mesh(model, OPENING_TRIANGLES) is own and library.mesh(model) is house_lod
+    assert np.allclose(own.bounds, house_lod.bounds, atol=1e-5), "the same size at every level"
+    full = furniture_library("catalog", None)
+    assert full.mesh(model, OPENING_TRIANGLES).num_triangles == full.mesh(model).num_triangles == 1676

@@ -72,7 +72,7 @@ class AssetLibrary:
     max_triangles: int | None = None
     cache: ModelCache | None = None
     _models: dict[str, CatalogModel] = field(init=False, repr=False)
-    _meshes: dict[str, AssetMesh] = field(default_factory=dict, init=False, repr=False)
+    _meshes: dict[tuple[str, int | None], AssetMesh] = field(default_factory=dict, init=False, repr=False)
     _lod: str | None = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -90,22 +90,26 @@ class AssetLibrary:
     def model(self, model_id: str) -> CatalogModel:
         return self._models[model_id]
 
-    def mesh(self, model_id: str) -> AssetMesh:
-        """The model at the library's level of detail: from memory after the first call,
-        from the disk cache where another process made it."""
-        if model_id not in self._meshes:
+    def mesh(self, model_id: str, at_most: int | None = None) -> AssetMesh:
+        """The model at the library's level of detail, or at ``at_most`` triangles where
+        that is fewer (a window needs fewer than a chair; with the full meshes, the full
+        mesh): from memory after the first call, from the disk cache where another
+        process made it."""
+        budget = self.max_triangles if at_most is None or self.max_triangles is None else min(at_most, self.max_triangles)
+        key_in_memory = (model_id, budget)
+        if key_in_memory not in self._meshes:
             model = self._models[model_id]
             info = self.catalog.info(model)
-            key = cache_key(info.digest, model, self._lod)
+            key = cache_key(info.digest, model, lod_name(budget))
             mesh = self.cache.get(key, model) if self.cache is not None else None
             if mesh is None:
                 mesh = load_model(info.path, model, missing_textures="diffuse")
-                if self.max_triangles is not None:
-                    mesh = simplify(mesh, self.max_triangles)
+                if budget is not None:
+                    mesh = simplify(mesh, budget)
                 if self.cache is not None:
                     self.cache.put(key, mesh)
-            self._meshes[model_id] = mesh
-        return self._meshes[model_id]
+            self._meshes[key_in_memory] = mesh
+        return self._meshes[key_in_memory]
 
     def goals(self, category: str, room: str | None = None) -> tuple[MapEntry, ...]:
         return tuple(e for e in self.cmap.goals(category) if room is None or room in e.rooms)

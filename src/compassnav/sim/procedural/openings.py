@@ -39,6 +39,11 @@ FRONT_DOOR_CLEARANCE_M = DOOR_CLEARANCE_DEPTH  # kept free in front of the front
 WINDOW_SPACING_M = 2.4  # at most one window per this much free wall
 MAX_WINDOWS_PER_STRETCH = 3  # windows in one free stretch of wall, at most
 MIN_HEAD_M = 0.1  # metres of wall kept above an opening's top
+OPENING_TRIANGLES = 400
+"""Level of detail of a door or window (at most the house's ``model_triangles``): flat
+frames and sashes keep their shape at 400, only the muntins go (at the houses' 1500 the 25
+models keep ~1,300 on average, and ten windows added half a house's triangles and up to
+40% of its frame time)."""
 
 
 @dataclass(frozen=True)
@@ -190,4 +195,4 @@ def opening_mesh(o: Opening, w: WallSegment, library: AssetLibrary) -> SceneMesh
     of the structure: instance 0, as the walls)."""
     mid = (o.lo + o.hi) / 2
     x, y = (mid, w.line) if w.axis == "x" else (w.line, mid)
-    return to_scene_mesh(squashed(library.mesh(o.model), w.thickness), 0, x, y, o.facing, o.z0)
+    return to_scene_mesh(squashed(library.mesh(o.model, OPENING_TRIANGLES), w.thickness), 0, x, y, o.facing, o.z0)
