@@ -177,3 +177,45 @@ def test_openings_are_drawn_at_their_own_level_of_detail():
     assert np.allclose(own.bounds, house_lod.bounds, atol=1e-5), "the same size at every level"
     full = furniture_library("catalog", None)
     assert full.mesh(model, OPENING_TRIANGLES).num_triangles == full.mesh(model).num_triangles == 1676
+
+
+def _two_rooms():
+    """A 4 m x 8 m house: a hallway (room 0, y < 4) and a living room (room 1, y > 4)."""
+    from compassnav.sim.config import HouseConfig as _HC  # noqa: PLC0415
+    from compassnav.sim.procedural.layout import Door, Layout, Room, _walls_on_line  # noqa: PLC0415
+
+    rooms = [Room(0, "hallway", 0.0, 0.0, 4.0, 4.0), Room(1, "living_room", 0.0, 4.0, 4.0, 8.0)]
+    doors = [Door(0, 1, "x", 4.0, 1.5, 2.5)]
+    t = _HC().wall_thickness
+    walls, lintels = [], []
+    for axis, lines in (("x", (0.0, 4.0, 8.0)), ("y", (0.0, 4.0))):
+        for line in lines:
+            w, lt = _walls_on_line(axis, line, rooms, doors, t)
+            walls += w
+            lintels += lt
+    return Layout(rooms, doors, walls, lintels, (0.0, 0.0, 4.0, 8.0))
+
+
+def test_the_front_door_prefers_a_hallway_and_needs_a_clear_wall():
+    if not catalogs_installed():
+        pytest.skip("no Sweet Home 3D catalogs installed")
+    from compassnav.sim.procedural.furniture import Placed  # noqa: PLC0415
+    from compassnav.sim.procedural.openings import place_openings  # noqa: PLC0415
+
+    library = furniture_library("catalog", CATALOG.model_triangles)
+    layout = _two_rooms()
+
+    def door(placed):
+        found = [o for o in place_openings(np.random.default_rng(0), layout, placed, library, 2.6) if o.kind == "door"]
+        return layout.rooms[_room_side(layout.walls[found[0].wall])[0]].kind if found else None
+
+    assert door([]) == "hallway"
+    # low cabinets along every exterior wall of the hallway, 0.4 m deep: within the door's clearance
+    hall_walls = [Placed("cabinet", 0, 2.0, 0.3, 1, (0.4, 3.8, 0.5)), Placed("cabinet", 0, 0.3, 2.0, 0, (0.4, 3.8, 0.5)),
+                  Placed("cabinet", 0, 3.7, 2.0, 0, (0.4, 3.8, 0.5))]  # fmt: skip
+    assert door(hall_walls) == "living_room"
+    living_walls = [Placed("cabinet", 1, 2.0, 7.7, 1, (0.4, 3.8, 0.5)), Placed("cabinet", 1, 0.3, 6.0, 0, (0.4, 3.8, 0.5)),
+                    Placed("cabinet", 1, 3.7, 6.0, 0, (0.4, 3.8, 0.5))]  # fmt: skip
+    assert door(hall_walls + living_walls) is None, "no wall has room: no front door, not one behind a cabinet"
+    windows = [o for o in place_openings(np.random.default_rng(0), layout, hall_walls + living_walls, library, 2.6)]
+    assert windows and all(o.z0 >= 0.5 for o in windows), "windows above the low cabinets only"
