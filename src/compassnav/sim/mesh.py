@@ -19,7 +19,7 @@ class Material:
     PLASTER = 4
     FABRIC = 5
     SCREEN = 6
-    TEXTURED = 7  # a catalog model: its texture (``layer`` >= 0) or vertex colour; never culled
+    TEXTURED = 7  # a catalog model: its texture (``layer`` >= 0) or vertex colour; culled only where ``closed``
 
 
 @dataclass
@@ -43,6 +43,10 @@ class SceneMesh:
     uv: np.ndarray | None = None  # (V, 2) float32
     layer: np.ndarray | None = None  # (V,) int32
     textures: tuple[np.ndarray, ...] = ()  # each (H, W, 3) uint8, row 0 the image top
+    # Per face: on a closed, outward-wound piece of a catalog model (sim/assets/closed.py),
+    # so the gl renderer may cull it seen from behind (other ``TEXTURED`` faces are never
+    # culled: artist meshes are open); None for a mesh that marks none.
+    closed: np.ndarray | None = None  # (F,) bool
 
     @property
     def textured(self) -> bool:
@@ -80,6 +84,10 @@ class SceneMesh:
                 first += len(m.textures)
                 textures += m.textures
             layer = np.concatenate(parts).astype(np.int32)
+        closed = None
+        if any(m.closed is not None for m in meshes):  # faces of the others: not known to be closed
+            closed = np.concatenate([m.closed if m.closed is not None else np.zeros(len(m.faces), bool)
+                                     for m in meshes]).astype(bool)
         return SceneMesh(
             np.concatenate([m.positions for m in meshes]).astype(np.float32),
             np.concatenate([m.normals for m in meshes]).astype(np.float32),
@@ -87,13 +95,13 @@ class SceneMesh:
             np.concatenate([m.instance for m in meshes]).astype(np.int32),
             np.concatenate([m.material for m in meshes]).astype(np.uint8),
             np.concatenate([m.faces + o for m, o in zip(meshes, offsets, strict=True)]).astype(np.uint32),
-            uv, layer, textures,
+            uv, layer, textures, closed,
         )
 
     def digest(self) -> str:
         """sha256 over all arrays: equal digests mean bit-identical meshes. The texture
-        arrays count only where present, so an untextured mesh keeps the digest it had
-        before meshes could carry textures."""
+        arrays and the ``closed`` flags count only where present, so an untextured mesh
+        keeps the digest it had before meshes could carry textures."""
         h = hashlib.sha256()
         for a in (self.positions, self.normals, self.colors, self.instance, self.material, self.faces):
             h.update(np.ascontiguousarray(a).tobytes())
@@ -103,4 +111,7 @@ class SceneMesh:
             for t in self.textures:
                 h.update(repr(t.shape).encode())
                 h.update(np.ascontiguousarray(t).tobytes())
+        if self.closed is not None:
+            h.update(b"closed")
+            h.update(np.ascontiguousarray(self.closed, np.bool_).tobytes())
         return h.hexdigest()

@@ -5,15 +5,20 @@ on the mesh), but the ray renderer and the generic gl shader draw per-vertex col
 So a textured vertex also takes the colour of a box-filtered copy of its texture
 (``TEXTURE_SUMMARY_PX`` on a side): a vertex on a patterned cover shows the pattern's
 local average rather than whichever texel it happens to hit.
+
+Each face also says whether it lies on a closed, outward-wound piece (``SceneMesh.closed``,
+:func:`model_closed_faces`): those the gl renderer may cull seen from behind.
 """
 
 from __future__ import annotations
 
 import math
+import weakref
 
 import numpy as np
 from PIL import Image
 
+from compassnav.sim.assets.closed import closed_faces
 from compassnav.sim.assets.loader import AssetMesh, MeshPart
 from compassnav.sim.mesh import Material, SceneMesh
 
@@ -40,14 +45,35 @@ def vertex_colors(part: MeshPart) -> np.ndarray:
     return small[rows, cols]
 
 
+_CLOSED: dict[int, np.ndarray] = {}  # id(AssetMesh) -> its faces' flags, while the model lives
+
+
+def model_closed_faces(asset: AssetMesh) -> np.ndarray:
+    """(F,) bool over the model's faces, part after part: on a closed piece of its part
+    (:func:`~compassnav.sim.assets.closed.closed_faces`). Worked out once per loaded model
+    (the library keeps each model's one :class:`AssetMesh`), not once per placement.
+
+    Pieces are looked for within each part: across the whole model (a box whose sides are
+    different materials) they add 0.3% of the triangles of the mapped models at the default
+    level of detail, not worth a second pass."""
+    key = id(asset)
+    flags = _CLOSED.get(key)
+    if flags is None:
+        flags = np.concatenate([closed_faces(p.positions, p.faces) for p in asset.parts] or [np.zeros(0, bool)])
+        flags.setflags(write=False)  # shared by every placement of the model
+        _CLOSED[key] = flags
+        weakref.finalize(asset, _CLOSED.pop, key, None)
+    return flags
+
+
 def to_scene_mesh(asset: AssetMesh, instance: int, x: float, y: float, yaw: float, z: float = 0.0,
                   scale: float = 1.0) -> SceneMesh:
     """The model scaled uniformly by ``scale`` (about its base centre), turned by ``yaw``
     (its front, +x, then faces ``yaw``) and moved so its footprint centre is at (x, y)
     and its base at height ``z``; every vertex carries
     ``instance`` and ``Material.TEXTURED`` (the gl renderer samples the part's texture
-    where it has one and never culls these faces), and the texture-average colour the
-    other renderers draw."""
+    where it has one and culls only those of its closed pieces, ``closed``), and the
+    texture-average colour the other renderers draw."""
     c, s = math.cos(yaw), math.sin(yaw)
     turn = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
     placed = turn * scale  # uniform: the normals keep the plain turn
@@ -73,4 +99,4 @@ def to_scene_mesh(asset: AssetMesh, instance: int, x: float, y: float, yaw: floa
         ))  # fmt: skip
     mesh = SceneMesh.concatenate(meshes)
     return SceneMesh(mesh.positions, mesh.normals, mesh.colors, mesh.instance, mesh.material, mesh.faces,
-                     mesh.uv, mesh.layer, tuple(textures))  # fmt: skip
+                     mesh.uv, mesh.layer, tuple(textures), model_closed_faces(asset))  # fmt: skip

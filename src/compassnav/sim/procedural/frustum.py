@@ -11,8 +11,8 @@ from compassnav.sim.mesh import SceneMesh
 from compassnav.sim.procedural.shading import NUM_MATERIALS
 
 CHUNK_FACES = 4096
-"""Most faces in one frustum-culling chunk (a chunk is also cut where the instance or the
-material changes: one piece of furniture, one run of structure)."""
+"""Most faces in one frustum-culling chunk (a chunk is also cut where the instance, the
+material or the culling changes: one piece of furniture, one run of structure, one draw)."""
 
 
 class FaceChunks:
@@ -23,7 +23,9 @@ class FaceChunks:
     Only geometry that cannot produce a fragment is skipped, and the rest is drawn in the
     same order, so every pixel (colour, depth, ids) is that of drawing all faces."""
 
-    def __init__(self, mesh: SceneMesh, faces: np.ndarray, cap: int = CHUNK_FACES):
+    def __init__(self, mesh: SceneMesh, faces: np.ndarray, cap: int = CHUNK_FACES, split: np.ndarray | None = None):
+        """``split``: (F,) flags of the draw-ordered faces a chunk must not straddle a change
+        of (the gl renderer's unculled faces), besides the instance and the material."""
         n = len(faces)
         self.corners = faces.shape[1] if faces.ndim == 2 else 3
         if not n:
@@ -32,6 +34,8 @@ class FaceChunks:
             return
         first = faces[:, 0]
         key = mesh.instance[first].astype(np.int64) * (NUM_MATERIALS + 1) + mesh.material[first].astype(np.int64)
+        if split is not None:
+            key = key * 2 + np.asarray(split, bool)
         cut = np.flatnonzero(np.r_[True, key[1:] != key[:-1]])
         bounds = np.r_[cut, n]
         starts = np.concatenate([np.arange(a, b, cap) for a, b in zip(bounds[:-1], bounds[1:], strict=True)])

@@ -44,13 +44,18 @@ _RGB_CHANNELS = 3
 _HORIZONTAL_NZ = 0.9  # |normal z| above this: a floor or ceiling face (drawn last)
 _GENERIC = -1  # program key of the generic shader (``per_material=False``)
 _IDS = -2  # program key of the instance-only shader
-def cull_groups(key: int, runs: list[tuple[int, int, int]]) -> list[tuple[int, int, int, bool]]:
+_CORNERS = 3  # indices a face
+
+
+def cull_groups(key: int, runs: list[tuple[int, int, int]],
+                unculled: np.ndarray | None = None) -> list[tuple[int, int, int, bool]]:
     """``runs`` as draw calls of one program ``key``: consecutive runs merged while they
-    agree on ``uncull`` (True for ``Material.TEXTURED``: catalog meshes are not closed,
-    so back-face culling must not apply to them)."""
+    agree on ``uncull``: the run's faces in ``unculled`` (per draw-ordered face, from
+    :func:`unculled_faces`), or where it is None, True for ``Material.TEXTURED`` (catalog
+    meshes are not closed, so back-face culling must not apply to them)."""
     out: list[tuple[int, int, int, bool]] = []
     for material, first, count in runs:
-        uncull = material == Material.TEXTURED
+        uncull = material == Material.TEXTURED if unculled is None else bool(unculled[first // _CORNERS])
         if out and out[-1][3] == uncull:
             k, f, c, _ = out[-1]
             out[-1] = (k, f, c + count, uncull)
@@ -91,22 +96,46 @@ def view_projection(pose: Pose, camera: Camera) -> np.ndarray:
     return proj @ view
 
 
-def occluders_first(mesh: SceneMesh) -> np.ndarray:
-    """Faces reordered for early depth rejection: objects, then walls, then floors/ceilings.
+def unculled_faces(mesh: SceneMesh) -> np.ndarray:
+    """(F,) bool: a face never back-face culled, a ``Material.TEXTURED`` face that
+    ``mesh.closed`` does not put on a closed piece (an open artist mesh, seen from behind
+    through its holes). The closed pieces' faces are culled like the primitives': their
+    backs are hidden behind their fronts, so no pixel changes and llvmpipe skips the ~40%
+    of a catalog house's triangles on closed pieces when they face away."""
+    textured = mesh.material[mesh.faces[:, 0]] == Material.TEXTURED
+    if mesh.closed is None:
+        return textured
+    return textured & ~np.asarray(mesh.closed, bool)
+
+
+def occluders_order(mesh: SceneMesh) -> np.ndarray:
+    """The faces' draw order (indices into ``mesh.faces``) for early depth rejection:
+    objects, then walls, then floors/ceilings; the objects' faces that may be culled (the
+    primitives, the catalog models' closed pieces) before their unculled ones.
 
     Fragments behind an already drawn surface are culled before shading, so drawing the
     likely occluders first saves shading work (~10% CPU a 640x480 frame in a 7k-triangle
-    house). The picture is unchanged: only exact depth ties could resolve differently.
+    house). Putting a model's unculled faces after all culled ones makes them one draw run
+    (its closed and open pieces alternate in the model's file order: thousands of runs in a
+    catalog house otherwise). The picture is unchanged: only exact depth ties could resolve
+    differently. A mesh without unculled faces keeps the order it had before.
     """
     first = mesh.faces[:, 0]
     horizontal = np.abs(mesh.normals[first, 2]) > _HORIZONTAL_NZ
-    rank = np.where(mesh.instance[first] > 0, 0, np.where(horizontal, 2, 1))
-    return np.ascontiguousarray(mesh.faces[np.argsort(rank, kind="stable")], dtype=np.uint32)
+    obj = mesh.instance[first] > 0
+    rank = np.where(obj, unculled_faces(mesh).astype(np.int64), np.where(horizontal, 3, 2))
+    return np.argsort(rank, kind="stable")
 
 
-def material_runs(mesh: SceneMesh, faces: np.ndarray) -> list[tuple[int, int, int]]:
+def occluders_first(mesh: SceneMesh) -> np.ndarray:
+    """The faces in :func:`occluders_order`."""
+    return np.ascontiguousarray(mesh.faces[occluders_order(mesh)], dtype=np.uint32)
+
+
+def material_runs(mesh: SceneMesh, faces: np.ndarray, split: np.ndarray | None = None) -> list[tuple[int, int, int]]:
     """``(material, first index, index count)`` of each run of consecutive ``faces`` with one
-    material (ids outside the pattern table count as PLAIN, as the shader reads them).
+    material (ids outside the pattern table count as PLAIN, as the shader reads them), also
+    cut where ``split`` (per face, e.g. :func:`unculled_faces`) changes.
 
     Drawing the runs in order, each with its material's specialised program, draws the
     faces in exactly the order of one draw call: the same surfaces win every pixel."""
@@ -114,7 +143,10 @@ def material_runs(mesh: SceneMesh, faces: np.ndarray) -> list[tuple[int, int, in
         return []
     mat = mesh.material[faces[:, 0]].astype(np.int64)
     mat = np.where((mat >= 0) & (mat < NUM_MATERIALS), mat, Material.PLAIN)
-    starts = np.flatnonzero(np.r_[True, mat[1:] != mat[:-1]])
+    change = mat[1:] != mat[:-1]
+    if split is not None:
+        change |= split[1:] != split[:-1]
+    starts = np.flatnonzero(np.r_[True, change])
     ends = np.r_[starts[1:], len(mat)]
     corners = faces.shape[1]
     return [(int(mat[a]), int(a) * corners, int(b - a) * corners) for a, b in zip(starts, ends, strict=True)]
@@ -146,7 +178,8 @@ class GLRenderer:
         (~20% of a llvmpipe frame at the authors' view). Only for meshes of closed primitives
         wound counter-clockwise seen from outside, as the procedural houses (a surface meant
         to be seen from its back, such as the inside of one box room, would vanish); faces
-        of ``Material.TEXTURED`` (catalog models, not closed) are never culled.
+        of ``Material.TEXTURED`` (catalog models, not closed) are culled only where the
+        mesh puts them on a closed piece (``SceneMesh.closed``, :func:`unculled_faces`).
 
         Textures: faces of ``Material.TEXTURED`` with a ``layer`` sample the mesh's textures
         (resampled to :data:`TEXTURE_LAYER_PX`, mipmapped, trilinear, repeating) in the
@@ -272,7 +305,9 @@ class GLRenderer:
                 buf = ctx.buffer(np.ascontiguousarray(data).tobytes())
                 self._buffers.append(buf)
                 content.append((buf, fmt, name))
-            faces = occluders_first(mesh)
+            order = occluders_order(mesh)
+            faces = np.ascontiguousarray(mesh.faces[order], dtype=np.uint32)
+            unculled = unculled_faces(mesh)[order]
             index = ctx.buffer(faces.tobytes())
             self._buffers.append(index)
 
@@ -284,14 +319,14 @@ class GLRenderer:
 
             # one program per material drawn (the pattern folded in at compile time), the
             # faces' order kept: a run of one material is one draw call
-            runs = material_runs(mesh, faces)
-            self._chunks = FaceChunks(mesh, faces)
+            runs = material_runs(mesh, faces, unculled)
+            self._chunks = FaceChunks(mesh, faces, split=unculled)
             if not self._per_material:
-                self._runs = cull_groups(_GENERIC, runs)
+                self._runs = cull_groups(_GENERIC, runs, unculled)
                 bind(_GENERIC, self._program("generic", _GENERIC), self._progs, self._vaos)
                 return
-            self._runs = [(m, first, count, m == Material.TEXTURED) for m, first, count in runs]
-            self._ids_runs = cull_groups(_IDS, runs)
+            self._runs = [(m, first, count, bool(unculled[first // _CORNERS])) for m, first, count in runs]
+            self._ids_runs = cull_groups(_IDS, runs, unculled)
             for m in sorted({run[0] for run in self._runs}):
                 bind(m, self._program("full", m), self._progs, self._vaos)
                 bind(m, self._program("color_depth", m), self._progs_cd, self._vaos_cd)

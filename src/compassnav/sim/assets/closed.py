@@ -1,0 +1,79 @@
+"""Which faces of a catalog model lie on a closed, outward-wound surface, so the gl
+renderer may cull them when seen from behind.
+
+Why: the catalog's meshes are not closed as a whole (open covers, single-sided leaves and
+cards), so their faces were never culled; but a large share of their triangles (~45% at
+the default level of detail, measured over the 177 mapped models) are on connected
+pieces that are watertight and consistently wound with the normals out (a chair leg, a
+drawer box). Seen from outside such a surface, each of its back faces is hidden behind one
+of its front faces, so culling them changes no pixel and spares llvmpipe their setup and
+shading (``benchmarks/README.md``, "Catalog models' level of detail").
+
+A piece counts as closed when, after merging coincident vertices, every edge of it is used
+by exactly two of its faces in opposite directions and its signed volume is positive
+(beyond rounding); anything else (an open edge, a non-manifold one, flipped winding, an
+inside-out or flat shell) keeps its faces unculled.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+
+MIN_VOLUME_FRACTION = 1e-6
+"""A closed piece must enclose more than this fraction of its bounding cube (the largest
+extent cubed): a two-sided card (two coincident sheets of opposite winding) is closed but
+flat, its volume's sign is rounding, so it is not trusted to be wound outward."""
+
+_CORNERS = 3
+
+
+def closed_faces(positions: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """(F,) bool: face f is on a closed, consistently and outward wound piece of the mesh
+    (pieces are the faces connected through shared edges, vertices merged by position)."""
+    n = len(faces)
+    out = np.zeros(n, bool)
+    if not n:
+        return out
+    pos = np.ascontiguousarray(positions, np.float64)
+    _, vid = np.unique(pos, axis=0, return_inverse=True)
+    f = vid.reshape(-1)[faces].astype(np.int64)
+    # a face with a repeated merged vertex has no area: it draws nothing and joins no piece
+    good = (f[:, 0] != f[:, 1]) & (f[:, 1] != f[:, 2]) & (f[:, 2] != f[:, 0])
+    idx = np.flatnonzero(good)
+    if not len(idx):
+        return out
+    g = f[idx]
+    nv = int(g.max()) + 1
+    a = g.reshape(-1)
+    b = g[:, [1, 2, 0]].reshape(-1)
+    owner = np.repeat(np.arange(len(idx)), _CORNERS)
+    directed = a * nv + b
+    keys, inverse, counts = np.unique(directed, return_inverse=True, return_counts=True)
+    reverse = b * nv + a
+    at = np.searchsorted(keys, reverse)
+    at = np.minimum(at, len(keys) - 1)
+    has_reverse = keys[at] == reverse
+    edge_ok = (counts[inverse.reshape(-1)] == 1) & has_reverse & (counts[at] == 1)
+    face_ok = edge_ok.reshape(-1, _CORNERS).all(axis=1)
+    # pieces: faces joined through an undirected edge (sorted, each face linked to the next)
+    undirected = np.minimum(a, b) * nv + np.maximum(a, b)
+    order = np.argsort(undirected, kind="stable")
+    same = undirected[order][1:] == undirected[order][:-1]
+    u, v = owner[order][:-1][same], owner[order][1:][same]
+    m = len(idx)
+    graph = coo_matrix((np.ones(len(u), np.int8), (u, v)), shape=(m, m))
+    k, label = connected_components(graph, directed=False)
+    closed = np.bincount(label, weights=(~face_ok).astype(np.float64), minlength=k) == 0
+    p = pos[faces[idx]]
+    volume = np.bincount(label, weights=np.einsum("ij,ij->i", p[:, 0], np.cross(p[:, 1], p[:, 2])) / 6.0,
+                         minlength=k)
+    lo = np.full((k, 3), np.inf)
+    hi = np.full((k, 3), -np.inf)
+    np.minimum.at(lo, label, p.min(axis=1))
+    np.maximum.at(hi, label, p.max(axis=1))
+    extent = (hi - lo).max(axis=1)
+    closed &= volume > MIN_VOLUME_FRACTION * extent**3
+    out[idx] = closed[label]
+    return out
