@@ -29,6 +29,17 @@ flat, its volume's sign is rounding, so it is not trusted to be wound outward.""
 _CORNERS = 3
 
 
+def _merged_ids(pos: np.ndarray) -> np.ndarray:
+    """(V,) int64: one id per distinct position (a lexicographic sort, several times faster
+    than ``np.unique(axis=0)``)."""
+    order = np.lexsort(pos.T[::-1])
+    ranked = pos[order]
+    new = np.r_[True, (ranked[1:] != ranked[:-1]).any(axis=1)]
+    ids = np.empty(len(pos), np.int64)
+    ids[order] = np.cumsum(new) - 1
+    return ids
+
+
 def closed_faces(positions: np.ndarray, faces: np.ndarray) -> np.ndarray:
     """(F,) bool: face f is on a closed, consistently and outward wound piece of the mesh
     (pieces are the faces connected through shared edges, vertices merged by position)."""
@@ -37,8 +48,7 @@ def closed_faces(positions: np.ndarray, faces: np.ndarray) -> np.ndarray:
     if not n:
         return out
     pos = np.ascontiguousarray(positions, np.float64)
-    _, vid = np.unique(pos, axis=0, return_inverse=True)
-    f = vid.reshape(-1)[faces].astype(np.int64)
+    f = _merged_ids(pos)[faces].astype(np.int64)
     # a face with a repeated merged vertex has no area: it draws nothing and joins no piece
     good = (f[:, 0] != f[:, 1]) & (f[:, 1] != f[:, 2]) & (f[:, 2] != f[:, 0])
     idx = np.flatnonzero(good)
