@@ -2,7 +2,7 @@
 it saves per frame, and what it looks like.
 
     python benchmarks/bench_lod.py [--budget 1500] [--houses 4] [--poses 12] [--width 960 --height 540]
-        [--sheet docs/img/lod-comparison.jpg] [--simplify-all]
+        [--sheet docs/img/lod-comparison.jpg] [--simplify-all] [--cull-houses 4]
 
 1. Houses: val houses 0..N-1 furnished from the catalog with the artists' full meshes and
    with ``sim.house.model_triangles=BUDGET`` (same layout, same pieces): triangles per
@@ -13,11 +13,16 @@ it saves per frame, and what it looks like.
    one-off cost a machine pays once (then each process reads the cache).
 3. ``--sheet``: the goal categories' four densest models, full mesh left, level of detail
    right, drawn by the gl renderer, for the eye.
+4. ``--cull-houses N``: val houses 0..N-1 at BUDGET, CPU ms per colour + depth frame with the
+   models' closed pieces back-face culled (``SceneMesh.closed``) against the same mesh with
+   the flags dropped (every catalog face unculled, as before), interleaved pose by pose, and
+   how many pixels differ.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import math
 import os
 import tempfile
@@ -34,6 +39,7 @@ from compassnav.sim.assets.model_cache import ModelCache  # noqa: E402
 from compassnav.sim.assets.review import SheetLayout, model_tile  # noqa: E402
 from compassnav.sim.assets.source import furniture_library  # noqa: E402
 from compassnav.sim.config import HouseConfig, SimConfig  # noqa: E402
+from compassnav.sim.mesh import Material  # noqa: E402
 from compassnav.sim.procedural.house import generate_house  # noqa: E402
 from compassnav.sim.procedural.render_gl import GLRenderer  # noqa: E402
 from compassnav.sim.procedural.renderer import HOUSE_MESHES_ARE_CLOSED  # noqa: E402
@@ -88,6 +94,48 @@ def houses(args: argparse.Namespace) -> None:
               f"{cpu[name] / frames * 1000:.1f} CPU ms a frame (x{base / cpu[name]:.2f})")
 
 
+def cull_ab(args: argparse.Namespace) -> None:
+    view = SimConfig().camera
+    cam = Camera(CameraIntrinsics(args.width, args.height, math.radians(view.hfov_deg)), view.height_m, view.pitch_rad)
+    rng = np.random.default_rng(0)
+    names = ("unculled (closed=None)", "closed pieces culled")
+    cpu = dict.fromkeys(names, 0.0)
+    frames = closed = total = 0
+    depth_px = rgb_abs = 0.0
+    for seed in range(args.cull_houses):
+        house = generate_house(seed, HouseConfig(furniture="catalog", model_triangles=args.budget))
+        textured = house.mesh.material[house.mesh.faces[:, 0]] == Material.TEXTURED
+        closed += int((house.mesh.closed & textured).sum())
+        total += int(textured.sum())
+        free = house.navgrid.free_points()
+        poses = [Pose(float(x), float(y), float(rng.uniform(-math.pi, math.pi)))
+                 for x, y in free[rng.choice(len(free), args.poses, replace=False)]]  # fmt: skip
+        meshes = {names[0]: dataclasses.replace(house.mesh, closed=None), names[1]: house.mesh}
+        renderers = {k: GLRenderer(m, cam, cull_back_faces=HOUSE_MESHES_ARE_CLOSED) for k, m in meshes.items()}
+        try:
+            for r in renderers.values():
+                r.render_color_depth(poses[0])  # shaders compile on first use
+            for pose in poses:
+                out = {}
+                for name, r in renderers.items():
+                    c0 = time.process_time()
+                    out[name] = r.render_color_depth(pose)
+                    cpu[name] += time.process_time() - c0
+                (rgb_a, depth_a), (rgb_b, depth_b) = out.values()
+                depth_px += float((depth_a != depth_b).mean())
+                rgb_abs += float(np.abs(rgb_a.astype(np.int16) - rgb_b).mean())
+                frames += 1
+        finally:
+            for r in renderers.values():
+                r.close()
+    print(f"catalog houses val 0..{args.cull_houses - 1} at {args.budget}, {frames} poses, colour + depth at "
+          f"{args.width}x{args.height}, LP_NUM_THREADS={os.environ['LP_NUM_THREADS']}, load average "
+          f"{os.getloadavg()[0]:.2f}; {closed / total:.0%} of the textured triangles on closed pieces")
+    for name in names:
+        print(f"  {name}: {cpu[name] / frames * 1000:.1f} CPU ms a frame")
+    print(f"  pixels whose depth differs {depth_px / frames:.2e}, mean |RGB difference| {rgb_abs / frames:.4f}")
+
+
 def simplify_all(budget: int) -> None:
     with tempfile.TemporaryDirectory() as d:
         library = AssetLibrary.installed(max_triangles=budget, cache=ModelCache(Path(d)))
@@ -128,6 +176,8 @@ def main() -> None:
     ap.add_argument("--height", type=int, default=540)
     ap.add_argument("--sheet", type=Path, default=None, help="write the comparison sheet here (jpg)")
     ap.add_argument("--simplify-all", action="store_true", help="time simplifying every mapped model, cold")
+    ap.add_argument("--cull-houses", type=int, default=0,
+                    help="A/B the culling of the models' closed pieces over this many houses (0: skip)")
     args = ap.parse_args()
     if args.simplify_all:
         simplify_all(args.budget)
@@ -135,6 +185,8 @@ def main() -> None:
         sheet(args.budget, args.sheet)
     if args.houses:
         houses(args)
+    if args.cull_houses:
+        cull_ab(args)
 
 
 if __name__ == "__main__":
