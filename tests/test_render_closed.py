@@ -63,6 +63,15 @@ def test_closed_pieces_are_found_apart_from_open_ones_in_one_mesh():
     assert flags[: len(faces_a)].all() and not flags[len(faces_a):].any()
 
 
+def test_groups_keep_vertices_apart():
+    pos, _, faces = cube()
+    sides = np.repeat([0, 1], 12)  # the first three sides one part, the last three another
+    assert closed_faces(pos, faces).all()
+    assert not closed_faces(pos, faces, groups=sides).any()  # no part is closed on its own
+    twice = closed_faces(np.concatenate([pos, pos]), np.concatenate([faces, faces + 24]), np.repeat([0, 1], 24))
+    assert twice.all()  # two coincident cubes, each closed within its own part
+
+
 def _model(tmp_path):
     folder, cr = make_install(tmp_path)
     catalog = read_catalogs(AssetConfig(catalog_dir=folder, copyright_file=cr))

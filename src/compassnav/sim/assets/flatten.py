@@ -59,7 +59,11 @@ def model_closed_faces(asset: AssetMesh) -> np.ndarray:
     key = id(asset)
     flags = _CLOSED.get(key)
     if flags is None:
-        flags = np.concatenate([closed_faces(p.positions, p.faces) for p in asset.parts] or [np.zeros(0, bool)])
+        offsets = np.cumsum([0] + [len(p.positions) for p in asset.parts])
+        flags = closed_faces(np.concatenate([p.positions for p in asset.parts] or [np.zeros((0, 3))]),
+                             np.concatenate([p.faces.astype(np.int64) + o for p, o in zip(asset.parts, offsets[:-1], strict=True)]
+                                            or [np.zeros((0, 3), np.int64)]),
+                             np.repeat(np.arange(len(asset.parts)), np.diff(offsets)))
         flags.setflags(write=False)  # shared by every placement of the model
         _CLOSED[key] = flags
         weakref.finalize(asset, _CLOSED.pop, key, None)
