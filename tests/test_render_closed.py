@@ -143,3 +143,21 @@ def test_unculled_faces_draw_after_the_culled_ones_in_one_run():
     box = dataclasses.replace(_textured_cube(None), material=np.full(24, Material.PLAIN, np.uint8))
     # no unculled faces (a primitive box): the order of before, objects then walls
     assert render_gl.occluders_order(SceneMesh.concatenate([wall, box])).tolist() == [*range(2, 2 + n), 0, 1]
+
+
+def test_textured_faces_without_a_texture_draw_with_the_plain_program():
+    near = quad(2.0, 0.5, Material.TEXTURED, _checker(4, 64))
+    far = quad(3.0, 1.5, Material.TEXTURED, None)  # an MTL-coloured part: layer -1
+    mesh = SceneMesh.concatenate([far, near])
+    assert mesh.layer.tolist() == [-1] * 4 + [0] * 4
+    order = render_gl.occluders_order(mesh)
+    assert order.tolist() == [0, 1, 2, 3]  # untextured first, then textured (both unculled)
+    runs = render_gl.material_runs(mesh, mesh.faces[order], render_gl.draw_codes(mesh)[order])
+    assert [m for m, _, _ in runs] == [Material.PLAIN, Material.TEXTURED]
+    with _gl(mesh, cull_back_faces=True) as gl, _gl(mesh, per_material=False) as generic:
+        rgb, depth, _ = gl.render(POSE)
+        ref, ref_depth, _ = generic.render(POSE)  # vertex colours everywhere
+    behind = np.abs(depth - 3.0) < 1e-3
+    assert behind.sum() > 300
+    np.testing.assert_array_equal(depth, ref_depth)
+    assert np.abs(rgb[behind].astype(int) - ref[behind]).max() <= 1  # the folds' last-bit rounding

@@ -24,8 +24,9 @@ class FaceChunks:
     same order, so every pixel (colour, depth, ids) is that of drawing all faces."""
 
     def __init__(self, mesh: SceneMesh, faces: np.ndarray, cap: int = CHUNK_FACES, split: np.ndarray | None = None):
-        """``split``: (F,) flags of the draw-ordered faces a chunk must not straddle a change
-        of (the gl renderer's unculled faces), besides the instance and the material."""
+        """``split``: (F,) small non-negative codes of the draw-ordered faces a chunk must not
+        straddle a change of (the gl renderer's ``draw_codes``), besides the instance and the
+        material."""
         n = len(faces)
         self.corners = faces.shape[1] if faces.ndim == 2 else 3
         if not n:
@@ -35,7 +36,8 @@ class FaceChunks:
         first = faces[:, 0]
         key = mesh.instance[first].astype(np.int64) * (NUM_MATERIALS + 1) + mesh.material[first].astype(np.int64)
         if split is not None:
-            key = key * 2 + np.asarray(split, bool)
+            split = np.asarray(split, np.int64)
+            key = key * (int(split.max()) + 1) + split
         cut = np.flatnonzero(np.r_[True, key[1:] != key[:-1]])
         bounds = np.r_[cut, n]
         starts = np.concatenate([np.arange(a, b, cap) for a, b in zip(bounds[:-1], bounds[1:], strict=True)])

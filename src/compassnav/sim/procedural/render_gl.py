@@ -45,6 +45,7 @@ _HORIZONTAL_NZ = 0.9  # |normal z| above this: a floor or ceiling face (drawn la
 _GENERIC = -1  # program key of the generic shader (``per_material=False``)
 _IDS = -2  # program key of the instance-only shader
 _CORNERS = 3  # indices a face
+_FLOOR_RANK = 5  # draw rank of floors and ceilings (walls 4; objects 0-3, :func:`draw_codes`)
 
 
 def cull_groups(key: int, runs: list[tuple[int, int, int]],
@@ -108,22 +109,41 @@ def unculled_faces(mesh: SceneMesh) -> np.ndarray:
     return textured & ~np.asarray(mesh.closed, bool)
 
 
+def sampled_faces(mesh: SceneMesh) -> np.ndarray:
+    """(F,) bool: a ``Material.TEXTURED`` face with a texture (``layer`` >= 0), the only faces
+    that need the textured program. The others (46-82% of a catalog house's textured faces:
+    parts in their MTL colour) are drawn by ``PLAIN``'s program: the same ``Pattern()``, the
+    same formula on the vertex colour, without sampling the texture array per fragment."""
+    first = mesh.faces[:, 0]
+    textured = mesh.material[first] == Material.TEXTURED
+    if mesh.layer is None:
+        return np.zeros(len(first), bool)
+    return textured & (mesh.layer[first] >= 0)
+
+
+def draw_codes(mesh: SceneMesh) -> np.ndarray:
+    """(F,) int64: 2 x unculled + sampled (:func:`unculled_faces`, :func:`sampled_faces`),
+    what a draw run and a frustum chunk must not mix besides the instance and the material."""
+    return unculled_faces(mesh).astype(np.int64) * 2 + sampled_faces(mesh)
+
+
 def occluders_order(mesh: SceneMesh) -> np.ndarray:
     """The faces' draw order (indices into ``mesh.faces``) for early depth rejection:
     objects, then walls, then floors/ceilings; the objects' faces that may be culled (the
-    primitives, the catalog models' closed pieces) before their unculled ones.
+    primitives, the catalog models' closed pieces) before their unculled ones, and within
+    each the untextured before the textured (:func:`draw_codes`).
 
     Fragments behind an already drawn surface are culled before shading, so drawing the
     likely occluders first saves shading work (~10% CPU a 640x480 frame in a 7k-triangle
-    house). Putting a model's unculled faces after all culled ones makes them one draw run
-    (its closed and open pieces alternate in the model's file order: thousands of runs in a
-    catalog house otherwise). The picture is unchanged: only exact depth ties could resolve
-    differently. A mesh without unculled faces keeps the order it had before.
+    house). Grouping the objects' faces by culling and texture makes each group one draw
+    run (a model's closed and open, textured and plain pieces alternate in its file order:
+    thousands of runs in a catalog house otherwise). The picture is unchanged: only exact
+    depth ties could resolve differently. A mesh without catalog faces keeps its old order.
     """
     first = mesh.faces[:, 0]
     horizontal = np.abs(mesh.normals[first, 2]) > _HORIZONTAL_NZ
     obj = mesh.instance[first] > 0
-    rank = np.where(obj, unculled_faces(mesh).astype(np.int64), np.where(horizontal, 3, 2))
+    rank = np.where(obj, draw_codes(mesh), np.where(horizontal, _FLOOR_RANK, _FLOOR_RANK - 1))
     return np.argsort(rank, kind="stable")
 
 
@@ -134,8 +154,9 @@ def occluders_first(mesh: SceneMesh) -> np.ndarray:
 
 def material_runs(mesh: SceneMesh, faces: np.ndarray, split: np.ndarray | None = None) -> list[tuple[int, int, int]]:
     """``(material, first index, index count)`` of each run of consecutive ``faces`` with one
-    material (ids outside the pattern table count as PLAIN, as the shader reads them), also
-    cut where ``split`` (per face, e.g. :func:`unculled_faces`) changes.
+    material (ids outside the pattern table count as PLAIN, as the shader reads them, and
+    ``TEXTURED`` faces without a texture too, :func:`sampled_faces`), also cut where
+    ``split`` (per face, e.g. :func:`draw_codes`) changes.
 
     Drawing the runs in order, each with its material's specialised program, draws the
     faces in exactly the order of one draw call: the same surfaces win every pixel."""
@@ -143,6 +164,10 @@ def material_runs(mesh: SceneMesh, faces: np.ndarray, split: np.ndarray | None =
         return []
     mat = mesh.material[faces[:, 0]].astype(np.int64)
     mat = np.where((mat >= 0) & (mat < NUM_MATERIALS), mat, Material.PLAIN)
+    if mesh.layer is not None:
+        mat = np.where((mat == Material.TEXTURED) & (mesh.layer[faces[:, 0]] < 0), Material.PLAIN, mat)
+    else:
+        mat = np.where(mat == Material.TEXTURED, Material.PLAIN, mat)
     change = mat[1:] != mat[:-1]
     if split is not None:
         change |= split[1:] != split[:-1]
@@ -307,7 +332,8 @@ class GLRenderer:
                 content.append((buf, fmt, name))
             order = occluders_order(mesh)
             faces = np.ascontiguousarray(mesh.faces[order], dtype=np.uint32)
-            unculled = unculled_faces(mesh)[order]
+            codes = draw_codes(mesh)[order]
+            unculled = codes >= 2  # draw_codes: 2 x unculled + sampled
             index = ctx.buffer(faces.tobytes())
             self._buffers.append(index)
 
@@ -319,8 +345,8 @@ class GLRenderer:
 
             # one program per material drawn (the pattern folded in at compile time), the
             # faces' order kept: a run of one material is one draw call
-            runs = material_runs(mesh, faces, unculled)
-            self._chunks = FaceChunks(mesh, faces, split=unculled)
+            runs = material_runs(mesh, faces, codes)
+            self._chunks = FaceChunks(mesh, faces, split=codes)
             if not self._per_material:
                 self._runs = cull_groups(_GENERIC, runs, unculled)
                 bind(_GENERIC, self._program("generic", _GENERIC), self._progs, self._vaos)
