@@ -3,7 +3,7 @@
 Why this design (benchmarks/README.md, "Rendering": bench_render.py on 2 CPU cores): one
 rasterisation pass into a framebuffer with three colour attachments (RGBA8 colour, R32F z-depth, R32I instance id)
 gives RGB + depth + segmentation at once, ~3x faster than the ray-casting fallback. The
-faces are drawn in their occluders-first order as runs of one material, each run with a
+faces are drawn in their occluders-first order (:mod:`draw_order`) as runs of one material, each run with a
 program whose pattern is folded in at compile time (:func:`shading.material_fragment_shader`):
 the same pixels as one draw call of the generic shader, ~20% less shading work on llvmpipe. The mesh is uploaded once; the framebuffer is allocated once and
 reused; each frame is read back straight into fresh numpy arrays (``read_into``), so
@@ -22,6 +22,15 @@ import threading
 import numpy as np
 
 from compassnav.sim.mesh import Material, SceneMesh
+from compassnav.sim.procedural.draw_order import (  # noqa: F401 - re-exported, the renderer's API
+    cull_groups,
+    draw_codes,
+    material_runs,
+    occluders_first,
+    occluders_order,
+    sampled_faces,
+    unculled_faces,
+)
 from compassnav.sim.procedural.frustum import FaceChunks
 from compassnav.sim.procedural.shading import (
     BACKGROUND_RGB,
@@ -30,7 +39,6 @@ from compassnav.sim.procedural.shading import (
     INSTANCE_FRAGMENT_SHADER,
     MATERIAL_VERTEX_SHADER,
     NEAR_M,
-    NUM_MATERIALS,
     TEXTURED_VERTEX_SHADER,
     VERTEX_SHADER,
     material_fragment_shader,
@@ -41,28 +49,9 @@ from compassnav.sim.types import Camera, CameraIntrinsics, Pose
 
 EGL_BACKEND = "egl"  # moderngl otherwise tries X11 first and fails headless
 _RGB_CHANNELS = 3
-_HORIZONTAL_NZ = 0.9  # |normal z| above this: a floor or ceiling face (drawn last)
 _GENERIC = -1  # program key of the generic shader (``per_material=False``)
 _IDS = -2  # program key of the instance-only shader
 _CORNERS = 3  # indices a face
-_FLOOR_RANK = 5  # draw rank of floors and ceilings (walls 4; objects 0-3, :func:`draw_codes`)
-
-
-def cull_groups(key: int, runs: list[tuple[int, int, int]],
-                unculled: np.ndarray | None = None) -> list[tuple[int, int, int, bool]]:
-    """``runs`` as draw calls of one program ``key``: consecutive runs merged while they
-    agree on ``uncull``: the run's faces in ``unculled`` (per draw-ordered face, from
-    :func:`unculled_faces`), or where it is None, True for ``Material.TEXTURED`` (catalog
-    meshes are not closed, so back-face culling must not apply to them)."""
-    out: list[tuple[int, int, int, bool]] = []
-    for material, first, count in runs:
-        uncull = material == Material.TEXTURED if unculled is None else bool(unculled[first // _CORNERS])
-        if out and out[-1][3] == uncull:
-            k, f, c, _ = out[-1]
-            out[-1] = (k, f, c + count, uncull)
-        else:
-            out.append((key, first, count, uncull))
-    return out
 
 
 def gl_driver(info: dict[str, object]) -> str:
@@ -95,86 +84,6 @@ def view_projection(pose: Pose, camera: Camera) -> np.ndarray:
     proj[2, 3] = -2.0 * f * n / (f - n)
     proj[3, 2] = -1.0
     return proj @ view
-
-
-def unculled_faces(mesh: SceneMesh) -> np.ndarray:
-    """(F,) bool: a face never back-face culled, a ``Material.TEXTURED`` face that
-    ``mesh.closed`` does not put on a closed piece (an open artist mesh, seen from behind
-    through its holes). The closed pieces' faces are culled like the primitives': their
-    backs are hidden behind their fronts, so no pixel changes and llvmpipe skips the ~40%
-    of a catalog house's triangles on closed pieces when they face away."""
-    textured = mesh.material[mesh.faces[:, 0]] == Material.TEXTURED
-    if mesh.closed is None:
-        return textured
-    return textured & ~np.asarray(mesh.closed, bool)
-
-
-def sampled_faces(mesh: SceneMesh) -> np.ndarray:
-    """(F,) bool: a ``Material.TEXTURED`` face with a texture (``layer`` >= 0), the only faces
-    that need the textured program. The others (46-82% of a catalog house's textured faces:
-    parts in their MTL colour) are drawn by ``PLAIN``'s program: the same ``Pattern()``, the
-    same formula on the vertex colour, without sampling the texture array per fragment."""
-    first = mesh.faces[:, 0]
-    textured = mesh.material[first] == Material.TEXTURED
-    if mesh.layer is None:
-        return np.zeros(len(first), bool)
-    return textured & (mesh.layer[first] >= 0)
-
-
-def draw_codes(mesh: SceneMesh) -> np.ndarray:
-    """(F,) int64: 2 x unculled + sampled (:func:`unculled_faces`, :func:`sampled_faces`),
-    what a draw run and a frustum chunk must not mix besides the instance and the material."""
-    return unculled_faces(mesh).astype(np.int64) * 2 + sampled_faces(mesh)
-
-
-def occluders_order(mesh: SceneMesh) -> np.ndarray:
-    """The faces' draw order (indices into ``mesh.faces``) for early depth rejection:
-    objects, then walls, then floors/ceilings; the objects' faces that may be culled (the
-    primitives, the catalog models' closed pieces) before their unculled ones, and within
-    each the untextured before the textured (:func:`draw_codes`).
-
-    Fragments behind an already drawn surface are culled before shading, so drawing the
-    likely occluders first saves shading work (~10% CPU a 640x480 frame in a 7k-triangle
-    house). Grouping the objects' faces by culling and texture makes each group one draw
-    run (a model's closed and open, textured and plain pieces alternate in its file order:
-    thousands of runs in a catalog house otherwise). The picture is unchanged: only exact
-    depth ties could resolve differently. A mesh without catalog faces keeps its old order.
-    """
-    first = mesh.faces[:, 0]
-    horizontal = np.abs(mesh.normals[first, 2]) > _HORIZONTAL_NZ
-    obj = mesh.instance[first] > 0
-    rank = np.where(obj, draw_codes(mesh), np.where(horizontal, _FLOOR_RANK, _FLOOR_RANK - 1))
-    return np.argsort(rank, kind="stable")
-
-
-def occluders_first(mesh: SceneMesh) -> np.ndarray:
-    """The faces in :func:`occluders_order`."""
-    return np.ascontiguousarray(mesh.faces[occluders_order(mesh)], dtype=np.uint32)
-
-
-def material_runs(mesh: SceneMesh, faces: np.ndarray, split: np.ndarray | None = None) -> list[tuple[int, int, int]]:
-    """``(material, first index, index count)`` of each run of consecutive ``faces`` with one
-    material (ids outside the pattern table count as PLAIN, as the shader reads them, and
-    ``TEXTURED`` faces without a texture too, :func:`sampled_faces`), also cut where
-    ``split`` (per face, e.g. :func:`draw_codes`) changes.
-
-    Drawing the runs in order, each with its material's specialised program, draws the
-    faces in exactly the order of one draw call: the same surfaces win every pixel."""
-    if not len(faces):
-        return []
-    mat = mesh.material[faces[:, 0]].astype(np.int64)
-    mat = np.where((mat >= 0) & (mat < NUM_MATERIALS), mat, Material.PLAIN)
-    if mesh.layer is not None:
-        mat = np.where((mat == Material.TEXTURED) & (mesh.layer[faces[:, 0]] < 0), Material.PLAIN, mat)
-    else:
-        mat = np.where(mat == Material.TEXTURED, Material.PLAIN, mat)
-    change = mat[1:] != mat[:-1]
-    if split is not None:
-        change |= split[1:] != split[:-1]
-    starts = np.flatnonzero(np.r_[True, change])
-    ends = np.r_[starts[1:], len(mat)]
-    corners = faces.shape[1]
-    return [(int(mat[a]), int(a) * corners, int(b - a) * corners) for a, b in zip(starts, ends, strict=True)]
 
 
 class GLRenderer:
