@@ -3,7 +3,7 @@
 Why this design (benchmarks/README.md, "Rendering": bench_render.py on 2 CPU cores): one
 rasterisation pass into a framebuffer with three colour attachments (RGBA8 colour, R32F z-depth, R32I instance id)
 gives RGB + depth + segmentation at once, ~3x faster than the ray-casting fallback. The
-faces are drawn in their occluders-first order as runs of one material, each run with a
+faces are drawn in their occluders-first order (:mod:`draw_order`) as runs of one material, each run with a
 program whose pattern is folded in at compile time (:func:`shading.material_fragment_shader`):
 the same pixels as one draw call of the generic shader, ~20% less shading work on llvmpipe. The mesh is uploaded once; the framebuffer is allocated once and
 reused; each frame is read back straight into fresh numpy arrays (``read_into``), so
@@ -22,6 +22,15 @@ import threading
 import numpy as np
 
 from compassnav.sim.mesh import Material, SceneMesh
+from compassnav.sim.procedural.draw_order import (  # noqa: F401 - re-exported, the renderer's API
+    cull_groups,
+    draw_codes,
+    material_runs,
+    occluders_first,
+    occluders_order,
+    sampled_faces,
+    unculled_faces,
+)
 from compassnav.sim.procedural.frustum import FaceChunks
 from compassnav.sim.procedural.shading import (
     BACKGROUND_RGB,
@@ -30,7 +39,6 @@ from compassnav.sim.procedural.shading import (
     INSTANCE_FRAGMENT_SHADER,
     MATERIAL_VERTEX_SHADER,
     NEAR_M,
-    NUM_MATERIALS,
     TEXTURED_VERTEX_SHADER,
     VERTEX_SHADER,
     material_fragment_shader,
@@ -41,22 +49,9 @@ from compassnav.sim.types import Camera, CameraIntrinsics, Pose
 
 EGL_BACKEND = "egl"  # moderngl otherwise tries X11 first and fails headless
 _RGB_CHANNELS = 3
-_HORIZONTAL_NZ = 0.9  # |normal z| above this: a floor or ceiling face (drawn last)
 _GENERIC = -1  # program key of the generic shader (``per_material=False``)
 _IDS = -2  # program key of the instance-only shader
-def cull_groups(key: int, runs: list[tuple[int, int, int]]) -> list[tuple[int, int, int, bool]]:
-    """``runs`` as draw calls of one program ``key``: consecutive runs merged while they
-    agree on ``uncull`` (True for ``Material.TEXTURED``: catalog meshes are not closed,
-    so back-face culling must not apply to them)."""
-    out: list[tuple[int, int, int, bool]] = []
-    for material, first, count in runs:
-        uncull = material == Material.TEXTURED
-        if out and out[-1][3] == uncull:
-            k, f, c, _ = out[-1]
-            out[-1] = (k, f, c + count, uncull)
-        else:
-            out.append((key, first, count, uncull))
-    return out
+_CORNERS = 3  # indices a face
 
 
 def gl_driver(info: dict[str, object]) -> str:
@@ -91,35 +86,6 @@ def view_projection(pose: Pose, camera: Camera) -> np.ndarray:
     return proj @ view
 
 
-def occluders_first(mesh: SceneMesh) -> np.ndarray:
-    """Faces reordered for early depth rejection: objects, then walls, then floors/ceilings.
-
-    Fragments behind an already drawn surface are culled before shading, so drawing the
-    likely occluders first saves shading work (~10% CPU a 640x480 frame in a 7k-triangle
-    house). The picture is unchanged: only exact depth ties could resolve differently.
-    """
-    first = mesh.faces[:, 0]
-    horizontal = np.abs(mesh.normals[first, 2]) > _HORIZONTAL_NZ
-    rank = np.where(mesh.instance[first] > 0, 0, np.where(horizontal, 2, 1))
-    return np.ascontiguousarray(mesh.faces[np.argsort(rank, kind="stable")], dtype=np.uint32)
-
-
-def material_runs(mesh: SceneMesh, faces: np.ndarray) -> list[tuple[int, int, int]]:
-    """``(material, first index, index count)`` of each run of consecutive ``faces`` with one
-    material (ids outside the pattern table count as PLAIN, as the shader reads them).
-
-    Drawing the runs in order, each with its material's specialised program, draws the
-    faces in exactly the order of one draw call: the same surfaces win every pixel."""
-    if not len(faces):
-        return []
-    mat = mesh.material[faces[:, 0]].astype(np.int64)
-    mat = np.where((mat >= 0) & (mat < NUM_MATERIALS), mat, Material.PLAIN)
-    starts = np.flatnonzero(np.r_[True, mat[1:] != mat[:-1]])
-    ends = np.r_[starts[1:], len(mat)]
-    corners = faces.shape[1]
-    return [(int(mat[a]), int(a) * corners, int(b - a) * corners) for a, b in zip(starts, ends, strict=True)]
-
-
 class GLRenderer:
     """Rasterises a :class:`SceneMesh` from agent poses: ``render(pose) -> (rgb, depth, instance)``.
 
@@ -146,7 +112,8 @@ class GLRenderer:
         (~20% of a llvmpipe frame at the authors' view). Only for meshes of closed primitives
         wound counter-clockwise seen from outside, as the procedural houses (a surface meant
         to be seen from its back, such as the inside of one box room, would vanish); faces
-        of ``Material.TEXTURED`` (catalog models, not closed) are never culled.
+        of ``Material.TEXTURED`` (catalog models, not closed) are culled only where the
+        mesh puts them on a closed piece (``SceneMesh.closed``, :func:`unculled_faces`).
 
         Textures: faces of ``Material.TEXTURED`` with a ``layer`` sample the mesh's textures
         (resampled to :data:`TEXTURE_LAYER_PX`, mipmapped, trilinear, repeating) in the
@@ -272,7 +239,10 @@ class GLRenderer:
                 buf = ctx.buffer(np.ascontiguousarray(data).tobytes())
                 self._buffers.append(buf)
                 content.append((buf, fmt, name))
-            faces = occluders_first(mesh)
+            order = occluders_order(mesh)
+            faces = np.ascontiguousarray(mesh.faces[order], dtype=np.uint32)
+            codes = draw_codes(mesh)[order]
+            unculled = codes >= 2  # draw_codes: 2 x unculled + sampled
             index = ctx.buffer(faces.tobytes())
             self._buffers.append(index)
 
@@ -284,14 +254,14 @@ class GLRenderer:
 
             # one program per material drawn (the pattern folded in at compile time), the
             # faces' order kept: a run of one material is one draw call
-            runs = material_runs(mesh, faces)
-            self._chunks = FaceChunks(mesh, faces)
+            runs = material_runs(mesh, faces, codes)
+            self._chunks = FaceChunks(mesh, faces, split=codes)
             if not self._per_material:
-                self._runs = cull_groups(_GENERIC, runs)
+                self._runs = cull_groups(_GENERIC, runs, unculled)
                 bind(_GENERIC, self._program("generic", _GENERIC), self._progs, self._vaos)
                 return
-            self._runs = [(m, first, count, m == Material.TEXTURED) for m, first, count in runs]
-            self._ids_runs = cull_groups(_IDS, runs)
+            self._runs = [(m, first, count, bool(unculled[first // _CORNERS])) for m, first, count in runs]
+            self._ids_runs = cull_groups(_IDS, runs, unculled)
             for m in sorted({run[0] for run in self._runs}):
                 bind(m, self._program("full", m), self._progs, self._vaos)
                 bind(m, self._program("color_depth", m), self._progs_cd, self._vaos_cd)
