@@ -30,6 +30,14 @@ PINNED: dict[str, dict] = {
     # generator version -> the house digest of PINNED_SCENE (default SimConfig) and, per
     # renderer, the sha256 of the fixed run's first shard. Re-pin by copying the values
     # a failing test prints.
+    "compassnav-gendata/0.6": {  # catalog houses: a front door and windows in the outer walls, the models'
+        # closed pieces culled (the pinned default houses are primitives: their house digest is 0.5's)
+        "house": "458e0ffbe87da5b0ab5bd55b73829cf72af07eb86770c4c8058e09ea8451cab5",
+        "shard": {
+            "gl": "438bf5ddca9a19f90facff652731e7eef109905b64b0d10918ce7fede2ee3039",
+            "ray": "d931303834e26467e9ce4a5047c49597a6818a868ffdca071159a384ecaf3f64",
+        },
+    },
     "compassnav-gendata/0.5": {  # primitives block the projection of their geometry (not their boxes), pieces
         # block sight where their geometry is, view points from the geometry's box on a world lattice
         "house": "458e0ffbe87da5b0ab5bd55b73829cf72af07eb86770c4c8058e09ea8451cab5",
