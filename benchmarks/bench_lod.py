@@ -17,6 +17,9 @@ it saves per frame, and what it looks like.
    models' closed pieces back-face culled (``SceneMesh.closed``) against the same mesh with
    the flags dropped (every catalog face unculled, as before), interleaved pose by pose, and
    how many pixels differ.
+5. ``--openings-houses N``: val houses 0..N-1 at BUDGET with their doors and windows
+   (``sim.house.openings``, the default) and without: triangles a house, CPU s to build one,
+   CPU ms a colour + depth frame, interleaved pose by pose.
 """
 
 from __future__ import annotations
@@ -50,6 +53,46 @@ SHEET_TILE_PX = 160
 JPEG_QUALITY = 88
 
 
+def _random_poses(house, n: int, rng: np.random.Generator) -> list[Pose]:
+    free = house.navgrid.free_points()
+    return [Pose(float(x), float(y), float(rng.uniform(-math.pi, math.pi)))
+            for x, y in free[rng.choice(len(free), n, replace=False)]]  # fmt: skip
+
+
+def _build(configs: dict[str, HouseConfig], seed: int, build: dict[str, float], tris: dict[str, list[int]]) -> dict:
+    """House ``seed`` under each config, its models already in memory (a warm cache): the
+    CPU seconds of the second build added to ``build``, its triangles to ``tris``."""
+    built = {}
+    for name, cfg in configs.items():
+        generate_house(seed, cfg)  # models into memory (and the disk cache)
+        c0 = time.process_time()
+        built[name] = generate_house(seed, cfg)
+        build[name] += time.process_time() - c0
+        tris[name].append(len(built[name].mesh.faces))
+    return built
+
+
+def _interleaved(meshes: dict, cam: Camera, poses: list[Pose], cpu: dict[str, float]) -> list[dict]:
+    """Colour + depth of every pose in every mesh, the meshes interleaved pose by pose so
+    load from other jobs hits them alike; CPU seconds added to ``cpu``; the frames per pose."""
+    renderers = {k: GLRenderer(m, cam, cull_back_faces=HOUSE_MESHES_ARE_CLOSED) for k, m in meshes.items()}
+    frames = []
+    try:
+        for r in renderers.values():
+            r.render_color_depth(poses[0])  # shaders compile on first use
+        for pose in poses:
+            out = {}
+            for name, r in renderers.items():
+                c0 = time.process_time()
+                out[name] = r.render_color_depth(pose)
+                cpu[name] += time.process_time() - c0
+            frames.append(out)
+    finally:
+        for r in renderers.values():
+            r.close()
+    return frames
+
+
 def houses(args: argparse.Namespace) -> None:
     view = SimConfig().camera
     cam = Camera(CameraIntrinsics(args.width, args.height, math.radians(view.hfov_deg)), view.height_m, view.pitch_rad)
@@ -60,31 +103,10 @@ def houses(args: argparse.Namespace) -> None:
     tris = {k: [] for k in budgets}
     frames = 0
     for seed in range(args.houses):
-        built = {}
-        for name, budget in budgets.items():
-            cfg = HouseConfig(furniture="catalog", model_triangles=budget)
-            generate_house(seed, cfg)  # models into memory (and the disk cache)
-            c0 = time.process_time()
-            built[name] = generate_house(seed, cfg)
-            build[name] += time.process_time() - c0
-            tris[name].append(len(built[name].mesh.faces))
-        first = next(iter(built.values()))
-        free = first.navgrid.free_points()
-        poses = [Pose(float(x), float(y), float(rng.uniform(-math.pi, math.pi)))
-                 for x, y in free[rng.choice(len(free), args.poses, replace=False)]]  # fmt: skip
-        renderers = {k: GLRenderer(h.mesh, cam, cull_back_faces=HOUSE_MESHES_ARE_CLOSED) for k, h in built.items()}
-        try:
-            for r in renderers.values():
-                r.render_color_depth(poses[0])  # shaders compile on first use
-            for pose in poses:
-                for name, r in renderers.items():
-                    c0 = time.process_time()
-                    r.render_color_depth(pose)
-                    cpu[name] += time.process_time() - c0
-                frames += 1
-        finally:
-            for r in renderers.values():
-                r.close()
+        configs = {name: HouseConfig(furniture="catalog", model_triangles=budget) for name, budget in budgets.items()}
+        built = _build(configs, seed, build, tris)
+        poses = _random_poses(next(iter(built.values())), args.poses, rng)
+        frames += len(_interleaved({k: h.mesh for k, h in built.items()}, cam, poses, cpu))
     print(f"catalog houses val 0..{args.houses - 1}, {frames} poses, colour + depth at {args.width}x{args.height}, "
           f"LP_NUM_THREADS={os.environ['LP_NUM_THREADS']}, load average {os.getloadavg()[0]:.2f}")
     base = cpu["full meshes"]
@@ -107,33 +129,42 @@ def cull_ab(args: argparse.Namespace) -> None:
         textured = house.mesh.material[house.mesh.faces[:, 0]] == Material.TEXTURED
         closed += int((house.mesh.closed & textured).sum())
         total += int(textured.sum())
-        free = house.navgrid.free_points()
-        poses = [Pose(float(x), float(y), float(rng.uniform(-math.pi, math.pi)))
-                 for x, y in free[rng.choice(len(free), args.poses, replace=False)]]  # fmt: skip
         meshes = {names[0]: dataclasses.replace(house.mesh, closed=None), names[1]: house.mesh}
-        renderers = {k: GLRenderer(m, cam, cull_back_faces=HOUSE_MESHES_ARE_CLOSED) for k, m in meshes.items()}
-        try:
-            for r in renderers.values():
-                r.render_color_depth(poses[0])  # shaders compile on first use
-            for pose in poses:
-                out = {}
-                for name, r in renderers.items():
-                    c0 = time.process_time()
-                    out[name] = r.render_color_depth(pose)
-                    cpu[name] += time.process_time() - c0
-                (rgb_a, depth_a), (rgb_b, depth_b) = out.values()
-                depth_px += float((depth_a != depth_b).mean())
-                rgb_abs += float(np.abs(rgb_a.astype(np.int16) - rgb_b).mean())
-                frames += 1
-        finally:
-            for r in renderers.values():
-                r.close()
+        for out in _interleaved(meshes, cam, _random_poses(house, args.poses, rng), cpu):
+            (rgb_a, depth_a), (rgb_b, depth_b) = out.values()
+            depth_px += float((depth_a != depth_b).mean())
+            rgb_abs += float(np.abs(rgb_a.astype(np.int16) - rgb_b).mean())
+            frames += 1
     print(f"catalog houses val 0..{args.cull_houses - 1} at {args.budget}, {frames} poses, colour + depth at "
           f"{args.width}x{args.height}, LP_NUM_THREADS={os.environ['LP_NUM_THREADS']}, load average "
           f"{os.getloadavg()[0]:.2f}; {closed / total:.0%} of the textured triangles on closed pieces")
     for name in names:
         print(f"  {name}: {cpu[name] / frames * 1000:.1f} CPU ms a frame")
     print(f"  pixels whose depth differs {depth_px / frames:.2e}, mean |RGB difference| {rgb_abs / frames:.4f}")
+
+
+def openings_ab(args: argparse.Namespace) -> None:
+    view = SimConfig().camera
+    cam = Camera(CameraIntrinsics(args.width, args.height, math.radians(view.hfov_deg)), view.height_m, view.pitch_rad)
+    rng = np.random.default_rng(0)
+    names = ("doors and windows", "plain walls")
+    cpu, build = dict.fromkeys(names, 0.0), dict.fromkeys(names, 0.0)
+    tris: dict[str, list[int]] = {k: [] for k in names}
+    frames = openings = 0
+    for seed in range(args.openings_houses):
+        configs = {name: HouseConfig(furniture="catalog", model_triangles=args.budget, openings=on)
+                   for name, on in zip(names, (True, False), strict=True)}  # fmt: skip
+        built = _build(configs, seed, build, tris)
+        openings += len(built[names[0]].openings)
+        poses = _random_poses(built[names[0]], args.poses, rng)
+        frames += len(_interleaved({k: h.mesh for k, h in built.items()}, cam, poses, cpu))
+    n = args.openings_houses
+    print(f"catalog houses val 0..{n - 1} at {args.budget}, {openings / n:.1f} doors and windows a house, {frames} poses, "
+          f"colour + depth at {args.width}x{args.height}, LP_NUM_THREADS={os.environ['LP_NUM_THREADS']}, "
+          f"load average {os.getloadavg()[0]:.2f}")
+    for name in names:
+        print(f"  {name}: {np.mean(tris[name]) / 1000:.1f}k triangles a house, build {build[name] / n:.2f} CPU s a house, "
+              f"{cpu[name] / frames * 1000:.1f} CPU ms a frame")
 
 
 def simplify_all(budget: int) -> None:
@@ -176,6 +207,8 @@ def main() -> None:
     ap.add_argument("--height", type=int, default=540)
     ap.add_argument("--sheet", type=Path, default=None, help="write the comparison sheet here (jpg)")
     ap.add_argument("--simplify-all", action="store_true", help="time simplifying every mapped model, cold")
+    ap.add_argument("--openings-houses", type=int, default=0,
+                    help="A/B the houses' doors and windows over this many houses (0: skip)")
     ap.add_argument("--cull-houses", type=int, default=0,
                     help="A/B the culling of the models' closed pieces over this many houses (0: skip)")
     args = ap.parse_args()
@@ -187,6 +220,8 @@ def main() -> None:
         houses(args)
     if args.cull_houses:
         cull_ab(args)
+    if args.openings_houses:
+        openings_ab(args)
 
 
 if __name__ == "__main__":

@@ -14,7 +14,6 @@ import math
 import numpy as np
 import pytest
 
-import compassnav.sim.procedural.house as house_module
 from compassnav.sim.assets import catalogs_installed
 from compassnav.sim.assets.flatten import squashed
 from compassnav.sim.assets.source import furniture_library
@@ -95,10 +94,10 @@ def test_no_piece_hides_an_opening(houses):
                 assert gap >= depth or hi <= o.lo or lo >= o.hi, (h.seed, o.model, p.spec_name)
 
 
-def test_openings_change_the_picture_only(houses, monkeypatch):
-    monkeypatch.setattr(house_module, "place_openings", lambda *a, **k: [])
+def test_openings_change_the_picture_only(houses):
+    plain = HouseConfig(furniture="catalog", openings=False)
     for h in houses:
-        bare = generate_house(h.seed, CATALOG)
+        bare = generate_house(h.seed, plain)
         assert bare.openings == [] and h.openings
         assert np.array_equal(bare.navgrid.free, h.navgrid.free)
         assert np.array_equal(bare.obstacles, h.obstacles) and np.array_equal(bare.sight, h.sight)

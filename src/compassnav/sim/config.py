@@ -145,6 +145,12 @@ class HouseConfig(StrictModel):
         "meshes (a median of 7.4k, up to 128k: ~380k a house, 4x the frame time)",
     )
 
+    openings: bool = Field(
+        True,
+        description="catalog houses only: a front door and windows from the catalog in the exterior walls where no "
+        "piece hides them (procedural/openings.py; the grids are the same either way); false = plain walls",
+    )
+
     @model_validator(mode="after")
     def _rooms_ordered(self) -> HouseConfig:
         if self.min_rooms > self.max_rooms:

@@ -340,7 +340,7 @@ def generate_house(
     sizer = primitive_size if library is None else CatalogSizer(library)
     placed = place_furniture(np.random.default_rng(furniture_ss), layout, config.wall_thickness, agent_radius, grid_cell, sizer)
     # before goals nobody can see are dropped: fewer pieces only free more wall
-    openings = [] if library is None else place_openings(np.random.default_rng(openings_ss), layout, placed, library, config.wall_height)
+    openings = [] if library is None or not config.openings else place_openings(np.random.default_rng(openings_ss), layout, placed, library, config.wall_height)
     origin, shape = grid_frame(layout, grid_cell)
     catalog = [None if p.model is None or library is None else
                piece_cells(p, library, origin, shape, grid_cell, camera_height, camera_height, step_height)
