@@ -77,12 +77,19 @@ class SceneMesh:
         if any(m.uv is not None for m in meshes):  # the untextured parts get uv 0, layer -1
             uv = np.concatenate([m.uv if m.uv is not None else np.zeros((len(m.positions), 2)) for m in meshes])
             uv = uv.astype(np.float32)
-            parts, first = [], 0
+            parts, slots, kept = [], {}, []  # slots: id(texture) -> its layer (one layer per image object)
             for m in meshes:
                 own = m.layer if m.layer is not None else np.full(len(m.positions), -1)
-                parts.append(np.where(own >= 0, own + first, -1))
-                first += len(m.textures)
-                textures += m.textures
+                if not m.textures:  # layers naming images the caller attaches later: offset as they come
+                    parts.append(np.where(own >= 0, own + len(kept), -1))
+                    continue
+                for t in m.textures:
+                    if id(t) not in slots:  # the same image placed again keeps its first layer
+                        slots[id(t)] = len(kept)
+                        kept.append(t)
+                remap = np.array([slots[id(t)] for t in m.textures] + [-1], np.int64)
+                parts.append(remap[np.where(own >= 0, own, -1)])
+            textures = tuple(kept)
             layer = np.concatenate(parts).astype(np.int32)
         closed = None
         if any(m.closed is not None for m in meshes):  # faces of the others: not known to be closed

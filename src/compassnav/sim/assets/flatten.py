@@ -46,6 +46,23 @@ def vertex_colors(part: MeshPart) -> np.ndarray:
     return small[rows, cols]
 
 
+_RGB: dict[int, np.ndarray] = {}  # id(texture) -> its RGB planes, while the texture lives
+
+
+def _rgb(texture: np.ndarray) -> np.ndarray:
+    """The texture's RGB planes as one array object per texture, whichever placement asks:
+    :meth:`SceneMesh.concatenate` keeps one layer per image object, so a model placed five
+    times in a house uploads its images once (val house 2: 48 layers -> 16)."""
+    key = id(texture)
+    rgb = _RGB.get(key)
+    if rgb is None:
+        rgb = texture if texture.shape[2] == 3 and texture.flags.c_contiguous else np.ascontiguousarray(texture[..., :3])
+        rgb.setflags(write=False) if rgb is not texture else None
+        _RGB[key] = rgb
+        weakref.finalize(texture, _RGB.pop, key, None)
+    return rgb
+
+
 _CLOSED: dict[int, np.ndarray] = {}  # id(AssetMesh) -> its faces' flags, while the model lives
 
 
@@ -91,7 +108,7 @@ def to_scene_mesh(asset: AssetMesh, instance: int, x: float, y: float, yaw: floa
         if part.texture is not None and part.uv is not None:
             layer = slots.setdefault(id(part.texture), len(textures))
             if layer == len(textures):
-                textures.append(np.ascontiguousarray(part.texture[..., :3]))
+                textures.append(_rgb(part.texture))
         meshes.append(SceneMesh(
             (part.positions @ placed.T + np.array([x, y, z])).astype(np.float32),
             (part.normals @ turn.T).astype(np.float32),
