@@ -25,6 +25,7 @@ from compassnav.sim.procedural.openings import (
     FRONT_DOOR_CLEARANCE_M,
     FRONT_DOOR_ROOMS,
     OPENING_MARGIN_M,
+    OPENING_SIDE_GAP_M,
     OPENING_TRIANGLES,
     WINDOW_FRONT_CLEARANCE_M,
     Opening,
@@ -43,6 +44,14 @@ def houses() -> list[House]:
     if not catalogs_installed():
         pytest.skip("no Sweet Home 3D catalogs installed (Debian: apt install sweethome3d-furniture)")
     return [generate_house(s, CATALOG) for s in SEEDS]
+
+
+def _assert_apart(openings: list[Opening]) -> None:
+    """Openings on one wall keep at least the side gap between them."""
+    for a in openings:
+        for b in openings:
+            if a is not b and a.wall == b.wall:
+                assert b.lo - a.hi >= OPENING_SIDE_GAP_M - TOL or a.lo - b.hi >= OPENING_SIDE_GAP_M - TOL, (a, b)
 
 
 def _room_side(w: WallSegment) -> tuple[int, int]:
@@ -70,9 +79,7 @@ def test_every_house_has_a_front_door_and_windows_in_exterior_walls(houses):
             expected = {("x", 1): math.pi / 2, ("x", -1): -math.pi / 2, ("y", 1): 0.0, ("y", -1): math.pi}[(w.axis, side)]
             assert o.facing == expected, "the model's front faces into the room"
         assert h.rooms[_room_side(h.walls[doors[0].wall])[0]].kind in FRONT_DOOR_ROOMS
-        for a in h.openings:
-            for b in h.openings:
-                assert a is b or a.wall != b.wall or a.hi <= b.lo or b.hi <= a.lo, "openings overlap"
+        _assert_apart(h.openings)
         assert {o.model for o in h.openings} <= set(h.models), "doors and windows are credited"
         assert library.attributions(list(h.models))
 
@@ -91,7 +98,8 @@ def test_no_piece_hides_an_opening(houses):
                 near, far = (y0, y1) if w.axis == "x" else (x0, x1)
                 lo, hi = (x0, x1) if w.axis == "x" else (y0, y1)
                 gap = near - face if side > 0 else face - far
-                assert gap >= depth or hi <= o.lo or lo >= o.hi, (h.seed, o.model, p.spec_name)
+                apart = hi <= o.lo - OPENING_SIDE_GAP_M + TOL or lo >= o.hi + OPENING_SIDE_GAP_M - TOL
+                assert gap >= depth or apart, (h.seed, o.model, p.spec_name)
 
 
 def test_openings_change_the_picture_only(houses):
@@ -178,21 +186,48 @@ def test_openings_are_drawn_at_their_own_level_of_detail():
     assert full.mesh(model, OPENING_TRIANGLES).num_triangles == full.mesh(model).num_triangles == 1676
 
 
-def _two_rooms():
-    """A 4 m x 8 m house: a hallway (room 0, y < 4) and a living room (room 1, y > 4)."""
-    from compassnav.sim.config import HouseConfig as _HC  # noqa: PLC0415
-    from compassnav.sim.procedural.layout import Door, Layout, Room, _walls_on_line  # noqa: PLC0415
+def _layout(rooms, doors):
+    """The walls of hand-made ``rooms`` (with door gaps ``doors``), as generate_layout builds them."""
+    from compassnav.sim.procedural.layout import Layout, _walls_on_line  # noqa: PLC0415
 
-    rooms = [Room(0, "hallway", 0.0, 0.0, 4.0, 4.0), Room(1, "living_room", 0.0, 4.0, 4.0, 8.0)]
-    doors = [Door(0, 1, "x", 4.0, 1.5, 2.5)]
-    t = _HC().wall_thickness
     walls, lintels = [], []
-    for axis, lines in (("x", (0.0, 4.0, 8.0)), ("y", (0.0, 4.0))):
+    for axis, lines in (("x", sorted({v for r in rooms for v in (r.y0, r.y1)})), ("y", sorted({v for r in rooms for v in (r.x0, r.x1)}))):
         for line in lines:
-            w, lt = _walls_on_line(axis, line, rooms, doors, t)
+            w, lt = _walls_on_line(axis, line, rooms, doors, CATALOG.wall_thickness)
             walls += w
             lintels += lt
-    return Layout(rooms, doors, walls, lintels, (0.0, 0.0, 4.0, 8.0))
+    return Layout(rooms, doors, walls, lintels, (0.0, 0.0, max(r.x1 for r in rooms), max(r.y1 for r in rooms)))
+
+
+def _two_rooms():
+    """A 4 m x 8 m house: a hallway (room 0, y < 4) and a living room (room 1, y > 4)."""
+    from compassnav.sim.procedural.layout import Door, Room  # noqa: PLC0415
+
+    rooms = [Room(0, "hallway", 0.0, 0.0, 4.0, 4.0), Room(1, "living_room", 0.0, 4.0, 4.0, 8.0)]
+    return _layout(rooms, [Door(0, 1, "x", 4.0, 1.5, 2.5)])
+
+
+def test_windows_spread_over_a_wall_keep_the_side_gap():
+    if not catalogs_installed():
+        pytest.skip("no Sweet Home 3D catalogs installed")
+    from compassnav.sim.procedural.layout import Room  # noqa: PLC0415
+    from compassnav.sim.procedural.openings import place_openings  # noqa: PLC0415
+
+    library = furniture_library("catalog", CATALOG.model_triangles)
+    layout = _layout([Room(0, "living_room", 0.0, 0.0, 5.87, 4.0)], [])  # two 2.5 m French windows fit the long walls
+    pairs = 0
+    for seed in range(40):
+        openings = place_openings(np.random.default_rng(seed), layout, [], library, CATALOG.wall_height)
+        _assert_apart(openings)
+        pairs += sum(a.wall == b.wall and a.lo < b.lo for a in openings for b in openings)
+    assert pairs > 0, "some wall holds two windows (what the test is about)"
+
+
+def test_a_house_with_no_wall_free_for_a_door_has_none():
+    if not catalogs_installed():
+        pytest.skip("no Sweet Home 3D catalogs installed")
+    house = generate_house(3, CATALOG)  # its hallway and living room walls are lined with furniture
+    assert not [o for o in house.openings if o.kind == "door"] and [o for o in house.openings if o.kind == "window"]
 
 
 def test_the_front_door_prefers_a_hallway_and_needs_a_clear_wall():

@@ -264,8 +264,6 @@ distractors:
     - {id: "Scopia#living_lamp", rooms: [living_room, bedroom, office]}
     - {id: "Kator Legaz#pedestal-vase-lamp", rooms: [living_room, bedroom, hallway]}
 
-# Models whose name suggests a category they are not (or that cannot be loaded), kept
-# here so a later edit does not map them by name again. Tests check that none is mapped.
 openings:
   # Doors and windows set in the exterior walls (procedural.openings): the catalog's
   # doorOrWindow models, reviewed on a contact sheet of all 33 of them. A window's sill is
@@ -303,6 +301,8 @@ openings:
     - {id: "Scopia#double_door_2", rooms: [living_room]}
     - {id: "Scopia#double_door_with_little_part", rooms: [hallway, living_room]}
 
+# Models whose name suggests a category they are not (or that cannot be loaded), kept
+# here so a later edit does not map them by name again. Tests check that none is mapped.
 excluded:
   - {id: "Blend Swap CC-0#toiletPaperDispenser", reason: "a toilet roll holder, not a toilet"}
   - {id: "Kator Legaz#bathroom-tissue", reason: "a toilet roll holder, not a toilet"}

@@ -52,12 +52,16 @@ _RGB: dict[int, np.ndarray] = {}  # id(texture) -> its RGB planes, while the tex
 def _rgb(texture: np.ndarray) -> np.ndarray:
     """The texture's RGB planes as one array object per texture, whichever placement asks:
     :meth:`SceneMesh.concatenate` keeps one layer per image object, so a model placed five
-    times in a house uploads its images once (val house 2: 48 layers -> 16)."""
+    times in a house uploads its images once (val house 2: 48 layers -> 26). An RGB
+    texture is its own planes (never cached: the cache would keep it alive); an RGBA one's
+    copy is kept while the texture lives."""
+    if texture.shape[2] == 3 and texture.flags.c_contiguous:
+        return texture
     key = id(texture)
     rgb = _RGB.get(key)
     if rgb is None:
-        rgb = texture if texture.shape[2] == 3 and texture.flags.c_contiguous else np.ascontiguousarray(texture[..., :3])
-        rgb.setflags(write=False) if rgb is not texture else None
+        rgb = np.ascontiguousarray(texture[..., :3])
+        rgb.setflags(write=False)
         _RGB[key] = rgb
         weakref.finalize(texture, _RGB.pop, key, None)
     return rgb

@@ -27,6 +27,7 @@ import numpy as np
 
 from compassnav.sim.assets.flatten import squashed, to_scene_mesh
 from compassnav.sim.assets.library import AssetLibrary
+from compassnav.sim.assets.loader import AssetMesh
 from compassnav.sim.mesh import SceneMesh
 from compassnav.sim.procedural.furniture import DOOR_CLEARANCE_DEPTH, Placed
 from compassnav.sim.procedural.layout import Layout, WallSegment
@@ -165,7 +166,7 @@ def place_openings(rng: np.random.Generator, layout: Layout, placed: list[Placed
             stretches = [(lo, hi) for lo, hi in free if hi - lo >= m.width]
             for lo, hi in stretches:
                 n = min(MAX_WINDOWS_PER_STRETCH, max(1, int((hi - lo) // WINDOW_SPACING_M)))
-                while n > 1 and n * m.width + (n - 1) * OPENING_SIDE_GAP_M > hi - lo:
+                while n > 1 and (hi - lo) / n - m.width < OPENING_SIDE_GAP_M:  # spread evenly: gaps of L/n - width
                     n -= 1
                 out += [_opening(library, i, "window", m.id, lo + (j + 0.5) * (hi - lo) / n, _facing(w, side)) for j in range(n)]
             if stretches:
@@ -190,9 +191,22 @@ def wall_boxes(w: WallSegment, openings: list[Opening], wall_height: float) -> l
     return out
 
 
+_SQUASHED: dict[tuple[int, str, float], tuple[AssetLibrary, AssetMesh]] = {}
+
+
+def _squashed(library: AssetLibrary, model: str, thickness: float) -> AssetMesh:
+    """The model at the openings' level of detail squashed to ``thickness``, made once per
+    library (kept with it, so its id is never reused while the entry lives): its closed
+    pieces are then worked out once, not once per window."""
+    key = (id(library), model, thickness)
+    if key not in _SQUASHED:
+        _SQUASHED[key] = (library, squashed(library.mesh(model, OPENING_TRIANGLES), thickness))
+    return _SQUASHED[key][1]
+
+
 def opening_mesh(o: Opening, w: WallSegment, library: AssetLibrary) -> SceneMesh:
     """The opening's model squashed into the wall's thickness and set in its opening (part
     of the structure: instance 0, as the walls)."""
     mid = (o.lo + o.hi) / 2
     x, y = (mid, w.line) if w.axis == "x" else (w.line, mid)
-    return to_scene_mesh(squashed(library.mesh(o.model, OPENING_TRIANGLES), w.thickness), 0, x, y, o.facing, o.z0)
+    return to_scene_mesh(_squashed(library, o.model, w.thickness), 0, x, y, o.facing, o.z0)

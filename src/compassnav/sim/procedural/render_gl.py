@@ -340,7 +340,8 @@ class GLRenderer:
             for array, components, attachment, dtype in reads:
                 if components == _RGB_CHANNELS and dtype == "f1":
                     fbo.read_into(self._rgba, components=_RGBA_CHANNELS, attachment=attachment, dtype=dtype)
-                    cv2.cvtColor(self._rgba, cv2.COLOR_RGBA2RGB, dst=array)
+                    if cv2.cvtColor(self._rgba, cv2.COLOR_RGBA2RGB, dst=array) is not array:  # OpenCV allocates
+                        raise RuntimeError(f"colour array {array.shape} does not match the frame {self._rgba.shape}")
                 else:
                     fbo.read_into(array, components=components, attachment=attachment, dtype=dtype)
 
