@@ -41,3 +41,24 @@ def test_a_catalog_house_uploads_each_image_once():
     assert len(placed) > len(set(placed)), "the house places some model twice (what this test is about)"
     used = np.unique(house.mesh.layer[house.mesh.layer >= 0])
     assert np.array_equal(used, np.arange(len(ids))), "every layer is sampled by some face, none dangles"
+
+
+def test_texture_planes_never_outlive_their_texture():
+    import gc  # noqa: PLC0415
+    import weakref  # noqa: PLC0415
+
+    from compassnav.sim.assets import flatten  # noqa: PLC0415
+
+    rgb = np.zeros((4, 4, 3), np.uint8)
+    assert flatten._rgb(rgb) is rgb, "an RGB texture is its own planes"
+    gone = weakref.ref(rgb)
+    del rgb
+    gc.collect()
+    assert gone() is None, "nothing keeps an RGB texture alive"
+    rgba = np.zeros((4, 4, 4), np.uint8)
+    planes = flatten._rgb(rgba)
+    assert planes.shape == (4, 4, 3) and flatten._rgb(rgba) is planes, "an RGBA texture's copy is made once"
+    before = len(flatten._RGB)
+    del rgba
+    gc.collect()
+    assert len(flatten._RGB) == before - 1, "and dropped with it"
