@@ -80,9 +80,8 @@ class SceneMesh:
             parts, slots, kept = [], {}, []  # slots: id(texture) -> its layer (one layer per image object)
             for m in meshes:
                 own = m.layer if m.layer is not None else np.full(len(m.positions), -1)
-                if not m.textures:  # layers naming images the caller attaches later: offset as they come
-                    parts.append(np.where(own >= 0, own + len(kept), -1))
-                    continue
+                if len(own) and own.max() >= len(m.textures):
+                    raise ValueError(f"a layer names image {int(own.max())} of a mesh with {len(m.textures)}")
                 for t in m.textures:
                     if id(t) not in slots:  # the same image placed again keeps its first layer
                         slots[id(t)] = len(kept)

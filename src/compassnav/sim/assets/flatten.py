@@ -46,6 +46,19 @@ def vertex_colors(part: MeshPart) -> np.ndarray:
     return small[rows, cols]
 
 
+def _while_alive(table: dict[int, np.ndarray], owner: object, make) -> np.ndarray:
+    """``make()``, worked out once per ``owner`` object and dropped from ``table`` when the
+    owner dies (keyed by id, which is unique while the owner lives); read-only, as shared."""
+    key = id(owner)
+    value = table.get(key)
+    if value is None:
+        value = make()
+        value.setflags(write=False)
+        table[key] = value
+        weakref.finalize(owner, table.pop, key, None)
+    return value
+
+
 _RGB: dict[int, np.ndarray] = {}  # id(texture) -> its RGB planes, while the texture lives
 
 
@@ -57,14 +70,7 @@ def _rgb(texture: np.ndarray) -> np.ndarray:
     copy is kept while the texture lives."""
     if texture.shape[2] == 3 and texture.flags.c_contiguous:
         return texture
-    key = id(texture)
-    rgb = _RGB.get(key)
-    if rgb is None:
-        rgb = np.ascontiguousarray(texture[..., :3])
-        rgb.setflags(write=False)
-        _RGB[key] = rgb
-        weakref.finalize(texture, _RGB.pop, key, None)
-    return rgb
+    return _while_alive(_RGB, texture, lambda: np.ascontiguousarray(texture[..., :3]))
 
 
 _CLOSED: dict[int, np.ndarray] = {}  # id(AssetMesh) -> its faces' flags, while the model lives
@@ -78,18 +84,15 @@ def model_closed_faces(asset: AssetMesh) -> np.ndarray:
     Pieces are looked for within each part: across the whole model (a box whose sides are
     different materials) they add 0.3% of the triangles of the mapped models at the default
     level of detail, not worth a second pass."""
-    key = id(asset)
-    flags = _CLOSED.get(key)
-    if flags is None:
+
+    def flags() -> np.ndarray:
         offsets = np.cumsum([0] + [len(p.positions) for p in asset.parts])
-        flags = closed_faces(np.concatenate([p.positions for p in asset.parts] or [np.zeros((0, 3))]),
-                             np.concatenate([p.faces.astype(np.int64) + o for p, o in zip(asset.parts, offsets[:-1], strict=True)]
-                                            or [np.zeros((0, 3), np.int64)]),
-                             np.repeat(np.arange(len(asset.parts)), np.diff(offsets)))
-        flags.setflags(write=False)  # shared by every placement of the model
-        _CLOSED[key] = flags
-        weakref.finalize(asset, _CLOSED.pop, key, None)
-    return flags
+        return closed_faces(np.concatenate([p.positions for p in asset.parts] or [np.zeros((0, 3))]),
+                            np.concatenate([p.faces.astype(np.int64) + o for p, o in zip(asset.parts, offsets[:-1], strict=True)]
+                                           or [np.zeros((0, 3), np.int64)]),
+                            np.repeat(np.arange(len(asset.parts)), np.diff(offsets)))  # fmt: skip
+
+    return _while_alive(_CLOSED, asset, flags)
 
 
 def to_scene_mesh(asset: AssetMesh, instance: int, x: float, y: float, yaw: float, z: float = 0.0,
@@ -103,16 +106,12 @@ def to_scene_mesh(asset: AssetMesh, instance: int, x: float, y: float, yaw: floa
     c, s = math.cos(yaw), math.sin(yaw)
     turn = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
     placed = turn * scale  # uniform: the normals keep the plain turn
-    textures: list[np.ndarray] = []
-    slots: dict[int, int] = {}  # id(texture array) -> layer: parts sharing an image share a layer
     meshes = []
     for part in asset.parts:
         n = len(part.positions)
-        layer = -1
-        if part.texture is not None and part.uv is not None:
-            layer = slots.setdefault(id(part.texture), len(textures))
-            if layer == len(textures):
-                textures.append(_rgb(part.texture))
+        # each part names its own image; concatenate gives parts sharing an image one layer
+        textures = (_rgb(part.texture),) if part.texture is not None and part.uv is not None else ()
+        layer = 0 if textures else -1
         meshes.append(SceneMesh(
             (part.positions @ placed.T + np.array([x, y, z])).astype(np.float32),
             (part.normals @ turn.T).astype(np.float32),
@@ -122,10 +121,9 @@ def to_scene_mesh(asset: AssetMesh, instance: int, x: float, y: float, yaw: floa
             part.faces.astype(np.uint32),
             part.uv if layer >= 0 else np.zeros((n, 2), np.float32),
             np.full(n, layer, np.int32),
+            textures,
         ))  # fmt: skip
-    mesh = SceneMesh.concatenate(meshes)
-    return SceneMesh(mesh.positions, mesh.normals, mesh.colors, mesh.instance, mesh.material, mesh.faces,
-                     mesh.uv, mesh.layer, tuple(textures), model_closed_faces(asset))  # fmt: skip
+    return replace(SceneMesh.concatenate(meshes), closed=model_closed_faces(asset))
 
 
 def squashed(asset: AssetMesh, depth: float) -> AssetMesh:
