@@ -47,6 +47,7 @@ from compassnav.decision.goal_view import episode_goal_photo
 from compassnav.decision.greedy import GreedyPolicy, PolicyState
 from compassnav.decision.model_input import model_input, stop_model_input
 from compassnav.decision.oracle import EpisodeOracle
+from compassnav.prompts.answers import STOP_ANSWER
 from compassnav.reward.functions import certainty
 from compassnav.rollout.oracle_agent import greedy_policy
 from compassnav.rollout.runner import EpisodeRunner, Outcome, Start
@@ -266,9 +267,12 @@ class GenDataAgent:
         dist = float(ctx.oracle.goal_distance(obs.pose))
         label = oracle_label(dist, self.sim.success_distance, lambda: obs.instance, tuple(ep.goal_object_ids),
                              self.cfg.stop_samples.min_goal_pixels)  # evaluation's oracle stop rule
+        # a positive is always kept (``balance``), so its view is encoded now rather than
+        # rendered again at the end of the unit; a negative waits for the draw that keeps it
+        image = self._stop_bytes(ctx, obs.rgb) if label == STOP_ANSWER else b""
         sample = StopSample(
             sample_id=f"{ep.episode_id}/{traj.branch}/{step:03d}", episode_id=ep.episode_id, scene_id=ep.scene_id,
-            step=step, task=ep.task, goal=ep.goal_category, image=b"", label=label, goal_distance=dist,
+            step=step, task=ep.task, goal=ep.goal_category, image=image, label=label, goal_distance=dist,
             system_prompt=prompt.system, user_prompt=prompt.user, prompt_version=prompt.version,
             provenance=Provenance(traj.branch, traj.parent, traj.branch_step, GENERATOR_VERSION, self.seed, ctx.unit),
             pose=(obs.pose.x, obs.pose.y, obs.pose.yaw), goal_image=ctx.goal_png,
@@ -276,11 +280,16 @@ class GenDataAgent:
         traj.stops.append(sample)
 
     def stop_image(self, ctx: EpisodeContext, s: StopSample) -> bytes:
-        """The encoded view of a kept stop sample: its state's frame rendered again, asked as
-        the Navigator asks (:func:`stop_model_input`)."""
+        """The encoded view of a kept stop sample: the one encoded when it was recorded, else
+        its state's frame rendered again (or taken from the frame memo)."""
+        if s.image:
+            return s.image
+        return self._stop_bytes(ctx, self.sim.reset_to(ctx.episode.scene_id, Pose(*s.pose)).rgb)
+
+    def _stop_bytes(self, ctx: EpisodeContext, rgb: np.ndarray) -> bytes:
+        """The Stop Agent's view of ``rgb`` as the Navigator asks it (:func:`stop_model_input`), encoded."""
         ep = ctx.episode
-        obs = self.sim.reset_to(ep.scene_id, Pose(*s.pose))
-        return encode_image(stop_model_input(obs.rgb, ep.task, ep.goal_category, ctx.goal_rgb).image, self.cfg)
+        return encode_image(stop_model_input(rgb, ep.task, ep.goal_category, ctx.goal_rgb).image, self.cfg)
 
     def record_end(self, ctx: EpisodeContext, traj: Trajectory, rollout) -> None:
         """Where a trajectory ended by the oracle's stop: the state the Stop Agent should stop at."""
