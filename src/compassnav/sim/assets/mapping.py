@@ -97,10 +97,15 @@ def _entries(section: dict, goal: bool, categories: tuple[str, ...], rooms: tupl
     return out
 
 
+_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+"""libyaml's safe loader where PyYAML was built with it (the same documents, ~10x faster:
+the map is read by every process that furnishes a house), else the pure-Python one."""
+
+
 def parse_catalog_map(text: str, source: str) -> CatalogMap:
     """A :class:`CatalogMap` from YAML text; ``source`` names it in errors."""
     try:
-        data = yaml.safe_load(text)
+        data = yaml.load(text, Loader=_LOADER)  # noqa: S506  (a safe loader)
     except yaml.YAMLError as e:
         raise AssetError(source, f"not valid YAML ({e})") from e
     if not isinstance(data, dict) or data.get("schema") != _SCHEMA:

@@ -41,6 +41,8 @@ def _logical_lines(text: str) -> list[tuple[int, str]]:
 
 
 def _unescape(chars: str, source: str, line: int) -> str:
+    if "\\" not in chars:  # most keys and values: nothing to undo
+        return chars
     out: list[str] = []
     i = 0
     while i < len(chars):
