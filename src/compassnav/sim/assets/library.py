@@ -12,8 +12,10 @@ sources never mix.
 from __future__ import annotations
 
 import hashlib
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from importlib import resources
+from typing import TypeVar
 
 from compassnav.sim.assets.attribution import Attribution, attribution, attribution_lines
 from compassnav.sim.assets.catalog import Catalog, CatalogModel, read_catalogs
@@ -24,6 +26,7 @@ from compassnav.sim.assets.mapping import MAP_RESOURCE, CatalogMap, MapEntry, lo
 from compassnav.sim.assets.model_cache import ModelCache, cache_key
 
 SOURCE_KIND = "sweethome3d"
+T = TypeVar("T")
 
 
 @dataclass(frozen=True)
@@ -74,6 +77,7 @@ class AssetLibrary:
     _models: dict[str, CatalogModel] = field(init=False, repr=False)
     _meshes: dict[tuple[str, int | None], AssetMesh] = field(default_factory=dict, init=False, repr=False)
     _lod: str | None = field(init=False, repr=False)
+    _derived: dict[tuple, object] = field(default_factory=dict, init=False, repr=False)
 
     def __post_init__(self) -> None:
         self._models = self.cmap.models(self.catalog)
@@ -110,6 +114,14 @@ class AssetLibrary:
                     self.cache.put(key, mesh)
             self._meshes[key_in_memory] = mesh
         return self._meshes[key_in_memory]
+
+    def derived(self, key: tuple, make: Callable[[], T]) -> T:
+        """``make()``, made once per ``key`` and kept with the library: what the houses work
+        out from a model (its footprint triangles, a window squashed into a wall) lives as
+        long as the models it came from, and no longer."""
+        if key not in self._derived:
+            self._derived[key] = make()
+        return self._derived[key]  # type: ignore[return-value]
 
     def goals(self, category: str, room: str | None = None) -> tuple[MapEntry, ...]:
         return tuple(e for e in self.cmap.goals(category) if room is None or room in e.rooms)

@@ -196,16 +196,9 @@ def triangle_cells(tris: np.ndarray, p: Placed, origin: tuple[float, float], sha
     return PieceCells(blocks, sight, box)
 
 
-_TRIANGLES: dict[tuple[int, str], tuple[AssetLibrary, np.ndarray]] = {}
-
-
 def _triangles(library: AssetLibrary, model: str) -> np.ndarray:
-    """The model's triangles in its own frame, kept per library (the library is kept with
-    them, so its id is never reused while the entry lives)."""
-    key = (id(library), model)
-    if key not in _TRIANGLES:
-        _TRIANGLES[key] = (library, model_triangles(library.mesh(model)))
-    return _TRIANGLES[key][1]
+    """The model's triangles in its own frame, made once per library."""
+    return library.derived(("triangles", model), lambda: model_triangles(library.mesh(model)))
 
 
 def piece_parts(layout: Layout, config: HouseConfig, placed: list[Placed], look_ss: np.random.SeedSequence,

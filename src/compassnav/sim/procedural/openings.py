@@ -191,17 +191,11 @@ def wall_boxes(w: WallSegment, openings: list[Opening], wall_height: float) -> l
     return out
 
 
-_SQUASHED: dict[tuple[int, str, float], tuple[AssetLibrary, AssetMesh]] = {}
-
-
 def _squashed(library: AssetLibrary, model: str, thickness: float) -> AssetMesh:
     """The model at the openings' level of detail squashed to ``thickness``, made once per
-    library (kept with it, so its id is never reused while the entry lives): its closed
-    pieces are then worked out once, not once per window."""
-    key = (id(library), model, thickness)
-    if key not in _SQUASHED:
-        _SQUASHED[key] = (library, squashed(library.mesh(model, OPENING_TRIANGLES), thickness))
-    return _SQUASHED[key][1]
+    library: its closed pieces are then worked out once, not once per window."""
+    return library.derived(("squashed", model, thickness),
+                           lambda: squashed(library.mesh(model, OPENING_TRIANGLES), thickness))
 
 
 def opening_mesh(o: Opening, w: WallSegment, library: AssetLibrary) -> SceneMesh:
