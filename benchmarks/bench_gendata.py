@@ -38,12 +38,28 @@ def cpu_seconds() -> float:
     return own.ru_utime + own.ru_stime + kids.ru_utime + kids.ru_stime
 
 
-def run(cfg: GenDataConfig, episodes: int, workers: int, seed: int) -> tuple[int, float, float]:
-    """(samples, wall seconds, CPU seconds) of one generation run (workers are joined when it returns)."""
+def run(cfg: GenDataConfig, episodes: int, workers: int, seed: int) -> tuple[int, float, float, float | None]:
+    """(samples, wall seconds, CPU seconds, samples per CPU-second after the first unit) of
+    one generation run (workers are joined when it returns). The last is None with worker
+    processes (their CPU time is known only once they are reaped); in-process it leaves out
+    the start-up (imports, the GL context, the catalog index, the first house), which a
+    long run pays once."""
+    after_first: list[tuple[float, int]] = []  # (CPU seconds, samples) once the first unit is done
+
+    def on_unit(result, done: int, total: int) -> None:
+        if after_first:
+            after_first.append((cpu_seconds(), after_first[-1][1] + len(result.samples)))
+        else:
+            after_first.append((cpu_seconds(), 0))
+
     with tempfile.TemporaryDirectory() as d:
         t0, c0 = time.perf_counter(), cpu_seconds()
-        m = generate_dataset(cfg, episodes=episodes, seed=seed, out=f"{d}/rft", workers=workers)
-        return m["counts"]["samples"], time.perf_counter() - t0, cpu_seconds() - c0
+        m = generate_dataset(cfg, episodes=episodes, seed=seed, out=f"{d}/rft", workers=workers, on_unit=on_unit)
+        wall, cpu = time.perf_counter() - t0, cpu_seconds() - c0
+    steady = None
+    if workers == 1 and len(after_first) > 1 and after_first[-1][0] > after_first[0][0]:
+        steady = after_first[-1][1] / (after_first[-1][0] - after_first[0][0])
+    return m["counts"]["samples"], wall, cpu, steady
 
 
 def main() -> None:
@@ -70,13 +86,14 @@ def main() -> None:
           f"cores={os.cpu_count()}, render threads per process={args.render_threads}")
     base = None
     for w in args.workers:
-        n, dt, cpu = run(cfg, args.episodes, w, args.seed)
+        n, dt, cpu, steady = run(cfg, args.episodes, w, args.seed)
         rate = n / dt
         base = base or rate
         load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")  # shared machines skew the figures
         print(f"workers={w}: {n} samples in {dt:.1f} s = {rate:.1f} samples/s ({rate / w:.1f} per worker), "
-              f"speed-up x{rate / base:.2f}; CPU {cpu:.1f} s = {n / cpu:.1f} samples per CPU-second; "
-              f"load average {load:.2f}")
+              f"speed-up x{rate / base:.2f}; CPU {cpu:.1f} s = {n / cpu:.1f} samples per CPU-second"
+              + (f" ({steady:.1f} after the first unit)" if steady is not None else "")
+              + f"; load average {load:.2f}")
 
 
 if __name__ == "__main__":
