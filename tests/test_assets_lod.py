@@ -198,3 +198,20 @@ def test_a_part_the_collapse_cannot_shape_is_kept_as_made() -> None:
     flat = MeshPart(np.zeros_like(sphere.positions), sphere.normals, None, sphere.faces, (1, 2, 3), 1.0, None, None)
     out = simplify(AssetMesh(MODEL, (flat, sphere)), 400)
     assert np.array_equal(out.parts[0].faces, flat.faces) and len(out.parts[1].faces) < len(sphere.faces)
+
+
+@pytest.mark.skipif(not catalogs_installed(), reason="Debian package sweethome3d-furniture is not installed")
+def test_what_is_derived_from_a_model_is_made_once_and_kept_with_its_library(tmp_path) -> None:
+    made: list[str] = []
+
+    def make(tag: str):
+        made.append(tag)
+        return object()
+
+    one = AssetLibrary.installed(max_triangles=1500, cache=ModelCache(tmp_path))
+    other = AssetLibrary.installed(max_triangles=1500, cache=ModelCache(tmp_path))
+    a = one.derived(("thing", "m"), lambda: make("one"))
+    assert one.derived(("thing", "m"), lambda: make("again")) is a
+    b = other.derived(("thing", "m"), lambda: make("other"))
+    assert b is not a and made == ["one", "other"]  # per key, per library
+    assert one.derived(("thing", "n"), lambda: make("n")) is not a and made[-1] == "n"
