@@ -47,6 +47,10 @@ class SceneMesh:
     # so the gl renderer may cull it seen from behind (other ``TEXTURED`` faces are never
     # culled: artist meshes are open); None for a mesh that marks none.
     closed: np.ndarray | None = None  # (F,) bool
+    # Solid boxes (x0, y0, z0, x1, y1, z1) the faces draw closed on their sides (a house's
+    # floor-to-ceiling walls), for the gl renderer's occlusion culling (procedural/occlusion.py).
+    # They change no pixel, so the digest leaves them out; None: no occluders known.
+    occluders: np.ndarray | None = None  # (K, 6) float64
 
     @property
     def textured(self) -> bool:
@@ -102,12 +106,14 @@ class SceneMesh:
             np.concatenate([m.material for m in meshes]).astype(np.uint8),
             np.concatenate([m.faces + o for m, o in zip(meshes, offsets, strict=True)]).astype(np.uint32),
             uv, layer, textures, closed,
+            np.concatenate(boxes) if (boxes := [m.occluders for m in meshes if m.occluders is not None]) else None,
         )
 
     def digest(self) -> str:
         """sha256 over all arrays: equal digests mean bit-identical meshes. The texture
         arrays and the ``closed`` flags count only where present, so an untextured mesh
-        keeps the digest it had before meshes could carry textures."""
+        keeps the digest it had before meshes could carry textures; the ``occluders`` do
+        not count (they change no pixel)."""
         h = hashlib.sha256()
         for a in (self.positions, self.normals, self.colors, self.instance, self.material, self.faces):
             h.update(np.ascontiguousarray(a).tobytes())

@@ -56,7 +56,13 @@ from compassnav.sim.procedural.layout import (
     generate_layout,
 )
 from compassnav.sim.procedural.models import build_model
-from compassnav.sim.procedural.openings import Opening, opening_mesh, place_openings, wall_boxes
+from compassnav.sim.procedural.openings import (
+    Opening,
+    opening_mesh,
+    place_openings,
+    solid_walls,
+    wall_boxes,
+)
 from compassnav.sim.procedural.primitives import PartList, box, rect_xy, tri_normals
 from compassnav.sim.procedural.viewpoints import view_points
 from compassnav.sim.types import GOAL_CATEGORIES, SceneObject
@@ -363,6 +369,7 @@ def generate_house(
         for obj, p, q in zip(objects, placed, parts, strict=True):
             meshes.append(_piece_mesh(p, obj.id, library, q))
         mesh = SceneMesh.concatenate(meshes)
+        mesh.occluders = solid_walls(layout.walls, openings, config.wall_height)
     return House(
         seed=seed, config=config, rooms=layout.rooms, doors=layout.doors, walls=layout.walls,
         objects=objects, mesh=mesh, navgrid=navgrid, obstacles=obstacles, sight=sight,

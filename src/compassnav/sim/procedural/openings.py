@@ -191,6 +191,20 @@ def wall_boxes(w: WallSegment, openings: list[Opening], wall_height: float) -> l
     return out
 
 
+def solid_walls(walls: list[WallSegment], openings: list[Opening], wall_height: float) -> np.ndarray:
+    """(K, 6) the wall boxes (x0, y0, z0, x1, y1, z1) that stand from the floor to the
+    ceiling, around ``openings`` as :func:`wall_boxes` cuts them: what hides a room's
+    furniture from the next (the lintels over doorways and the wall below and above a
+    window do not)."""
+    cut: dict[int, list[Opening]] = {}
+    for o in openings:
+        cut.setdefault(o.wall, []).append(o)
+    boxes = [(*piece.box[:2], z0, *piece.box[2:], z1)
+             for i, w in enumerate(walls) for piece, z0, z1 in wall_boxes(w, cut.get(i, []), wall_height)
+             if z0 <= 0.0 and z1 >= wall_height]  # fmt: skip
+    return np.array(boxes, np.float64).reshape(-1, 6)
+
+
 def _squashed(library: AssetLibrary, model: str, thickness: float) -> AssetMesh:
     """The model at the openings' level of detail squashed to ``thickness``, made once per
     library: its closed pieces are then worked out once, not once per window."""

@@ -33,6 +33,7 @@ from compassnav.sim.procedural.draw_order import (  # noqa: F401 - re-exported, 
     unculled_faces,
 )
 from compassnav.sim.procedural.frustum import FaceChunks
+from compassnav.sim.procedural.occlusion import WallOcclusion
 from compassnav.sim.procedural.shading import (
     BACKGROUND_RGB,
     FAR_M,
@@ -109,7 +110,8 @@ class GLRenderer:
     def intrinsics(self) -> CameraIntrinsics:
         return self.camera.intrinsics
 
-    def __init__(self, mesh: SceneMesh, camera: Camera, *, per_material: bool = True, cull_back_faces: bool = False):
+    def __init__(self, mesh: SceneMesh, camera: Camera, *, per_material: bool = True, cull_back_faces: bool = False,
+                 occlusion_culling: bool = True):
         """``cull_back_faces``: skip the faces seen from behind before they are rasterised
         (~20% of a llvmpipe frame at the authors' view). Only for meshes of closed primitives
         wound counter-clockwise seen from outside, as the procedural houses (a surface meant
@@ -119,7 +121,11 @@ class GLRenderer:
 
         Textures: faces of ``Material.TEXTURED`` with a ``layer`` sample the mesh's textures
         (resampled to :data:`TEXTURE_LAYER_PX`, mipmapped, trilinear, repeating) in the
-        per-material programs; the generic reference shader draws their vertex colour."""
+        per-material programs; the generic reference shader draws their vertex colour.
+
+        ``occlusion_culling``: skip the pieces the mesh's ``occluders`` (a house's walls) hide
+        from the camera (:mod:`.occlusion`; the same pixels). A mesh without occluders draws
+        everything in the frustum either way."""
         try:
             import moderngl
         except ImportError as exc:  # pragma: no cover - moderngl is a core dependency
@@ -133,6 +139,7 @@ class GLRenderer:
         self.camera = camera
         self._closed = True  # until every GL object exists: __del__ must not close half an object
         try:
+            self._occlusion_culling = occlusion_culling
             self._setup(mesh, camera.intrinsics, per_material, cull_back_faces)
         except Exception:
             self._ctx.release()
@@ -157,6 +164,7 @@ class GLRenderer:
         self._runs: list[tuple[int, int, int, bool]] = []  # (program key, first, count, uncull)
         self._ids_runs: list[tuple[int, int, int, bool]] = []
         self._chunks: FaceChunks | None = None  # frustum culling of this mesh's faces
+        self._occlusion: WallOcclusion | None = None  # and its walls' occlusion culling
         self._textures = None  # this mesh's texture array, if it has textures
         self._cull = cull_back_faces
         self.generation = 0  # bumped by set_mesh: what a deferred ids read checks it still draws
@@ -214,7 +222,7 @@ class GLRenderer:
             for table in (self._progs, self._vaos, self._progs_cd, self._vaos_cd, self._progs_ids, self._vaos_ids):
                 table.clear()
             self._buffers, self._runs, self._ids_runs, self._textures = [], [], [], None
-            self._chunks = None
+            self._chunks = self._occlusion = None
             self.generation += 1
             if not mesh.num_triangles:
                 return
@@ -262,6 +270,9 @@ class GLRenderer:
             # faces' order kept: a run of one material is one draw call
             runs = material_runs(mesh, faces, codes)
             self._chunks = FaceChunks(mesh, faces, split=codes)
+            if self._occlusion_culling and mesh.occluders is not None and len(mesh.occluders):
+                self._occlusion = WallOcclusion(mesh.occluders, mesh.instance[faces[self._chunks.starts, 0]],
+                                                self._chunks.lo, self._chunks.hi)
             if not self._per_material:
                 self._runs = cull_groups(_GENERIC, runs, unculled)
                 bind(_GENERIC, self._program("generic", _GENERIC), self._progs, self._vaos)
@@ -320,6 +331,8 @@ class GLRenderer:
                 vp = view_projection(pose, self.camera)
                 mvp = vp.T.astype(np.float32).tobytes()  # GLSL is column-major
                 visible = self._chunks.visible(vp) if self._chunks is not None else None
+                if self._occlusion is not None and visible is not None:  # both judge the same chunks
+                    visible &= self._occlusion.visible(eye)
                 for prog in progs.values():
                     prog["u_mvp"].write(mvp)
                     if prog.get("u_eye", None) is not None:  # the ids pass has no shading uniforms
