@@ -2,7 +2,7 @@
 it saves per frame, and what it looks like.
 
     python benchmarks/bench_lod.py [--budget 1500] [--houses 4] [--poses 12] [--width 960 --height 540]
-        [--sheet docs/img/lod-comparison.jpg] [--simplify-all] [--cull-houses 4]
+        [--sheet docs/img/lod-comparison.jpg] [--simplify-all] [--cull-houses 4] [--occlusion-houses 4]
 
 1. Houses: val houses 0..N-1 furnished from the catalog with the artists' full meshes and
    with ``sim.house.model_triangles=BUDGET`` (same layout, same pieces): triangles per
@@ -20,6 +20,10 @@ it saves per frame, and what it looks like.
 5. ``--openings-houses N``: val houses 0..N-1 at BUDGET with their doors and windows
    (``sim.house.openings``, the default) and without: triangles a house, CPU s to build one,
    CPU ms a colour + depth frame, interleaved pose by pose.
+6. ``--occlusion-houses N``: val houses 0..N-1, catalog (at BUDGET) and primitives, CPU ms a
+   colour + depth frame with the walls' occlusion culling (``SceneMesh.occluders``) against
+   the same mesh without occluders, interleaved pose by pose, and how many frames differ
+   at all (none may).
 """
 
 from __future__ import annotations
@@ -167,6 +171,28 @@ def openings_ab(args: argparse.Namespace) -> None:
               f"{cpu[name] / frames * 1000:.1f} CPU ms a frame")
 
 
+def occlusion_ab(args: argparse.Namespace) -> None:
+    view = SimConfig().camera
+    cam = Camera(CameraIntrinsics(args.width, args.height, math.radians(view.hfov_deg)), view.height_m, view.pitch_rad)
+    names = ("all pieces in the frustum", "pieces the walls hide dropped")
+    for furniture in ("catalog", "primitives"):
+        rng = np.random.default_rng(0)
+        cpu = dict.fromkeys(names, 0.0)
+        frames = differing = 0
+        for seed in range(args.occlusion_houses):
+            house = generate_house(seed, HouseConfig(furniture=furniture, model_triangles=args.budget))
+            meshes = {names[0]: dataclasses.replace(house.mesh, occluders=None), names[1]: house.mesh}
+            for out in _interleaved(meshes, cam, _random_poses(house, args.poses, rng), cpu):
+                a, b = out.values()
+                differing += not all(np.array_equal(x, y) for x, y in zip(a, b, strict=True))
+                frames += 1
+        print(f"{furniture} houses val 0..{args.occlusion_houses - 1}, {frames} poses, colour + depth at "
+              f"{args.width}x{args.height}, LP_NUM_THREADS={os.environ['LP_NUM_THREADS']}, load average "
+              f"{os.getloadavg()[0]:.2f}; frames that differ: {differing}")
+        for name in names:
+            print(f"  {name}: {cpu[name] / frames * 1000:.1f} CPU ms a frame (x{cpu[names[0]] / cpu[name]:.2f})")
+
+
 def simplify_all(budget: int) -> None:
     with tempfile.TemporaryDirectory() as d:
         library = AssetLibrary.installed(max_triangles=budget, cache=ModelCache(Path(d)))
@@ -211,6 +237,8 @@ def main() -> None:
                     help="A/B the houses' doors and windows over this many houses (0: skip)")
     ap.add_argument("--cull-houses", type=int, default=0,
                     help="A/B the culling of the models' closed pieces over this many houses (0: skip)")
+    ap.add_argument("--occlusion-houses", type=int, default=0,
+                    help="A/B the walls' occlusion culling over this many houses, catalog and primitives (0: skip)")
     args = ap.parse_args()
     if args.simplify_all:
         simplify_all(args.budget)
@@ -222,6 +250,8 @@ def main() -> None:
         cull_ab(args)
     if args.openings_houses:
         openings_ab(args)
+    if args.occlusion_houses:
+        occlusion_ab(args)
 
 
 if __name__ == "__main__":
