@@ -101,3 +101,45 @@ def test_frames_are_the_same_with_and_without_occlusion_culling(furniture) -> No
     finally:
         sim.close()
     assert dropped > 0.2 * drawn  # the walls hide a good share of what the frustum keeps (~40% measured)
+
+
+def _segment_crosses(c: np.ndarray, q: np.ndarray, box) -> bool:
+    """Whether the floor segment c -> q passes through the inside of the box (x0, y0, _, x1, y1, _)."""
+    t_in, t_out = 0.0, 1.0
+    for axis, (lo, hi) in enumerate(((box[0], box[3]), (box[1], box[4]))):
+        d = q[axis] - c[axis]
+        if abs(d) < 1e-12:
+            if not lo < c[axis] < hi:
+                return False
+            continue
+        t0, t1 = (lo - c[axis]) / d, (hi - c[axis]) / d
+        t_in, t_out = max(t_in, min(t0, t1)), min(t_out, max(t0, t1))
+    return t_in < t_out
+
+
+def test_every_point_of_a_dropped_piece_is_seen_only_through_a_wall() -> None:
+    """Random walls and pieces: each dropped piece's points (corners and 60 random ones)
+    are reached from the camera only across a wall, and the rule drops a fair share."""
+    rng = np.random.default_rng(7)
+    checked = 0
+    for _ in range(40):
+        walls = []
+        for _ in range(6):
+            x, y, long = rng.uniform(-6, 6), rng.uniform(-6, 6), rng.uniform(1, 6)
+            walls.append([x, y, 0.0, x + long, y + 0.12, H] if rng.random() < 0.5 else [x, y, 0.0, x + 0.12, y + long, H])
+        pieces = []
+        for _ in range(12):
+            x, y = rng.uniform(-7, 7, 2)
+            pieces.append(_piece(x, y, x + rng.uniform(0.2, 1.5), y + rng.uniform(0.2, 1.5)))
+        eye = np.array([*rng.uniform(-1, 1, 2), 1.25])
+        if any(w[0] <= eye[0] <= w[3] and w[1] <= eye[1] <= w[4] for w in walls):
+            continue
+        for (lo, hi), gone in zip(pieces, _hidden(walls, pieces, eye), strict=True):
+            if not gone:
+                continue
+            pts = np.vstack([[lo[0], lo[1]], [hi[0], lo[1]], [lo[0], hi[1]], [hi[0], hi[1]],
+                             rng.uniform(lo[:2], hi[:2], (60, 2))])
+            for q in pts:
+                assert any(_segment_crosses(eye[:2], q, w) for w in walls), (eye, lo, hi, q)
+            checked += 1
+    assert checked >= 20

@@ -74,23 +74,21 @@ class WallOcclusion:
 
 
 @numba.njit(cache=True)
+def _slab(c, d, lo, hi, t_in, t_out):  # pragma: no cover (compiled)
+    """(t_in, t_out) narrowed to where the line c + t d lies in [lo, hi] on one axis;
+    (1, 0), empty, where it never does."""
+    if abs(d) < 1e-15:
+        return (t_in, t_out) if lo < c < hi else (1.0, 0.0)
+    t0, t1 = (lo - c) / d, (hi - c) / d
+    return max(t_in, min(t0, t1)), min(t_out, max(t0, t1))
+
+
+@numba.njit(cache=True)
 def _ray_box(cx, cy, a, x0, y0, x1, y1):  # pragma: no cover (compiled)
     """(entry, exit) distances of the ray from (cx, cy) at angle ``a`` through the box;
     (-1, -1) where it misses it."""
-    dx, dy = math.cos(a), math.sin(a)
-    t_in, t_out = 0.0, 1e300
-    if abs(dx) < 1e-15:
-        if cx <= x0 or cx >= x1:
-            return -1.0, -1.0
-    else:
-        t0, t1 = (x0 - cx) / dx, (x1 - cx) / dx
-        t_in, t_out = max(t_in, min(t0, t1)), min(t_out, max(t0, t1))
-    if abs(dy) < 1e-15:
-        if cy <= y0 or cy >= y1:
-            return -1.0, -1.0
-    else:
-        t0, t1 = (y0 - cy) / dy, (y1 - cy) / dy
-        t_in, t_out = max(t_in, min(t0, t1)), min(t_out, max(t0, t1))
+    t_in, t_out = _slab(cx, math.cos(a), x0, x1, 0.0, 1e300)
+    t_in, t_out = _slab(cy, math.sin(a), y0, y1, t_in, t_out)
     return (t_in, t_out) if t_in < t_out else (-1.0, -1.0)
 
 
