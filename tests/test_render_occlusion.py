@@ -79,7 +79,7 @@ def test_frames_are_the_same_with_and_without_occlusion_culling(furniture) -> No
     sim = make_simulator(SimConfig(camera={"res_factor": 4}, house={"furniture": furniture}, renderer="ray"))
     dropped = drawn = 0
     try:
-        for house in range(2):
+        for house in range(2 if furniture == "primitives" else 1):  # a catalog house takes ~6 s to build
             sim.load_scene(f"procedural/val/{house:05d}")
             mesh = sim._house.mesh  # noqa: SLF001 - the house's own mesh, as the simulator uploads it
             assert mesh.occluders is not None and len(mesh.occluders)
