@@ -1,13 +1,13 @@
 """A study directory: its config, the jobs' results, their work files and logs.
 
-Layout (``<out>`` is ``compassnav study run --out``)::
+Layout, under ``<out>`` (``compassnav study run --out``)::
 
-    <out>/study.json             the config (a resume with another config refuses, naming keys)
-    <out>/results/<job>.json     one small result per finished job: commit these
-    <out>/failed/<job>.json      the last failure of a job (removed when it succeeds)
-    <out>/logs/<job>.log         each job's log
-    <out>/work/                  datasets, checkpoints, evaluation runs (rebuilt when missing)
-    <out>/report/                study.md, index.html, curves.png
+    study.json             the config (a resume with another config refuses, naming keys)
+    results/<job>.json     one small result per finished job: commit these
+    failed/<job>.json      the last failure of a job (removed when it succeeds)
+    logs/<job>.log         each job's log
+    work/                  datasets, checkpoints, evaluation runs (rebuilt when missing)
+    report/                study.md, index.html, curves.png
 
 Results are written atomically (temp file, fsync, rename): a kill leaves either the old
 state or the new one, never half a file, and a half-finished job simply has no result.
