@@ -58,10 +58,10 @@ from compassnav.sim.procedural.layout import (
 from compassnav.sim.procedural.models import build_model
 from compassnav.sim.procedural.openings import (
     Opening,
+    cut_walls,
     opening_mesh,
     place_openings,
     solid_walls,
-    wall_boxes,
 )
 from compassnav.sim.procedural.primitives import PartList, box, rect_xy, tri_normals
 from compassnav.sim.procedural.viewpoints import view_points
@@ -301,12 +301,8 @@ def structure_mesh(layout: Layout, config: HouseConfig, rng: np.random.Generator
         parts.add(rect_xy(room.x0, room.y0, room.x1, room.y1, config.wall_height, up=False), CEILING, Material.PLASTER)
         tint = np.array(WALL_TINTS[int(rng.integers(len(WALL_TINTS)))], dtype=np.float64)
         tints.append(tint + rng.integers(-TINT_JITTER, TINT_JITTER + 1, 3))
-    cut: dict[int, list[Opening]] = {}
-    for o in openings or []:
-        cut.setdefault(o.wall, []).append(o)
-    for i, w in enumerate(layout.walls):
-        for piece, z0, z1 in wall_boxes(w, cut.get(i, []), config.wall_height):
-            _wall_parts(parts, piece, z0, z1, tints)
+    for piece, z0, z1 in cut_walls(layout.walls, openings or [], config.wall_height):
+        _wall_parts(parts, piece, z0, z1, tints)
     for w in layout.lintels:
         _wall_parts(parts, w, min(DOOR_HEIGHT, config.wall_height - 0.05), config.wall_height, tints)
     return parts.to_mesh(0)

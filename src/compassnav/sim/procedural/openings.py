@@ -191,16 +191,20 @@ def wall_boxes(w: WallSegment, openings: list[Opening], wall_height: float) -> l
     return out
 
 
-def solid_walls(walls: list[WallSegment], openings: list[Opening], wall_height: float) -> np.ndarray:
-    """(K, 6) the wall boxes (x0, y0, z0, x1, y1, z1) that stand from the floor to the
-    ceiling, around ``openings`` as :func:`wall_boxes` cuts them: what hides a room's
-    furniture from the next (the lintels over doorways and the wall below and above a
-    window do not)."""
+def cut_walls(walls: list[WallSegment], openings: list[Opening], wall_height: float) -> list[tuple[WallSegment, float, float]]:
+    """Every wall of ``walls`` as :func:`wall_boxes` cuts it around the ``openings`` in it:
+    the (box, z0, z1) pieces the structure's mesh draws."""
     cut: dict[int, list[Opening]] = {}
     for o in openings:
         cut.setdefault(o.wall, []).append(o)
-    boxes = [(*piece.box[:2], z0, *piece.box[2:], z1)
-             for i, w in enumerate(walls) for piece, z0, z1 in wall_boxes(w, cut.get(i, []), wall_height)
+    return [piece for i, w in enumerate(walls) for piece in wall_boxes(w, cut.get(i, []), wall_height)]
+
+
+def solid_walls(walls: list[WallSegment], openings: list[Opening], wall_height: float) -> np.ndarray:
+    """(K, 6) the wall boxes (x0, y0, z0, x1, y1, z1) of :func:`cut_walls` that stand from
+    the floor to the ceiling: what hides a room's furniture from the next (the lintels over
+    doorways and the wall below and above a window do not)."""
+    boxes = [(*piece.box[:2], z0, *piece.box[2:], z1) for piece, z0, z1 in cut_walls(walls, openings, wall_height)
              if z0 <= 0.0 and z1 >= wall_height]  # fmt: skip
     return np.array(boxes, np.float64).reshape(-1, 6)
 

@@ -139,14 +139,14 @@ class GLRenderer:
         self.camera = camera
         self._closed = True  # until every GL object exists: __del__ must not close half an object
         try:
-            self._occlusion_culling = occlusion_culling
-            self._setup(mesh, camera.intrinsics, per_material, cull_back_faces)
+            self._setup(mesh, camera.intrinsics, per_material, cull_back_faces, occlusion_culling)
         except Exception:
             self._ctx.release()
             raise
         self._closed = False
 
-    def _setup(self, mesh: SceneMesh, intrinsics: CameraIntrinsics, per_material: bool, cull_back_faces: bool) -> None:
+    def _setup(self, mesh: SceneMesh, intrinsics: CameraIntrinsics, per_material: bool, cull_back_faces: bool,
+               occlusion_culling: bool) -> None:
         """Allocate the framebuffers, then upload the mesh (:meth:`set_mesh`)."""
         import moderngl
 
@@ -167,6 +167,7 @@ class GLRenderer:
         self._occlusion: WallOcclusion | None = None  # and its walls' occlusion culling
         self._textures = None  # this mesh's texture array, if it has textures
         self._cull = cull_back_faces
+        self._occlusion_culling = occlusion_culling
         self.generation = 0  # bumped by set_mesh: what a deferred ids read checks it still draws
         with ctx:  # several renderers may live in one process: make ours current
             self.driver = gl_driver(ctx.info)
