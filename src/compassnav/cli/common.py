@@ -6,6 +6,7 @@ import errno
 import functools
 import os
 import signal
+import sys
 from collections.abc import Callable
 from pathlib import Path
 from typing import NoReturn, TypeVar
@@ -46,8 +47,31 @@ class Terminated(BaseException):
     A ``BaseException``, like ``KeyboardInterrupt``: no ``except Exception`` swallows it."""
 
 
+_SIGNALLED: list[int] = []  # the SIGTERMs the running command received
+
+
 def _raise_terminated(signum, frame) -> None:  # noqa: ANN001
+    _SIGNALLED.append(signum)
     raise Terminated(signum)
+
+
+def _call(command: Callable, args: tuple, kwargs: dict):
+    """``command(*args, **kwargs)``; after a SIGTERM, whatever it raises is :class:`Terminated`:
+    a library the signal interrupted may turn it into an error of its own (numba, landing
+    mid-compile, a RuntimeError), and the run was still terminated."""
+    try:
+        return command(*args, **kwargs)
+    except Terminated:
+        raise
+    except BaseException as exc:
+        if _SIGNALLED:
+            raise Terminated(_SIGNALLED[-1]) from exc
+        raise
+
+
+def _quiet_teardown(unraisable) -> None:  # noqa: ANN001
+    """After a SIGTERM, what the interrupted library left half built (numba compiling a
+    kernel: llvmlite objects) is finalised without its noise on stderr."""
 
 
 RESUME_HINT = "rerun with --resume to continue"
@@ -76,8 +100,9 @@ def user_errors(command: F | None = None, *, resume_hint: str | None = None):
     @functools.wraps(command)
     def run(*args, **kwargs):
         previous = signal.signal(signal.SIGTERM, _raise_terminated)
+        _SIGNALLED.clear()
         try:
-            return command(*args, **kwargs)
+            return _call(command, args, kwargs)
         except USER_ERRORS as exc:
             if os.environ.get(DEBUG_ENV):
                 raise
@@ -87,6 +112,7 @@ def user_errors(command: F | None = None, *, resume_hint: str | None = None):
         except KeyboardInterrupt:
             fail(f"interrupted (Ctrl-C){kept}", code=SIGINT_EXIT)
         except Terminated:
+            sys.unraisablehook = _quiet_teardown
             fail(f"terminated (SIGTERM){kept}", code=SIGTERM_EXIT)
         finally:
             signal.signal(signal.SIGTERM, previous)
